@@ -1,0 +1,7 @@
+//! Borrowed 8-bit grey image views: the currency between capture, features
+//! and sweep. The pixel buffers belong to the caller (a V4L2 mmap buffer, a
+//! decoded PNG, a caller-provided slice); views never copy.
+
+mod view;
+
+pub use view::{ImageError, ImageView};

@@ -1,0 +1,29 @@
+//! # omnislam-core
+//!
+//! The `no_std`, no-`alloc` heart of omnislam: everything that runs on the
+//! vehicle compute module as well as on the host.
+//!
+//! * [`math`] — rigid-body transforms ([`math::So3`], [`math::Se3`]) with
+//!   exp/log, adjoint and interpolation; small fixed-size dense solvers
+//!   (LDLᵀ, Gauss–Newton / Levenberg–Marquardt steps).
+//! * [`camera`] — fisheye camera models behind one trait
+//!   ([`camera::CameraModel`]): OCamCalib ([`camera::Ocam`]), double sphere,
+//!   Kannala–Brandt and extended unified; the run-time variant
+//!   [`camera::Camera`] and the multi-camera [`camera::Rig`].
+//! * [`image`] — borrowed 8-bit grey image views.
+//!
+//! ## Conventions
+//! * Camera frame: x right (image columns), y down (rows), z forward.
+//! * Pixels are `(col, row)`, 0-based, pixel centres on integers.
+//! * A transform `T_a_b` maps points from frame `b` into frame `a`:
+//!   `p_a = T_a_b · p_b`. So a camera's `T_rig_cam` is its cam→rig pose.
+//! * Lengths in metres, angles in radians, unless a name says otherwise.
+//!
+//! Every buffer has a compile-time capacity; capacity exhaustion and bad
+//! input are typed errors, never panics.
+#![no_std]
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+#![allow(non_snake_case)] // frame-annotated names such as `T_rig_cam`
+
+pub mod image;
+pub mod math;

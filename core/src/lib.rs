@@ -11,6 +11,7 @@
 //!   Kannala–Brandt and extended unified; the run-time variant
 //!   [`camera::Camera`] and the multi-camera [`camera::Rig`].
 //! * [`image`] — borrowed 8-bit grey image views.
+//! * [`sweep`] — equirectangular ray grid and inverse-depth hypotheses.
 //!
 //! ## Conventions
 //! * Camera frame: x right (image columns), y down (rows), z forward.
@@ -27,3 +28,4 @@
 
 pub mod image;
 pub mod math;
+pub mod sweep;

@@ -25,7 +25,10 @@
 #![no_std]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 #![allow(non_snake_case)] // frame-annotated names such as `T_rig_cam`
+// `!(x > 0.0)` is deliberate throughout: unlike `x <= 0.0` it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool)]
 
+pub mod camera;
 pub mod image;
 pub mod math;
 pub mod sweep;

@@ -1,0 +1,185 @@
+//! The block store: blocks in a caller-provided slice, found through an
+//! open-addressing hash table (linear probing) over a second caller slice.
+
+use super::block::{split_global, Block, BlockIndex, GlobalVoxelIndex};
+use super::error::TsdfError;
+use super::hash::hash_index;
+use super::voxel::Voxel;
+
+/// Marks an empty slot of the hash table.
+const EMPTY_SLOT: u32 = u32::MAX;
+
+/// A hash map from [`BlockIndex`] to blocks, with fixed capacity.
+///
+/// Blocks live densely in `blocks[..len]` in insertion order; `table` (a
+/// power of two longer than `blocks`) maps hashed indices to positions in
+/// `blocks` by linear probing. When every block is taken,
+/// [`BlockStore::find_or_insert`] returns [`TsdfError::StoreFull`]: nothing is
+/// ever overwritten. Blocks are never removed (except by [`BlockStore::clear`]).
+pub struct BlockStore<'a, const S: usize> {
+    blocks: &'a mut [Block<S>],
+    table: &'a mut [u32],
+    len: usize,
+}
+
+impl<'a, const S: usize> BlockStore<'a, S> {
+    /// An empty store over `blocks` (its length is the capacity) and `table`
+    /// (length a power of two, greater than `blocks.len()`; twice is good).
+    /// Both slices are reset.
+    pub fn new(blocks: &'a mut [Block<S>], table: &'a mut [u32]) -> Result<Self, TsdfError> {
+        if !table.len().is_power_of_two() || table.len() <= blocks.len() || table.len() > u32::MAX as usize {
+            return Err(TsdfError::BadHashTable);
+        }
+        table.fill(EMPTY_SLOT);
+        Ok(Self {
+            blocks,
+            table,
+            len: 0,
+        })
+    }
+
+    /// Removes every block.
+    pub fn clear(&mut self) {
+        self.table.fill(EMPTY_SLOT);
+        self.len = 0;
+    }
+
+    /// Number of blocks in use.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// `true` when no block is allocated.
+    #[inline]
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Maximum number of blocks.
+    #[inline]
+    pub fn capacity(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// The allocated blocks, in insertion order.
+    #[inline]
+    pub fn blocks(&self) -> &[Block<S>] {
+        &self.blocks[..self.len]
+    }
+
+    /// The allocated blocks, mutable, in insertion order.
+    #[inline]
+    pub fn blocks_mut(&mut self) -> &mut [Block<S>] {
+        &mut self.blocks[..self.len]
+    }
+
+    /// Position in [`BlockStore::blocks`] of the block with index `b`, if allocated.
+    #[inline]
+    pub fn find(&self, b: BlockIndex) -> Option<usize> {
+        let mask = self.table.len() - 1;
+        let mut slot = hash_index(b) as usize & mask;
+        loop {
+            let entry = self.table[slot];
+            if entry == EMPTY_SLOT {
+                return None;
+            }
+            let pos = entry as usize;
+            if self.blocks[pos].index == b {
+                return Some(pos);
+            }
+            slot = (slot + 1) & mask;
+        }
+    }
+
+    /// Position of the block with index `b`, allocating an empty one when
+    /// absent; [`TsdfError::StoreFull`] when it is absent and no block is free.
+    #[inline]
+    pub fn find_or_insert(&mut self, b: BlockIndex) -> Result<usize, TsdfError> {
+        let mask = self.table.len() - 1;
+        let mut slot = hash_index(b) as usize & mask;
+        loop {
+            let entry = self.table[slot];
+            if entry == EMPTY_SLOT {
+                break;
+            }
+            let pos = entry as usize;
+            if self.blocks[pos].index == b {
+                return Ok(pos);
+            }
+            slot = (slot + 1) & mask;
+        }
+        if self.len == self.blocks.len() {
+            return Err(TsdfError::StoreFull {
+                capacity: self.blocks.len(),
+            });
+        }
+        let pos = self.len;
+        self.blocks[pos].reset(b);
+        self.table[slot] = pos as u32;
+        self.len += 1;
+        Ok(pos)
+    }
+
+    /// The block at position `pos` of [`BlockStore::blocks`].
+    #[inline]
+    pub fn block(&self, pos: usize) -> Option<&Block<S>> {
+        self.blocks[..self.len].get(pos)
+    }
+
+    /// The block at position `pos`, mutable.
+    #[inline]
+    pub fn block_mut(&mut self, pos: usize) -> Option<&mut Block<S>> {
+        self.blocks[..self.len].get_mut(pos)
+    }
+
+    /// The block with index `b`, if allocated.
+    #[inline]
+    pub fn get(&self, b: BlockIndex) -> Option<&Block<S>> {
+        self.find(b).map(|p| &self.blocks[p])
+    }
+
+    /// The voxel with global index `g`, if its block is allocated.
+    #[inline]
+    pub fn voxel(&self, g: GlobalVoxelIndex) -> Option<&Voxel> {
+        let (b, l) = split_global::<S>(g);
+        self.get(b)?.voxel(l)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn insert_find_and_full_is_an_error() {
+        let mut blocks = [Block::<8>::EMPTY; 5];
+        let mut table = [0u32; 8];
+        let mut store = BlockStore::new(&mut blocks, &mut table).unwrap();
+        let idx = [[0, 0, 0], [-1, 2, 3], [7, -7, 0], [100, 0, -100], [1, 1, 1]];
+        for (k, &b) in idx.iter().enumerate() {
+            assert_eq!(store.find_or_insert(b), Ok(k));
+        }
+        for (k, &b) in idx.iter().enumerate() {
+            assert_eq!(store.find(b), Some(k));
+            assert_eq!(store.find_or_insert(b), Ok(k));
+        }
+        assert_eq!(
+            store.find_or_insert([9, 9, 9]),
+            Err(TsdfError::StoreFull { capacity: 5 })
+        );
+        assert_eq!(store.find([9, 9, 9]), None);
+        assert_eq!(store.len(), 5);
+        // Existing blocks were not touched by the failed insert.
+        assert_eq!(store.blocks()[3].index, [100, 0, -100]);
+    }
+
+    #[test]
+    fn table_must_be_power_of_two_and_larger() {
+        let mut blocks = [Block::<8>::EMPTY; 4];
+        let mut t4 = [0u32; 4];
+        assert!(BlockStore::new(&mut blocks, &mut t4).is_err());
+        let mut t6 = [0u32; 6];
+        assert!(BlockStore::new(&mut blocks, &mut t6).is_err());
+    }
+}

@@ -1,0 +1,106 @@
+//! Parameters of TSDF integration.
+
+use super::error::TsdfError;
+
+/// How much a single ray update weighs before the drop-off (the ρ of the paper).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Weighting {
+    /// ρ = 1 for every ray.
+    Constant,
+    /// ρ = 1/|P−O|² (|P−O| the ray length in metres): far, less certain
+    /// points weigh less.
+    InverseSquare,
+}
+
+/// What the integrator does when a ray needs a block the full store cannot give.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum FullPolicy {
+    /// Skip the voxels of blocks that cannot be allocated, keep integrating
+    /// the rest of the frame, and count them in
+    /// [`IntegrationStats::voxels_dropped`](super::IntegrationStats::voxels_dropped) and
+    /// [`IntegrationStats::rays_hit_full`](super::IntegrationStats::rays_hit_full).
+    /// Existing blocks keep being updated.
+    SkipAndCount,
+    /// Stop at the first voxel that cannot be stored and return
+    /// [`TsdfError::StoreFull`]. The rays integrated before it stay in the map.
+    Error,
+}
+
+/// Parameters of the integrators (every length in metres).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IntegratorConfig {
+    /// Edge length `v` of a voxel.
+    pub voxel_size: f32,
+    /// Truncation distance `δ` (> 0): voxels within `δ` of the surface get
+    /// the signed distance, those further in front get `+δ`, none behind
+    /// `−δ` is touched.
+    pub truncation: f32,
+    /// Cap on a voxel's accumulated weight.
+    pub max_weight: f32,
+    /// The per-ray weight ρ.
+    pub weighting: Weighting,
+    /// Rays shorter than this (|P−O|) are skipped.
+    pub min_ray_length: f32,
+    /// Rays longer than this (and points at infinity) are not surface
+    /// observations; see [`IntegratorConfig::clear_beyond_max`].
+    pub max_ray_length: f32,
+    /// Carve free space along each ray from the rig position up to the
+    /// truncation band (voxel carving). Without it only the band `±δ`
+    /// around the surface is updated.
+    pub carve: bool,
+    /// Rays beyond `max_ray_length` (or with inverse depth 0) carve free
+    /// space up to `max_ray_length` (needs `carve`); otherwise they are skipped.
+    pub clear_beyond_max: bool,
+    /// Rays whose confidence (when a confidence map is given) is below this are skipped.
+    pub min_confidence: f32,
+    /// Fast carving (Voxblox's "fast" idea, deterministic here): rays are
+    /// cast from the surface towards the rig; in the carving region a voxel
+    /// already updated in this frame is not updated again, and after this
+    /// many such voxels in a row the ray stops. 0 disables it (every ray
+    /// carves all the way).
+    pub carving_stop_after: u16,
+    /// What to do when the block store is full.
+    pub full_policy: FullPolicy,
+}
+
+impl IntegratorConfig {
+    /// Defaults for voxel size `v` metres: `δ = 3v`, weight cap 10⁴, ρ = 1,
+    /// rays 0.1…30 m, carving and clearing on, no confidence threshold, fast
+    /// carving off, skip-and-count when full.
+    pub fn new(voxel_size: f32) -> Self {
+        Self {
+            voxel_size,
+            truncation: 3.0 * voxel_size,
+            max_weight: 1.0e4,
+            weighting: Weighting::Constant,
+            min_ray_length: 0.1,
+            max_ray_length: 30.0,
+            carve: true,
+            clear_beyond_max: true,
+            min_confidence: f32::NEG_INFINITY,
+            carving_stop_after: 0,
+            full_policy: FullPolicy::SkipAndCount,
+        }
+    }
+
+    /// Checks that every value is in range.
+    pub fn validate(&self) -> Result<(), TsdfError> {
+        if !(self.voxel_size > 0.0 && self.voxel_size.is_finite()) {
+            return Err(TsdfError::BadConfig("voxel_size"));
+        }
+        if !(self.truncation > 0.0 && self.truncation.is_finite()) {
+            return Err(TsdfError::BadConfig("truncation"));
+        }
+        if !(self.max_weight > 0.0) {
+            return Err(TsdfError::BadConfig("max_weight"));
+        }
+        if !(self.min_ray_length >= 0.0 && self.max_ray_length > self.min_ray_length)
+            || !self.max_ray_length.is_finite()
+        {
+            return Err(TsdfError::BadConfig("min_ray_length/max_ray_length"));
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,132 @@
+//! The integrator's input: an equirectangular depth map and its ray table.
+
+use super::error::TsdfError;
+use crate::sweep::{EquirectGrid, InverseDepthHypotheses};
+
+/// How the values of a depth map are encoded.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum DepthEncoding {
+    /// Inverse-depth **index** `i` (fractional, 0…N−1) of the hypotheses:
+    /// inverse depth `inv_min + i·step` (1/m). The sweep's output.
+    InverseDepthIndex(InverseDepthHypotheses),
+    /// Inverse depth in 1/m (the public datasets' ground truth).
+    InverseDepth,
+}
+
+impl DepthEncoding {
+    /// `(a, b)` with inverse depth `= a + b·value` (1/m).
+    pub(crate) fn affine(&self) -> (f32, f32) {
+        match self {
+            DepthEncoding::InverseDepthIndex(h) => (h.inv_min as f32, h.step() as f32),
+            DepthEncoding::InverseDepth => (0.0, 1.0),
+        }
+    }
+}
+
+/// One depth map: `width × height` values, row-major (`values[y·W + x]`),
+/// NaN (or any non-finite value, or a negative inverse depth) marks an
+/// invalid pixel; inverse depth 0 is a point at infinity. `confidence`,
+/// when given, has the same layout.
+#[derive(Clone, Copy, Debug)]
+pub struct DepthFrame<'d> {
+    /// The depth values.
+    pub values: &'d [f32],
+    /// Their encoding.
+    pub encoding: DepthEncoding,
+    /// Optional per-pixel confidence (same layout; compared with
+    /// [`IntegratorConfig::min_confidence`](super::IntegratorConfig::min_confidence)).
+    pub confidence: Option<&'d [f32]>,
+}
+
+/// Precomputed unit rays of an [`EquirectGrid`] in the rig frame, in `f32`:
+/// per column `(sin λ, cos λ)`, per row `(sin φ, cos φ)`, so that
+/// `ray(x, y) = (cos φ sin λ, sin φ, cos φ cos λ)`.
+#[derive(Clone, Copy, Debug)]
+pub struct RayTable<'r> {
+    columns: &'r [[f32; 2]],
+    rows: &'r [[f32; 2]],
+}
+
+impl<'r> RayTable<'r> {
+    /// Fills `columns` (length `W`) and `rows` (length `H`) for `grid`.
+    pub fn fill(
+        grid: &EquirectGrid,
+        columns: &'r mut [[f32; 2]],
+        rows: &'r mut [[f32; 2]],
+    ) -> Result<Self, TsdfError> {
+        if columns.len() != grid.width {
+            return Err(TsdfError::SizeMismatch {
+                expected: grid.width,
+                found: columns.len(),
+            });
+        }
+        if rows.len() != grid.height {
+            return Err(TsdfError::SizeMismatch {
+                expected: grid.height,
+                found: rows.len(),
+            });
+        }
+        for (x, c) in columns.iter_mut().enumerate() {
+            let l = grid.longitude(x as f64);
+            *c = [libm::sin(l) as f32, libm::cos(l) as f32];
+        }
+        for (y, r) in rows.iter_mut().enumerate() {
+            let p = grid.latitude(y as f64);
+            *r = [libm::sin(p) as f32, libm::cos(p) as f32];
+        }
+        Ok(Self { columns, rows })
+    }
+
+    /// Number of columns `W`.
+    #[inline]
+    pub fn width(&self) -> usize {
+        self.columns.len()
+    }
+
+    /// Number of rows `H`.
+    #[inline]
+    pub fn height(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Per-row `(sin φ, cos φ)`.
+    #[inline]
+    pub(crate) fn rows(&self) -> &[[f32; 2]] {
+        self.rows
+    }
+
+    /// Per-column `(sin λ, cos λ)`.
+    #[inline]
+    pub(crate) fn columns(&self) -> &[[f32; 2]] {
+        self.columns
+    }
+
+    /// Unit ray of pixel `(x, y)` in the rig frame (`None` outside the grid).
+    #[inline]
+    pub fn ray(&self, x: usize, y: usize) -> Option<[f32; 3]> {
+        let [sl, cl] = *self.columns.get(x)?;
+        let [sp, cp] = *self.rows.get(y)?;
+        Some([cp * sl, sp, cp * cl])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_matches_grid() {
+        let g = EquirectGrid::new(64, 16, 0.7);
+        let mut c = [[0.0; 2]; 64];
+        let mut r = [[0.0; 2]; 16];
+        let t = RayTable::fill(&g, &mut c, &mut r).unwrap();
+        for (x, y) in [(0, 0), (13, 5), (63, 15), (32, 8)] {
+            let a = t.ray(x, y).unwrap();
+            let b = g.ray(x as f64, y as f64);
+            for k in 0..3 {
+                assert!((a[k] as f64 - b[k]).abs() < 1e-6);
+            }
+        }
+        assert!(t.ray(64, 0).is_none());
+    }
+}

@@ -12,6 +12,9 @@
 //!   [`camera::Camera`] and the multi-camera [`camera::Rig`].
 //! * [`image`] — borrowed 8-bit grey image views.
 //! * [`sweep`] — equirectangular ray grid and inverse-depth hypotheses.
+//! * [`tsdf`] — TSDF fusion of omnidirectional depth (block-hashed voxels,
+//!   ray casting with carving, drop-off weights, observation counts) and
+//!   marching cubes.
 //!
 //! ## Conventions
 //! * Camera frame: x right (image columns), y down (rows), z forward.
@@ -24,7 +27,8 @@
 //! input are typed errors, never panics.
 #![no_std]
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
-#![allow(non_snake_case)] // frame-annotated names such as `T_rig_cam`
+#![allow(non_snake_case)]
+// frame-annotated names such as `T_rig_cam`
 // `!(x > 0.0)` is deliberate throughout: unlike `x <= 0.0` it also rejects NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::nonminimal_bool)]
 
@@ -32,3 +36,4 @@ pub mod camera;
 pub mod image;
 pub mod math;
 pub mod sweep;
+pub mod tsdf;

@@ -27,7 +27,10 @@ impl<'a, const S: usize> BlockStore<'a, S> {
     /// (length a power of two, greater than `blocks.len()`; twice is good).
     /// Both slices are reset.
     pub fn new(blocks: &'a mut [Block<S>], table: &'a mut [u32]) -> Result<Self, TsdfError> {
-        if !table.len().is_power_of_two() || table.len() <= blocks.len() || table.len() > u32::MAX as usize {
+        if !table.len().is_power_of_two()
+            || table.len() <= blocks.len()
+            || table.len() > u32::MAX as usize
+        {
             return Err(TsdfError::BadHashTable);
         }
         table.fill(EMPTY_SLOT);

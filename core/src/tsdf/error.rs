@@ -57,7 +57,10 @@ impl core::fmt::Display for TsdfError {
                 "block hash table must be a power of two longer than the block slice"
             ),
             TsdfError::SizeMismatch { expected, found } => {
-                write!(f, "size mismatch: expected {expected} elements, found {found}")
+                write!(
+                    f,
+                    "size mismatch: expected {expected} elements, found {found}"
+                )
             }
             TsdfError::BadConfig(field) => write!(f, "bad TSDF configuration value: {field}"),
             TsdfError::VerticesFull { capacity } => {

@@ -44,7 +44,11 @@ impl Voxel {
     pub fn update(&mut self, d: f32, w: f32, max_weight: f32, observations: u16, stamp: u16) {
         let total = self.weight + w;
         self.distance = (self.distance * self.weight + d * w) / total;
-        self.weight = if total < max_weight { total } else { max_weight };
+        self.weight = if total < max_weight {
+            total
+        } else {
+            max_weight
+        };
         self.observations = self.observations.saturating_add(observations);
         self.stamp = stamp;
     }

@@ -1,0 +1,55 @@
+//! The simple strategy: one ray per valid pixel.
+
+use super::{
+    check_sizes, for_each_sample, next_stamp, FrameGeometry, IntegrationStats, Integrator,
+    RayCaster, RaySample,
+};
+use crate::math::Se3;
+use crate::tsdf::block_store::BlockStore;
+use crate::tsdf::config::IntegratorConfig;
+use crate::tsdf::error::TsdfError;
+use crate::tsdf::frame::{DepthFrame, RayTable};
+
+/// Casts a ray from the rig position to every valid pixel's point (Voxblox's
+/// "simple" integrator). Exact, slowest.
+#[derive(Clone, Debug)]
+pub struct SimpleIntegrator {
+    cfg: IntegratorConfig,
+    stamp: u16,
+}
+
+impl SimpleIntegrator {
+    /// A simple integrator with `cfg` (validated).
+    pub fn new(cfg: IntegratorConfig) -> Result<Self, TsdfError> {
+        cfg.validate()?;
+        Ok(Self { cfg, stamp: 0 })
+    }
+}
+
+impl<const S: usize> Integrator<S> for SimpleIntegrator {
+    fn config(&self) -> &IntegratorConfig {
+        &self.cfg
+    }
+
+    fn integrate(
+        &mut self,
+        store: &mut BlockStore<'_, S>,
+        frame: &DepthFrame<'_>,
+        rays: &RayTable<'_>,
+        T_world_rig: &Se3,
+    ) -> Result<IntegrationStats, TsdfError> {
+        check_sizes(frame, rays)?;
+        self.stamp = next_stamp(self.stamp);
+        let geo = FrameGeometry::new(T_world_rig, frame);
+        let cfg = self.cfg;
+        let mut caster = RayCaster::new(store, &cfg, self.stamp);
+        let mut stats = IntegrationStats::default();
+        for_each_sample(&cfg, &geo, frame, rays, &mut stats, |s, st| match s {
+            RaySample::Surface { dir, range } => caster.cast(geo.origin, dir, range, false, 1, st),
+            RaySample::Clearing { dir } => {
+                caster.cast(geo.origin, dir, cfg.max_ray_length, true, 1, st)
+            }
+        })?;
+        Ok(stats)
+    }
+}

@@ -1,0 +1,40 @@
+//! TSDF fusion of omnidirectional depth (after Voxblox, as OmniSLAM uses it).
+//!
+//! * [`voxel`] — the voxel `{distance, weight, observations}`.
+//! * [`block`] — blocks of `S³` voxels (`S` = 8 or 16) and index arithmetic.
+//! * [`block_store`] — blocks in a caller slice, hashed by block index,
+//!   typed [`TsdfError::StoreFull`] when full.
+//! * [`config`], [`weight`] — integration parameters and the linear drop-off.
+//! * [`frame`] — the input: an equirectangular inverse-depth (index) map and
+//!   its precomputed rays.
+//! * [`integrator`] — ray casting with carving; strategies
+//!   [`SimpleIntegrator`] and [`MergedIntegrator`] behind [`Integrator`].
+//! * [`mesh`] — marching cubes with welded vertices into caller buffers.
+//!
+//! Frames: the map lives in the world frame; a depth map is in the rig frame
+//! and comes with `T_world_rig`. Lengths in metres. Voxel `g` (integer
+//! triple) is the cube `[g·v, (g+1)·v)`; its value sits at its centre.
+//! Everything is `f32` inside for speed; the pose comes in as `f64`.
+
+pub mod block;
+pub mod block_store;
+pub mod config;
+pub mod error;
+pub mod frame;
+mod hash;
+pub mod integrator;
+pub mod mesh;
+pub mod voxel;
+pub mod weight;
+
+pub use block::{Block, BlockIndex, GlobalVoxelIndex};
+pub use block_store::BlockStore;
+pub use config::{FullPolicy, IntegratorConfig, Weighting};
+pub use error::TsdfError;
+pub use frame::{DepthEncoding, DepthFrame, RayTable};
+pub use integrator::{IntegrationStats, Integrator, MergeSlot, MergedIntegrator, SimpleIntegrator};
+pub use mesh::{extract_mesh, MeshBuffers, MeshConfig, MeshCounts, MeshVertex, WeldSlot};
+pub use voxel::Voxel;
+
+/// Block side used by omnislam's host tools: 8 voxels (1.2 m at 0.15 m).
+pub const DEFAULT_BLOCK_SIDE: usize = 8;

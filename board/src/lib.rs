@@ -1,8 +1,8 @@
 //! # omnislam-board
 //!
-//! Will own the thin board layer: V4L2 capture of the rig's cameras (mmap
-//! streaming by raw ioctls), the trigger (a GPIO line through `embedded-hal`,
-//! a V4L2 button control, or free running), frame-set synchronisation with
-//! drop, duplicate and skew detection, and device health.
-//!
-//! Nothing is implemented yet: it arrives with the board-layer issue.
+//! The thin board layer: V4L2 capture of the rig's cameras (mmap streaming
+//! by raw ioctls), the trigger (a GPIO line through `embedded-hal`, a V4L2
+//! button control, or free running), frame-set synchronisation with drop,
+//! duplicate and skew detection, and device health.
+
+pub mod v4l2;

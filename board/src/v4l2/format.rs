@@ -1,0 +1,257 @@
+//! Pixel-format conversions to 8-bit grey: GREY is used as is (a strided
+//! view), Y16 keeps the high byte of each little-endian sample, YUYV keeps
+//! the luma bytes.
+
+use super::abi;
+
+/// A pixel format the board layer turns into 8-bit grey.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum PixelFormat {
+    /// `GREY`: 8 bits per pixel; no conversion.
+    Grey,
+    /// `Y16`: 16 bits per pixel, little-endian; converted to its high byte.
+    Y16,
+    /// `YUYV`: 4:2:2 `Y0 U Y1 V`; converted to its luma.
+    Yuyv,
+}
+
+impl PixelFormat {
+    /// The format of a FourCC code, if supported.
+    pub fn from_fourcc(code: u32) -> Option<Self> {
+        match code {
+            abi::PIX_FMT_GREY => Some(Self::Grey),
+            abi::PIX_FMT_Y16 => Some(Self::Y16),
+            abi::PIX_FMT_YUYV => Some(Self::Yuyv),
+            _ => None,
+        }
+    }
+
+    /// The FourCC code.
+    pub fn fourcc(self) -> u32 {
+        match self {
+            Self::Grey => abi::PIX_FMT_GREY,
+            Self::Y16 => abi::PIX_FMT_Y16,
+            Self::Yuyv => abi::PIX_FMT_YUYV,
+        }
+    }
+
+    /// Parses `GREY`, `Y16` or `YUYV` (case-insensitive).
+    pub fn parse(name: &str) -> Option<Self> {
+        match name.trim().to_ascii_uppercase().as_str() {
+            "GREY" | "GRAY" | "Y8" => Some(Self::Grey),
+            "Y16" => Some(Self::Y16),
+            "YUYV" => Some(Self::Yuyv),
+            _ => None,
+        }
+    }
+
+    /// Bytes per pixel of the source format.
+    pub fn bytes_per_pixel(self) -> usize {
+        match self {
+            Self::Grey => 1,
+            Self::Y16 | Self::Yuyv => 2,
+        }
+    }
+
+    /// True when the grey image is the source buffer itself (no copy).
+    pub fn is_zero_copy(self) -> bool {
+        self == Self::Grey
+    }
+}
+
+/// Why a buffer could not be converted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum ConvertError {
+    /// The source holds fewer bytes than `stride·(height−1) + width·bpp`.
+    #[error("source buffer too small: {needed} bytes needed, {got} given")]
+    SourceTooSmall {
+        /// Bytes needed.
+        needed: usize,
+        /// Bytes given.
+        got: usize,
+    },
+    /// The source stride is smaller than a row.
+    #[error("stride {stride} smaller than a row of {row} bytes")]
+    StrideTooSmall {
+        /// Stride in bytes.
+        stride: usize,
+        /// Row length in bytes.
+        row: usize,
+    },
+    /// The destination is not `width·height` bytes.
+    #[error("destination holds {got} bytes, {needed} needed")]
+    DestinationSize {
+        /// Bytes needed.
+        needed: usize,
+        /// Bytes given.
+        got: usize,
+    },
+}
+
+/// Converts a `width × height` frame of `format` whose rows are `stride`
+/// bytes apart into the tightly packed 8-bit grey `dst` (`width·height`
+/// bytes). For [`PixelFormat::Grey`] this is a row copy.
+pub fn to_grey(
+    format: PixelFormat,
+    src: &[u8],
+    width: usize,
+    height: usize,
+    stride: usize,
+    dst: &mut [u8],
+) -> Result<(), ConvertError> {
+    let row = width * format.bytes_per_pixel();
+    if stride < row {
+        return Err(ConvertError::StrideTooSmall { stride, row });
+    }
+    let needed = if height == 0 { 0 } else { stride * (height - 1) + row };
+    if src.len() < needed {
+        return Err(ConvertError::SourceTooSmall {
+            needed,
+            got: src.len(),
+        });
+    }
+    if dst.len() != width * height {
+        return Err(ConvertError::DestinationSize {
+            needed: width * height,
+            got: dst.len(),
+        });
+    }
+    if width == 0 {
+        return Ok(());
+    }
+    for (r, out) in dst.chunks_exact_mut(width).enumerate() {
+        let line = &src[r * stride..r * stride + row];
+        match format {
+            PixelFormat::Grey => out.copy_from_slice(line),
+            // Both take the second byte of each pair: Y16's high byte (LE),
+            // and for YUYV the first byte of each pair (luma).
+            PixelFormat::Y16 => {
+                for (o, px) in out.iter_mut().zip(line.chunks_exact(2)) {
+                    *o = px[1];
+                }
+            }
+            PixelFormat::Yuyv => {
+                for (o, px) in out.iter_mut().zip(line.chunks_exact(2)) {
+                    *o = px[0];
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Writes a packed 8-bit grey image into a `format` buffer (the inverse of
+/// [`to_grey`]; chroma set to 128, Y16's low byte replicated from the high
+/// byte). Used to feed output nodes in tests.
+pub fn from_grey(
+    format: PixelFormat,
+    grey: &[u8],
+    width: usize,
+    height: usize,
+    stride: usize,
+    dst: &mut [u8],
+) -> Result<(), ConvertError> {
+    let row = width * format.bytes_per_pixel();
+    if stride < row {
+        return Err(ConvertError::StrideTooSmall { stride, row });
+    }
+    let needed = if height == 0 { 0 } else { stride * (height - 1) + row };
+    if dst.len() < needed {
+        return Err(ConvertError::SourceTooSmall {
+            needed,
+            got: dst.len(),
+        });
+    }
+    if grey.len() != width * height {
+        return Err(ConvertError::DestinationSize {
+            needed: width * height,
+            got: grey.len(),
+        });
+    }
+    if width == 0 {
+        return Ok(());
+    }
+    for (r, g) in grey.chunks_exact(width).enumerate() {
+        let line = &mut dst[r * stride..r * stride + row];
+        match format {
+            PixelFormat::Grey => line.copy_from_slice(g),
+            PixelFormat::Y16 => {
+                for (px, &v) in line.chunks_exact_mut(2).zip(g) {
+                    px[0] = v;
+                    px[1] = v;
+                }
+            }
+            PixelFormat::Yuyv => {
+                for (px, &v) in line.chunks_exact_mut(2).zip(g) {
+                    px[0] = v;
+                    px[1] = 128;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn yuyv_keeps_luma_and_skips_row_padding() {
+        // 2×2 YUYV, stride 6 (2 bytes of padding per row).
+        let src = [10, 99, 20, 98, 0xee, 0xee, 30, 97, 40, 96, 0xee, 0xee];
+        let mut dst = [0u8; 4];
+        to_grey(PixelFormat::Yuyv, &src, 2, 2, 6, &mut dst).unwrap();
+        assert_eq!(dst, [10, 20, 30, 40]);
+    }
+
+    #[test]
+    fn y16_keeps_high_byte() {
+        let vals: [u16; 3] = [0x0000, 0x80ff, 0xff00];
+        let src: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let mut dst = [0u8; 3];
+        to_grey(PixelFormat::Y16, &src, 3, 1, 6, &mut dst).unwrap();
+        assert_eq!(dst, [0x00, 0x80, 0xff]);
+    }
+
+    #[test]
+    fn grey_round_trips_through_every_format() {
+        let grey: Vec<u8> = (0..12u8).map(|v| v * 21).collect();
+        for f in [PixelFormat::Grey, PixelFormat::Y16, PixelFormat::Yuyv] {
+            let stride = 4 * f.bytes_per_pixel() + 3;
+            let mut buf = vec![0u8; stride * 3];
+            from_grey(f, &grey, 4, 3, stride, &mut buf).unwrap();
+            let mut back = vec![0u8; 12];
+            to_grey(f, &buf, 4, 3, stride, &mut back).unwrap();
+            assert_eq!(back, grey, "{f:?}");
+        }
+    }
+
+    #[test]
+    fn short_buffers_are_errors_not_panics() {
+        let mut dst = [0u8; 4];
+        assert_eq!(
+            to_grey(PixelFormat::Yuyv, &[0; 7], 2, 2, 4, &mut dst),
+            Err(ConvertError::SourceTooSmall { needed: 8, got: 7 })
+        );
+        assert_eq!(
+            to_grey(PixelFormat::Yuyv, &[0; 8], 2, 2, 3, &mut dst),
+            Err(ConvertError::StrideTooSmall { stride: 3, row: 4 })
+        );
+        assert_eq!(
+            to_grey(PixelFormat::Grey, &[0; 8], 2, 2, 2, &mut dst[..3]),
+            Err(ConvertError::DestinationSize { needed: 4, got: 3 })
+        );
+    }
+
+    #[test]
+    fn fourcc_round_trip() {
+        for f in [PixelFormat::Grey, PixelFormat::Y16, PixelFormat::Yuyv] {
+            assert_eq!(PixelFormat::from_fourcc(f.fourcc()), Some(f));
+        }
+        assert_eq!(PixelFormat::parse("yuyv"), Some(PixelFormat::Yuyv));
+        assert_eq!(PixelFormat::parse("MJPG"), None);
+    }
+}

@@ -1,0 +1,138 @@
+//! Per-camera photometric normalisation: `(I − mean) / std` over the valid mask.
+//!
+//! Each camera's grey image is brought to zero mean and unit standard
+//! deviation over the pixels its valid mask marks (inside the lens' field of
+//! view), so that the matching cost compares cameras with different gains and
+//! offsets. Pixels outside the mask become `0.0` (the mean).
+
+use super::volume::{check_len, SweepError};
+use crate::camera::CameraModel;
+use crate::image::ImageView;
+use nalgebra::Vector2;
+
+/// Smallest standard deviation used, grey levels: a constant image is
+/// divided by this rather than by zero.
+pub const MIN_STD: f32 = 1.0;
+
+/// Mean and standard deviation (grey levels) of an image over its mask.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ImageStats {
+    /// Mean grey level over the mask.
+    pub mean: f32,
+    /// Standard deviation over the mask, at least [`MIN_STD`].
+    pub std: f32,
+    /// Pixels in the mask.
+    pub count: usize,
+}
+
+/// Marks in `mask` (`W·H` bytes, row-major) the pixels that `camera` sees:
+/// `1` where the pixel unprojects to a ray within the field of view, else
+/// `0`. Returns the number of valid pixels.
+pub fn fov_mask<C: CameraModel>(camera: &C, mask: &mut [u8]) -> Result<usize, SweepError> {
+    let size = camera.image_size();
+    let (w, h) = (size.width as usize, size.height as usize);
+    check_len("fov mask", mask.len(), w * h)?;
+    let mut n = 0;
+    for (i, m) in mask.iter_mut().enumerate() {
+        let px = Vector2::new((i % w) as f64, (i / w) as f64);
+        let ok = camera.unproject(&px).is_some();
+        *m = u8::from(ok);
+        n += usize::from(ok);
+    }
+    Ok(n)
+}
+
+/// Mean and standard deviation of `image` over the pixels where `mask` is
+/// non-zero (`mask` is `W·H` bytes, row-major). Accumulates in `f64`.
+pub fn image_stats(image: &ImageView<'_>, mask: &[u8]) -> Result<ImageStats, SweepError> {
+    let (w, h) = (image.width(), image.height());
+    check_len("mask", mask.len(), w * h)?;
+    let (mut s, mut s2, mut n) = (0f64, 0f64, 0usize);
+    for y in 0..h {
+        let row = image.row(y).ok_or(SweepError::Range { what: "image rows" })?;
+        for (&v, &m) in row.iter().zip(&mask[y * w..(y + 1) * w]) {
+            if m != 0 {
+                let v = f64::from(v);
+                s += v;
+                s2 += v * v;
+                n += 1;
+            }
+        }
+    }
+    if n == 0 {
+        return Ok(ImageStats {
+            mean: 0.0,
+            std: MIN_STD,
+            count: 0,
+        });
+    }
+    let mean = s / n as f64;
+    let var = (s2 / n as f64 - mean * mean).max(0.0);
+    Ok(ImageStats {
+        mean: mean as f32,
+        std: (libm::sqrt(var) as f32).max(MIN_STD),
+        count: n,
+    })
+}
+
+/// Writes `(I − mean)/std` into `out` (`W·H` floats, row-major) where the
+/// mask is set, `0.0` elsewhere.
+pub fn normalize_image(
+    image: &ImageView<'_>,
+    mask: &[u8],
+    stats: &ImageStats,
+    out: &mut [f32],
+) -> Result<(), SweepError> {
+    let (w, h) = (image.width(), image.height());
+    check_len("mask", mask.len(), w * h)?;
+    check_len("normalised image", out.len(), w * h)?;
+    if !(stats.std > 0.0 && stats.mean.is_finite() && stats.std.is_finite()) {
+        return Err(SweepError::BadParameter { what: "image stats" });
+    }
+    let inv = 1.0 / stats.std;
+    for y in 0..h {
+        let row = image.row(y).ok_or(SweepError::Range { what: "image rows" })?;
+        let o = &mut out[y * w..(y + 1) * w];
+        let m = &mask[y * w..(y + 1) * w];
+        for ((o, &v), &m) in o.iter_mut().zip(row).zip(m) {
+            *o = if m != 0 {
+                (f32::from(v) - stats.mean) * inv
+            } else {
+                0.0
+            };
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn zero_mean_unit_std_over_mask() {
+        let data: [u8; 8] = [10, 20, 30, 40, 200, 200, 200, 200];
+        let mask = [1u8, 1, 1, 1, 0, 0, 0, 0];
+        let img = ImageView::packed(&data, 4, 2).unwrap();
+        let st = image_stats(&img, &mask).unwrap();
+        assert!((st.mean - 25.0).abs() < 1e-5);
+        assert!((st.std - 125f32.sqrt()).abs() < 1e-4);
+        let mut out = [9f32; 8];
+        normalize_image(&img, &mask, &st, &mut out).unwrap();
+        let m: f32 = out[..4].iter().sum::<f32>() / 4.0;
+        let v: f32 = out[..4].iter().map(|x| (x - m) * (x - m)).sum::<f32>() / 4.0;
+        assert!(m.abs() < 1e-6 && (v - 1.0).abs() < 1e-5);
+        assert!(out[4..].iter().all(|&x| x == 0.0));
+    }
+
+    #[test]
+    fn constant_image_and_bad_sizes() {
+        let data = [7u8; 6];
+        let img = ImageView::packed(&data, 3, 2).unwrap();
+        let st = image_stats(&img, &[1; 6]).unwrap();
+        assert_eq!(st.std, MIN_STD);
+        assert!(image_stats(&img, &[1; 5]).is_err());
+        let mut out = [0f32; 5];
+        assert!(normalize_image(&img, &[1; 6], &st, &mut out).is_err());
+    }
+}

@@ -6,3 +6,11 @@
 //! duplicate and skew detection, and device health.
 
 pub mod v4l2;
+
+mod log;
+
+pub mod frame_set;
+pub mod sync;
+
+pub use frame_set::{Frame, FrameMeta, FrameSet, Timestamped};
+pub use sync::{FrameSync, SyncConfig, SyncMode, SyncStats};

@@ -14,3 +14,5 @@ pub mod sync;
 
 pub use frame_set::{Frame, FrameMeta, FrameSet, Timestamped};
 pub use sync::{FrameSync, SyncConfig, SyncMode, SyncStats};
+pub mod trigger;
+pub use trigger::{ControlTrigger, FreeRunning, GpioTrigger, Trigger, TriggerRate};

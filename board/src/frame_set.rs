@@ -72,7 +72,12 @@ impl Frame {
     }
 
     /// A frame owning a packed `width × height` grey buffer.
-    pub fn owned(meta: FrameMeta, grey: Vec<u8>, width: usize, height: usize) -> Result<Self, ImageError> {
+    pub fn owned(
+        meta: FrameMeta,
+        grey: Vec<u8>,
+        width: usize,
+        height: usize,
+    ) -> Result<Self, ImageError> {
         ImageView::packed(&grey, width, height)?;
         Ok(Self {
             meta,
@@ -161,7 +166,11 @@ impl<F: Timestamped> FrameSet<F> {
 
     /// The earliest timestamp of the set, nanoseconds of `CLOCK_MONOTONIC`.
     pub fn timestamp_ns(&self) -> u64 {
-        self.frames.iter().map(|f| f.meta().timestamp_ns).min().unwrap_or(0)
+        self.frames
+            .iter()
+            .map(|f| f.meta().timestamp_ns)
+            .min()
+            .unwrap_or(0)
     }
 
     /// The frames, consuming the set.

@@ -330,7 +330,14 @@ impl<F: Timestamped> FrameSync<F> {
         }
     }
 
-    fn place(&mut self, key: u64, trigger: Option<u64>, ts: u64, cam: usize, frame: F) -> PushOutcome {
+    fn place(
+        &mut self,
+        key: u64,
+        trigger: Option<u64>,
+        ts: u64,
+        cam: usize,
+        frame: F,
+    ) -> PushOutcome {
         let cameras = self.config.cameras;
         let set = self.open.entry(key).or_insert_with(|| OpenSet {
             trigger,
@@ -367,7 +374,10 @@ impl<F: Timestamped> FrameSync<F> {
     }
 
     fn last_emitted_key(&self) -> u64 {
-        self.ready.back().map(|s| s.key).unwrap_or(self.next_index.saturating_sub(1))
+        self.ready
+            .back()
+            .map(|s| s.key)
+            .unwrap_or(self.next_index.saturating_sub(1))
     }
 
     fn emit(&mut self, key: u64) {
@@ -466,7 +476,10 @@ mod tests {
         }
         assert!(s.pop().is_none());
         let st = s.stats();
-        assert_eq!((st.sets_complete, st.sets_incomplete, st.duplicates), (5, 0, 0));
+        assert_eq!(
+            (st.sets_complete, st.sets_incomplete, st.duplicates),
+            (5, 0, 0)
+        );
     }
 
     #[test]
@@ -479,10 +492,12 @@ mod tests {
                 s.push(f(1, k, 50 * k + 1)).unwrap();
             }
         }
-        let keys: Vec<u64> = std::iter::from_fn(|| s.pop()).map(|x| {
-            assert_consistent(&x, 2);
-            x.key()
-        }).collect();
+        let keys: Vec<u64> = std::iter::from_fn(|| s.pop())
+            .map(|x| {
+                assert_consistent(&x, 2);
+                x.key()
+            })
+            .collect();
         assert_eq!(keys, [0, 1, 3, 4, 5]);
         assert_eq!(s.stats().sets_incomplete, 1);
         assert_eq!(s.stats().missed, vec![0, 1]);
@@ -496,11 +511,11 @@ mod tests {
         let mut s = trig(3);
         let mut pending: Vec<Vec<FrameMeta>> = vec![Vec::new(); 3];
         for k in 0..40u64 {
-            for cam in 0..3 {
+            for (cam, q) in pending.iter_mut().enumerate() {
                 if cam == 2 && k % 5 == 3 {
                     continue;
                 }
-                pending[cam].push(f(cam, k, 50 * k + 3 * cam as u64));
+                q.push(f(cam, k, 50 * k + 3 * cam as u64));
             }
             // camera 1 delivers in bursts.
             for (cam, q) in pending.iter_mut().enumerate() {
@@ -520,7 +535,10 @@ mod tests {
         let st = s.stats();
         assert_eq!(st.missed[2], 8);
         assert_eq!(n as u64 + st.overflow_dropped, st.sets_complete);
-        assert_eq!(st.sets_complete + st.sets_incomplete + s.open_sets() as u64, 40);
+        assert_eq!(
+            st.sets_complete + st.sets_incomplete + s.open_sets() as u64,
+            40
+        );
     }
 
     #[test]
@@ -534,7 +552,11 @@ mod tests {
         assert_eq!(s.push(f(0, 2, 5)).unwrap(), PushOutcome::NonMonotonic);
         let st = s.stats();
         assert_eq!((st.duplicates, st.late, st.non_monotonic), (2, 1, 1));
-        assert_eq!(s.pop().unwrap().frames()[0].timestamp_ns, 0, "first frame kept");
+        assert_eq!(
+            s.pop().unwrap().frames()[0].timestamp_ns,
+            0,
+            "first frame kept"
+        );
     }
 
     #[test]
@@ -622,7 +644,10 @@ mod tests {
             assert_eq!(set.key(), i as u64);
             assert_eq!(set.skew_ns(), 7 * MS);
             let t0 = set.frames()[0].timestamp_ns;
-            assert!(set.frames().iter().all(|f| f.timestamp_ns.abs_diff(t0) <= 10 * MS));
+            assert!(set
+                .frames()
+                .iter()
+                .all(|f| f.timestamp_ns.abs_diff(t0) <= 10 * MS));
         }
         assert_eq!(s.stats().sets_incomplete, 1);
     }
@@ -632,7 +657,10 @@ mod tests {
         let mut s = FrameSync::new(SyncConfig::by_timestamp(2, 20.0));
         s.push(ts(0, 100)).unwrap();
         assert_eq!(s.push(ts(0, 105)).unwrap(), PushOutcome::Duplicate);
-        assert!(matches!(s.push(ts(1, 103)).unwrap(), PushOutcome::Completed(0)));
+        assert!(matches!(
+            s.push(ts(1, 103)).unwrap(),
+            PushOutcome::Completed(0)
+        ));
         assert_eq!(s.push(ts(1, 104)).unwrap(), PushOutcome::Late);
     }
 }

@@ -52,7 +52,11 @@ impl ControlTrigger {
         let Some(c) = &self.controls[cam] else {
             return Err(V4l2Error::NoSuchControl(self.name.clone()));
         };
-        let v = if c.kind == ControlKind::Button { 1 } else { self.value };
+        let v = if c.kind == ControlKind::Button {
+            1
+        } else {
+            self.value
+        };
         targets.write_control(cam, c, v)
     }
 }
@@ -171,7 +175,10 @@ mod tests {
             broken: None,
         };
         let mut t = ControlTrigger::new("Nope", TriggerRate::new(10.0).unwrap());
-        assert!(matches!(t.fire(&mut cams), Err(TriggerError::Control { .. })));
+        assert!(matches!(
+            t.fire(&mut cams),
+            Err(TriggerError::Control { .. })
+        ));
         assert_eq!(t.fired(), 0);
     }
 }

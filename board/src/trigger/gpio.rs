@@ -126,7 +126,8 @@ mod tests {
             PinTx::set(State::Low),
         ]);
         let delay = CheckedDelay::new(&[DelayTx::delay_ns(100_000), DelayTx::delay_ns(100_000)]);
-        let mut t = GpioTrigger::new(pin, delay, TriggerRate::new(20.0).unwrap(), 100_000, true).unwrap();
+        let mut t =
+            GpioTrigger::new(pin, delay, TriggerRate::new(20.0).unwrap(), 100_000, true).unwrap();
         assert_eq!(t.pulse().unwrap(), 0);
         assert_eq!(t.pulse().unwrap(), 1);
         let (mut pin, mut delay) = t.release();
@@ -136,9 +137,14 @@ mod tests {
 
     #[test]
     fn active_low_polarity_inverts_the_levels() {
-        let pin = PinMock::new(&[PinTx::set(State::High), PinTx::set(State::Low), PinTx::set(State::High)]);
+        let pin = PinMock::new(&[
+            PinTx::set(State::High),
+            PinTx::set(State::Low),
+            PinTx::set(State::High),
+        ]);
         let delay = CheckedDelay::new(&[DelayTx::delay_ns(2_000)]);
-        let mut t = GpioTrigger::new(pin, delay, TriggerRate::new(10.0).unwrap(), 2_000, false).unwrap();
+        let mut t =
+            GpioTrigger::new(pin, delay, TriggerRate::new(10.0).unwrap(), 2_000, false).unwrap();
         t.pulse().unwrap();
         let (mut pin, mut delay) = t.release();
         pin.done();
@@ -161,7 +167,8 @@ mod tests {
             DelayTx::delay_ns(1_000_000),
             DelayTx::delay_ns(49_000_000),
         ]);
-        let mut t = GpioTrigger::new(pin, delay, TriggerRate::new(20.0).unwrap(), 1_000_000, true).unwrap();
+        let mut t =
+            GpioTrigger::new(pin, delay, TriggerRate::new(20.0).unwrap(), 1_000_000, true).unwrap();
         t.pulse_train(2).unwrap();
         let (mut pin, mut delay) = t.release();
         pin.done();
@@ -217,15 +224,24 @@ mod tests {
     fn pulse_timing_on_a_virtual_clock() {
         // 20 Hz, 100 µs pulses: rising edges 50 ms apart, 100 µs high.
         let bench = Bench::default();
-        let mut t = GpioTrigger::new(bench.clone(), bench.clone(), TriggerRate::new(20.0).unwrap(), 100_000, true)
-            .unwrap();
+        let mut t = GpioTrigger::new(
+            bench.clone(),
+            bench.clone(),
+            TriggerRate::new(20.0).unwrap(),
+            100_000,
+            true,
+        )
+        .unwrap();
         t.pulse_train(20).unwrap();
         let edges = bench.edges.borrow();
         assert_eq!(edges[0], (0, false), "rests low");
-        let pulses: Vec<(u64, u64)> = edges[1..].chunks(2).map(|e| {
-            assert!(e[0].1 && !e[1].1, "high then low");
-            (e[0].0, e[1].0)
-        }).collect();
+        let pulses: Vec<(u64, u64)> = edges[1..]
+            .chunks(2)
+            .map(|e| {
+                assert!(e[0].1 && !e[1].1, "high then low");
+                (e[0].0, e[1].0)
+            })
+            .collect();
         assert_eq!(pulses.len(), 20);
         for (i, (rise, fall)) in pulses.iter().enumerate() {
             assert_eq!(*rise, i as u64 * 50_000_000, "rising edge {i}");

@@ -84,7 +84,12 @@ pub trait ControlTarget {
     /// Looks up control `name` on camera `camera`.
     fn find_control(&mut self, camera: usize, name: &str) -> Result<ControlInfo, V4l2Error>;
     /// Writes `value` to control `control` of camera `camera`.
-    fn write_control(&mut self, camera: usize, control: &ControlInfo, value: i64) -> Result<(), V4l2Error>;
+    fn write_control(
+        &mut self,
+        camera: usize,
+        control: &ControlInfo,
+        value: i64,
+    ) -> Result<(), V4l2Error>;
 }
 
 /// A [`ControlTarget`] with no cameras (for triggers that need none).

@@ -264,10 +264,8 @@ impl Device {
     /// `other` (`dup2`): the node is closed under its user, as when a
     /// device is yanked. For fault-injection tests.
     pub fn clobber_fd_with(&mut self, other: BorrowedFd<'_>) -> Result<(), V4l2Error> {
-        nix::unistd::dup2(other, &mut self.fd).map_err(|errno| V4l2Error::Ioctl {
-            op: "dup2",
-            errno,
-        })
+        nix::unistd::dup2(other, &mut self.fd)
+            .map_err(|errno| V4l2Error::Ioctl { op: "dup2", errno })
     }
 
     /// The pixel formats the node offers (`VIDIOC_ENUM_FMT`).
@@ -305,7 +303,12 @@ impl Device {
     /// Asks for `width × height` pixels in `fourcc`, progressive
     /// (`VIDIOC_S_FMT`); returns what the driver chose, which may differ in
     /// size. A different FourCC is an error.
-    pub fn set_format(&mut self, width: u32, height: u32, fourcc: u32) -> Result<PixFormat, V4l2Error> {
+    pub fn set_format(
+        &mut self,
+        width: u32,
+        height: u32,
+        fourcc: u32,
+    ) -> Result<PixFormat, V4l2Error> {
         let mut f = Format::new(self.buf_type);
         f.fmt.pix = PixFormat {
             width,
@@ -340,7 +343,11 @@ impl Device {
     /// (`VIDIOC_S_PARM`); returns the frame interval (seconds, as a fraction)
     /// the driver chose, or `None` when the node's rate is not settable (e.g.
     /// an HDMI input, whose rate follows its timings).
-    pub fn set_frame_rate(&mut self, fps_num: u32, fps_den: u32) -> Result<Option<abi::Fract>, V4l2Error> {
+    pub fn set_frame_rate(
+        &mut self,
+        fps_num: u32,
+        fps_den: u32,
+    ) -> Result<Option<abi::Fract>, V4l2Error> {
         if self.frame_interval()?.is_none() {
             return Ok(None);
         }
@@ -428,9 +435,17 @@ impl Device {
                 index,
                 pad: 0,
                 reserved: [0; 2],
-                timings: abi::DvTimings { type_: 0, bt: [0; 128] },
+                timings: abi::DvTimings {
+                    type_: 0,
+                    bt: [0; 128],
+                },
             };
-            match xioctl("ENUM_DV_TIMINGS", self.raw(), &mut e, vidioc_enum_dv_timings) {
+            match xioctl(
+                "ENUM_DV_TIMINGS",
+                self.raw(),
+                &mut e,
+                vidioc_enum_dv_timings,
+            ) {
                 Ok(()) => out.push(e.timings),
                 Err(V4l2Error::Ioctl {
                     errno: Errno::EINVAL | Errno::ENODATA | Errno::ENOTTY,
@@ -482,7 +497,10 @@ impl Device {
                 )
             }
             .map_err(|errno| V4l2Error::Ioctl { op: "mmap", errno })?;
-            self.buffers.push(Arc::new(Mapping { ptr, len: len.get() }));
+            self.buffers.push(Arc::new(Mapping {
+                ptr,
+                len: len.get(),
+            }));
             self.state.push(BufState::User);
         }
         Ok(self.buffers.len())
@@ -549,7 +567,12 @@ impl Device {
                 Ok(_) => break,
                 Err(Errno::EINTR) => continue,
                 Err(Errno::ENODEV) => return Err(V4l2Error::Disconnected),
-                Err(errno) => return Err(V4l2Error::Ioctl { op: "STREAMON", errno }),
+                Err(errno) => {
+                    return Err(V4l2Error::Ioctl {
+                        op: "STREAMON",
+                        errno,
+                    })
+                }
             }
         }
         self.streaming = true;
@@ -570,7 +593,10 @@ impl Device {
         match r {
             Ok(_) => Ok(()),
             Err(Errno::ENODEV) => Err(V4l2Error::Disconnected),
-            Err(errno) => Err(V4l2Error::Ioctl { op: "STREAMOFF", errno }),
+            Err(errno) => Err(V4l2Error::Ioctl {
+                op: "STREAMOFF",
+                errno,
+            }),
         }
     }
 
@@ -623,7 +649,8 @@ impl Device {
         }
         self.state[i] = BufState::User;
         let ts = b.timestamp;
-        let timestamp_ns = (ts.tv_sec.max(0) as u64) * 1_000_000_000 + (ts.tv_usec.max(0) as u64) * 1000;
+        let timestamp_ns =
+            (ts.tv_sec.max(0) as u64) * 1_000_000_000 + (ts.tv_usec.max(0) as u64) * 1000;
         Ok(Some(Dequeued {
             index: b.index,
             bytes_used: b.bytesused as usize,
@@ -658,7 +685,10 @@ impl Device {
 
     /// An index of a buffer the application holds and may fill (output).
     pub fn free_buffer(&self) -> Option<u32> {
-        self.state.iter().position(|s| *s == BufState::User).map(|i| i as u32)
+        self.state
+            .iter()
+            .position(|s| *s == BufState::User)
+            .map(|i| i as u32)
     }
 
     /// Lends a dequeued capture buffer out without copying.

@@ -105,7 +105,11 @@ pub fn to_grey(
     if stride < row {
         return Err(ConvertError::StrideTooSmall { stride, row });
     }
-    let needed = if height == 0 { 0 } else { stride * (height - 1) + row };
+    let needed = if height == 0 {
+        0
+    } else {
+        stride * (height - 1) + row
+    };
     if src.len() < needed {
         return Err(ConvertError::SourceTooSmall {
             needed,
@@ -157,7 +161,11 @@ pub fn from_grey(
     if stride < row {
         return Err(ConvertError::StrideTooSmall { stride, row });
     }
-    let needed = if height == 0 { 0 } else { stride * (height - 1) + row };
+    let needed = if height == 0 {
+        0
+    } else {
+        stride * (height - 1) + row
+    };
     if dst.len() < needed {
         return Err(ConvertError::SourceTooSmall {
             needed,

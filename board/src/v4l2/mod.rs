@@ -74,7 +74,12 @@ impl V4l2Error {
             Self::Disconnected | Self::PollError(_) | Self::Timeout(_) | Self::Open { .. } => true,
             Self::Ioctl { errno, .. } => matches!(
                 errno,
-                Errno::ENOTTY | Errno::EBADF | Errno::EIO | Errno::ENODEV | Errno::EPIPE | Errno::EINVAL
+                Errno::ENOTTY
+                    | Errno::EBADF
+                    | Errno::EIO
+                    | Errno::ENODEV
+                    | Errno::EPIPE
+                    | Errno::EINVAL
             ),
             _ => false,
         }

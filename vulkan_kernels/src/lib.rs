@@ -1,10 +1,36 @@
 //! # omnislam-vulkan
 //!
-//! Will own omnislam's GPU side: Vulkan instance, device and queue selection,
-//! buffers, compute pipelines, and the spherical-sweep kernels (warp, matching
-//! cost, aggregation, soft-argmin regression) with their host-side API. Each
-//! kernel has a CPU twin in `omnislam_core` and a parity test that holds the
-//! two together on Mesa's lavapipe.
+//! omnislam's GPU side on raw Vulkan through `ash`: instance, device and
+//! queue selection ([`Context`], environment variable
+//! [`context::DEVICE_ENV`]), buffers, compute kernels, and the
+//! spherical-sweep pipeline ([`GpuSweep`]: lookup tables, normalisation,
+//! warp, matching cost, window filter, 8-path SGM, soft-argmin regression).
 //!
-//! Nothing is implemented yet: the kernels arrive with the spherical-sweep
-//! depth issue.
+//! Every kernel is a GLSL compute shader in `shaders/` (compiled by `glslc`
+//! in `build.rs`, validated by `spirv-val`) and has a CPU twin in
+//! `omnislam_core::sweep` with the same buffer layout; the parity tests in
+//! `host_sim/tests/depth_parity.rs` hold the two together on lavapipe.
+//!
+//! Ownership: one owner type per Vulkan object ([`context::Instance`],
+//! [`context::Device`], [`buffer::Buffer`] + [`buffer::Memory`],
+//! [`kernel::ShaderModule`], [`kernel::DescriptorSetLayout`],
+//! [`kernel::PipelineLayout`], [`kernel::Pipeline`],
+//! [`commands::CommandPool`], [`commands::Fence`],
+//! [`commands::DescriptorPool`]), each destroying its object on `Drop`;
+//! children keep the device alive through an `Arc`. No global state.
+//!
+//! Without a Vulkan loader, driver or device, [`Context::new`] returns
+//! [`VkError::NoVulkan`] with an installation hint.
+#![allow(non_snake_case)]
+
+pub mod buffer;
+pub mod commands;
+pub mod context;
+mod error;
+pub mod kernel;
+pub mod shaders;
+pub mod sweep;
+
+pub use context::Context;
+pub use error::VkError;
+pub use sweep::{GpuStageTimes, GpuSweep};

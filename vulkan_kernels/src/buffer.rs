@@ -1,0 +1,188 @@
+//! Storage buffers: one owner for the `VkDeviceMemory`, one for the
+//! `VkBuffer`, both released on drop.
+//!
+//! Buffers are host-visible and coherent, mapped for their whole life, so
+//! uploads and read-backs are plain copies (on lavapipe all memory is host
+//! memory anyway). Contents are `f32`/`u32` words.
+
+use crate::context::Device;
+use crate::error::{call, VkError};
+use ash::vk;
+use std::sync::Arc;
+
+/// Owner of one `VkDeviceMemory` allocation, mapped.
+pub struct Memory {
+    device: Arc<Device>,
+    raw: vk::DeviceMemory,
+    ptr: *mut u8,
+    size: usize,
+}
+
+impl Drop for Memory {
+    fn drop(&mut self) {
+        // SAFETY: the memory belongs to `device`; the buffer bound to it is gone.
+        unsafe {
+            self.device.raw().unmap_memory(self.raw);
+            self.device.raw().free_memory(self.raw, None);
+        }
+    }
+}
+
+/// A storage buffer of `len` 4-byte words with its own memory.
+pub struct Buffer {
+    device: Arc<Device>,
+    raw: vk::Buffer,
+    memory: Memory,
+    words: usize,
+}
+
+// SAFETY: the mapped pointer is only dereferenced through `&self`/`&mut self`
+// methods; Vulkan handles may be used from any thread with external sync.
+unsafe impl Send for Buffer {}
+
+impl Drop for Buffer {
+    fn drop(&mut self) {
+        // SAFETY: the buffer belongs to `device` and no command uses it anymore
+        // (every submission is waited for).
+        unsafe { self.device.raw().destroy_buffer(self.raw, None) };
+    }
+}
+
+impl Buffer {
+    /// A buffer of `words` 4-byte words (at least one).
+    pub fn new(device: &Arc<Device>, words: usize) -> Result<Self, VkError> {
+        let bytes = (words.max(1) * 4) as u64;
+        let range = u64::from(device.limits().max_storage_buffer_range);
+        if bytes > range {
+            return Err(VkError::Unsupported(format!(
+                "a buffer of {bytes} bytes exceeds maxStorageBufferRange ({range})"
+            )));
+        }
+        let info = vk::BufferCreateInfo::default()
+            .size(bytes)
+            .usage(
+                vk::BufferUsageFlags::STORAGE_BUFFER
+                    | vk::BufferUsageFlags::TRANSFER_DST
+                    | vk::BufferUsageFlags::TRANSFER_SRC,
+            )
+            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        let d = device.raw();
+        // SAFETY: valid create info.
+        let raw = call("vkCreateBuffer", unsafe { d.create_buffer(&info, None) })?;
+        // SAFETY: `raw` was just created on `d`.
+        let req = unsafe { d.get_buffer_memory_requirements(raw) };
+        let want = vk::MemoryPropertyFlags::HOST_VISIBLE | vk::MemoryPropertyFlags::HOST_COHERENT;
+        let props = device.memory_properties();
+        let Some(type_index) = (0..props.memory_type_count).find(|&i| {
+            req.memory_type_bits & (1 << i) != 0
+                && props.memory_types[i as usize].property_flags.contains(want)
+        }) else {
+            // SAFETY: `raw` is unused.
+            unsafe { d.destroy_buffer(raw, None) };
+            return Err(VkError::Unsupported("no host-visible coherent memory".into()));
+        };
+        let alloc = vk::MemoryAllocateInfo::default()
+            .allocation_size(req.size)
+            .memory_type_index(type_index);
+        // SAFETY: valid allocation info.
+        let mem = match unsafe { d.allocate_memory(&alloc, None) } {
+            Ok(m) => m,
+            Err(result) => {
+                // SAFETY: `raw` is unused.
+                unsafe { d.destroy_buffer(raw, None) };
+                return Err(VkError::Call {
+                    what: "vkAllocateMemory",
+                    result,
+                });
+            }
+        };
+        // SAFETY: memory of a compatible type, freshly allocated, mapped once.
+        let mapped = unsafe {
+            d.bind_buffer_memory(raw, mem, 0)
+                .and_then(|_| d.map_memory(mem, 0, vk::WHOLE_SIZE, vk::MemoryMapFlags::empty()))
+        };
+        let ptr = match mapped {
+            Ok(p) => p.cast::<u8>(),
+            Err(result) => {
+                // SAFETY: both handles are unused.
+                unsafe {
+                    d.destroy_buffer(raw, None);
+                    d.free_memory(mem, None);
+                }
+                return Err(VkError::Call {
+                    what: "vkMapMemory",
+                    result,
+                });
+            }
+        };
+        Ok(Self {
+            device: device.clone(),
+            raw,
+            memory: Memory {
+                device: device.clone(),
+                raw: mem,
+                ptr,
+                size: req.size as usize,
+            },
+            words: words.max(1),
+        })
+    }
+
+    /// The Vulkan handle.
+    pub fn raw(&self) -> vk::Buffer {
+        self.raw
+    }
+
+    /// Length in 4-byte words.
+    pub fn words(&self) -> usize {
+        self.words
+    }
+
+    /// The mapped contents as words (only while no submission runs).
+    fn slice(&self) -> &[u32] {
+        debug_assert!(self.memory.size >= self.words * 4);
+        // SAFETY: the mapping covers `words·4` bytes, 4-aligned (Vulkan maps
+        // at ≥ minMemoryMapAlignment), and lives as long as `self`.
+        unsafe { std::slice::from_raw_parts(self.memory.ptr.cast::<u32>(), self.words) }
+    }
+
+    fn slice_mut(&mut self) -> &mut [u32] {
+        // SAFETY: as in `slice`, and `&mut self` makes the access exclusive.
+        unsafe { std::slice::from_raw_parts_mut(self.memory.ptr.cast::<u32>(), self.words) }
+    }
+
+    /// Copies `data` into the buffer from word `offset`.
+    pub fn write_f32(&mut self, offset: usize, data: &[f32]) -> Result<(), VkError> {
+        let dst = self
+            .slice_mut()
+            .get_mut(offset..offset + data.len())
+            .ok_or_else(|| VkError::BadInput("write past the end of a buffer".into()))?;
+        for (d, s) in dst.iter_mut().zip(data) {
+            *d = s.to_bits();
+        }
+        Ok(())
+    }
+
+    /// Copies bytes into the buffer (packed four per word, little-endian), from word 0.
+    pub fn write_bytes(&mut self, data: &[u8]) -> Result<(), VkError> {
+        if data.len() > self.words * 4 {
+            return Err(VkError::BadInput("bytes past the end of a buffer".into()));
+        }
+        let dst = self.slice_mut();
+        for (w, chunk) in dst.iter_mut().zip(data.chunks(4)) {
+            let mut b = [0u8; 4];
+            b[..chunk.len()].copy_from_slice(chunk);
+            *w = u32::from_le_bytes(b);
+        }
+        Ok(())
+    }
+
+    /// Reads `len` floats from word `offset`.
+    pub fn read_f32(&self, offset: usize, len: usize) -> Result<Vec<f32>, VkError> {
+        let src = self
+            .slice()
+            .get(offset..offset + len)
+            .ok_or_else(|| VkError::BadInput("read past the end of a buffer".into()))?;
+        Ok(src.iter().map(|&w| f32::from_bits(w)).collect())
+    }
+}

@@ -1,0 +1,27 @@
+//! The SPIR-V of every kernel, compiled from `shaders/*.comp` by `build.rs`
+//! (glslc, validated by spirv-val).
+
+macro_rules! spirv {
+    ($name:literal) => {
+        include_bytes!(concat!(env!("OUT_DIR"), "/", $name, ".spv"))
+    };
+}
+
+/// Lookup table of an OCam camera.
+pub const LOOKUP_OCAM: &[u8] = spirv!("lookup_ocam");
+/// Masked mean and standard deviation of an image.
+pub const IMAGE_STATS: &[u8] = spirv!("image_stats");
+/// Per-camera normalisation.
+pub const NORMALIZE: &[u8] = spirv!("normalize");
+/// Bilinear warp through a lookup table.
+pub const WARP: &[u8] = spirv!("warp");
+/// Pointwise pair cost.
+pub const PAIR_COST: &[u8] = spirv!("pair_cost");
+/// Horizontal (wrapping) box mean.
+pub const BOX_X: &[u8] = spirv!("box_x");
+/// Vertical box mean.
+pub const BOX_Y: &[u8] = spirv!("box_y");
+/// One SGM path.
+pub const SGM_PATH: &[u8] = spirv!("sgm_path");
+/// Soft-argmin regression.
+pub const REGRESS: &[u8] = spirv!("regress");

@@ -100,6 +100,11 @@ impl Frame {
             .unwrap_or_else(|_| ImageView::packed(&[0], 1, 1).unwrap_or_else(|_| unreachable!()))
     }
 
+    /// Where and when the frame was taken.
+    pub fn meta(&self) -> &FrameMeta {
+        &self.meta
+    }
+
     /// True when the pixels are the driver's buffer (no copy was made).
     pub fn is_zero_copy(&self) -> bool {
         matches!(self.pixels, Pixels::Mapped(_))

@@ -52,6 +52,8 @@ impl core::fmt::Display for CameraError {
     }
 }
 
+impl core::error::Error for CameraError {}
+
 /// Checks that every value of `values` is finite.
 pub(crate) fn check_finite(field: &'static str, values: &[f64]) -> Result<(), CameraError> {
     if values.iter().all(|v| v.is_finite()) {

@@ -27,6 +27,8 @@ impl core::fmt::Display for RigError {
     }
 }
 
+impl core::error::Error for RigError {}
+
 /// `N` cameras rigidly mounted together. Camera `k` has the model
 /// `cameras[k]` and the pose `T_rig_cam[k]` (cam→rig: `p_rig = T_rig_cam·p_cam`).
 /// The rig frame has y down, like the cameras.

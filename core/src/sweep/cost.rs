@@ -144,7 +144,11 @@ pub fn box_filter_y(
     }
     let slice = width * height;
     check_len("box filter output", out.len(), input.len())?;
-    check_len("box filter slices", input.len(), input.len() / slice * slice)?;
+    check_len(
+        "box filter slices",
+        input.len(),
+        input.len() / slice * slice,
+    )?;
     for (s, o) in input.chunks_exact(slice).zip(out.chunks_exact_mut(slice)) {
         for y in 0..height {
             let y0 = y.saturating_sub(radius);

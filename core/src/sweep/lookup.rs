@@ -122,7 +122,8 @@ mod tests {
 
     #[test]
     fn infinity_ignores_translation() {
-        let pose = Se3::from_axis_angle_translation(&Vector3::zeros(), &Vector3::new(5.0, 1.0, 0.0));
+        let pose =
+            Se3::from_axis_angle_translation(&Vector3::zeros(), &Vector3::new(5.0, 1.0, 0.0));
         let grid = EquirectGrid::new(32, 8, core::f64::consts::FRAC_PI_4);
         let hyps = InverseDepthHypotheses::from_min_depth(4, 0.5);
         let mut table = [0f32; 2 * 32 * 8];

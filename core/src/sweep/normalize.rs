@@ -49,7 +49,9 @@ pub fn image_stats(image: &ImageView<'_>, mask: &[u8]) -> Result<ImageStats, Swe
     check_len("mask", mask.len(), w * h)?;
     let (mut s, mut s2, mut n) = (0f64, 0f64, 0usize);
     for y in 0..h {
-        let row = image.row(y).ok_or(SweepError::Range { what: "image rows" })?;
+        let row = image
+            .row(y)
+            .ok_or(SweepError::Range { what: "image rows" })?;
         for (&v, &m) in row.iter().zip(&mask[y * w..(y + 1) * w]) {
             if m != 0 {
                 let v = f64::from(v);
@@ -87,11 +89,15 @@ pub fn normalize_image(
     check_len("mask", mask.len(), w * h)?;
     check_len("normalised image", out.len(), w * h)?;
     if !(stats.std > 0.0 && stats.mean.is_finite() && stats.std.is_finite()) {
-        return Err(SweepError::BadParameter { what: "image stats" });
+        return Err(SweepError::BadParameter {
+            what: "image stats",
+        });
     }
     let inv = 1.0 / stats.std;
     for y in 0..h {
-        let row = image.row(y).ok_or(SweepError::Range { what: "image rows" })?;
+        let row = image
+            .row(y)
+            .ok_or(SweepError::Range { what: "image rows" })?;
         let o = &mut out[y * w..(y + 1) * w];
         let m = &mask[y * w..(y + 1) * w];
         for ((o, &v), &m) in o.iter_mut().zip(row).zip(m) {

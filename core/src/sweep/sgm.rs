@@ -289,8 +289,16 @@ mod tests {
                 p2: 0.0,
                 warmup: 12,
             };
-            aggregate_path(&ones, &dims, &flat, path, 0..path.lines(&dims), &mut scratch, &mut acc)
-                .unwrap();
+            aggregate_path(
+                &ones,
+                &dims,
+                &flat,
+                path,
+                0..path.lines(&dims),
+                &mut scratch,
+                &mut acc,
+            )
+            .unwrap();
             assert!(acc.iter().all(|&a| (a - 1.0).abs() < 1e-6), "{path:?}");
 
             // Value at the end of a vertical/diagonal line against the naive recursion.

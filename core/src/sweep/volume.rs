@@ -109,6 +109,8 @@ impl core::fmt::Display for SweepError {
     }
 }
 
+impl core::error::Error for SweepError {}
+
 /// `Err(BufferSize)` unless `got == needed`.
 pub(crate) fn check_len(what: &'static str, got: usize, needed: usize) -> Result<(), SweepError> {
     if got != needed {

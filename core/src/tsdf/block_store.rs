@@ -20,6 +20,17 @@ pub struct BlockStore<'a, const S: usize> {
     blocks: &'a mut [Block<S>],
     table: &'a mut [u32],
     len: usize,
+    stamp: u16,
+}
+
+/// What a [`BlockStore`] keeps besides its two slices: enough to
+/// [`BlockStore::resume`] it over the same slices later.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct StoreState {
+    /// Number of blocks in use.
+    pub len: usize,
+    /// Frame stamp of the last integration (see [`Voxel::stamp`]).
+    pub stamp: u16,
 }
 
 impl<'a, const S: usize> BlockStore<'a, S> {
@@ -38,7 +49,59 @@ impl<'a, const S: usize> BlockStore<'a, S> {
             blocks,
             table,
             len: 0,
+            stamp: 0,
         })
+    }
+
+    /// Re-opens a store over the slices of an earlier one that was left in
+    /// `state` (from [`BlockStore::state`]), keeping its blocks. The hash
+    /// table is checked (every entry empty or a position below `state.len`,
+    /// exactly `state.len` entries): [`TsdfError::BadHashTable`] otherwise.
+    pub fn resume(
+        blocks: &'a mut [Block<S>],
+        table: &'a mut [u32],
+        state: StoreState,
+    ) -> Result<Self, TsdfError> {
+        if !table.len().is_power_of_two() || table.len() <= blocks.len() || state.len > blocks.len()
+        {
+            return Err(TsdfError::BadHashTable);
+        }
+        let mut used = 0usize;
+        for &e in table.iter() {
+            if e != EMPTY_SLOT {
+                if e as usize >= state.len {
+                    return Err(TsdfError::BadHashTable);
+                }
+                used += 1;
+            }
+        }
+        if used != state.len {
+            return Err(TsdfError::BadHashTable);
+        }
+        Ok(Self {
+            blocks,
+            table,
+            len: state.len,
+            stamp: state.stamp,
+        })
+    }
+
+    /// The length and frame stamp, for [`BlockStore::resume`].
+    pub fn state(&self) -> StoreState {
+        StoreState {
+            len: self.len,
+            stamp: self.stamp,
+        }
+    }
+
+    /// Starts a new integration frame: returns the next frame stamp
+    /// (wrapping, never 0).
+    pub fn next_stamp(&mut self) -> u16 {
+        self.stamp = match self.stamp.wrapping_add(1) {
+            0 => 1,
+            n => n,
+        };
+        self.stamp
     }
 
     /// Removes every block.
@@ -175,6 +238,26 @@ mod tests {
         assert_eq!(store.len(), 5);
         // Existing blocks were not touched by the failed insert.
         assert_eq!(store.blocks()[3].index, [100, 0, -100]);
+    }
+
+    #[test]
+    fn resume_keeps_blocks_and_checks_the_table() {
+        let mut blocks = [Block::<8>::EMPTY; 4];
+        let mut table = [0u32; 8];
+        let state = {
+            let mut store = BlockStore::new(&mut blocks, &mut table).unwrap();
+            store.find_or_insert([1, 2, 3]).unwrap();
+            store.find_or_insert([-1, 2, 3]).unwrap();
+            store.next_stamp();
+            store.state()
+        };
+        assert_eq!(state, StoreState { len: 2, stamp: 1 });
+        {
+            let store = BlockStore::resume(&mut blocks, &mut table, state).unwrap();
+            assert_eq!(store.find([-1, 2, 3]), Some(1));
+        }
+        let bad = StoreState { len: 1, stamp: 1 };
+        assert!(BlockStore::resume(&mut blocks, &mut table, bad).is_err());
     }
 
     #[test]

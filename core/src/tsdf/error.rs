@@ -78,3 +78,5 @@ impl core::fmt::Display for TsdfError {
         }
     }
 }
+
+impl core::error::Error for TsdfError {}

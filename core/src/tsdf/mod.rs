@@ -28,7 +28,7 @@ pub mod voxel;
 pub mod weight;
 
 pub use block::{Block, BlockIndex, GlobalVoxelIndex};
-pub use block_store::BlockStore;
+pub use block_store::{BlockStore, StoreState};
 pub use config::{FullPolicy, IntegratorConfig, Weighting};
 pub use error::TsdfError;
 pub use frame::{DepthEncoding, DepthFrame, RayTable};

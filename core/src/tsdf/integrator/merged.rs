@@ -2,8 +2,7 @@
 //! that fall in it, weighted by their number (Voxblox's "merged" integrator).
 
 use super::{
-    check_sizes, for_each_sample, next_stamp, FrameGeometry, IntegrationStats, Integrator,
-    RayCaster, RaySample,
+    check_sizes, for_each_sample, FrameGeometry, IntegrationStats, Integrator, RayCaster, RaySample,
 };
 use crate::math::Se3;
 use crate::tsdf::block_store::BlockStore;
@@ -46,7 +45,6 @@ impl MergeSlot {
 pub struct MergedIntegrator<'m> {
     cfg: IntegratorConfig,
     table: &'m mut [MergeSlot],
-    stamp: u16,
 }
 
 impl<'m> MergedIntegrator<'m> {
@@ -61,11 +59,7 @@ impl<'m> MergedIntegrator<'m> {
             });
         }
         table.fill(MergeSlot::EMPTY);
-        Ok(Self {
-            cfg,
-            table,
-            stamp: 0,
-        })
+        Ok(Self { cfg, table })
     }
 }
 
@@ -82,12 +76,12 @@ impl<const S: usize> Integrator<S> for MergedIntegrator<'_> {
         T_world_rig: &Se3,
     ) -> Result<IntegrationStats, TsdfError> {
         check_sizes(frame, rays)?;
-        self.stamp = next_stamp(self.stamp);
+        let stamp = store.next_stamp();
         let geo = FrameGeometry::new(T_world_rig, frame);
         let cfg = self.cfg;
         let o = geo.origin;
         let inv_v = 1.0 / cfg.voxel_size;
-        let mut caster = RayCaster::new(store, &cfg, self.stamp);
+        let mut caster = RayCaster::new(store, &cfg, stamp);
         let mut stats = IntegrationStats::default();
         let table = &mut *self.table;
         let mask = table.len() - 1;

@@ -327,12 +327,3 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         Ok(())
     }
 }
-
-/// The next frame stamp after `s` (wrapping, skipping 0 = never).
-#[inline]
-pub(crate) fn next_stamp(s: u16) -> u16 {
-    match s.wrapping_add(1) {
-        0 => 1,
-        n => n,
-    }
-}

@@ -1,8 +1,7 @@
 //! The simple strategy: one ray per valid pixel.
 
 use super::{
-    check_sizes, for_each_sample, next_stamp, FrameGeometry, IntegrationStats, Integrator,
-    RayCaster, RaySample,
+    check_sizes, for_each_sample, FrameGeometry, IntegrationStats, Integrator, RayCaster, RaySample,
 };
 use crate::math::Se3;
 use crate::tsdf::block_store::BlockStore;
@@ -15,14 +14,13 @@ use crate::tsdf::frame::{DepthFrame, RayTable};
 #[derive(Clone, Debug)]
 pub struct SimpleIntegrator {
     cfg: IntegratorConfig,
-    stamp: u16,
 }
 
 impl SimpleIntegrator {
     /// A simple integrator with `cfg` (validated).
     pub fn new(cfg: IntegratorConfig) -> Result<Self, TsdfError> {
         cfg.validate()?;
-        Ok(Self { cfg, stamp: 0 })
+        Ok(Self { cfg })
     }
 }
 
@@ -39,10 +37,10 @@ impl<const S: usize> Integrator<S> for SimpleIntegrator {
         T_world_rig: &Se3,
     ) -> Result<IntegrationStats, TsdfError> {
         check_sizes(frame, rays)?;
-        self.stamp = next_stamp(self.stamp);
+        let stamp = store.next_stamp();
         let geo = FrameGeometry::new(T_world_rig, frame);
         let cfg = self.cfg;
-        let mut caster = RayCaster::new(store, &cfg, self.stamp);
+        let mut caster = RayCaster::new(store, &cfg, stamp);
         let mut stats = IntegrationStats::default();
         for_each_sample(&cfg, &geo, frame, rays, &mut stats, |s, st| match s {
             RaySample::Surface { dir, range } => caster.cast(geo.origin, dir, range, false, 1, st),

@@ -7,4 +7,7 @@
 
 pub mod calib;
 pub mod cli;
+pub mod dataset;
+pub mod io;
 pub mod samples;
+pub mod sim;

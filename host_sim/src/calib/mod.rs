@@ -1,1 +1,46 @@
-//! Calibration I/O.
+//! Calibration I/O: the OmniMVS `config.yaml`, OCamCalib `calib_results.txt`
+//! files with a rig pose file, Kalibr `camchain.yaml`, and the built-in
+//! default rig. Every reader produces the same [`RigConfig`].
+//!
+//! Errors are [`CalibError`]s that name the file and the field
+//! (`cameras[2].poly`), never panics.
+
+mod default_rig;
+mod error;
+pub mod kalibr;
+pub mod ocamcalib;
+pub mod omnimvs;
+pub mod quality;
+mod rig_config;
+mod yaml;
+
+pub use default_rig::{default_rig, DEFAULT_MIN_DEPTH};
+pub use error::{CalibError, FieldProblem};
+pub use rig_config::{CameraConfig, RigConfig, RIG_CAMERAS};
+
+use std::path::Path;
+
+/// Reads any supported rig description, chosen by content: a YAML file with
+/// `cameras:` is an OmniMVS config, one with `cam0:` a Kalibr camchain; a
+/// text file is an OCamCalib rig file (see [`ocamcalib`]).
+pub fn read_rig_file(path: &Path) -> Result<RigConfig, CalibError> {
+    let text = std::fs::read_to_string(path).map_err(|source| CalibError::Io {
+        file: path.to_owned(),
+        source,
+    })?;
+    let is_yaml = matches!(
+        path.extension().and_then(|e| e.to_str()),
+        Some("yaml" | "yml")
+    );
+    if !is_yaml {
+        return ocamcalib::parse_rig_file(&text, path);
+    }
+    let doc = yaml::Document::parse(&text, path)?;
+    if doc.root().has("cameras") {
+        omnimvs::from_document(&doc)
+    } else if doc.root().has("cam0") {
+        kalibr::from_document(&doc)
+    } else {
+        Err(CalibError::field(path, "cameras", FieldProblem::Missing))
+    }
+}

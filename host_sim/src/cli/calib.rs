@@ -1,0 +1,220 @@
+//! `omnislam calib`: rig summary, projection and unprojection.
+
+use crate::calib::{self, quality, RigConfig};
+use anyhow::{bail, Context};
+use clap::{Args, Subcommand, ValueEnum};
+use omnislam_core::camera::{CameraModel, Rig};
+use omnislam_core::math::{Vector2, Vector3};
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+
+/// Arguments of `omnislam calib`.
+#[derive(Debug, Args)]
+pub struct CalibArgs {
+    /// Rig file: OmniMVS config.yaml, Kalibr camchain.yaml or an OCamCalib
+    /// rig file (default: the built-in rig).
+    #[arg(long, global = true)]
+    config: Option<PathBuf>,
+    /// Write the built-in default rig as an OmniMVS config.yaml to FILE.
+    #[arg(long, value_name = "FILE")]
+    write_default: Option<PathBuf>,
+    #[command(subcommand)]
+    action: Option<CalibAction>,
+}
+
+#[derive(Debug, Subcommand)]
+enum CalibAction {
+    /// Read `x y z` lines (metres) on stdin, write `col row` (or `nan nan`).
+    Project(PointArgs),
+    /// Read `col row` lines on stdin, write `ox oy oz dx dy dz` (or `nan …`).
+    Unproject(PointArgs),
+}
+
+#[derive(Debug, Args)]
+struct PointArgs {
+    /// Camera id as the config numbers it (1-based: cam1 … cam4).
+    #[arg(long)]
+    cam: u32,
+    /// Frame of the points and rays.
+    #[arg(long, value_enum, default_value_t = Frame::Rig)]
+    frame: Frame,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Frame {
+    /// The rig frame (y down, centred on the rig).
+    Rig,
+    /// The camera's own frame (x right, y down, z forward).
+    Cam,
+}
+
+/// Loads `--config` or the built-in rig.
+pub(crate) fn load_rig(config: Option<&Path>) -> anyhow::Result<RigConfig> {
+    match config {
+        Some(path) => Ok(calib::read_rig_file(path)?),
+        None => Ok(calib::default_rig()),
+    }
+}
+
+/// Runs `omnislam calib`.
+pub fn run(args: &CalibArgs) -> anyhow::Result<()> {
+    if let Some(out) = &args.write_default {
+        if args.config.is_some() || args.action.is_some() {
+            bail!("--write-default takes no --config and no subcommand");
+        }
+        calib::omnimvs::write_config(&calib::default_rig(), out)?;
+        println!("wrote the built-in default rig to {}", out.display());
+        return Ok(());
+    }
+    let config = load_rig(args.config.as_deref())?;
+    let rig = config.rig()?;
+    match &args.action {
+        None => summary(&config, &rig),
+        Some(CalibAction::Project(p)) => project(&config, &rig, p),
+        Some(CalibAction::Unproject(p)) => unproject(&config, &rig, p),
+    }
+}
+
+fn camera_index(config: &RigConfig, cam: u32) -> anyhow::Result<usize> {
+    config
+        .cameras
+        .iter()
+        .position(|c| c.cam_id == cam)
+        .with_context(|| {
+            let ids: Vec<String> = config
+                .cameras
+                .iter()
+                .map(|c| c.cam_id.to_string())
+                .collect();
+            format!(
+                "no camera with id {cam} in {} (ids: {})",
+                config.name(),
+                ids.join(", ")
+            )
+        })
+}
+
+fn summary<const N: usize>(config: &RigConfig, rig: &Rig<N>) -> anyhow::Result<()> {
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "rig: {}", config.name())?;
+    writeln!(
+        out,
+        "cameras: {}   sweep min depth: {} m   images: {}",
+        config.cameras.len(),
+        config.min_depth,
+        config.img_fmt
+    )?;
+    for cam in &config.cameras {
+        let m = &cam.model;
+        let size = m.image_size();
+        let t = cam.T_rig_cam.translation;
+        let axis = cam.T_rig_cam.transform_vector(&Vector3::z());
+        writeln!(
+            out,
+            "cam{} ({}): model {}, {}x{} px, FOV {:.1} deg, centre ({:.3}, {:.3}, {:.3}) m, optical axis ({:.3}, {:.3}, {:.3})",
+            cam.cam_id,
+            cam.img_dir,
+            m.model_name(),
+            size.width,
+            size.height,
+            m.max_fov().to_degrees(),
+            t.x,
+            t.y,
+            t.z,
+            axis.x,
+            axis.y,
+            axis.z
+        )?;
+        // A 2-pixel grid is exhaustive enough and takes well under a second.
+        let rt = quality::round_trip(m, 2.0);
+        writeln!(
+            out,
+            "  round trip unproject->project over {} valid of {} sampled pixels: max {:.2e} px, mean {:.2e} px, failures {}",
+            rt.valid, rt.sampled, rt.max_px, rt.mean_px, rt.failures
+        )?;
+        if let Some(worst) = quality::inv_poly_inconsistency(m, 2.0) {
+            writeln!(out, "  inv_poly vs exact inverse of poly: up to {worst:.3} px (projection uses the exact inverse)")?;
+        }
+    }
+    writeln!(out, "baselines (m):")?;
+    for i in 0..N {
+        let row: Vec<String> = (0..N)
+            .map(|j| format!("{:.3}", rig.baseline(i, j).unwrap_or(f64::NAN)))
+            .collect();
+        writeln!(out, "  cam{}: {}", config.cameras[i].cam_id, row.join("  "))?;
+    }
+    Ok(())
+}
+
+/// Parses `K` whitespace-separated numbers of input line `no`.
+fn parse_line<const K: usize>(line: &str, no: usize) -> anyhow::Result<[f64; K]> {
+    let values: Vec<f64> = line
+        .split_whitespace()
+        .map(str::parse)
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("stdin line {no}: not numbers: {line:?}"))?;
+    <[f64; K]>::try_from(values.as_slice()).map_err(|_| {
+        anyhow::anyhow!(
+            "stdin line {no}: expected {K} numbers, found {}",
+            values.len()
+        )
+    })
+}
+
+fn project<const N: usize>(
+    config: &RigConfig,
+    rig: &Rig<N>,
+    args: &PointArgs,
+) -> anyhow::Result<()> {
+    let k = camera_index(config, args.cam)?;
+    let cam = &config.cameras[k];
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    for (i, line) in std::io::stdin().lock().lines().enumerate() {
+        let line = line?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let [x, y, z] = parse_line::<3>(&line, i + 1)?;
+        let p = Vector3::new(x, y, z);
+        let px = match args.frame {
+            Frame::Rig => rig.project(k, &p),
+            Frame::Cam => cam.model.project(&p),
+        };
+        match px {
+            Some(px) => writeln!(out, "{:.6} {:.6}", px.x, px.y)?,
+            None => writeln!(out, "nan nan")?,
+        }
+    }
+    Ok(())
+}
+
+fn unproject<const N: usize>(
+    config: &RigConfig,
+    rig: &Rig<N>,
+    args: &PointArgs,
+) -> anyhow::Result<()> {
+    let k = camera_index(config, args.cam)?;
+    let cam = &config.cameras[k];
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    for (i, line) in std::io::stdin().lock().lines().enumerate() {
+        let line = line?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        let [col, row] = parse_line::<2>(&line, i + 1)?;
+        let px = Vector2::new(col, row);
+        let ray = match args.frame {
+            Frame::Rig => rig.unproject(k, &px),
+            Frame::Cam => cam.model.unproject(&px).map(|d| (Vector3::zeros(), d)),
+        };
+        match ray {
+            Some((o, d)) => writeln!(
+                out,
+                "{:.9} {:.9} {:.9} {:.9} {:.9} {:.9}",
+                o.x, o.y, o.z, d.x, d.y, d.z
+            )?,
+            None => writeln!(out, "nan nan nan nan nan nan")?,
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,68 @@
+//! The OmniMVS `img_fmt` patterns: a printf subset (`%d`, `%5d`, `%05d`,
+//! `%%`), filled with the camera id first and the frame number second, e.g.
+//! `cam%d/%04d.png` → `cam1/0001.png`.
+
+/// Fills `fmt` with `values` in order; `Err` names what is malformed.
+pub fn format_path(fmt: &str, values: &[u64]) -> Result<String, String> {
+    let mut out = String::new();
+    let mut it = fmt.chars().peekable();
+    let mut next = values.iter();
+    while let Some(c) = it.next() {
+        if c != '%' {
+            out.push(c);
+            continue;
+        }
+        if it.peek() == Some(&'%') {
+            it.next();
+            out.push('%');
+            continue;
+        }
+        let zero = it.peek() == Some(&'0');
+        if zero {
+            it.next();
+        }
+        let mut width = 0usize;
+        while let Some(d) = it.peek().and_then(|c| c.to_digit(10)) {
+            width = width * 10 + d as usize;
+            it.next();
+        }
+        match it.next() {
+            Some('d' | 'i' | 'u') => {}
+            other => {
+                return Err(format!(
+                    "unsupported conversion `%{}` in `{fmt}`",
+                    other.map_or(String::new(), String::from)
+                ))
+            }
+        }
+        let v = next
+            .next()
+            .ok_or_else(|| format!("`{fmt}` has more conversions than values"))?;
+        if zero {
+            out.push_str(&format!("{v:0width$}"));
+        } else {
+            out.push_str(&format!("{v:width$}"));
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn patterns_of_the_public_sets() {
+        assert_eq!(
+            format_path("cam%d/%04d.png", &[1, 1]).unwrap(),
+            "cam1/0001.png"
+        );
+        assert_eq!(
+            format_path("cam%d/%05d.png", &[4, 123]).unwrap(),
+            "cam4/00123.png"
+        );
+        assert_eq!(format_path("a%%%3d", &[7]).unwrap(), "a%  7");
+        assert!(format_path("cam%d/%s.png", &[1, 2]).is_err());
+        assert!(format_path("cam%d/%d/%d", &[1, 2]).is_err());
+    }
+}

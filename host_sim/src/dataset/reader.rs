@@ -1,0 +1,237 @@
+//! Reading a dataset in the OmniMVS layout (real samples and simulator
+//! output alike).
+
+use super::error::DatasetError;
+use super::grey::GreyImage;
+use super::img_fmt::format_path;
+use super::{GT_DEPTH_DIR, GT_TRAJECTORY, SCENE_JSON};
+use crate::calib::{omnimvs, RigConfig};
+use crate::io::{read_tiff_f32, read_tum, MapF32, TumPose};
+use omnislam_core::camera::CameraModel;
+use std::path::{Path, PathBuf};
+
+/// The frame numbers of a dataset: `start, start + step, …, ≤ end`
+/// (OmniMVS `dataset.start/step/end`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct DatasetRange {
+    /// First frame number.
+    pub start: u64,
+    /// Step between frame numbers (≥ 1).
+    pub step: u64,
+    /// Last frame number (inclusive).
+    pub end: u64,
+}
+
+/// An opened dataset.
+#[derive(Clone, Debug)]
+pub struct Dataset {
+    /// Its folder.
+    pub dir: PathBuf,
+    /// The rig, from `DIR/config.yaml`.
+    pub config: RigConfig,
+    /// Frame numbers, in order.
+    pub frames: Vec<u64>,
+    /// Where the frame numbers came from (`None`: found by scanning).
+    pub range: Option<DatasetRange>,
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError + '_ {
+    move |source| DatasetError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// `dataset.start`, `dataset.step` and `dataset.end` of a config, each optional.
+type RangeFields = (Option<u64>, Option<u64>, Option<u64>);
+
+/// Reads the [`RangeFields`] of the config at `path`.
+fn read_range(path: &Path) -> Result<RangeFields, DatasetError> {
+    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    let doc: serde_norway::Value =
+        serde_norway::from_str(&text).map_err(|e| DatasetError::Format {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+    let get = |key: &str| -> Result<Option<u64>, DatasetError> {
+        match doc.get("dataset").and_then(|d| d.get(key)) {
+            None | Some(serde_norway::Value::Null) => Ok(None),
+            Some(v) => v.as_u64().map(Some).ok_or_else(|| DatasetError::Format {
+                path: path.to_owned(),
+                message: format!("dataset.{key} must be a non-negative integer"),
+            }),
+        }
+    };
+    Ok((get("start")?, get("step")?, get("end")?))
+}
+
+impl Dataset {
+    /// Opens `dir`: reads `config.yaml` and determines the frames — from
+    /// `dataset.start/step/end` when the config has them, else by counting
+    /// the first camera's files from `start` (default 1) on.
+    pub fn open(dir: &Path) -> Result<Self, DatasetError> {
+        let cfg_path = dir.join("config.yaml");
+        let config = omnimvs::read_config(&cfg_path)?;
+        let (start, step, end) = read_range(&cfg_path)?;
+        let start = start.unwrap_or(1);
+        let step = step.unwrap_or(1).max(1);
+        let mut ds = Self {
+            dir: dir.to_owned(),
+            config,
+            frames: Vec::new(),
+            range: None,
+        };
+        match end {
+            Some(end) => {
+                ds.range = Some(DatasetRange { start, step, end });
+                ds.frames = (start..=end).step_by(step as usize).collect();
+            }
+            None => {
+                let mut n = start;
+                while ds.image_path(0, n)?.is_file() {
+                    ds.frames.push(n);
+                    n += step;
+                }
+            }
+        }
+        Ok(ds)
+    }
+
+    /// Number of frame sets.
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// `true` without frames.
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
+    /// Path of camera `cam`'s (0-based, config order) image of frame number
+    /// `number`, through the config's `img_fmt` and the camera's `cam_id`.
+    pub fn image_path(&self, cam: usize, number: u64) -> Result<PathBuf, DatasetError> {
+        let id = self
+            .config
+            .cameras
+            .get(cam)
+            .map_or(cam as u64 + 1, |c| u64::from(c.cam_id));
+        let rel = format_path(&self.config.img_fmt, &[id, number]).map_err(|message| {
+            DatasetError::Format {
+                path: self.dir.join("config.yaml"),
+                message,
+            }
+        })?;
+        Ok(self.dir.join(rel))
+    }
+
+    /// Camera `cam`'s image of the `index`-th frame set, as grey (colour
+    /// images are converted), checked against the camera's size.
+    pub fn load_image(&self, cam: usize, index: usize) -> Result<GreyImage, DatasetError> {
+        let number = *self
+            .frames
+            .get(index)
+            .ok_or(DatasetError::FrameOutOfRange {
+                index,
+                len: self.len(),
+            })?;
+        let path = self.image_path(cam, number)?;
+        let img = load_grey(&path)?;
+        if let Some(c) = self.config.cameras.get(cam) {
+            let size = c.model.image_size();
+            let expected = (size.width as usize, size.height as usize);
+            if (img.width, img.height) != expected {
+                return Err(DatasetError::Size {
+                    path,
+                    expected,
+                    got: (img.width, img.height),
+                });
+            }
+        }
+        Ok(img)
+    }
+
+    /// All cameras' images of the `index`-th frame set.
+    pub fn load_frame_set(&self, index: usize) -> Result<Vec<GreyImage>, DatasetError> {
+        (0..self.config.cameras.len())
+            .map(|k| self.load_image(k, index))
+            .collect()
+    }
+
+    /// Camera `cam`'s invalid mask (non-zero = invalid), `None` when the
+    /// config names none or the file is absent (as in `sunny_single`).
+    pub fn load_mask(&self, cam: usize) -> Result<Option<GreyImage>, DatasetError> {
+        let Some(name) = self
+            .config
+            .cameras
+            .get(cam)
+            .and_then(|c| c.invalid_mask.as_ref())
+        else {
+            return Ok(None);
+        };
+        let path = self.dir.join(name);
+        if !path.is_file() {
+            return Ok(None);
+        }
+        load_grey(&path).map(Some)
+    }
+
+    /// The ground-truth inverse depth (1/m) of the `index`-th frame set,
+    /// `None` without ground truth.
+    pub fn load_gt_inverse_depth(&self, index: usize) -> Result<Option<MapF32>, DatasetError> {
+        let number = *self
+            .frames
+            .get(index)
+            .ok_or(DatasetError::FrameOutOfRange {
+                index,
+                len: self.len(),
+            })?;
+        let path = self
+            .dir
+            .join(GT_DEPTH_DIR)
+            .join(format!("{number:05}.tiff"));
+        if !path.is_file() {
+            return Ok(None);
+        }
+        Ok(Some(read_tiff_f32(&path)?))
+    }
+
+    /// The ground-truth trajectory (one pose per frame set), `None` without.
+    pub fn load_gt_trajectory(&self) -> Result<Option<Vec<TumPose>>, DatasetError> {
+        let path = self.dir.join(GT_TRAJECTORY);
+        if !path.is_file() {
+            return Ok(None);
+        }
+        Ok(Some(read_tum(&path)?))
+    }
+
+    /// The simulator's `scene.json`, `None` for other datasets.
+    pub fn scene_json(&self) -> Result<Option<serde_json::Value>, DatasetError> {
+        let path = self.dir.join(SCENE_JSON);
+        if !path.is_file() {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(&path).map_err(io_err(&path))?;
+        serde_json::from_str(&text)
+            .map(Some)
+            .map_err(|e| DatasetError::Format {
+                path,
+                message: e.to_string(),
+            })
+    }
+}
+
+/// Loads any PNG as 8-bit grey (RGB by the usual luma weights).
+pub fn load_grey(path: &Path) -> Result<GreyImage, DatasetError> {
+    let img = image::open(path)
+        .map_err(|source| DatasetError::Image {
+            path: path.to_owned(),
+            source,
+        })?
+        .into_luma8();
+    let (w, h) = img.dimensions();
+    Ok(GreyImage {
+        width: w as usize,
+        height: h as usize,
+        data: img.into_raw(),
+    })
+}

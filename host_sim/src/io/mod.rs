@@ -1,0 +1,9 @@
+//! File formats shared by the host tools: single-page float32 TIFF maps
+//! (depth outputs and the public datasets' ground truth) and TUM trajectories.
+#![allow(non_snake_case)] // frame-annotated names such as `T_world_rig`
+
+pub mod tiff_f32;
+pub mod tum;
+
+pub use tiff_f32::{read_tiff_f32, write_tiff_f32, MapF32, TiffF32Error};
+pub use tum::{read_tum, write_tum, TumError, TumPose};

@@ -1,0 +1,156 @@
+//! TUM trajectories: one pose per line, `t x y z qx qy qz qw` (rig→world,
+//! metres; the quaternion is Hamilton, `qw` last); `#` starts a comment.
+
+use omnislam_core::math::{Matrix3, Se3, So3, Vector3};
+use std::io::Write;
+use std::path::Path;
+
+/// One timestamped pose `T_world_rig`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TumPose {
+    /// Timestamp, seconds.
+    pub t: f64,
+    /// Rig→world pose.
+    pub T_world_rig: Se3,
+}
+
+/// Errors of TUM I/O.
+#[derive(Debug, thiserror::Error)]
+pub enum TumError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A line is not 8 numbers or has a zero quaternion.
+    #[error("{path}:{line}: {what}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        what: String,
+    },
+}
+
+/// Rotation matrix of the quaternion `(x, y, z, w)` (normalised here).
+fn rotation_of(qx: f64, qy: f64, qz: f64, qw: f64) -> Option<So3> {
+    let n = (qx * qx + qy * qy + qz * qz + qw * qw).sqrt();
+    if !(n > 1e-12 && n.is_finite()) {
+        return None;
+    }
+    let (x, y, z, w) = (qx / n, qy / n, qz / n, qw / n);
+    let m = Matrix3::new(
+        1.0 - 2.0 * (y * y + z * z),
+        2.0 * (x * y - z * w),
+        2.0 * (x * z + y * w),
+        2.0 * (x * y + z * w),
+        1.0 - 2.0 * (x * x + z * z),
+        2.0 * (y * z - x * w),
+        2.0 * (x * z - y * w),
+        2.0 * (y * z + x * w),
+        1.0 - 2.0 * (x * x + y * y),
+    );
+    Some(So3::from_matrix(&m))
+}
+
+/// Parses TUM text (see the module doc); `origin` names it in errors.
+pub fn parse_tum(text: &str, origin: &str) -> Result<Vec<TumPose>, TumError> {
+    let mut out = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let err = |what: String| TumError::Parse {
+            path: origin.to_string(),
+            line: i + 1,
+            what,
+        };
+        let v: Vec<f64> = line
+            .split_whitespace()
+            .map(|s| s.parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| err(format!("{e}")))?;
+        if v.len() != 8 {
+            return Err(err(format!("expected 8 numbers, found {}", v.len())));
+        }
+        let rot =
+            rotation_of(v[4], v[5], v[6], v[7]).ok_or_else(|| err("zero quaternion".into()))?;
+        out.push(TumPose {
+            t: v[0],
+            T_world_rig: Se3::new(rot, Vector3::new(v[1], v[2], v[3])),
+        });
+    }
+    Ok(out)
+}
+
+/// Reads a TUM trajectory file.
+pub fn read_tum(path: &Path) -> Result<Vec<TumPose>, TumError> {
+    let p = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| TumError::Io {
+        path: p.clone(),
+        source,
+    })?;
+    parse_tum(&text, &p)
+}
+
+/// Formats poses as TUM text (9 significant decimals).
+pub fn format_tum(poses: &[TumPose]) -> String {
+    let mut s = String::new();
+    for p in poses {
+        let t = p.T_world_rig.translation;
+        let q = p.T_world_rig.rotation.quaternion();
+        s.push_str(&format!(
+            "{:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9} {:.9}\n",
+            p.t, t.x, t.y, t.z, q.i, q.j, q.k, q.w
+        ));
+    }
+    s
+}
+
+/// Writes poses to a TUM file.
+pub fn write_tum(path: &Path, poses: &[TumPose]) -> Result<(), TumError> {
+    let p = path.display().to_string();
+    let io = |source| TumError::Io {
+        path: p.clone(),
+        source,
+    };
+    let mut f = std::fs::File::create(path).map_err(io)?;
+    f.write_all(format_tum(poses).as_bytes()).map_err(io)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_errors() {
+        let a = Se3::exp(&omnislam_core::math::Vector6::new(
+            1.0, -2.0, 3.0, 0.3, -0.2, 0.9,
+        ));
+        let poses = vec![
+            TumPose {
+                t: 0.0,
+                T_world_rig: Se3::identity(),
+            },
+            TumPose {
+                t: 0.1,
+                T_world_rig: a,
+            },
+        ];
+        let back = parse_tum(&format_tum(&poses), "x").unwrap();
+        assert_eq!(back.len(), 2);
+        let p = Vector3::new(0.4, 5.0, -1.0);
+        let d = back[1].T_world_rig.transform_point(&p) - a.transform_point(&p);
+        assert!(d.norm() < 1e-7);
+        assert!(parse_tum("# c\n\n0 1 2 3 0 0 0 1\n", "x").unwrap().len() == 1);
+        assert!(parse_tum("0 1 2 3 0 0 0\n", "x").is_err());
+        assert!(parse_tum("0 1 2 3 0 0 0 0\n", "x").is_err());
+        assert!(parse_tum("0 1 2 a 0 0 0 1\n", "x").is_err());
+    }
+}

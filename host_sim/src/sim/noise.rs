@@ -1,0 +1,122 @@
+//! A baked, tileable multi-octave value-noise texture.
+//!
+//! Procedural noise evaluated per sample is too slow for ~40 M samples/s, so
+//! the scene bakes one periodic fractal (fBm) noise image at build time and
+//! every material samples it bilinearly at its own scale and offset. The
+//! bake depends only on the seed, so lookups are deterministic and a "direct
+//! texture lookup" in the tests is exactly what the renderer computes.
+
+use super::rng::hash3;
+
+/// A square, periodic noise image with values in about `[0, 1]` (mean 0.5).
+#[derive(Clone, Debug)]
+pub struct NoiseTexture {
+    size: usize,
+    mask: usize,
+    data: Vec<f32>,
+}
+
+/// Smoothstep fade for value noise.
+fn fade(t: f32) -> f32 {
+    t * t * (3.0 - 2.0 * t)
+}
+
+impl NoiseTexture {
+    /// Bakes a `size × size` (a power of two) fBm of `octaves` octaves: the
+    /// coarsest has a lattice period of `size / base_cells` texels, each next
+    /// octave doubles the frequency and multiplies the amplitude by `gain`.
+    pub fn bake(seed: u64, size: usize, base_cells: usize, octaves: usize, gain: f32) -> Self {
+        assert!(size.is_power_of_two() && base_cells.is_power_of_two() && base_cells <= size);
+        let mut data = vec![0.0f32; size * size];
+        let mut amp = 1.0f32;
+        let mut total = 0.0f32;
+        let mut cells = base_cells;
+        for octave in 0..octaves {
+            if cells > size {
+                break;
+            }
+            let lattice: Vec<f32> = (0..cells * cells)
+                .map(|i| (hash3(seed, octave as u64, i as u64) >> 40) as f32 / (1u64 << 24) as f32)
+                .collect();
+            let texels_per_cell = (size / cells) as f32;
+            for y in 0..size {
+                let gy = y as f32 / texels_per_cell;
+                let (iy, fy) = (gy.floor() as usize, fade(gy.fract()));
+                let (y0, y1) = (iy % cells, (iy + 1) % cells);
+                for x in 0..size {
+                    let gx = x as f32 / texels_per_cell;
+                    let (ix, fx) = (gx.floor() as usize, fade(gx.fract()));
+                    let (x0, x1) = (ix % cells, (ix + 1) % cells);
+                    let a = lattice[y0 * cells + x0];
+                    let b = lattice[y0 * cells + x1];
+                    let c = lattice[y1 * cells + x0];
+                    let d = lattice[y1 * cells + x1];
+                    let v = (a + (b - a) * fx) * (1.0 - fy) + (c + (d - c) * fx) * fy;
+                    data[y * size + x] += amp * v;
+                }
+            }
+            total += amp;
+            amp *= gain;
+            cells *= 2;
+        }
+        // Normalise to mean 0.5 and a standard deviation of about 0.18.
+        let n = data.len() as f32;
+        let mean = data.iter().sum::<f32>() / n;
+        let var = data.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
+        let k = 0.18 / var.sqrt().max(1e-6);
+        let _ = total;
+        for v in &mut data {
+            *v = ((*v - mean) * k + 0.5).clamp(0.0, 1.0);
+        }
+        Self {
+            size,
+            mask: size - 1,
+            data,
+        }
+    }
+
+    /// Side length in texels.
+    pub fn size(&self) -> usize {
+        self.size
+    }
+
+    /// Bilinear, wrapping lookup at texel coordinates `(u, v)`.
+    #[inline]
+    pub fn sample(&self, u: f32, v: f32) -> f32 {
+        let fu = u.floor();
+        let fv = v.floor();
+        let (tx, ty) = (u - fu, v - fv);
+        let x0 = (fu as i64 as usize) & self.mask;
+        let y0 = (fv as i64 as usize) & self.mask;
+        let x1 = (x0 + 1) & self.mask;
+        let y1 = (y0 + 1) & self.mask;
+        let r0 = y0 * self.size;
+        let r1 = y1 * self.size;
+        let a = self.data[r0 + x0];
+        let b = self.data[r0 + x1];
+        let c = self.data[r1 + x0];
+        let d = self.data[r1 + x1];
+        let top = a + (b - a) * tx;
+        let bot = c + (d - c) * tx;
+        top + (bot - top) * ty
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noise_is_periodic_and_spread() {
+        let t = NoiseTexture::bake(3, 64, 4, 4, 0.5);
+        let a = t.sample(3.3, 7.9);
+        let b = t.sample(3.3 + 64.0, 7.9 - 128.0);
+        assert!((a - b).abs() < 1e-6);
+        let vals: Vec<f32> = (0..64)
+            .map(|i| t.sample(i as f32 * 0.9, i as f32 * 0.37))
+            .collect();
+        let lo = vals.iter().cloned().fold(1.0, f32::min);
+        let hi = vals.iter().cloned().fold(0.0, f32::max);
+        assert!(hi - lo > 0.3, "spread {lo}..{hi}");
+    }
+}

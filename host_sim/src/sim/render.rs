@@ -1,0 +1,172 @@
+//! The renderer: for each pixel of each camera, `s × s` cached sub-pixel
+//! rays are rotated into the world, cast, shaded (texture × Lambert light)
+//! and averaged (box-filter anti-aliasing); then the optional camera
+//! effects — per-camera gain, vignetting and sensor noise — and 8-bit
+//! quantisation. Pixels outside the field of view are black.
+//!
+//! All effects are deterministic: gain and noise come from stateless hashes
+//! of `(seed, frame, camera, pixel)`, so output does not depend on how rayon
+//! schedules the rows.
+
+use super::rays::{CameraRays, RigRays};
+use super::rng::{hash3, hash3_unit};
+use super::shape::Ray;
+use super::world::World;
+use glam::{Mat3, Vec3};
+use omnislam_core::math::Se3;
+use rayon::prelude::*;
+use serde::Serialize;
+
+/// Camera effects and sampling.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct RenderOptions {
+    /// Sub-samples per pixel side (≥ 1; 2 gives 2×2 supersampling).
+    pub supersample: usize,
+    /// Per-camera gain spread: camera `k` multiplies by `1 + g_k` with
+    /// `g_k` uniform in `[−gain_spread, gain_spread]`.
+    pub gain_spread: f32,
+    /// Vignetting: intensity × `1 − vignetting · r²`, `r` the angle from the
+    /// axis over half the field of view.
+    pub vignetting: f32,
+    /// Standard deviation of the additive sensor noise (8-bit levels).
+    pub noise_sigma: f32,
+    /// Seed of gain and noise.
+    pub seed: u64,
+}
+
+impl Default for RenderOptions {
+    /// 2×2 supersampling, no camera effects (what the exactness tests use).
+    fn default() -> Self {
+        Self {
+            supersample: 2,
+            gain_spread: 0.0,
+            vignetting: 0.0,
+            noise_sigma: 0.0,
+            seed: 0,
+        }
+    }
+}
+
+impl RenderOptions {
+    /// The `sim` command's defaults: 2×2 supersampling, ±6 % camera gains,
+    /// 20 % vignetting at the edge of the field of view, σ = 1.5 levels of
+    /// noise.
+    pub fn realistic(seed: u64) -> Self {
+        Self {
+            supersample: 2,
+            gain_spread: 0.06,
+            vignetting: 0.2,
+            noise_sigma: 1.5,
+            seed,
+        }
+    }
+
+    /// Gain of camera `k`.
+    pub fn gain(&self, k: usize) -> f32 {
+        1.0 + self.gain_spread * (2.0 * hash3_unit(self.seed, 0x6761_696e, k as u64) - 1.0)
+    }
+}
+
+/// An approximately standard-normal value from a hash: the sum of four
+/// 16-bit uniforms, centred and scaled (Irwin–Hall).
+#[inline]
+fn gaussian(h: u64) -> f32 {
+    let s = (h & 0xffff) + ((h >> 16) & 0xffff) + ((h >> 32) & 0xffff) + (h >> 48);
+    (s as f32 / 65536.0 - 2.0) * 1.732_050_8
+}
+
+/// `T_world_rig` as an `f32` rotation and translation.
+pub fn pose_f32(pose: &Se3) -> (Mat3, Vec3) {
+    let m = pose.rotation.matrix();
+    let r = Mat3::from_cols(
+        Vec3::new(m[(0, 0)] as f32, m[(1, 0)] as f32, m[(2, 0)] as f32),
+        Vec3::new(m[(0, 1)] as f32, m[(1, 1)] as f32, m[(2, 1)] as f32),
+        Vec3::new(m[(0, 2)] as f32, m[(1, 2)] as f32, m[(2, 2)] as f32),
+    );
+    let t = pose.translation;
+    (r, Vec3::new(t.x as f32, t.y as f32, t.z as f32))
+}
+
+/// The unquantised intensity (`[0, 1]`, before camera effects) of pixel
+/// `index` of `cam`, averaged over its valid sub-samples; `None` outside
+/// the field of view.
+#[inline]
+pub fn pixel_radiance(
+    world: &World,
+    cam: &CameraRays,
+    r: &Mat3,
+    origin: Vec3,
+    index: usize,
+) -> Option<f32> {
+    if cam.valid[index] == 0 {
+        return None;
+    }
+    let n = cam.supersample * cam.supersample;
+    let mut sum = 0.0f32;
+    let mut count = 0u32;
+    for d in &cam.dirs[index * n..(index + 1) * n] {
+        if d.x.is_nan() {
+            continue;
+        }
+        let ray = Ray::new(origin, *r * *d);
+        sum += world.radiance(&ray);
+        count += 1;
+    }
+    (count > 0).then(|| sum / count as f32)
+}
+
+/// Renders camera `k` (whose cached rays are `cam`) of the rig at
+/// `T_world_rig` into `out` (`width × height` 8-bit grey, row-major).
+pub fn render_camera(
+    world: &World,
+    cam: &CameraRays,
+    k: usize,
+    T_world_rig: &Se3,
+    opts: &RenderOptions,
+    frame: u64,
+    out: &mut [u8],
+) {
+    let (r, t) = pose_f32(T_world_rig);
+    let origin = r * cam.origin + t;
+    let gain = opts.gain(k) * 255.0;
+    let stream = hash3(opts.seed, frame, k as u64);
+    out.par_chunks_mut(cam.width)
+        .enumerate()
+        .for_each(|(row, line)| {
+            for (col, px) in line.iter_mut().enumerate() {
+                let index = row * cam.width + col;
+                *px = match pixel_radiance(world, cam, &r, origin, index) {
+                    None => 0,
+                    Some(v) => {
+                        let rr = cam.radius[index];
+                        let mut dn = v * gain * (1.0 - opts.vignetting * rr * rr);
+                        if opts.noise_sigma > 0.0 {
+                            dn +=
+                                opts.noise_sigma * gaussian(hash3(stream, row as u64, col as u64));
+                        }
+                        dn.round().clamp(0.0, 255.0) as u8
+                    }
+                };
+            }
+        });
+}
+
+/// Renders every camera of the rig at `T_world_rig`: one 8-bit grey image
+/// per camera.
+pub fn render_rig(
+    world: &World,
+    rays: &RigRays,
+    T_world_rig: &Se3,
+    opts: &RenderOptions,
+    frame: u64,
+) -> Vec<Vec<u8>> {
+    rays.cameras
+        .iter()
+        .enumerate()
+        .map(|(k, cam)| {
+            let mut img = vec![0u8; cam.width * cam.height];
+            render_camera(world, cam, k, T_world_rig, opts, frame, &mut img);
+            img
+        })
+        .collect()
+}

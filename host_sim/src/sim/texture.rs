@@ -1,0 +1,312 @@
+//! Procedural materials: deterministic albedo patterns on surface
+//! coordinates (metres) — multi-octave noise, facades with windows, bricks,
+//! tiles, stripes, and the urban ground with its road markings.
+//!
+//! Every pattern is a pure function of the surface point, its face normal
+//! and the scene's baked [`NoiseTexture`], so a test can look up the exact
+//! value the renderer shaded. Albedo is in `[0, 1]`, already in display
+//! (8-bit) space.
+
+use super::noise::NoiseTexture;
+use glam::Vec3;
+use serde::Serialize;
+
+/// A cheap 32-bit integer hash of a lattice cell to `[0, 1)` (per-window,
+/// per-tile variation).
+#[inline]
+pub fn cell_hash(a: i32, b: i32, seed: u32) -> f32 {
+    let mut h = (a as u32).wrapping_mul(0x8da6_b343)
+        ^ (b as u32).wrapping_mul(0xd816_3841)
+        ^ seed.wrapping_mul(0xcb1a_b31f);
+    h ^= h >> 15;
+    h = h.wrapping_mul(0x2c1b_3c6d);
+    h ^= h >> 12;
+    h = h.wrapping_mul(0x297a_2d39);
+    h ^= h >> 15;
+    (h >> 8) as f32 * (1.0 / 16_777_216.0)
+}
+
+/// The street layout the urban ground pattern paints: a closed loop whose
+/// centreline is a rounded rectangle centred on the world origin in the xz
+/// plane.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct StreetLayout {
+    /// Half extent of the centreline rectangle along x (metres).
+    pub half_x: f32,
+    /// Half extent along z (metres).
+    pub half_z: f32,
+    /// Corner radius of the centreline (metres).
+    pub corner_radius: f32,
+    /// Half width of the carriageway (metres).
+    pub road_half_width: f32,
+    /// Width of each sidewalk (metres).
+    pub sidewalk_width: f32,
+}
+
+impl StreetLayout {
+    /// Signed distance (metres) from the ground point `(x, z)` to the loop's
+    /// centreline: negative inside the loop (towards the central block).
+    #[inline]
+    pub fn centreline_distance(&self, x: f32, z: f32) -> f32 {
+        let qx = x.abs() - (self.half_x - self.corner_radius);
+        let qz = z.abs() - (self.half_z - self.corner_radius);
+        let outside = (qx.max(0.0) * qx.max(0.0) + qz.max(0.0) * qz.max(0.0)).sqrt();
+        outside + qx.max(qz).min(0.0) - self.corner_radius
+    }
+
+    /// Length of the centreline loop (metres).
+    pub fn loop_length(&self) -> f64 {
+        let (a, b, r) = (
+            f64::from(self.half_x),
+            f64::from(self.half_z),
+            f64::from(self.corner_radius),
+        );
+        4.0 * (a - r) + 4.0 * (b - r) + std::f64::consts::TAU * r
+    }
+}
+
+/// The pattern of a [`Material`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub enum Pattern {
+    /// Plain multi-octave noise.
+    Noise,
+    /// A building facade: a grid of windows, `bay` metres wide and `floor`
+    /// metres high per window cell, counted from the ground at `y = ground_y`;
+    /// a taller shop-window storey at the bottom. Horizontal faces get noise.
+    Facade {
+        /// Window cell width (metres).
+        bay: f32,
+        /// Storey height (metres).
+        floor: f32,
+        /// Window width as a fraction of the bay.
+        win_w: f32,
+        /// Window height as a fraction of the storey.
+        win_h: f32,
+        /// Ground height (world y, metres, y down).
+        ground_y: f32,
+    },
+    /// Running-bond bricks of `w × h` metres with mortar joints.
+    Bricks {
+        /// Brick width (metres).
+        w: f32,
+        /// Brick height (metres).
+        h: f32,
+    },
+    /// Square tiles of `size` metres with grout lines.
+    Tiles {
+        /// Tile size (metres).
+        size: f32,
+    },
+    /// Stripes along u of `period` metres.
+    Stripes {
+        /// Period (metres).
+        period: f32,
+    },
+    /// The urban ground: asphalt with double yellow centre lines and white
+    /// edge lines, kerbs, tiled sidewalks, concrete beyond.
+    StreetGround(StreetLayout),
+    /// A garage floor: concrete with parking bay lines every `bay` metres
+    /// along x in bands `|z| > lane` (metres).
+    GarageFloor {
+        /// Bay width (metres).
+        bay: f32,
+        /// Half width of the central driving lane (metres).
+        lane: f32,
+    },
+}
+
+/// A material: a pattern with its brightness, contrast and noise settings.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Material {
+    /// The pattern.
+    pub pattern: Pattern,
+    /// Mean albedo of the base surface, `[0, 1]`.
+    pub base: f32,
+    /// Noise contrast (0: flat, 1: strong).
+    pub contrast: f32,
+    /// Noise period in metres (size of one noise tile).
+    pub noise_period: f32,
+    /// Offset into the noise (texels) so objects differ.
+    pub offset: [f32; 2],
+    /// Seed of per-cell variation.
+    pub seed: u32,
+}
+
+impl Material {
+    /// A plain noise material.
+    pub fn noise(base: f32, contrast: f32, noise_period: f32, seed: u32) -> Self {
+        Self {
+            pattern: Pattern::Noise,
+            base,
+            contrast,
+            noise_period,
+            offset: [(seed % 997) as f32 * 7.31, (seed % 389) as f32 * 13.7],
+            seed,
+        }
+    }
+
+    /// This material with another pattern.
+    pub fn with(mut self, pattern: Pattern) -> Self {
+        self.pattern = pattern;
+        self
+    }
+
+    /// The albedo at surface coordinates `(u, v)` (metres) of the point `p`
+    /// (world, metres) with outward normal `n`.
+    #[inline]
+    pub fn albedo(&self, noise: &NoiseTexture, u: f32, v: f32, p: Vec3, n: Vec3) -> f32 {
+        let size = noise.size() as f32;
+        let k = size / self.noise_period;
+        let coarse = noise.sample(u * k + self.offset[0], v * k + self.offset[1]);
+        let fine = noise.sample(u * k * 8.0 + self.offset[1], v * k * 8.0 + self.offset[0]);
+        let grain = 0.65 * coarse + 0.35 * fine - 0.5;
+        let surface = self.base * (1.0 + self.contrast * 2.0 * grain);
+        let a = match self.pattern {
+            Pattern::Noise => surface,
+            Pattern::Facade {
+                bay,
+                floor,
+                win_w,
+                win_h,
+                ground_y,
+            } => {
+                if n.y.abs() > 0.5 {
+                    surface
+                } else {
+                    let height = ground_y - p.y;
+                    let shop = 4.0;
+                    if height < shop {
+                        // Shop storey: large dark windows between pillars.
+                        let cu = u / (bay * 2.0);
+                        let fu = cu - cu.floor();
+                        if height > 0.4 && height < shop - 0.6 && fu > 0.12 && fu < 0.88 {
+                            let h = cell_hash(cu.floor() as i32, -1, self.seed);
+                            0.12 + 0.25 * h + 0.25 * coarse
+                        } else {
+                            surface * 0.8
+                        }
+                    } else {
+                        let cu = u / bay;
+                        let cv = (height - shop) / floor;
+                        let (iu, iv) = (cu.floor(), cv.floor());
+                        let (fu, fv) = (cu - iu, cv - iv);
+                        let mu = 0.5 * (1.0 - win_w);
+                        let mv = 0.5 * (1.0 - win_h);
+                        if fu > mu && fu < 1.0 - mu && fv > mv && fv < 1.0 - mv {
+                            let h = cell_hash(iu as i32, iv as i32, self.seed);
+                            // Glass: dark, some reflect the sky; a frame bar.
+                            let bar = (fu - 0.5).abs() < 0.02 || (fv - 0.62).abs() < 0.025;
+                            if bar {
+                                surface * 0.55
+                            } else {
+                                0.1 + 0.5 * h * h + 0.25 * (fine - 0.5) + 0.3 * (coarse - 0.5)
+                            }
+                        } else if (fv > 1.0 - mv) && fv < 1.0 - mv + 0.05 {
+                            surface * 1.2 // sill
+                        } else {
+                            surface
+                        }
+                    }
+                }
+            }
+            Pattern::Bricks { w, h } => {
+                let row = (v / h).floor();
+                let shift = if (row as i32) & 1 == 1 { 0.5 } else { 0.0 };
+                let cu = u / w + shift;
+                let col = cu.floor();
+                let (fu, fv) = (cu - col, v / h - row);
+                let mortar_u = 0.02 / w;
+                let mortar_v = 0.02 / h;
+                if fu < mortar_u || fv < mortar_v {
+                    0.75 * self.base + 0.1
+                } else {
+                    surface * (0.8 + 0.4 * cell_hash(col as i32, row as i32, self.seed))
+                }
+            }
+            Pattern::Tiles { size } => tiles(surface, u, v, size, self.seed),
+            Pattern::Stripes { period } => {
+                let f = u / period - (u / period).floor();
+                if f < 0.5 {
+                    surface
+                } else {
+                    surface * 0.45
+                }
+            }
+            Pattern::StreetGround(layout) => {
+                let d = layout.centreline_distance(p.x, p.z);
+                let ad = d.abs();
+                let rw = layout.road_half_width;
+                if ad < rw {
+                    // Asphalt.
+                    let asphalt = 0.34 * (1.0 + 0.9 * grain) + 0.04 * (fine - 0.5);
+                    if (0.08..0.2).contains(&ad) {
+                        0.62 + 0.1 * grain // yellow lines, grey
+                    } else if ad > rw - 0.45 && ad < rw - 0.3 {
+                        0.8 + 0.1 * grain // white edge line
+                    } else {
+                        asphalt
+                    }
+                } else if ad < rw + 0.3 {
+                    0.72 + 0.2 * grain // kerb stones
+                } else if ad < rw + layout.sidewalk_width {
+                    tiles(0.62 * (1.0 + 0.8 * grain), p.x, p.z, 0.75, self.seed)
+                } else {
+                    surface
+                }
+            }
+            Pattern::GarageFloor { bay, lane } => {
+                let line = {
+                    let f = p.x / bay - (p.x / bay).floor();
+                    p.z.abs() > lane && p.z.abs() < lane + 5.0 && !(0.04..=0.96).contains(&f)
+                };
+                if line || (p.z.abs() - lane).abs() < 0.06 {
+                    0.8
+                } else {
+                    surface
+                }
+            }
+        };
+        a.clamp(0.0, 1.0)
+    }
+}
+
+#[inline]
+fn tiles(surface: f32, u: f32, v: f32, size: f32, seed: u32) -> f32 {
+    let (cu, cv) = (u / size, v / size);
+    let (iu, iv) = (cu.floor(), cv.floor());
+    let (fu, fv) = (cu - iu, cv - iv);
+    let g = 0.025 / size;
+    if fu < g || fv < g {
+        surface * 0.55
+    } else {
+        surface * (0.85 + 0.3 * cell_hash(iu as i32, iv as i32, seed))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn loop_distance_is_zero_on_the_centreline() {
+        let l = StreetLayout {
+            half_x: 50.0,
+            half_z: 30.0,
+            corner_radius: 10.0,
+            road_half_width: 5.0,
+            sidewalk_width: 3.0,
+        };
+        assert!(l.centreline_distance(50.0, 0.0).abs() < 1e-5);
+        assert!(l.centreline_distance(0.0, -30.0).abs() < 1e-5);
+        assert!((l.centreline_distance(0.0, 0.0) + 30.0).abs() < 1e-5);
+        // Corner arc: centre (40, 20), radius 10.
+        let a = 0.7f32;
+        assert!(
+            l.centreline_distance(40.0 + 10.0 * a.cos(), 20.0 + 10.0 * a.sin())
+                .abs()
+                < 1e-4
+        );
+        let expect = 4.0 * 40.0 + 4.0 * 20.0 + std::f64::consts::TAU * 10.0;
+        assert!((l.loop_length() - expect).abs() < 1e-9);
+    }
+}

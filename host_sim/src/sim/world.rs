@@ -1,0 +1,215 @@
+//! The world: objects (a shape and a material each), the acceleration grid,
+//! lighting and sky, with ray casting and shading.
+//!
+//! World frame: metres, **y down** like the rig frame (DESIGN.md), so "up"
+//! is −y and the ground of the urban and indoor scenes is the plane
+//! `y = +ground_y` below the rig's path at `y = 0`.
+
+use super::grid::Grid;
+use super::noise::NoiseTexture;
+use super::shape::{Ray, Shape};
+use super::texture::Material;
+use glam::Vec3;
+
+/// Rays start this far (metres) from their origin, to leave the surface
+/// they were cast from.
+pub const T_MIN: f32 = 1e-4;
+
+/// One object of the world.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Object {
+    /// Its geometry.
+    pub shape: Shape,
+    /// Index into [`World::materials`].
+    pub material: u16,
+}
+
+/// The nearest surface a ray meets.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Distance along the (unit) ray, metres.
+    pub t: f32,
+    /// Index into [`World::objects`].
+    pub object: u32,
+    /// The shape's face id (see [`Shape::intersect`]).
+    pub face: u8,
+}
+
+/// Directional sun plus ambient light (Lambertian shading, no shadows).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Lighting {
+    /// Unit vector towards the sun, world frame (y down: the sun is at −y).
+    pub sun: [f32; 3],
+    /// Ambient term.
+    pub ambient: f32,
+    /// Sun (diffuse) term.
+    pub diffuse: f32,
+    /// Whether rays that hit nothing see a sky (otherwise black).
+    pub sky: bool,
+}
+
+/// A renderable world.
+#[derive(Clone, Debug)]
+pub struct World {
+    /// All objects.
+    pub objects: Vec<Object>,
+    /// All materials.
+    pub materials: Vec<Material>,
+    /// Light and sky.
+    pub lighting: Lighting,
+    /// The baked noise every material samples.
+    pub noise: NoiseTexture,
+    sun: Vec3,
+    globals: Vec<u32>,
+    grid: Grid,
+}
+
+impl World {
+    /// Assembles a world; unbounded objects (planes) and those whose
+    /// footprint exceeds `global_extent` metres are tested for every ray,
+    /// the rest go into a grid of `cell` metres.
+    pub fn new(
+        objects: Vec<Object>,
+        materials: Vec<Material>,
+        lighting: Lighting,
+        noise: NoiseTexture,
+        cell: f32,
+        global_extent: f32,
+    ) -> Self {
+        let mut globals = Vec::new();
+        let bounds: Vec<Option<(Vec3, Vec3)>> = objects
+            .iter()
+            .enumerate()
+            .map(|(i, o)| match o.shape.bounds() {
+                Some((lo, hi)) if (hi.x - lo.x).max(hi.z - lo.z) <= global_extent => Some((lo, hi)),
+                _ => {
+                    globals.push(i as u32);
+                    None
+                }
+            })
+            .collect();
+        let grid = Grid::build(&bounds, cell);
+        let s = lighting.sun;
+        Self {
+            objects,
+            materials,
+            lighting,
+            noise,
+            sun: Vec3::new(s[0], s[1], s[2]).normalize(),
+            globals,
+            grid,
+        }
+    }
+
+    /// The nearest hit along `ray` with `T_MIN < t < tmax`.
+    #[inline]
+    pub fn cast(&self, ray: &Ray, tmax: f32) -> Option<Hit> {
+        let mut best_t = tmax;
+        let mut best: Option<Hit> = None;
+        for &i in &self.globals {
+            if let Some((t, face)) = self.objects[i as usize].shape.intersect(ray, T_MIN, best_t) {
+                best_t = t;
+                best = Some(Hit { t, object: i, face });
+            }
+        }
+        self.grid.walk(ray, T_MIN, best_t, |items| {
+            for &i in items {
+                if let Some((t, face)) =
+                    self.objects[i as usize].shape.intersect(ray, T_MIN, best_t)
+                {
+                    best_t = t;
+                    best = Some(Hit { t, object: i, face });
+                }
+            }
+            best_t
+        });
+        best
+    }
+
+    /// Shaded intensity in `[0, 1]` (display space) of the surface point `p`
+    /// on face `face` of object `object`, seen along the direction `view`.
+    #[inline]
+    pub fn shade_point(&self, p: Vec3, object: u32, face: u8, view: Vec3) -> f32 {
+        let obj = &self.objects[object as usize];
+        let mut n = obj.shape.normal(p, face);
+        let (u, v) = obj.shape.uv(p, face);
+        let albedo = self.materials[usize::from(obj.material)].albedo(&self.noise, u, v, p, n);
+        if n.dot(view) > 0.0 {
+            n = -n;
+        }
+        let l = &self.lighting;
+        let lambert = n.dot(self.sun).max(0.0);
+        // Up-facing surfaces (−y) get more sky light than walls and undersides.
+        let sky = 0.85 + 0.15 * (-n.y);
+        (albedo * (l.ambient * sky + l.diffuse * lambert)).clamp(0.0, 1.0)
+    }
+
+    /// Intensity of the sky (or black without one) in direction `dir`.
+    #[inline]
+    pub fn sky(&self, dir: Vec3) -> f32 {
+        if !self.lighting.sky {
+            return 0.0;
+        }
+        let e = -dir.y; // elevation sine, up positive
+        let base = 0.5 + 0.3 * (1.0 - e.clamp(0.0, 1.0)).powi(3);
+        if e <= 0.02 {
+            return base;
+        }
+        // Clouds on a plane 1000 m up.
+        let s = self.noise.size() as f32 / 4000.0;
+        let k = 1000.0 / e * s;
+        let c = self.noise.sample(dir.x * k + 311.0, dir.z * k + 97.0);
+        let cloud = ((c - 0.48) / 0.22).clamp(0.0, 1.0);
+        let cloud = cloud * cloud * (3.0 - 2.0 * cloud) * (e * 6.0).min(1.0);
+        base + (0.93 - base) * cloud
+    }
+
+    /// Intensity seen along `ray` (one sample).
+    #[inline]
+    pub fn radiance(&self, ray: &Ray) -> f32 {
+        match self.cast(ray, f32::INFINITY) {
+            Some(h) => self.shade_point(ray.at(h.t), h.object, h.face, ray.dir),
+            None => self.sky(ray.dir),
+        }
+    }
+
+    /// Distance (metres) from `p` to the nearest surface of any object
+    /// (exact, `f64`): 0 on a surface.
+    pub fn surface_distance(&self, p: [f64; 3]) -> f64 {
+        self.objects
+            .iter()
+            .map(|o| o.shape.sdf(p).abs())
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Refines a hit of the unit ray `(origin, dir)` in `f64`: Newton steps
+    /// on the hit object's signed distance. Returns the distance (metres).
+    pub fn refine_hit(&self, origin: [f64; 3], dir: [f64; 3], hit: &Hit) -> f64 {
+        let shape = &self.objects[hit.object as usize].shape;
+        let mut t = f64::from(hit.t);
+        let at = |t: f64| {
+            [
+                origin[0] + dir[0] * t,
+                origin[1] + dir[1] * t,
+                origin[2] + dir[2] * t,
+            ]
+        };
+        for _ in 0..4 {
+            let f = shape.sdf(at(t));
+            let h = 1e-6 * (1.0 + t);
+            let df = (shape.sdf(at(t + h)) - shape.sdf(at(t - h))) / (2.0 * h);
+            if !(df.abs() > 1e-3) {
+                break;
+            }
+            let step = f / df;
+            if !(step.abs() < 1e-2 * (1.0 + t)) {
+                break;
+            }
+            t -= step;
+            if step.abs() < 1e-12 * (1.0 + t) {
+                break;
+            }
+        }
+        t
+    }
+}

@@ -1,5 +1,7 @@
 //! Shared checks that every camera model must pass (test builds only).
 
+extern crate std;
+
 use super::model::{angle_from_axis, CameraModel};
 use nalgebra::{Matrix2x3, Vector2, Vector3};
 
@@ -64,6 +66,10 @@ pub(crate) fn check_round_trip<C: CameraModel>(cam: &C, tol_px: f64) -> f64 {
         projected > 91 * 36 / 2,
         "only {projected} directions project"
     );
+    std::println!(
+        "{}: round trip worst {worst:.2e} px over {valid} pixels and {projected} directions",
+        core::any::type_name::<C>()
+    );
     assert!(worst <= tol_px, "round-trip error {worst} px > {tol_px} px");
     worst
 }
@@ -114,6 +120,11 @@ pub(crate) fn check_jacobians<C: CameraModel>(cam: &C, tol: f64) -> f64 {
         }
     }
     assert!(checked > 40 * 12 / 2, "only {checked} points checked");
+    // The figure the foundation issue asks for: `cargo test -p omnislam-core camera -- --nocapture`.
+    std::println!(
+        "{}: Jacobian worst relative error {worst:.2e} over {checked} points",
+        core::any::type_name::<C>()
+    );
     assert!(worst <= tol, "Jacobian relative error {worst} > {tol}");
     worst
 }

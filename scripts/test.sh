@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Runs every check of omnislam, installing what is missing first (Debian 12; see
+# scripts/setup.sh; the HIL script installs qemu and fetches its kernel itself).
+# Then: cargo fmt --check, clippy -D warnings, all tests (optimised test profile), the no_std
+# builds of omnislam-core for two bare-metal targets, and the HIL run under qemu.
+#
+# Environment:
+#   OMNISLAM_SAMPLES  folder with the real samples (default: ../shared/data beside the repo)
+#   OMNISLAM_SKIP_HIL=1  skip the qemu hardware-in-the-loop run (it is part of CI)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+step() { printf '\n==> %s\n' "$*"; }
+
+# --- what the build and the tests need ----------------------------------------
+scripts/setup.sh
+[ -x "$HOME/.cargo/bin/cargo" ] && export PATH="$HOME/.cargo/bin:$PATH"
+bare_metal=(thumbv7em-none-eabihf aarch64-unknown-none)
+
+# --- checks ------------------------------------------------------------------
+step "cargo fmt --check"
+cargo fmt --all -- --check
+
+step "cargo clippy -D warnings"
+cargo clippy --workspace --all-targets -- -D warnings
+
+step "cargo test (workspace)"
+cargo test --workspace
+
+for t in "${bare_metal[@]}"; do
+    step "no_std build of omnislam-core for $t"
+    cargo build -p omnislam-core --target "$t"
+done
+
+if [ "${OMNISLAM_SKIP_HIL:-0}" != 1 ] && [ -x tests/hil/run-hil.sh ]; then
+    step "hardware in the loop: vivid under qemu"
+    tests/hil/run-hil.sh
+fi
+
+step "all checks passed"

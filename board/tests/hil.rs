@@ -380,16 +380,20 @@ fn injected_drops_are_detected_counted_and_never_mismatched() -> TestResult {
         seen.sets,
         st.sets_incomplete
     );
-    ensure!(
-        (0.35..0.65).contains(&share(&h[1])),
-        "camera 1 drop share {:.2}, 0.5 injected",
-        share(&h[1])
-    );
-    ensure!(
-        (0.12..0.40).contains(&share(&h[2])),
-        "camera 2 drop share {:.2}, 0.25 injected",
-        share(&h[2])
-    );
+    // Under TCG every camera already loses frames (the capture thread
+    // falls behind and vivid skips sequence numbers): the uninjected
+    // cameras 0 and 3 give that baseline, and an injected share p on top of
+    // it gives 1 - (1 - base)(1 - p).
+    let base = (share(&h[0]) + share(&h[3])) / 2.0;
+    let expect = |p: f64| 1.0 - (1.0 - base) * (1.0 - p);
+    for (cam, p) in [(1, 0.5), (2, 0.25)] {
+        ensure!(
+            (share(&h[cam]) - expect(p)).abs() < 0.15,
+            "camera {cam} drop share {:.2}, {:.2} expected ({p} injected over a baseline of {base:.2})",
+            share(&h[cam]),
+            expect(p)
+        );
+    }
     ensure!(
         h[1].drops > h[0].drops && h[1].drops > h[3].drops,
         "drops not attributed to camera 1"

@@ -6,38 +6,47 @@
 #   1. installs qemu-system-x86, cpio and kmod with apt-get (when missing);
 #   2. downloads Debian's linux-image-amd64 and busybox-static packages and
 #      extracts (does not install) the kernel, vivid.ko and its dependencies,
-#      caching them under target-hil/;
-#   3. builds the static guest test binary (board/tests/hil.rs);
+#      caching them under target/hil/ (git-ignored);
+#   3. builds the static guest test binary (board/tests/hil.rs) in its own
+#      cargo target folder (target/hil/cargo), so that its RUSTFLAGS do not
+#      invalidate the normal build;
 #   4. packs an initramfs, boots it under qemu, loads `vivid n_devs=4` and
 #      runs the tests in the guest;
-#   5. prints the guest's "N passed, M failed" line and exits non-zero when
-#      a guest test failed or the guest did not report (boot failure/timeout).
+#   5. prints the guest's "N passed, M failed" line and exits with the
+#      guest's status: 0 when every guest test passed, the test binary's
+#      status when one failed, 1 when the guest did not report (boot
+#      failure, timeout, crash).
 #
-# Environment: OMNISLAM_HIL_CACHE (cache folder, default <repo>/target-hil),
-# OMNISLAM_HIL_TIMEOUT (seconds for the qemu run, default 150),
-# OMNISLAM_HIL_FILTER (only run guest tests whose name contains it),
-# CARGO_TARGET_DIR (default <repo>/target).
+# Usage: tests/hil/run-hil.sh   (needs root or sudo for apt-get on the
+# first run, network for the two .deb files, ~150 MB under target/hil)
+#
+# Environment: OMNISLAM_HIL_CACHE (cache folder, default <repo>/target/hil),
+# OMNISLAM_HIL_TARGET_DIR (cargo target folder of the static build, default
+# $OMNISLAM_HIL_CACHE/cargo), OMNISLAM_HIL_TIMEOUT (seconds for the qemu run,
+# default 150), OMNISLAM_HIL_FILTER (only run guest tests whose name
+# contains it), OMNISLAM_HIL_SMP (guest CPUs, default 2).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
-CACHE=${OMNISLAM_HIL_CACHE:-$ROOT/target-hil}
+CACHE=${OMNISLAM_HIL_CACHE:-$ROOT/target/hil}
+TARGET_DIR=${OMNISLAM_HIL_TARGET_DIR:-$CACHE/cargo}
 TIMEOUT=${OMNISLAM_HIL_TIMEOUT:-150}
 FILTER=${OMNISLAM_HIL_FILTER:-}
-TARGET_DIR=${CARGO_TARGET_DIR:-$ROOT/target}
+SMP=${OMNISLAM_HIL_SMP:-2}
 export DEBIAN_FRONTEND=noninteractive
 START=$(date +%s)
 
-log() { echo "[hil] $*" >&2; }
+log() { echo "[hil] $(($(date +%s) - START)) s: $*" >&2; }
 die() { echo "[hil] FAILED: $*" >&2; exit 1; }
 
 # --- 1. host tools -----------------------------------------------------------
+SUDO=; [ "$(id -u)" = 0 ] || SUDO=sudo
 missing=()
 command -v qemu-system-x86_64 >/dev/null || missing+=(qemu-system-x86)
 command -v cpio >/dev/null || missing+=(cpio)
-command -v depmod >/dev/null || missing+=(kmod)
+command -v depmod >/dev/null || [ -x /sbin/depmod ] || missing+=(kmod)
 command -v gzip >/dev/null || missing+=(gzip)
 if ((${#missing[@]})); then
-    SUDO=; [ "$(id -u)" = 0 ] || SUDO=sudo
     log "installing ${missing[*]}"
     $SUDO apt-get update -q >/dev/null
     $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}" >/dev/null
@@ -46,10 +55,21 @@ DEPMOD=$(command -v depmod || echo /sbin/depmod)
 
 # --- 2. kernel, vivid and busybox, extracted from Debian packages ------------
 mkdir -p "$CACHE/debs"
-KPKG=$(apt-cache depends linux-image-amd64 2>/dev/null |
-    awk '/Depends: linux-image-[0-9]/ {print $2; exit}')
-[ -n "$KPKG" ] || { apt-get update -q >/dev/null; KPKG=$(apt-cache depends linux-image-amd64 |
-    awk '/Depends: linux-image-[0-9]/ {print $2; exit}'); }
+# The versioned kernel package behind the linux-image-amd64 meta package.
+resolve_kpkg() {
+    apt-cache depends linux-image-amd64 2>/dev/null |
+        awk '/Depends: linux-image-[0-9]/ {print $2; exit}'
+}
+KPKG=$(resolve_kpkg)
+if [ -z "$KPKG" ]; then
+    $SUDO apt-get update -q >/dev/null || true
+    KPKG=$(resolve_kpkg)
+fi
+if [ -z "$KPKG" ]; then
+    # No package lists (offline?): fall back on a kernel extracted earlier.
+    cached=$(ls -d "$CACHE"/kernel-*/.done 2>/dev/null | tail -n1 || true)
+    [ -n "$cached" ] && KPKG=linux-image-$(basename "$(dirname "$cached")" | sed 's/^kernel-//')
+fi
 [ -n "$KPKG" ] || die "cannot resolve the kernel package behind linux-image-amd64"
 KVER=${KPKG#linux-image-}
 KDIR="$CACHE/kernel-$KVER"
@@ -57,7 +77,7 @@ if [ ! -f "$KDIR/.done" ]; then
     log "fetching $KPKG and busybox-static (first run only)"
     rm -rf "$KDIR"; mkdir -p "$KDIR"
     (cd "$CACHE/debs" && { ls "${KPKG}"_*.deb >/dev/null 2>&1 || apt-get download -q -o APT::Sandbox::User=root "$KPKG" >/dev/null \
-        || { apt-get update -q >/dev/null && apt-get download -q -o APT::Sandbox::User=root "$KPKG" >/dev/null; }; })
+        || { $SUDO apt-get update -q >/dev/null && apt-get download -q -o APT::Sandbox::User=root "$KPKG" >/dev/null; }; })
     (cd "$CACHE/debs" && { ls busybox-static_*.deb >/dev/null 2>&1 || apt-get download -q -o APT::Sandbox::User=root busybox-static >/dev/null; })
     dpkg-deb --fsys-tarfile "$CACHE/debs/${KPKG}"_*.deb |
         tar -x -C "$KDIR" --wildcards './boot/vmlinuz-*' "./lib/modules/$KVER/kernel/drivers/media/*" \
@@ -69,12 +89,22 @@ fi
 VMLINUZ=$(ls "$KDIR"/boot/vmlinuz-* | head -n1)
 
 # --- 3. static guest test binary ----------------------------------------------
-log "building the guest test binary"
+log "building the guest test binary (cargo target folder $TARGET_DIR)"
+command -v cargo >/dev/null || die "cargo not found (install Rust: https://rustup.rs)"
+# The guest is x86_64 Linux: the host builds its binary natively.
+[ "$(uname -m)" = x86_64 ] || die "the guest binary is built for x86_64-unknown-linux-gnu; this host is $(uname -m)"
+BUILD_LOG="$CACHE/build.log"
 HIL_BIN=$(cd "$ROOT" && CARGO_TARGET_DIR="$TARGET_DIR" RUSTFLAGS='-C target-feature=+crt-static' \
-    cargo test -q -p omnislam-board --test hil --no-run --target x86_64-unknown-linux-gnu \
-    --message-format=json 2>/dev/null |
-    sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n1)
-[ -x "$HIL_BIN" ] || die "building the guest test binary (rerun: cargo test -p omnislam-board --test hil --no-run --target x86_64-unknown-linux-gnu)"
+    cargo test -p omnislam-board --test hil --no-run --target x86_64-unknown-linux-gnu \
+    --message-format=json 2>"$BUILD_LOG" |
+    sed -n 's/.*"executable":"\([^"]*\)".*/\1/p' | tail -n1 || true)
+if [ ! -x "$HIL_BIN" ]; then
+    tail -n 30 "$BUILD_LOG" >&2
+    die "building the guest test binary (log: $BUILD_LOG)"
+fi
+if command -v readelf >/dev/null && readelf -l "$HIL_BIN" | grep -q 'program interpreter'; then
+    die "$HIL_BIN is not static (it has an ELF interpreter)"
+fi
 
 # --- 4. initramfs -------------------------------------------------------------
 IRD="$CACHE/initramfs"
@@ -102,7 +132,8 @@ for m in $need; do
 done
 cp "$MODS"/modules.order "$MODS"/modules.builtin* "$IRD/lib/modules/$KVER/"
 "$DEPMOD" -b "$IRD" "$KVER"
-cp "$HIL_BIN" "$IRD/hil"
+# Debug info off (symbols stay for backtraces): a smaller initramfs boots faster.
+if command -v strip >/dev/null; then strip --strip-debug -o "$IRD/hil" "$HIL_BIN"; else cp "$HIL_BIN" "$IRD/hil"; fi
 cat > "$IRD/init" <<INIT
 #!/bin/sh
 mount -t proc proc /proc
@@ -111,7 +142,7 @@ mount -t devtmpfs dev /dev
 echo "HIL-BOOTED"
 if modprobe vivid n_devs=4 node_types=0x101,0x101,0x101,0x101 \
         vid_cap_nr=0,1,2,3 vid_out_nr=4,5,6,7; then
-    OMNISLAM_HIL=1 OMNISLAM_HIL_FILTER="$FILTER" RUST_BACKTRACE=1 /hil
+    OMNISLAM_HIL=1 OMNISLAM_HIL_FILTER="$FILTER" RUST_BACKTRACE=1 RUST_LOG_STYLE=never /hil
     echo "HIL-EXIT-CODE=\$?"
 else
     echo "HIL-EXIT-CODE=99 (modprobe vivid failed)"
@@ -125,21 +156,21 @@ chmod +x "$IRD/init"
 log "booting $(basename "$VMLINUZ") under qemu (TCG)"
 CONSOLE="$CACHE/console.log"
 set +e
-timeout "$TIMEOUT" qemu-system-x86_64 -accel tcg -smp 2 -m 512 -nographic -nodefaults \
+timeout "$TIMEOUT" qemu-system-x86_64 -accel tcg -smp "$SMP" -m 512 -nographic -nodefaults \
     -serial stdio -no-reboot -fw_cfg name=etc/sercon-port,string=0 \
     -kernel "$VMLINUZ" -initrd "$CACHE/initramfs.cpio.gz" \
     -append "console=ttyS0 panic=-1 edd=off quiet loglevel=3" </dev/null 2>&1 |
-    tr -d '\r' | tee "$CONSOLE"
+    tr -d '\r' | grep --line-buffered -v 'fw_cfg item names should be prefixed' | tee "$CONSOLE"
 qrc=${PIPESTATUS[0]}
 set -e
 END=$(date +%s)
-log "qemu finished (status $qrc) after $((END - START)) s in total"
+log "qemu finished (status $qrc); $((END - START)) s in total"
 [ "$qrc" = 124 ] && die "qemu timed out after ${TIMEOUT} s"
 grep -q HIL-BOOTED "$CONSOLE" || die "the guest did not boot"
 code=$(sed -n 's/^HIL-EXIT-CODE=\([0-9]*\).*/\1/p' "$CONSOLE" | tail -n1)
 [ -n "$code" ] || die "the guest test binary did not finish"
 summary=$(grep -E '^[0-9]+ passed, [0-9]+ failed' "$CONSOLE" | tail -n1 || true)
 log "guest: ${summary:-no summary line}"
-[ "$code" = 0 ] || die "guest tests exited with status $code"
+if [ "$code" != 0 ]; then echo "[hil] FAILED: guest tests exited with status $code" >&2; exit "$code"; fi
 [ -n "$summary" ] || die "no summary line from the guest"
 log "ok"

@@ -40,7 +40,10 @@ fn main() {
     shaders.sort();
     for src in &shaders {
         println!("cargo:rerun-if-changed={}", src.display());
-        let stem = src.file_stem().and_then(|s| s.to_str()).expect("utf-8 shader name");
+        let stem = src
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .expect("utf-8 shader name");
         let spv = out_dir.join(format!("{stem}.spv"));
         run(
             Command::new(&glslc)
@@ -51,7 +54,9 @@ fn main() {
             "install the Debian package `glslc` (or set GLSLC to the compiler)",
         );
         run(
-            Command::new(&spirv_val).args(["--target-env", "vulkan1.1"]).arg(&spv),
+            Command::new(&spirv_val)
+                .args(["--target-env", "vulkan1.1"])
+                .arg(&spv),
             &format!("spirv-val on {}", spv.display()),
             "install the Debian package `spirv-tools` (or set SPIRV_VAL)",
         );

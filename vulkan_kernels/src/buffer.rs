@@ -79,7 +79,9 @@ impl Buffer {
         }) else {
             // SAFETY: `raw` is unused.
             unsafe { d.destroy_buffer(raw, None) };
-            return Err(VkError::Unsupported("no host-visible coherent memory".into()));
+            return Err(VkError::Unsupported(
+                "no host-visible coherent memory".into(),
+            ));
         };
         let alloc = vk::MemoryAllocateInfo::default()
             .allocation_size(req.size)

@@ -135,7 +135,10 @@ impl Commands {
         unsafe {
             call(
                 "vkResetDescriptorPool",
-                d.reset_descriptor_pool(self.descriptors.raw, vk::DescriptorPoolResetFlags::empty()),
+                d.reset_descriptor_pool(
+                    self.descriptors.raw,
+                    vk::DescriptorPoolResetFlags::empty(),
+                ),
             )?;
             call(
                 "vkResetCommandBuffer",

@@ -178,8 +178,11 @@ impl Context {
         };
         let physical = physicals[index];
         // SAFETY: valid physical device.
-        let families =
-            unsafe { instance.raw.get_physical_device_queue_family_properties(physical) };
+        let families = unsafe {
+            instance
+                .raw
+                .get_physical_device_queue_family_properties(physical)
+        };
         let queue_family = families
             .iter()
             .position(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE))

@@ -48,7 +48,11 @@ pub struct DescriptorSetLayout {
 impl Drop for DescriptorSetLayout {
     fn drop(&mut self) {
         // SAFETY: owned by `device`; no pipeline layout using it outlives the kernel.
-        unsafe { self.device.raw().destroy_descriptor_set_layout(self.raw, None) };
+        unsafe {
+            self.device
+                .raw()
+                .destroy_descriptor_set_layout(self.raw, None)
+        };
     }
 }
 

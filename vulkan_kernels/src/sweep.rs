@@ -19,7 +19,9 @@ use crate::shaders;
 use ash::vk;
 use omnislam_core::camera::{Camera, CameraModel, Rig};
 use omnislam_core::sweep::normalize::MIN_STD;
-use omnislam_core::sweep::{EquirectGrid, InverseDepthHypotheses, SweepParams, VolumeDims, SGM_PATHS};
+use omnislam_core::sweep::{
+    EquirectGrid, InverseDepthHypotheses, SweepParams, VolumeDims, SGM_PATHS,
+};
 use std::time::Instant;
 
 /// Most cameras the pair-cost kernel handles.
@@ -237,10 +239,14 @@ impl GpuSweep {
         grid: &EquirectGrid,
         hyps: &InverseDepthHypotheses,
     ) -> Result<(), VkError> {
-        if N != self.sizes.len() || grid.width != self.dims.width || grid.height != self.dims.height
+        if N != self.sizes.len()
+            || grid.width != self.dims.width
+            || grid.height != self.dims.height
             || hyps.count != self.dims.count
         {
-            return Err(VkError::BadInput("rig or grid does not match the sweep".into()));
+            return Err(VkError::BadInput(
+                "rig or grid does not match the sweep".into(),
+            ));
         }
         let d = self.ctx.device().clone();
         let chunks: Vec<(usize, usize)> = self.chunks().collect();
@@ -253,7 +259,9 @@ impl GpuSweep {
             };
             let (poly, inv) = (cam.poly(), cam.inv_poly());
             if poly.len() > 24 || inv.len() > 24 {
-                return Err(VkError::Unsupported("OCam polynomials beyond 24 terms".into()));
+                return Err(VkError::Unsupported(
+                    "OCam polynomials beyond 24 terms".into(),
+                ));
             }
             let r = pose.inverse();
             let m = r.matrix();

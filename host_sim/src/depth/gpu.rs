@@ -1,0 +1,92 @@
+//! The Vulkan pipeline for one rig: lookup tables on the GPU (OCam cameras;
+//! other models get the CPU tables uploaded), masks uploaded once.
+
+use super::cpu::{check_frame, fov_masks, lookup_tables};
+use super::{DepthError, DepthMap, Frame, StageTimes, CAMERAS};
+use omnislam_core::camera::{Camera, Rig};
+use omnislam_core::sweep::{SweepGeometry, SweepParams};
+use omnislam_vulkan::{Context, GpuSweep};
+
+/// The GPU sweep of one rig.
+pub struct VulkanSweep {
+    sweep: GpuSweep,
+    geometry: SweepGeometry,
+    masks: Vec<(usize, usize, Vec<u8>)>,
+}
+
+impl VulkanSweep {
+    /// Opens the device (`device`: index or name substring, else the
+    /// `OMNISLAM_VULKAN_DEVICE` variable) and prepares the rig.
+    pub fn new(
+        rig: &Rig<CAMERAS>,
+        geometry: SweepGeometry,
+        params: SweepParams,
+        device: Option<&str>,
+    ) -> Result<Self, DepthError> {
+        let ctx = Context::new(device)?;
+        let masks = fov_masks(rig)?;
+        let sizes: Vec<(usize, usize)> = masks.iter().map(|(w, h, _)| (*w, *h)).collect();
+        let mut sweep = GpuSweep::new(&ctx, geometry.dims(), &sizes, params)?;
+        if rig.cameras().iter().all(|c| matches!(c, Camera::Ocam(_))) {
+            sweep.compute_luts(rig, &geometry.grid, &geometry.hypotheses)?;
+        } else {
+            let luts = lookup_tables(rig, &geometry)?;
+            let refs: Vec<&[f32]> = luts.iter().map(Vec::as_slice).collect();
+            sweep.upload_luts(&refs)?;
+        }
+        let mrefs: Vec<&[u8]> = masks.iter().map(|(_, _, m)| m.as_slice()).collect();
+        sweep.upload_masks(&mrefs)?;
+        Ok(Self {
+            sweep,
+            geometry,
+            masks,
+        })
+    }
+
+    /// The device's name.
+    pub fn device_name(&self) -> &str {
+        self.sweep.device_name()
+    }
+
+    /// The underlying GPU pipeline (stage-level access for tests and benches).
+    pub fn gpu(&mut self) -> &mut GpuSweep {
+        &mut self.sweep
+    }
+
+    /// Replaces the parameters.
+    pub fn set_params(&mut self, params: SweepParams) -> Result<(), DepthError> {
+        Ok(self.sweep.set_params(params)?)
+    }
+
+    /// Estimates one frame set.
+    pub fn estimate(&mut self, frame: &Frame<'_>) -> Result<(DepthMap, StageTimes), DepthError> {
+        check_frame(&self.masks, frame)?;
+        // Pack strided views tightly.
+        let packed: Vec<Vec<u8>> = frame
+            .iter()
+            .map(|v| {
+                (0..v.height())
+                    .flat_map(|y| v.row(y).unwrap_or(&[]).iter().copied())
+                    .collect()
+            })
+            .collect();
+        let refs: Vec<&[u8]> = packed.iter().map(Vec::as_slice).collect();
+        let (index, confidence, t) = self.sweep.run(&refs)?;
+        let d = self.geometry.dims();
+        Ok((
+            DepthMap {
+                width: d.width,
+                height: d.height,
+                index,
+                confidence,
+            },
+            StageTimes {
+                normalize: t.normalize,
+                warp: t.warp,
+                cost: t.cost,
+                sgm: t.sgm,
+                regression: t.regression,
+            },
+        ))
+    }
+}

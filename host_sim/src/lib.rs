@@ -8,6 +8,7 @@
 pub mod calib;
 pub mod cli;
 pub mod dataset;
+pub mod depth;
 pub mod io;
 pub mod samples;
 pub mod sim;

@@ -16,6 +16,9 @@ use rayon::prelude::*;
 use serde::Serialize;
 use std::path::Path;
 
+/// File of the ground-truth surface sample.
+pub const SCENE_GT_PLY: &str = "scene_gt.ply";
+
 /// What to generate.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct SequenceSpec {
@@ -38,6 +41,8 @@ pub struct SequenceSpec {
     pub gt_height: usize,
     /// Ground-truth latitude limit (degrees, default 45).
     pub gt_max_latitude_deg: f64,
+    /// Whether to write the ground-truth surface sample `scene_gt.ply`.
+    pub write_ply: bool,
 }
 
 impl SequenceSpec {
@@ -53,6 +58,7 @@ impl SequenceSpec {
             gt_width: 640,
             gt_height: 160,
             gt_max_latitude_deg: 45.0,
+            write_ply: true,
         }
     }
 
@@ -106,13 +112,16 @@ pub fn generate(
             )
         })?;
         let inv = omnidepth(&scene.world, &grid, pose);
-        // Surface sample: every 4th GT ray of every frame.
-        for y in (0..grid.height).step_by(4) {
-            for x in (0..grid.width).step_by(4) {
-                let v = inv[y * grid.width + x];
-                if v > 0.0 {
-                    let p = pose.transform_point(&(grid.ray(x as f64, y as f64) / f64::from(v)));
-                    samples.push([p.x as f32, p.y as f32, p.z as f32]);
+        if spec.write_ply {
+            // Surface sample: every 4th GT ray (rows and columns) of every frame.
+            for y in (0..grid.height).step_by(4) {
+                for x in (0..grid.width).step_by(4) {
+                    let v = inv[y * grid.width + x];
+                    if v > 0.0 {
+                        let ray = grid.ray(x as f64, y as f64) / f64::from(v);
+                        let p = pose.transform_point(&ray);
+                        samples.push([p.x as f32, p.y as f32, p.z as f32]);
+                    }
                 }
             }
         }
@@ -131,8 +140,10 @@ pub fn generate(
         .map(|&(t, p)| TumPose { t, T_world_rig: p })
         .collect();
     writer.write_trajectory(&tum)?;
-    let ply = out.join("scene_gt.ply");
-    write_points(&ply, &samples).map_err(|source| DatasetError::Io { path: ply, source })?;
+    if spec.write_ply {
+        let ply = out.join(SCENE_GT_PLY);
+        write_points(&ply, &samples).map_err(|source| DatasetError::Io { path: ply, source })?;
+    }
     writer.write_scene_json(&describe(&scene, spec, rig))?;
     Ok(())
 }
@@ -167,6 +178,6 @@ pub fn describe(scene: &Scene, spec: &SequenceSpec, rig: &RigConfig) -> serde_js
         },
         "masks": "maskN.png per camera: 255 = outside the field of view (invalid), 0 = valid; invalid pixels are black in the frames",
         "trajectory": "trajectory_gt.tum: t x y z qx qy qz qw, T_world_rig, one line per frame in frame order, t = frame index * frame_interval_s",
-        "surface_sample": "scene_gt.ply: world points of every 4th ground-truth ray of every frame",
+        "surface_sample": if spec.write_ply { "scene_gt.ply: world points (float32 x y z, metres, world frame) of every 4th ground-truth ray (rows and columns) of every frame" } else { "not written" },
     })
 }

@@ -23,4 +23,6 @@ pub mod v4l2;
 pub use frame_set::{Frame, FrameMeta, FrameSet, Timestamped};
 pub use rig::{CameraConfig, FrameKey, Rig, RigConfig, RigError};
 pub use sync::{FrameSync, SyncConfig, SyncMode, SyncStats};
-pub use trigger::{ControlTrigger, FreeRunning, GpioTrigger, Trigger, TriggerRate};
+pub use trigger::{
+    CdevPin, ControlTrigger, FreeRunning, GpioTrigger, StdDelay, Trigger, TriggerRate,
+};

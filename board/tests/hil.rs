@@ -513,7 +513,9 @@ fn main() {
         .is_test(false)
         .try_init();
     if std::env::var_os("OMNISLAM_HIL").is_none() {
-        println!("hil: skipped (these tests run inside the qemu guest: tests/hil/run-hil.sh)");
+        let msg = "hil: SKIPPED all 5 hardware-in-the-loop tests: they need vivid and run inside the qemu guest (OMNISLAM_HIL=1); run tests/hil/run-hil.sh";
+        println!("{msg}");
+        eprintln!("{msg}");
         return;
     }
     let filter = std::env::var("OMNISLAM_HIL_FILTER").unwrap_or_default();

@@ -7,10 +7,12 @@
 pub mod control;
 pub mod free_running;
 pub mod gpio;
+pub mod gpio_cdev;
 
 pub use control::ControlTrigger;
 pub use free_running::FreeRunning;
 pub use gpio::GpioTrigger;
+pub use gpio_cdev::{CdevPin, StdDelay};
 
 use crate::v4l2::{ControlInfo, V4l2Error};
 use core::time::Duration;

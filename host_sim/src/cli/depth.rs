@@ -1,12 +1,182 @@
-//! `omnislam depth`: 360° depth by spherical sweeping (issue 4; not built yet).
+//! `omnislam depth`: 360° inverse-depth maps by spherical sweeping.
+//!
+//! Reads a dataset in the OmniMVS layout, runs the sweep (Vulkan, falling
+//! back to the CPU reference with a warning, or the CPU reference) on the
+//! selected frame sets and writes `OUT/NNNNN.tiff` (float32 inverse-depth
+//! index), `OUT/NNNNN.png`, `OUT/NNNNN_conf.png` and `OUT/depth.json`.
 
+use crate::dataset::Dataset;
+use crate::depth::output::{select_frames, write_frame, DepthMeta};
+use crate::depth::{frame_of, Backend, DepthEstimator, StageTimes};
+use anyhow::Context;
 use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use omnislam_core::sweep::{SweepGeometry, SweepParams};
+use std::path::PathBuf;
+
+/// Sweep parameters that the depth commands accept as options (each
+/// defaults to the documented `core::sweep` default).
+#[derive(Debug, Clone, Args)]
+pub struct SweepOptions {
+    /// Grid columns (longitude samples).
+    #[arg(long, default_value_t = 640)]
+    pub width: usize,
+    /// Grid rows (latitude samples, ±45°).
+    #[arg(long, default_value_t = 160)]
+    pub height: usize,
+    /// Number of inverse-depth hypotheses.
+    #[arg(long, default_value_t = 192)]
+    pub ndepth: usize,
+    /// Closest sweep depth in metres (default: the config's `omnimvs_sweep_min_depth`).
+    #[arg(long)]
+    pub min_depth: Option<f64>,
+    /// Truncation of the per-pair absolute difference (normalised grey units).
+    #[arg(long)]
+    pub truncation: Option<f32>,
+    /// Cost of a ray seen by fewer than two cameras.
+    #[arg(long)]
+    pub invalid_cost: Option<f32>,
+    /// Radius of the cost window (rays; window (2r+1)²).
+    #[arg(long)]
+    pub radius: Option<usize>,
+    /// SGM penalty of a one-hypothesis step.
+    #[arg(long)]
+    pub p1: Option<f32>,
+    /// SGM penalty of a larger jump.
+    #[arg(long)]
+    pub p2: Option<f32>,
+    /// Softmax temperature of the regression.
+    #[arg(long)]
+    pub temperature: Option<f32>,
+}
+
+impl SweepOptions {
+    /// The sweep geometry, with `config_min_depth` unless `--min-depth` is given.
+    pub fn geometry(&self, config_min_depth: f64) -> anyhow::Result<SweepGeometry> {
+        let min_depth = self.min_depth.unwrap_or(config_min_depth);
+        if !(min_depth.is_finite() && min_depth > 0.0) {
+            anyhow::bail!("--min-depth must be a positive number of metres");
+        }
+        if self.width < 8 || self.height < 2 || self.ndepth < 2 {
+            anyhow::bail!("--width must be >= 8, --height >= 2 and --ndepth >= 2");
+        }
+        Ok(SweepGeometry::new(
+            self.width,
+            self.height,
+            self.ndepth,
+            min_depth,
+        ))
+    }
+
+    /// The defaults with the given overrides.
+    pub fn params(&self) -> SweepParams {
+        let mut p = SweepParams::default();
+        if let Some(v) = self.truncation {
+            p.cost.truncation = v;
+        }
+        if let Some(v) = self.invalid_cost {
+            p.cost.invalid_cost = v;
+        }
+        if let Some(v) = self.radius {
+            p.cost.radius = v;
+        }
+        if let Some(v) = self.p1 {
+            p.sgm.p1 = v;
+        }
+        if let Some(v) = self.p2 {
+            p.sgm.p2 = v;
+        }
+        if let Some(v) = self.temperature {
+            p.regression.temperature = v;
+        }
+        p
+    }
+}
 
 /// Arguments of `omnislam depth`.
 #[derive(Debug, Args)]
-pub struct DepthArgs {}
+pub struct DepthArgs {
+    /// Dataset folder in the OmniMVS layout (config.yaml, cam1..cam4/).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Frame numbers to process, as in the file names, both ends
+    /// inclusive: `A..B`, `A..`, `..B` or `A` (default: all).
+    #[arg(long)]
+    pub frames: Option<String>,
+    /// Output folder (created).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Implementation: `vulkan` (falls back to `cpu` with a warning when no
+    /// Vulkan driver exists) or `cpu`.
+    #[arg(long, value_enum, default_value_t = Backend::Vulkan)]
+    pub backend: Backend,
+    /// Sweep shape and parameters.
+    #[command(flatten)]
+    pub sweep: SweepOptions,
+}
 
 /// Runs `omnislam depth`.
-pub fn run(_args: &DepthArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`omnislam depth` is not built yet (issue 4)")
+pub fn run(args: &DepthArgs) -> anyhow::Result<()> {
+    let ds = Dataset::open(&args.data)
+        .with_context(|| format!("opening the dataset {}", args.data.display()))?;
+    let rig = ds.config.rig()?;
+    let selected = select_frames(args.frames.as_deref(), &ds.frames)?;
+    let geometry = args.sweep.geometry(ds.config.min_depth)?;
+    let params = args.sweep.params();
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    eprintln!(
+        "preparing the sweep ({}x{}x{}, min depth {} m) for {}",
+        geometry.grid.width,
+        geometry.grid.height,
+        geometry.hypotheses.count,
+        1.0 / geometry.hypotheses.inv_max,
+        ds.config.name()
+    );
+    let mut est = DepthEstimator::new(&rig, geometry, params, args.backend)?;
+    let mut meta = DepthMeta::new(&geometry, &params, est.backend_name(), &args.data);
+    eprintln!("backend: {}", meta.backend);
+
+    let bar = ProgressBar::new(selected.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} frames {elapsed_precise} ETA {eta} {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut total = StageTimes::default();
+    for &i in &selected {
+        let number = ds.frames[i];
+        let images = ds
+            .load_frame_set(i)
+            .with_context(|| format!("loading frame {number}"))?;
+        let frame = frame_of(&images)?;
+        let (map, t) = est
+            .estimate(&frame)
+            .with_context(|| format!("depth of frame {number}"))?;
+        write_frame(&args.out, number, &map, geometry.hypotheses.count)?;
+        meta.frames.push(number);
+        total.normalize += t.normalize;
+        total.warp += t.warp;
+        total.cost += t.cost;
+        total.sgm += t.sgm;
+        total.regression += t.regression;
+        bar.set_message(format!("{:.2} s/frame", t.total()));
+        bar.inc(1);
+    }
+    bar.finish();
+    meta.write(&args.out)?;
+    let n = selected.len().max(1) as f64;
+    eprintln!(
+        "wrote {} depth maps to {} ({:.2} s/frame: normalise {:.3}, warp {:.3}, cost {:.3}, sgm {:.3}, regression {:.3})",
+        selected.len(),
+        args.out.display(),
+        total.total() / n,
+        total.normalize / n,
+        total.warp / n,
+        total.cost / n,
+        total.sgm / n,
+        total.regression / n
+    );
+    Ok(())
 }

@@ -61,14 +61,32 @@ pub struct IntegratorConfig {
     /// many such voxels in a row the ray stops. 0 disables it (every ray
     /// carves all the way).
     pub carving_stop_after: u16,
+    /// Tangent-plane distance: each pixel's surface normal `n` is estimated
+    /// from its neighbouring pixels, and voxels near `P` get the signed
+    /// distance to the tangent plane there, `d = n·(X−P)` (n facing the
+    /// rig), instead of the paper's along-ray `d = |P−O| − r·(X−O)` (`r` the
+    /// unit ray). Both agree for a surface seen head-on; at incidence θ the
+    /// along-ray value is `1/cos θ` times the distance and, off the ray, off
+    /// by `(n·l)/cos θ` for a voxel centre at lateral offset `l`: views at
+    /// different angles then disagree near the surface and their average
+    /// shifts the zero crossing (into convex objects, by up to ~v/2). The
+    /// plane is used up to `min(δ/cos θ, 4δ) + v` in front of `P` along the
+    /// ray; further out, and for rays without a usable normal (depth
+    /// discontinuity, incidence beyond [`MIN_INCIDENCE_COS`]), the paper's
+    /// formula applies. Off: the paper's formula everywhere.
+    pub normal_correction: bool,
     /// What to do when the block store is full.
     pub full_policy: FullPolicy,
 }
 
+/// Smallest `|cos|` of the angle between a ray and the surface normal for
+/// the normal to be used (about 84°).
+pub const MIN_INCIDENCE_COS: f32 = 0.1;
+
 impl IntegratorConfig {
     /// Defaults for voxel size `v` metres: `δ = 3v`, weight cap 10⁴, ρ = 1,
     /// rays 0.1…30 m, carving and clearing on, no confidence threshold, fast
-    /// carving off, skip-and-count when full.
+    /// carving off, tangent-plane distance on, skip-and-count when full.
     pub fn new(voxel_size: f32) -> Self {
         Self {
             voxel_size,
@@ -81,6 +99,7 @@ impl IntegratorConfig {
             clear_beyond_max: true,
             min_confidence: f32::NEG_INFINITY,
             carving_stop_after: 0,
+            normal_correction: true,
             full_policy: FullPolicy::SkipAndCount,
         }
     }

@@ -45,6 +45,7 @@ pub struct DepthFrame<'d> {
 pub struct RayTable<'r> {
     columns: &'r [[f32; 2]],
     rows: &'r [[f32; 2]],
+    pixel_angle: f32,
 }
 
 impl<'r> RayTable<'r> {
@@ -74,7 +75,24 @@ impl<'r> RayTable<'r> {
             let p = grid.latitude(y as f64);
             *r = [libm::sin(p) as f32, libm::cos(p) as f32];
         }
-        Ok(Self { columns, rows })
+        let dl = core::f64::consts::TAU / grid.width.max(1) as f64;
+        let dp = if grid.height > 1 {
+            2.0 * grid.max_latitude / (grid.height - 1) as f64
+        } else {
+            0.0
+        };
+        Ok(Self {
+            columns,
+            rows,
+            pixel_angle: dl.max(dp) as f32,
+        })
+    }
+
+    /// Angular pixel pitch, radians: the larger of the column step `2π/W`
+    /// and the row step `2φmax/(H−1)`.
+    #[inline]
+    pub fn pixel_angle(&self) -> f32 {
+        self.pixel_angle
     }
 
     /// Number of columns `W`.

@@ -2,7 +2,8 @@
 //! that fall in it, weighted by their number (Voxblox's "merged" integrator).
 
 use super::{
-    check_sizes, for_each_sample, FrameGeometry, IntegrationStats, Integrator, RayCaster, RaySample,
+    check_sizes, dot3, for_each_sample, pixel_spread, FrameGeometry, IntegrationStats, Integrator,
+    RayCaster, RaySample,
 };
 use crate::math::Se3;
 use crate::tsdf::block_store::BlockStore;
@@ -20,6 +21,12 @@ pub struct MergeSlot {
     count: u32,
     /// Sum of the rays' vectors `P − O` (metres, world frame).
     sum: [f32; 3],
+    /// Sum of the points' unit normals (world frame).
+    normal_sum: [f32; 3],
+    /// Number of points with a normal.
+    normals: u32,
+    /// Nearest neighbouring-pixel range of the points (metres).
+    guard: f32,
 }
 
 impl MergeSlot {
@@ -29,12 +36,17 @@ impl MergeSlot {
         clearing: false,
         count: 0,
         sum: [0.0; 3],
+        normal_sum: [0.0; 3],
+        normals: 0,
+        guard: f32::INFINITY,
     };
 }
 
 /// Bundles the points of a frame by the voxel they fall in and casts one
 /// ray per bundle, from the rig position to the bundle's mean point, with
-/// the weight and observation count of all its points. Clearing rays are
+/// the weight and observation count of all its points, and the mean of
+/// their normals (used when at least half the points have one and they
+/// agree: the mean has at least half unit length). Clearing rays are
 /// bundled the same way by the voxel of their far end. Bundles are cast in
 /// table order, which depends only on the input: deterministic.
 ///
@@ -81,16 +93,24 @@ impl<const S: usize> Integrator<S> for MergedIntegrator<'_> {
         let cfg = self.cfg;
         let o = geo.origin;
         let inv_v = 1.0 / cfg.voxel_size;
-        let mut caster = RayCaster::new(store, &cfg, stamp);
+        let spread = pixel_spread(rays);
+        let mut caster = RayCaster::new(store, &cfg, stamp, spread);
+        // A bundle stands for the cone from the rig through its end voxel.
+        let voxel_spread = 0.5 * 1.7321 * cfg.voxel_size;
         let mut stats = IntegrationStats::default();
         let table = &mut *self.table;
         let mask = table.len() - 1;
         let max_load = table.len() / 8 * 7;
         let mut used = 0usize;
         let result = for_each_sample(&cfg, &geo, frame, rays, &mut stats, |s, st| {
-            let (dir, range, clearing) = match s {
-                RaySample::Surface { dir, range } => (dir, range, false),
-                RaySample::Clearing { dir } => (dir, cfg.max_ray_length, true),
+            let (dir, range, normal, guard, clearing) = match s {
+                RaySample::Surface {
+                    dir,
+                    range,
+                    normal,
+                    guard,
+                } => (dir, range, normal, guard, false),
+                RaySample::Clearing { dir, guard } => (dir, cfg.max_ray_length, None, guard, true),
             };
             let vec = [dir[0] * range, dir[1] * range, dir[2] * range];
             let key = [0, 1, 2].map(|k| libm::floorf((o[k] + vec[k]) * inv_v) as i32);
@@ -101,13 +121,16 @@ impl<const S: usize> Integrator<S> for MergedIntegrator<'_> {
                 if e.count == 0 {
                     if used >= max_load {
                         st.merge_overflow += 1;
-                        return caster.cast(o, dir, range, clearing, 1, st);
+                        return caster.cast(o, dir, range, normal, spread, guard, clearing, 1, st);
                     }
                     *e = MergeSlot {
                         key,
                         clearing,
                         count: 1,
                         sum: vec,
+                        normal_sum: normal.unwrap_or([0.0; 3]),
+                        normals: normal.is_some() as u32,
+                        guard,
                     };
                     used += 1;
                     return Ok(());
@@ -116,6 +139,13 @@ impl<const S: usize> Integrator<S> for MergedIntegrator<'_> {
                     e.count += 1;
                     for (acc, c) in e.sum.iter_mut().zip(vec) {
                         *acc += c;
+                    }
+                    e.guard = e.guard.min(guard);
+                    if let Some(n) = normal {
+                        e.normals += 1;
+                        for (acc, c) in e.normal_sum.iter_mut().zip(n) {
+                            *acc += c;
+                        }
                     }
                     return Ok(());
                 }
@@ -137,7 +167,19 @@ impl<const S: usize> Integrator<S> for MergedIntegrator<'_> {
                     } else {
                         n / e.count as f32
                     };
-                    out = caster.cast(o, dir, range, e.clearing, e.count, &mut stats);
+                    let ns = e.normal_sum;
+                    let nl = libm::sqrtf(dot3(ns, ns));
+                    let normal =
+                        (e.normals * 2 >= e.count && nl > 0.0 && nl * 2.0 >= e.normals as f32)
+                            .then(|| ns.map(|c| c / nl));
+                    let cone = if e.count > 1 {
+                        spread.max(voxel_spread / range)
+                    } else {
+                        spread
+                    };
+                    out = caster.cast(
+                        o, dir, range, normal, cone, e.guard, e.clearing, e.count, &mut stats,
+                    );
                 }
             }
             *e = MergeSlot::EMPTY;

@@ -19,7 +19,7 @@ pub use simple::SimpleIntegrator;
 
 use super::block::BlockIndex;
 use super::block_store::BlockStore;
-use super::config::{FullPolicy, IntegratorConfig, Weighting};
+use super::config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
 use super::error::TsdfError;
 use super::frame::{DepthFrame, RayTable};
 use super::weight::dropoff_weight;
@@ -77,10 +77,17 @@ pub trait Integrator<const S: usize> {
 /// What one pixel of the depth map contributes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) enum RaySample {
-    /// A surface point at `range` metres along `dir` (unit, world frame).
-    Surface { dir: [f32; 3], range: f32 },
+    /// A surface point at `range` metres along `dir` (unit, world frame),
+    /// with the surface normal there (unit, world frame, `normal·dir < 0`)
+    /// when it could be estimated.
+    Surface {
+        dir: [f32; 3],
+        range: f32,
+        normal: Option<[f32; 3]>,
+        guard: f32,
+    },
     /// A free-space ray along `dir` up to the maximum range.
-    Clearing { dir: [f32; 3] },
+    Clearing { dir: [f32; 3], guard: f32 },
 }
 
 /// Per-frame constants: the pose in `f32` and the depth decoding.
@@ -118,6 +125,12 @@ impl FrameGeometry {
     }
 }
 
+/// Half-angle (radians) of the cone of one pixel: half its diagonal.
+#[inline]
+pub(crate) fn pixel_spread(rays: &RayTable<'_>) -> f32 {
+    rays.pixel_angle() * core::f32::consts::FRAC_1_SQRT_2
+}
+
 /// Checks the sizes of a frame against its ray table.
 pub(crate) fn check_sizes(frame: &DepthFrame<'_>, rays: &RayTable<'_>) -> Result<(), TsdfError> {
     let n = rays.width() * rays.height();
@@ -136,6 +149,141 @@ pub(crate) fn check_sizes(frame: &DepthFrame<'_>, rays: &RayTable<'_>) -> Result
         }
     }
     Ok(())
+}
+
+/// Largest relative range step `|Δr|/r` between neighbouring pixels that
+/// still counts as the same surface for the normal estimate (a plane at the
+/// [`MIN_INCIDENCE_COS`] limit steps about 0.1 per pixel on the default grid).
+const MAX_RELATIVE_STEP: f32 = 0.15;
+
+/// Range (metres) of pixel `i` if it is a valid surface point for the
+/// normal estimate (finite, within the ray-length limits, confident).
+#[inline]
+fn neighbour_range(
+    cfg: &IntegratorConfig,
+    geo: &FrameGeometry,
+    frame: &DepthFrame<'_>,
+    i: usize,
+) -> Option<f32> {
+    let value = *frame.values.get(i)?;
+    let inv = geo.inv_a + geo.inv_b * value;
+    if !(inv.is_finite() && inv > 0.0) {
+        return None;
+    }
+    if let Some(c) = frame.confidence {
+        if !(*c.get(i)? >= cfg.min_confidence) {
+            return None;
+        }
+    }
+    let r = 1.0 / inv;
+    (r >= cfg.min_ray_length && r <= cfg.max_ray_length).then_some(r)
+}
+
+/// A tangent of the surface at `p` (range `r`) from the neighbours `a`
+/// (before) and `b` (after) along one image axis: the central difference
+/// when both belong to the same surface, else the one-sided difference to
+/// the one that does.
+#[inline]
+fn tangent(
+    p: [f32; 3],
+    r: f32,
+    a: Option<([f32; 3], f32)>,
+    b: Option<([f32; 3], f32)>,
+) -> Option<[f32; 3]> {
+    let ok =
+        |n: Option<([f32; 3], f32)>| n.filter(|&(_, rn)| (rn - r).abs() <= MAX_RELATIVE_STEP * r);
+    match (ok(a), ok(b)) {
+        (Some((pa, _)), Some((pb, _))) => Some(sub3(pb, pa)),
+        (Some((pa, _)), None) => Some(sub3(p, pa)),
+        (None, Some((pb, _))) => Some(sub3(pb, p)),
+        (None, None) => None,
+    }
+}
+
+#[inline]
+fn sub3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline]
+pub(crate) fn dot3(a: [f32; 3], b: [f32; 3]) -> f32 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Unit normal (rig frame, facing the rig: `n·ray < 0`) of the surface at
+/// pixel `(x, y)` with range `r` along the unit `ray`, from its four
+/// neighbours (columns wrap around: the grid spans 360° of longitude);
+/// `None` at depth discontinuities and beyond [`MIN_INCIDENCE_COS`].
+fn pixel_normal(
+    cfg: &IntegratorConfig,
+    geo: &FrameGeometry,
+    frame: &DepthFrame<'_>,
+    rays: &RayTable<'_>,
+    (x, y): (usize, usize),
+    ray: [f32; 3],
+    r: f32,
+) -> Option<[f32; 3]> {
+    let w = rays.width();
+    let h = rays.height();
+    let point = |xx: usize, yy: usize| -> Option<([f32; 3], f32)> {
+        let rn = neighbour_range(cfg, geo, frame, yy * w + xx)?;
+        let d = rays.ray(xx, yy)?;
+        Some(([d[0] * rn, d[1] * rn, d[2] * rn], rn))
+    };
+    let p = [ray[0] * r, ray[1] * r, ray[2] * r];
+    let tx = tangent(p, r, point((x + w - 1) % w, y), point((x + 1) % w, y))?;
+    let ty = tangent(
+        p,
+        r,
+        if y > 0 { point(x, y - 1) } else { None },
+        if y + 1 < h { point(x, y + 1) } else { None },
+    )?;
+    let n = [
+        tx[1] * ty[2] - tx[2] * ty[1],
+        tx[2] * ty[0] - tx[0] * ty[2],
+        tx[0] * ty[1] - tx[1] * ty[0],
+    ];
+    let len = libm::sqrtf(dot3(n, n));
+    if !(len > 0.0 && len.is_finite()) {
+        return None;
+    }
+    let mut n = n.map(|c| c / len);
+    let c = dot3(n, ray);
+    if c > 0.0 {
+        n = n.map(|v| -v);
+    }
+    (c.abs() >= MIN_INCIDENCE_COS).then_some(n)
+}
+
+/// Half-size of the pixel neighbourhood of the silhouette guard.
+const GUARD_RADIUS: usize = 1;
+
+/// The nearest range (metres) among the neighbours (within
+/// [`GUARD_RADIUS`] pixels) of pixel `(x, y)`
+/// (columns wrap), `∞` when none is valid: a ray next to a nearer surface
+/// passes within about a pixel of it there (see [`RayCaster::cast`]'s `guard`).
+fn nearest_neighbour_range(
+    cfg: &IntegratorConfig,
+    geo: &FrameGeometry,
+    frame: &DepthFrame<'_>,
+    rays: &RayTable<'_>,
+    (x, y): (usize, usize),
+) -> f32 {
+    let w = rays.width();
+    let h = rays.height();
+    let mut best = f32::INFINITY;
+    for yy in y.saturating_sub(GUARD_RADIUS)..(y + GUARD_RADIUS + 1).min(h) {
+        for dx in (w - GUARD_RADIUS)..(w + GUARD_RADIUS + 1) {
+            let xx = (x + dx) % w;
+            if xx == x && yy == y {
+                continue;
+            }
+            if let Some(r) = neighbour_range(cfg, geo, frame, yy * w + xx) {
+                best = best.min(r);
+            }
+        }
+    }
+    best
 }
 
 /// Visits every pixel in row-major order, classifying it; `f` gets the sample.
@@ -167,12 +315,18 @@ where
                     continue;
                 }
             }
-            let dir = geo.rotate([cp * sl, sp, cp * cl]);
+            let ray = [cp * sl, sp, cp * cl];
+            let dir = geo.rotate(ray);
             let range = if inv > 0.0 { 1.0 / inv } else { f32::INFINITY };
+            let guard = if cfg.carve {
+                nearest_neighbour_range(cfg, geo, frame, rays, (x, y))
+            } else {
+                f32::INFINITY
+            };
             let sample = if range > cfg.max_ray_length {
                 if cfg.carve && cfg.clear_beyond_max {
                     stats.clearing_rays += 1;
-                    RaySample::Clearing { dir }
+                    RaySample::Clearing { dir, guard }
                 } else {
                     stats.skipped_far += 1;
                     continue;
@@ -182,7 +336,17 @@ where
                 continue;
             } else {
                 stats.surface_rays += 1;
-                RaySample::Surface { dir, range }
+                let normal = if cfg.normal_correction {
+                    pixel_normal(cfg, geo, frame, rays, (x, y), ray, range).map(|n| geo.rotate(n))
+                } else {
+                    None
+                };
+                RaySample::Surface {
+                    dir,
+                    range,
+                    normal,
+                    guard,
+                }
             };
             f(sample, stats)?;
         }
@@ -200,6 +364,8 @@ pub(crate) struct RayCaster<'c, 's, 'a, const S: usize> {
     cache_pos: Option<Option<usize>>,
     inv_voxel: f32,
     max_voxels: u32,
+    /// Cone half-angle of one pixel (radians), the cone of every carving update.
+    pixel_spread: f32,
 }
 
 impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
@@ -207,6 +373,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         store: &'c mut BlockStore<'a, S>,
         cfg: &'s IntegratorConfig,
         stamp: u16,
+        pixel_spread: f32,
     ) -> Self {
         let inv_voxel = 1.0 / cfg.voxel_size;
         let len = (cfg.max_ray_length + 2.0 * cfg.truncation) * inv_voxel;
@@ -218,6 +385,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
             cache_pos: None,
             inv_voxel,
             max_voxels: (libm::ceilf(len * 1.7321) as u32).saturating_add(4),
+            pixel_spread,
         }
     }
 
@@ -225,12 +393,37 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
     /// `range` (then `clearing` is false) or, clearing, free space up to
     /// `range`. The ray's weight ρ is multiplied by `count` and the voxels'
     /// observation counts grow by `count` (the merged strategy's bundle size).
+    /// `normal` (unit, `normal·dir < 0`), when given, switches the distance
+    /// of voxels in the truncation band to the tangent-plane form (see
+    /// [`IntegratorConfig::normal_correction`]). `spread` (radians) is the
+    /// half-angle of the cone the ray stands for (its pixel, or its bundle's
+    /// end voxel): a voxel whose centre lies outside the cone is not
+    /// updated — the ray only crossed a corner of the voxel and says nothing
+    /// about its centre (it would carve voxels just inside a surface the ray
+    /// grazes). Since fewer rays then reach a near voxel than cross it, an
+    /// update at distance `t` counts for `F = max(1, v²/(π·spread²·t²))`
+    /// rays (weight `F·ρ·count`, observations `round(F·count)`): the voxel
+    /// receives about the weight of all the pixels in its solid angle, as
+    /// when every crossing ray updates it, for surface and carving alike.
+    /// Carving updates (`d ≥ δ`) always use the cone of one pixel (at most
+    /// `spread`): a bundle's wide cone would carve voxels next to surfaces
+    /// that none of its pixels saw free.
+    /// `guard` (metres) is the nearest range among the ray's neighbouring
+    /// pixels: where a neighbour sees a surface before this ray's end, this
+    /// ray grazes that surface's silhouette, and its voxels beyond `guard − δ`
+    /// are not carved (their centres may lie just inside the object the ray
+    /// passes by, which extends behind the neighbour's point); the ray's own
+    /// truncation band is updated as usual.
+    #[allow(clippy::too_many_arguments)]
     #[inline]
     pub(crate) fn cast(
         &mut self,
         origin: [f32; 3],
         dir: [f32; 3],
         range: f32,
+        normal: Option<[f32; 3]>,
+        spread: f32,
+        guard: f32,
         clearing: bool,
         count: u32,
         stats: &mut IntegrationStats,
@@ -242,7 +435,10 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
             Weighting::Constant => 1.0,
             Weighting::InverseSquare => 1.0 / (range * range),
         } * count as f32;
-        let obs = count.min(u16::MAX as u32) as u16;
+        let fan = |s: f32| v * v / (core::f32::consts::PI * s * s).max(f32::MIN_POSITIVE);
+        let carve_spread = spread.min(self.pixel_spread);
+        let (fan_band, fan_carve) = (fan(spread), fan(carve_spread));
+        let carve_spread2 = carve_spread * carve_spread;
         let (far, near) = if clearing {
             (range, 0.0)
         } else if cfg.carve {
@@ -260,21 +456,48 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         // From the surface back to the rig, so that fast carving can stop early.
         let walk = RayWalk::new(at(far), at(near), self.max_voxels);
         stats.rays_cast += 1;
+        // The tangent plane at P: normal, cosine with the ray (< 0) and how
+        // far in front of P (along the ray) its distance is used.
+        let plane = match normal {
+            Some(n) if !clearing => {
+                let nd = dot3(n, dir);
+                (nd <= -MIN_INCIDENCE_COS).then(|| (n, nd, (delta / -nd).min(4.0 * delta) + v))
+            }
+            _ => None,
+        };
         let stop_after = cfg.carving_stop_after;
         let mut collisions: u16 = 0;
         let mut hit_full = false;
+        let spread2 = spread * spread;
         for g in walk {
-            let d = if clearing {
-                delta
-            } else {
-                let c = [
-                    (g[0] as f32 + 0.5) * v - origin[0],
-                    (g[1] as f32 + 0.5) * v - origin[1],
-                    (g[2] as f32 + 0.5) * v - origin[2],
-                ];
-                range - (dir[0] * c[0] + dir[1] * c[1] + dir[2] * c[2])
+            let c = [
+                (g[0] as f32 + 0.5) * v - origin[0],
+                (g[1] as f32 + 0.5) * v - origin[1],
+                (g[2] as f32 + 0.5) * v - origin[2],
+            ];
+            let t = dot3(dir, c);
+            let along = range - t;
+            let d = match plane {
+                // Only near P: far in front of it the tangent plane says
+                // nothing about the surface.
+                Some((n, nd, band)) if along < band => dot3(n, c) - range * nd,
+                _ if clearing => delta,
+                _ => along,
             };
-            let w = dropoff_weight(d, rho, v, delta);
+            if d >= delta && t > guard - delta {
+                continue;
+            }
+            let t2 = t * t;
+            let (cone2, fan) = if d >= delta {
+                (carve_spread2, fan_carve)
+            } else {
+                (spread2, fan_band)
+            };
+            if !(t > 0.0) || dot3(c, c) - t2 > cone2 * t2 {
+                continue;
+            }
+            let f = if fan > t2 { fan / t2 } else { 1.0 };
+            let w = dropoff_weight(d, rho * f, v, delta);
             if w <= 0.0 {
                 continue;
             }
@@ -321,6 +544,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
                 collisions = 0;
             }
             let dd = if d < delta { d } else { delta };
+            let obs = libm::roundf(f * count as f32).min(u16::MAX as f32) as u16;
             voxel.update(dd, w, cfg.max_weight, obs, self.stamp);
             stats.voxel_updates += 1;
         }

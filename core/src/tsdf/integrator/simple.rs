@@ -1,7 +1,8 @@
 //! The simple strategy: one ray per valid pixel.
 
 use super::{
-    check_sizes, for_each_sample, FrameGeometry, IntegrationStats, Integrator, RayCaster, RaySample,
+    check_sizes, for_each_sample, pixel_spread, FrameGeometry, IntegrationStats, Integrator,
+    RayCaster, RaySample,
 };
 use crate::math::Se3;
 use crate::tsdf::block_store::BlockStore;
@@ -40,13 +41,27 @@ impl<const S: usize> Integrator<S> for SimpleIntegrator {
         let stamp = store.next_stamp();
         let geo = FrameGeometry::new(T_world_rig, frame);
         let cfg = self.cfg;
-        let mut caster = RayCaster::new(store, &cfg, stamp);
+        let spread = pixel_spread(rays);
+        let mut caster = RayCaster::new(store, &cfg, stamp, spread);
         let mut stats = IntegrationStats::default();
         for_each_sample(&cfg, &geo, frame, rays, &mut stats, |s, st| match s {
-            RaySample::Surface { dir, range } => caster.cast(geo.origin, dir, range, false, 1, st),
-            RaySample::Clearing { dir } => {
-                caster.cast(geo.origin, dir, cfg.max_ray_length, true, 1, st)
-            }
+            RaySample::Surface {
+                dir,
+                range,
+                normal,
+                guard,
+            } => caster.cast(geo.origin, dir, range, normal, spread, guard, false, 1, st),
+            RaySample::Clearing { dir, guard } => caster.cast(
+                geo.origin,
+                dir,
+                cfg.max_ray_length,
+                None,
+                spread,
+                guard,
+                true,
+                1,
+                st,
+            ),
         })?;
         Ok(stats)
     }

@@ -1,6 +1,10 @@
 // One SGM path direction, one invocation per line (twin of
 // core::sweep::sgm::aggregate_path): L_r is kept in `scratch`
-// ([d][line]) and added into the aggregated volume.
+// ([d][line], then min_d L_r per line) and added into the aggregated volume.
+// One dispatch runs the steps first_step .. end_step of every line, so that
+// a line's work can be split over several dispatches (lavapipe stops a loop
+// after 65535 iterations of an invocation; the host keeps
+// (steps per dispatch) x (count + 1) below that).
 #version 450
 layout(local_size_x = 32) in;
 
@@ -18,6 +22,8 @@ layout(push_constant) uniform Push {
     float p1;
     float p2;
     uint lines;
+    uint first_step;
+    uint end_step;
 } pc;
 
 void main() {
@@ -30,8 +36,10 @@ void main() {
     int w = int(pc.width);
     int warm = int(min(pc.warmup, pc.width));
     uint steps = pc.dy == 0 ? pc.width + uint(warm) : pc.height;
-    float minp = 0.0;
-    for (uint st = 0u; st < steps; ++st) {
+    uint min_at = pc.count * pc.lines + line;
+    float minp = pc.first_step == 0u ? 0.0 : lr[min_at];
+    uint end = min(pc.end_step, steps);
+    for (uint st = pc.first_step; st < end; ++st) {
         uint x;
         uint y;
         bool acc = true;
@@ -75,4 +83,5 @@ void main() {
         }
         minp = newmin;
     }
+    lr[min_at] = minp;
 }

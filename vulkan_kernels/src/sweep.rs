@@ -8,7 +8,7 @@
 //! * normalised images: per camera, `w × h` floats;
 //! * warped: `cameras × chunk × H × W` (one chunk at a time);
 //! * cost and the filter's temporary, aggregated volume: `N × H × W`;
-//! * SGM scratch: `N × max(W, H)`; index and confidence: `H × W`.
+//! * SGM scratch: `(N + 1) × max(W, H)` (`L_r` and its minimum per line); index and confidence: `H × W`.
 
 use crate::buffer::Buffer;
 use crate::commands::Commands;
@@ -20,9 +20,13 @@ use ash::vk;
 use omnislam_core::camera::{Camera, CameraModel, Rig};
 use omnislam_core::sweep::normalize::MIN_STD;
 use omnislam_core::sweep::{
-    EquirectGrid, InverseDepthHypotheses, SweepParams, VolumeDims, SGM_PATHS,
+    EquirectGrid, InverseDepthHypotheses, SgmPath, SweepParams, VolumeDims, SGM_PATHS,
 };
 use std::time::Instant;
+
+/// Loop iterations one SGM invocation may run per dispatch (lavapipe's
+/// loop limiter stops at 65535).
+const SGM_LOOP_BUDGET: usize = 32_768;
 
 /// Most cameras the pair-cost kernel handles.
 pub const MAX_CAMERAS: usize = 8;
@@ -66,7 +70,7 @@ impl Kernels {
             pair_cost: Kernel::new(d, "pair_cost", shaders::PAIR_COST, 2, 5, 64)?,
             box_x: Kernel::new(d, "box_x", shaders::BOX_X, 2, 3, 64)?,
             box_y: Kernel::new(d, "box_y", shaders::BOX_Y, 2, 4, 64)?,
-            sgm: Kernel::new(d, "sgm_path", shaders::SGM_PATH, 3, 9, 32)?,
+            sgm: Kernel::new(d, "sgm_path", shaders::SGM_PATH, 3, 11, 32)?,
             regress: Kernel::new(d, "regress", shaders::REGRESS, 3, 4, 64)?,
         })
     }
@@ -160,7 +164,7 @@ impl GpuSweep {
             cost: Buffer::new(d, dims.len())?,
             tmp: Buffer::new(d, dims.len())?,
             agg: Buffer::new(d, dims.len())?,
-            scratch: Buffer::new(d, dims.count * dims.width.max(dims.height))?,
+            scratch: Buffer::new(d, (dims.count + 1) * dims.width.max(dims.height))?,
             index: Buffer::new(d, hw)?,
             conf: Buffer::new(d, hw)?,
             kernels: Kernels::new(ctx)?,
@@ -491,28 +495,42 @@ impl GpuSweep {
 
     /// Stage 4: 8-path SGM of the cost volume into the aggregated volume.
     pub fn aggregate(&mut self) -> Result<(), VkError> {
+        self.aggregate_paths(&SGM_PATHS)
+    }
+
+    /// SGM of the cost volume along `paths` only, their sum into the
+    /// aggregated volume (for tests of single paths).
+    pub fn aggregate_paths(&mut self, paths: &[SgmPath]) -> Result<(), VkError> {
         let p = self.params.sgm;
         self.cmds.fill_zero(&self.agg)?;
-        for path in SGM_PATHS {
+        // Steps per dispatch: lavapipe ends a loop after 65535 iterations
+        // of one invocation, and a step costs `count + 1` of them.
+        let per = (SGM_LOOP_BUDGET / (self.dims.count + 1)).max(1);
+        for &path in paths {
             let lines = path.lines(&self.dims) as u32;
-            self.cmds.dispatch(
-                &self.kernels.sgm,
-                &[&self.cost, &self.agg, &self.scratch],
-                &[
-                    self.dims.width as u32,
-                    self.dims.height as u32,
-                    self.dims.count as u32,
-                    path.dx as u32,
-                    path.dy as u32,
-                    p.warmup as u32,
-                    f(p.p1),
-                    f(p.p2),
-                    lines,
-                ],
-                u64::from(lines),
-            )?;
-            // Paths share the scratch lines: each path's dispatch is followed
-            // by a barrier (recorded by `dispatch`).
+            let steps = path.steps(&self.dims, p.warmup);
+            for first in (0..steps).step_by(per) {
+                self.cmds.dispatch(
+                    &self.kernels.sgm,
+                    &[&self.cost, &self.agg, &self.scratch],
+                    &[
+                        self.dims.width as u32,
+                        self.dims.height as u32,
+                        self.dims.count as u32,
+                        path.dx as u32,
+                        path.dy as u32,
+                        p.warmup as u32,
+                        f(p.p1),
+                        f(p.p2),
+                        lines,
+                        first as u32,
+                        (first + per).min(steps) as u32,
+                    ],
+                    u64::from(lines),
+                )?;
+            }
+            // Dispatches share the scratch lines: each is followed by a
+            // barrier (recorded by `dispatch`).
         }
         self.cmds.submit()
     }

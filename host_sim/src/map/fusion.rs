@@ -1,0 +1,186 @@
+//! Host-side owner of a TSDF map: the core's block store, integrators and
+//! mesher over `Vec`s.
+
+use super::ply::Mesh;
+use omnislam_core::math::Se3;
+use omnislam_core::sweep::EquirectGrid;
+use omnislam_core::tsdf::{
+    extract_mesh, Block, BlockStore, DepthEncoding, DepthFrame, IntegrationStats, Integrator,
+    IntegratorConfig, MergeSlot, MergedIntegrator, MeshBuffers, MeshConfig, MeshVertex, RayTable,
+    SimpleIntegrator, StoreState, TsdfError, Voxel, WeldSlot, DEFAULT_BLOCK_SIDE,
+};
+
+/// Block side of the host maps.
+pub const BLOCK_SIDE: usize = DEFAULT_BLOCK_SIDE;
+
+/// The host's block type.
+pub type HostBlock = Block<BLOCK_SIDE>;
+
+/// Which integrator to use (results agree to within a voxel; see the benchmark).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+pub enum Strategy {
+    /// One ray per pixel.
+    Simple,
+    /// One ray per end voxel to the mean point (Voxblox's merged integrator).
+    Merged,
+}
+
+/// A TSDF map with its storage: a fixed block capacity chosen at creation.
+pub struct HostTsdf {
+    grid: EquirectGrid,
+    cfg: IntegratorConfig,
+    strategy: Strategy,
+    blocks: Vec<HostBlock>,
+    table: Vec<u32>,
+    state: StoreState,
+    merge: Vec<MergeSlot>,
+    columns: Vec<[f32; 2]>,
+    rows: Vec<[f32; 2]>,
+}
+
+impl HostTsdf {
+    /// An empty map for depth maps on `grid`, integrating with `cfg` and
+    /// `strategy`, holding at most `max_blocks` blocks
+    /// (each `8³` voxels, 6 KiB).
+    pub fn new(
+        grid: EquirectGrid,
+        cfg: IntegratorConfig,
+        strategy: Strategy,
+        max_blocks: usize,
+    ) -> Result<Self, TsdfError> {
+        cfg.validate()?;
+        let mut blocks = vec![HostBlock::EMPTY; max_blocks];
+        let mut table = vec![0u32; (max_blocks + 1).next_power_of_two() * 2];
+        let state = BlockStore::new(&mut blocks, &mut table)?.state();
+        let merge = match strategy {
+            Strategy::Merged => vec![MergeSlot::EMPTY; (grid.len() * 2).next_power_of_two().max(8)],
+            Strategy::Simple => Vec::new(),
+        };
+        Ok(Self {
+            grid,
+            cfg,
+            strategy,
+            blocks,
+            table,
+            state,
+            merge,
+            columns: vec![[0.0; 2]; grid.width],
+            rows: vec![[0.0; 2]; grid.height],
+        })
+    }
+
+    /// The integration parameters.
+    pub fn config(&self) -> &IntegratorConfig {
+        &self.cfg
+    }
+
+    /// The ray grid of the depth maps.
+    pub fn grid(&self) -> &EquirectGrid {
+        &self.grid
+    }
+
+    /// Fuses one depth map (row-major on the grid, encoded as `encoding`,
+    /// optional confidence) taken at `T_world_rig`.
+    pub fn integrate(
+        &mut self,
+        values: &[f32],
+        encoding: DepthEncoding,
+        confidence: Option<&[f32]>,
+        T_world_rig: &Se3,
+    ) -> Result<IntegrationStats, TsdfError> {
+        let rays = RayTable::fill(&self.grid, &mut self.columns, &mut self.rows)?;
+        let mut store = BlockStore::resume(&mut self.blocks, &mut self.table, self.state)?;
+        let frame = DepthFrame {
+            values,
+            encoding,
+            confidence,
+        };
+        let result = match self.strategy {
+            Strategy::Simple => {
+                let mut integ = SimpleIntegrator::new(self.cfg)?;
+                Integrator::<BLOCK_SIDE>::integrate(
+                    &mut integ,
+                    &mut store,
+                    &frame,
+                    &rays,
+                    T_world_rig,
+                )
+            }
+            Strategy::Merged => {
+                let mut integ = MergedIntegrator::new(self.cfg, &mut self.merge)?;
+                integ.integrate(&mut store, &frame, &rays, T_world_rig)
+            }
+        };
+        self.state = store.state();
+        result
+    }
+
+    /// Number of allocated blocks.
+    pub fn block_count(&self) -> usize {
+        self.state.len
+    }
+
+    /// Block capacity.
+    pub fn block_capacity(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// Number of voxels with a non-zero weight.
+    pub fn observed_voxels(&self) -> usize {
+        self.blocks[..self.state.len]
+            .iter()
+            .map(|b| {
+                b.voxels
+                    .iter()
+                    .flatten()
+                    .flatten()
+                    .filter(|v| v.is_observed())
+                    .count()
+            })
+            .sum()
+    }
+
+    /// The voxel containing the world point `p` (metres), if allocated.
+    pub fn voxel_at(&mut self, p: [f64; 3]) -> Option<Voxel> {
+        let v = self.cfg.voxel_size as f64;
+        let g = p.map(|c| (c / v).floor() as i32);
+        let store = BlockStore::resume(&mut self.blocks, &mut self.table, self.state).ok()?;
+        store.voxel(g).copied()
+    }
+
+    /// Extracts the mesh (marching cubes over all blocks, filters `mc`).
+    pub fn mesh(&mut self, mc: &MeshConfig) -> Result<Mesh, TsdfError> {
+        let v = self.cfg.voxel_size;
+        let store = BlockStore::resume(&mut self.blocks, &mut self.table, self.state)?;
+        let mut order = vec![0u32; store.len()];
+        let mut nv = (store.len() * 64).max(1024);
+        loop {
+            let mut vertices = vec![MeshVertex::default(); nv];
+            let mut triangles = vec![[0u32; 3]; nv * 2];
+            let mut weld = vec![WeldSlot::EMPTY; (nv * 2).next_power_of_two()];
+            let mut buf = MeshBuffers {
+                vertices: &mut vertices,
+                triangles: &mut triangles,
+                weld: &mut weld,
+                order: &mut order,
+            };
+            match extract_mesh(&store, v, mc, &mut buf) {
+                Ok(counts) => {
+                    vertices.truncate(counts.vertices);
+                    triangles.truncate(counts.triangles);
+                    return Ok(Mesh {
+                        vertices: vertices.iter().map(|x| x.position).collect(),
+                        normals: vertices.iter().map(|x| x.normal).collect(),
+                        triangles,
+                    });
+                }
+                Err(
+                    TsdfError::VerticesFull { .. }
+                    | TsdfError::TrianglesFull { .. }
+                    | TsdfError::WeldTableFull { .. },
+                ) => nv *= 2,
+                Err(e) => return Err(e),
+            }
+        }
+    }
+}

@@ -1,0 +1,405 @@
+//! Geometry tests of TSDF fusion against analytic worlds.
+
+use super::fusion::{HostTsdf, Strategy};
+use super::ply::{ply_bytes, Mesh};
+use super::scene::{Scene, Shape};
+use omnislam_core::math::{Se3, Vector3};
+use omnislam_core::sweep::EquirectGrid;
+use omnislam_core::tsdf::{DepthEncoding, FullPolicy, IntegratorConfig, MeshConfig, TsdfError};
+
+fn grid() -> EquirectGrid {
+    EquirectGrid::default()
+}
+
+fn at(x: f64, y: f64, z: f64, yaw: f64) -> Se3 {
+    Se3::from_axis_angle_translation(&Vector3::new(0.0, yaw, 0.0), &Vector3::new(x, y, z))
+}
+
+/// A floor 1.6 m below the rig (large enough that its edges are out of
+/// range) and a sphere of radius 1 m, 0.6 m above the floor: more than
+/// twice the truncation distance (3v at v ≤ 0.1 m), so the two surfaces'
+/// truncation bands do not overlap — closer than δ, a TSDF cannot hold both
+/// (the voxels between get the floor's and the sphere's distances at once).
+fn plane_and_sphere() -> Scene {
+    Scene {
+        shapes: vec![
+            Shape::Rect {
+                centre: Vector3::new(0.0, 1.6, 0.0),
+                u: Vector3::new(50.0, 0.0, 0.0),
+                v: Vector3::new(0.0, 0.0, 50.0),
+            },
+            Shape::Sphere {
+                centre: Vector3::new(0.0, 0.0, 3.0),
+                radius: 1.0,
+            },
+        ],
+    }
+}
+
+fn poses() -> Vec<Se3> {
+    vec![
+        at(0.0, 0.0, 0.0, 0.0),
+        at(1.0, -0.2, 0.5, 0.3),
+        at(-1.2, 0.1, 0.8, -0.5),
+        at(2.5, 0.0, 3.2, 1.2),
+        at(-2.4, -0.3, 3.5, 2.0),
+        at(0.3, 0.0, 6.0, 3.0),
+        // From above: no pose at rig height sees the top of the sphere (its
+        // normal there points up, −y, and those rigs are all below it); far
+        // enough that the upper half stays within the ±45° latitude band.
+        at(-3.0, -2.2, 2.6, 0.7),
+        at(2.8, -2.2, 3.6, -2.0),
+    ]
+}
+
+fn fuse(scene: &Scene, poses: &[Se3], cfg: IntegratorConfig, strategy: Strategy) -> HostTsdf {
+    let g = grid();
+    let mut map = HostTsdf::new(g, cfg, strategy, 20_000).unwrap();
+    for p in poses {
+        let depth = scene.render_inverse_depth(&g, p);
+        let st = map
+            .integrate(&depth.data, DepthEncoding::InverseDepth, None, p)
+            .unwrap();
+        assert_eq!(st.voxels_dropped, 0);
+    }
+    map
+}
+
+fn errors(scene: &Scene, mesh: &Mesh) -> Vec<f64> {
+    let mut e: Vec<f64> = mesh
+        .vertices
+        .iter()
+        .map(|v| scene.distance(&Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64)))
+        .collect();
+    e.sort_by(f64::total_cmp);
+    e
+}
+
+/// `true` when some pose sees the surface point nearest to `q` directly
+/// (unoccluded, within the ±45° latitude band) at an incidence whose cosine
+/// is at least the integrator's normal limit: the parts of the surface a
+/// projective TSDF can place exactly. The rest (seen only at grazing
+/// incidence, or not at all, like the cap under the sphere that no rig is
+/// low enough to see) is extrapolated from the truncation band.
+fn well_observed(scene: &Scene, poses: &[Se3], q: &Vector3<f64>) -> bool {
+    let g = grid();
+    let Some((shape, _)) = scene
+        .shapes
+        .iter()
+        .map(|s| (s, s.distance(q)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+    else {
+        return false;
+    };
+    let (p, n) = match *shape {
+        Shape::Sphere { centre, radius } => {
+            let n = (q - centre).normalize();
+            (centre + n * radius, n)
+        }
+        Shape::Rect { centre, u, v } => {
+            let n = u.cross(&v).normalize();
+            (q - n * n.dot(&(q - centre)), n)
+        }
+        Shape::Cuboid { .. } => return false,
+    };
+    poses.iter().any(|pose| {
+        let o = pose.translation;
+        let to = p - o;
+        let dist = to.norm();
+        let d = to / dist;
+        let lat = pose.inverse().transform_vector(&d).y.asin();
+        let cos = n.dot(&d).abs();
+        lat.abs() <= g.max_latitude
+            && cos >= omnislam_core::tsdf::MIN_INCIDENCE_COS as f64
+            && scene.cast(&o, &d).is_some_and(|t| t > dist - 0.02)
+    })
+}
+
+fn check_within_half_voxel(strategy: Strategy) {
+    let scene = plane_and_sphere();
+    let v = 0.1f32;
+    let mut cfg = IntegratorConfig::new(v);
+    cfg.max_ray_length = 8.0;
+    let mut map = fuse(&scene, &poses(), cfg, strategy);
+    let mesh = map.mesh(&MeshConfig::default()).unwrap();
+    assert!(
+        mesh.triangles.len() > 1000,
+        "{} triangles",
+        mesh.triangles.len()
+    );
+    let e = errors(&scene, &mesh);
+    let max = *e.last().unwrap();
+    let p99 = e[e.len() * 99 / 100];
+    let mean = e.iter().sum::<f64>() / e.len() as f64;
+    eprintln!(
+        "{strategy:?}: {} vertices, mean {mean:.4} m, p99 {p99:.4} m, max {max:.4} m (v = {v})",
+        e.len()
+    );
+    // Where the surface was seen at a usable incidence the mesh is within
+    // v/2 of it; elsewhere (grazing-only views, hidden cap) within v.
+    let poses = poses();
+    let (mut seen, mut worst_seen, mut worst_other) = (0usize, 0.0f64, 0.0f64);
+    for p in &mesh.vertices {
+        let q = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+        let e = scene.distance(&q);
+        if well_observed(&scene, &poses, &q) {
+            seen += 1;
+            worst_seen = worst_seen.max(e);
+        } else {
+            worst_other = worst_other.max(e);
+        }
+    }
+    eprintln!(
+        "{strategy:?}: {seen} well-observed vertices, max {worst_seen:.4} m; others max {worst_other:.4} m"
+    );
+    assert!(seen * 10 > mesh.vertices.len() * 9, "{seen} well observed");
+    assert!(
+        worst_seen <= v as f64 / 2.0,
+        "max error {worst_seen} m > v/2 where observed"
+    );
+    assert!(worst_other <= v as f64, "max error {worst_other} m > v");
+    assert!(max <= v as f64);
+    // The sphere is covered all round: vertices near every side of it.
+    for dir in [
+        [1.0, 0.0, 0.0],
+        [-1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, -1.0],
+        [0.0, -1.0, 0.0],
+    ] {
+        let target = Vector3::new(dir[0], dir[1], 3.0 + dir[2]);
+        let near = mesh
+            .vertices
+            .iter()
+            .any(|p| (Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64) - target).norm() < 0.15);
+        assert!(near, "no mesh near {target:?}");
+    }
+    // Normals point away from the sphere centre on the sphere.
+    let mut outward = 0;
+    let mut total = 0;
+    for (p, n) in mesh.vertices.iter().zip(&mesh.normals) {
+        let r = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64 - 3.0);
+        if (r.norm() - 1.0).abs() < 0.06 {
+            total += 1;
+            if r.dot(&Vector3::new(n[0] as f64, n[1] as f64, n[2] as f64)) > 0.0 {
+                outward += 1;
+            }
+        }
+    }
+    assert!(
+        total > 100 && outward * 100 >= total * 98,
+        "{outward}/{total}"
+    );
+}
+
+#[test]
+fn plane_and_sphere_mesh_within_half_voxel_simple() {
+    check_within_half_voxel(Strategy::Simple);
+}
+
+#[test]
+fn plane_and_sphere_mesh_within_half_voxel_merged() {
+    check_within_half_voxel(Strategy::Merged);
+}
+
+#[test]
+fn mesh_is_watertight_on_the_sphere() {
+    // Every edge of the observed part of the sphere is shared by exactly two
+    // triangles of the whole mesh (welded vertices, no cracks between cells
+    // or blocks). The cap under the sphere (y > 0.6) is excluded: no pose
+    // is low enough to see it, so the mesh legitimately ends there.
+    let scene = plane_and_sphere();
+    let mut cfg = IntegratorConfig::new(0.1);
+    cfg.max_ray_length = 8.0;
+    let mut map = fuse(&scene, &poses(), cfg, Strategy::Merged);
+    let mesh = map.mesh(&MeshConfig::default()).unwrap();
+    let on_sphere = |i: u32| {
+        let p = mesh.vertices[i as usize];
+        let r = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64 - 3.0).norm();
+        (r - 1.0).abs() < 0.1 && p[1] < 0.6
+    };
+    let mut uses = std::collections::HashMap::new();
+    for t in &mesh.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            *uses.entry((a.min(b), a.max(b))).or_insert(0u32) += 1;
+        }
+    }
+    let mut sphere_edges = 0;
+    let mut bad = Vec::new();
+    for t in &mesh.triangles {
+        if t.iter().all(|&i| on_sphere(i)) {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                sphere_edges += 1;
+                let n = uses[&(a.min(b), a.max(b))];
+                if n != 2 {
+                    bad.push((mesh.vertices[a as usize], n));
+                }
+            }
+        }
+    }
+    assert!(sphere_edges > 3000, "{sphere_edges} sphere edges");
+    assert!(
+        bad.is_empty(),
+        "{} of {sphere_edges} sphere edges not shared twice, e.g. {:?}",
+        bad.len(),
+        &bad[..bad.len().min(5)]
+    );
+}
+
+#[test]
+fn carving_removes_an_object_that_left() {
+    let v = 0.1f32;
+    let floor = Shape::Rect {
+        centre: Vector3::new(0.0, 1.2, 0.0),
+        u: Vector3::new(50.0, 0.0, 0.0),
+        v: Vector3::new(0.0, 0.0, 50.0),
+    };
+    let wall = Shape::Rect {
+        centre: Vector3::new(0.0, 0.0, 6.0),
+        u: Vector3::new(6.0, 0.0, 0.0),
+        v: Vector3::new(0.0, 3.0, 0.0),
+    };
+    let object = Shape::Cuboid {
+        min: Vector3::new(-0.5, -0.5, 2.5),
+        max: Vector3::new(0.5, 0.5, 3.5),
+    };
+    let with = Scene {
+        shapes: vec![floor, wall, object],
+    };
+    let without = Scene {
+        shapes: vec![floor, wall],
+    };
+    let mut cfg = IntegratorConfig::new(v);
+    cfg.max_ray_length = 10.0;
+    let g = grid();
+    let mut map = HostTsdf::new(g, cfg, Strategy::Merged, 20_000).unwrap();
+    let ps = [
+        at(0.0, 0.0, 0.0, 0.0),
+        at(0.4, 0.0, 0.2, 0.1),
+        at(-0.4, 0.0, 0.2, -0.1),
+    ];
+    let near_object = |m: &Mesh| {
+        m.vertices
+            .iter()
+            .filter(|p| {
+                let q = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
+                object.distance(&q) < 0.1 && without.distance(&q) > 0.3
+            })
+            .count()
+    };
+    for p in &ps {
+        let d = with.render_inverse_depth(&g, p);
+        map.integrate(&d.data, DepthEncoding::InverseDepth, None, p)
+            .unwrap();
+    }
+    let before = near_object(&map.mesh(&MeshConfig::default()).unwrap());
+    assert!(before > 200, "object not mapped first ({before} vertices)");
+    for i in 0..6 {
+        let p = at(0.2 * (i as f64 - 2.5), 0.0, 0.1 * i as f64, 0.05 * i as f64);
+        let d = without.render_inverse_depth(&g, &p);
+        map.integrate(&d.data, DepthEncoding::InverseDepth, None, &p)
+            .unwrap();
+    }
+    let mesh = map.mesh(&MeshConfig::default()).unwrap();
+    let after = near_object(&mesh);
+    assert_eq!(
+        after, 0,
+        "{after} vertices of the removed object remain (was {before})"
+    );
+    // The wall behind it is there.
+    let wall_hits = mesh
+        .vertices
+        .iter()
+        .filter(|p| wall.distance(&Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64)) < 0.05)
+        .count();
+    assert!(wall_hits > 500);
+    // And a voxel at the object's centre is now free space.
+    let vox = map.voxel_at([0.0, 0.0, 2.6]).unwrap();
+    assert!(vox.distance > 0.0 && vox.weight > 0.0);
+}
+
+#[test]
+fn full_store_is_skipped_and_counted_or_an_error() {
+    let scene = plane_and_sphere();
+    let g = grid();
+    let pose = Se3::identity();
+    let depth = scene.render_inverse_depth(&g, &pose);
+    let mut cfg = IntegratorConfig::new(0.1);
+    cfg.max_ray_length = 8.0;
+    // Skip and count: the frame is integrated as far as the store allows.
+    let mut small = HostTsdf::new(g, cfg, Strategy::Simple, 50).unwrap();
+    let st = small
+        .integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose)
+        .unwrap();
+    assert_eq!(small.block_count(), 50);
+    assert!(st.voxels_dropped > 0 && st.rays_hit_full > 0);
+    assert!(st.voxel_updates > 0);
+    small.mesh(&MeshConfig::default()).unwrap();
+    // Error policy: a typed error, the store stays consistent.
+    cfg.full_policy = FullPolicy::Error;
+    let mut strict = HostTsdf::new(g, cfg, Strategy::Merged, 50).unwrap();
+    let r = strict.integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose);
+    assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
+    assert_eq!(strict.block_count(), 50);
+    strict.mesh(&MeshConfig::default()).unwrap();
+}
+
+#[test]
+fn same_input_gives_identical_ply() {
+    let scene = plane_and_sphere();
+    let mut cfg = IntegratorConfig::new(0.15);
+    cfg.max_ray_length = 8.0;
+    let a = ply_bytes(
+        &fuse(&scene, &poses()[..3], cfg, Strategy::Merged)
+            .mesh(&MeshConfig::default())
+            .unwrap(),
+    );
+    let b = ply_bytes(
+        &fuse(&scene, &poses()[..3], cfg, Strategy::Merged)
+            .mesh(&MeshConfig::default())
+            .unwrap(),
+    );
+    assert!(a.len() > 10_000);
+    assert!(a == b);
+}
+
+#[test]
+fn index_encoding_and_confidence() {
+    // The same scene as an inverse-depth index map gives the same mesh
+    // (up to quantisation), and zero confidence removes everything.
+    use omnislam_core::sweep::InverseDepthHypotheses;
+    let scene = plane_and_sphere();
+    let g = grid();
+    let pose = Se3::identity();
+    let inv = scene.render_inverse_depth(&g, &pose);
+    let h = InverseDepthHypotheses::from_min_depth(192, 0.5);
+    let idx: Vec<f32> = inv.data.iter().map(|&x| h.index(x as f64) as f32).collect();
+    let mut cfg = IntegratorConfig::new(0.1);
+    cfg.max_ray_length = 8.0;
+    let mut a = HostTsdf::new(g, cfg, Strategy::Merged, 20_000).unwrap();
+    a.integrate(&idx, DepthEncoding::InverseDepthIndex(h), None, &pose)
+        .unwrap();
+    let mesh = a
+        .mesh(&MeshConfig {
+            min_weight: 1e-4,
+            observation_threshold: 0,
+        })
+        .unwrap();
+    let e = errors(&scene, &mesh);
+    assert!(e[e.len() / 2] < 0.05);
+    cfg.min_confidence = 0.5;
+    let mut b = HostTsdf::new(g, cfg, Strategy::Merged, 20_000).unwrap();
+    let conf = vec![0.0f32; g.len()];
+    let st = b
+        .integrate(
+            &idx,
+            DepthEncoding::InverseDepthIndex(h),
+            Some(&conf),
+            &pose,
+        )
+        .unwrap();
+    assert_eq!(st.skipped_confidence as usize, g.len());
+    assert_eq!(b.block_count(), 0);
+}

@@ -10,5 +10,6 @@ pub mod cli;
 pub mod dataset;
 pub mod depth;
 pub mod io;
+pub mod map;
 pub mod samples;
 pub mod sim;

@@ -24,7 +24,10 @@
 # OMNISLAM_HIL_TARGET_DIR (cargo target folder of the static build, default
 # $OMNISLAM_HIL_CACHE/cargo), OMNISLAM_HIL_TIMEOUT (seconds for the qemu run,
 # default 150), OMNISLAM_HIL_FILTER (only run guest tests whose name
-# contains it), OMNISLAM_HIL_SMP (guest CPUs, default 2).
+# contains it), OMNISLAM_HIL_SMP (guest CPUs, default 2),
+# OMNISLAM_HIL_CAPTURE=1 (also build the `omnislam` binary statically and
+# run `omnislam capture` against the four vivid cameras in the guest; a
+# much longer first build).
 set -euo pipefail
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
@@ -33,6 +36,7 @@ TARGET_DIR=${OMNISLAM_HIL_TARGET_DIR:-$CACHE/cargo}
 TIMEOUT=${OMNISLAM_HIL_TIMEOUT:-150}
 FILTER=${OMNISLAM_HIL_FILTER:-}
 SMP=${OMNISLAM_HIL_SMP:-2}
+CAPTURE=${OMNISLAM_HIL_CAPTURE:-0}
 export DEBIAN_FRONTEND=noninteractive
 START=$(date +%s)
 
@@ -102,15 +106,27 @@ if [ ! -x "$HIL_BIN" ]; then
     tail -n 30 "$BUILD_LOG" >&2
     die "building the guest test binary (log: $BUILD_LOG)"
 fi
-if command -v readelf >/dev/null && readelf -l "$HIL_BIN" | grep -q 'program interpreter'; then
-    die "$HIL_BIN is not static (it has an ELF interpreter)"
+check_static() {
+    if command -v readelf >/dev/null && readelf -l "$1" | grep -q 'program interpreter'; then
+        die "$1 is not static (it has an ELF interpreter)"
+    fi
+}
+check_static "$HIL_BIN"
+CLI_BIN=
+if [ "$CAPTURE" = 1 ]; then
+    log "building the static omnislam binary (OMNISLAM_HIL_CAPTURE=1)"
+    (cd "$ROOT" && CARGO_TARGET_DIR="$TARGET_DIR" RUSTFLAGS='-C target-feature=+crt-static' \
+        cargo build -p omnislam-sim --bin omnislam --target x86_64-unknown-linux-gnu \
+        2>>"$BUILD_LOG") || { tail -n 30 "$BUILD_LOG" >&2; die "building omnislam (log: $BUILD_LOG)"; }
+    CLI_BIN="$TARGET_DIR/x86_64-unknown-linux-gnu/debug/omnislam"
+    check_static "$CLI_BIN"
 fi
 
 # --- 4. initramfs -------------------------------------------------------------
 IRD="$CACHE/initramfs"
 rm -rf "$IRD"; mkdir -p "$IRD"/{bin,sbin,proc,sys,dev,tmp,etc}
 cp "$KDIR/bin/busybox" "$IRD/bin/busybox"
-for a in sh mount modprobe insmod poweroff echo cat ls sleep dmesg; do ln -s busybox "$IRD/bin/$a"; done
+for a in sh mount modprobe insmod poweroff echo cat ls sleep dmesg grep wc; do ln -s busybox "$IRD/bin/$a"; done
 # vivid and the modules it depends on (closure from modules.dep).
 MODS="$KDIR/lib/modules/$KVER"
 mkdir -p "$IRD/lib/modules/$KVER"
@@ -133,7 +149,8 @@ done
 cp "$MODS"/modules.order "$MODS"/modules.builtin* "$IRD/lib/modules/$KVER/"
 "$DEPMOD" -b "$IRD" "$KVER"
 # Debug info off (symbols stay for backtraces): a smaller initramfs boots faster.
-if command -v strip >/dev/null; then strip --strip-debug -o "$IRD/hil" "$HIL_BIN"; else cp "$HIL_BIN" "$IRD/hil"; fi
+install_bin() { if command -v strip >/dev/null; then strip --strip-debug -o "$2" "$1"; else cp "$1" "$2"; fi; }
+install_bin "$HIL_BIN" "$IRD/hil"
 cat > "$IRD/init" <<INIT
 #!/bin/sh
 mount -t proc proc /proc
@@ -144,12 +161,30 @@ if modprobe vivid n_devs=4 node_types=0x101,0x101,0x101,0x101 \
         vid_cap_nr=0,1,2,3 vid_out_nr=4,5,6,7; then
     OMNISLAM_HIL=1 OMNISLAM_HIL_FILTER="$FILTER" RUST_BACKTRACE=1 RUST_LOG_STYLE=never /hil
     echo "HIL-EXIT-CODE=\$?"
+    if [ -x /omnislam ]; then
+        # The capture CLI end to end: 10 sets matched by timestamp (vivid
+        # has no trigger input: its cameras run free), at whatever size the
+        # vivid inputs give (not the rig's); then read the config back.
+        RUST_LOG_STYLE=never /omnislam capture --devices /dev/video0,/dev/video1,/dev/video2,/dev/video3 \
+            --out /tmp/capture --frames 10 --trigger free --any-size
+        rc=\$?
+        [ \$rc != 0 ] || /omnislam calib --config /tmp/capture/config.yaml >/dev/null || rc=98
+        n=\$(ls /tmp/capture/cam1 /tmp/capture/cam2 /tmp/capture/cam3 /tmp/capture/cam4 2>/dev/null | grep -c png)
+        lines=\$(cat /tmp/capture/capture.csv 2>/dev/null | wc -l)
+        ls /tmp/capture
+        if [ \$rc = 0 ] && [ \$n = 40 ] && [ \$lines = 11 ] && [ -f /tmp/capture/config.yaml ] && [ -f /tmp/capture/mask4.png ]; then
+            echo "HIL-CAPTURE=ok (\$n images)"
+        else
+            echo "HIL-CAPTURE=FAILED (status \$rc, \$n images, \$lines csv lines)"
+        fi
+    fi
 else
     echo "HIL-EXIT-CODE=99 (modprobe vivid failed)"
 fi
 poweroff -f
 INIT
 chmod +x "$IRD/init"
+[ -z "$CLI_BIN" ] || install_bin "$CLI_BIN" "$IRD/omnislam"
 (cd "$IRD" && find . | cpio -o -H newc --quiet | gzip -1) > "$CACHE/initramfs.cpio.gz"
 
 # --- 5. boot ------------------------------------------------------------------
@@ -171,6 +206,11 @@ code=$(sed -n 's/^HIL-EXIT-CODE=\([0-9]*\).*/\1/p' "$CONSOLE" | tail -n1)
 [ -n "$code" ] || die "the guest test binary did not finish"
 summary=$(grep -E '^[0-9]+ passed, [0-9]+ failed' "$CONSOLE" | tail -n1 || true)
 log "guest: ${summary:-no summary line}"
+if [ "$CAPTURE" = 1 ]; then
+    cap=$(sed -n 's/^HIL-CAPTURE=//p' "$CONSOLE" | tail -n1)
+    log "guest: omnislam capture: ${cap:-no report}"
+    case "$cap" in ok*) ;; *) [ "$code" != 0 ] || code=1 ;; esac
+fi
 if [ "$code" != 0 ]; then echo "[hil] FAILED: guest tests exited with status $code" >&2; exit "$code"; fi
 [ -n "$summary" ] || die "no summary line from the guest"
 log "ok"

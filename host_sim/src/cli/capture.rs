@@ -26,6 +26,7 @@ use omnislam_core::math::Vector2;
 use std::io::Write;
 use std::path::PathBuf;
 use std::str::FromStr;
+use std::sync::mpsc::TrySendError;
 use std::time::{Duration, Instant};
 
 /// Arguments of `omnislam capture`.
@@ -46,7 +47,10 @@ pub struct CaptureArgs {
     #[arg(long)]
     frames: usize,
     /// Trigger: `free`, `gpio:CHIP:LINE` (e.g. `gpio:gpiochip0:17`) or
-    /// `ctrl:NAME` (a V4L2 button control, e.g. `ctrl:Button`).
+    /// `ctrl:NAME` (a V4L2 button control, e.g. `ctrl:Button`). With a
+    /// trigger, sets are matched by the driver's sequence numbers, which
+    /// assumes cameras in external-trigger mode (one frame per trigger);
+    /// cameras that stream on their own (e.g. vivid) need `free`.
     #[arg(long, default_value = "free")]
     trigger: TriggerSpec,
     /// Trigger rate, Hz (at most 20; with `free`, the cameras' nominal rate,
@@ -229,15 +233,14 @@ pub fn run(args: &CaptureArgs) -> anyhow::Result<()> {
 
     let writer = DatasetWriter::create(&args.out, &rig_config, args.frames)?;
     write_masks(&writer, &rig_config, &sizes)?;
+    // PNG encoding runs on a writer thread so that the capture loop keeps
+    // dequeuing (a stalled loop would make the driver drop frames and the
+    // health check time cameras out); when the writer falls behind, whole
+    // sets are skipped and counted.
     let csv_path = args.out.join("capture.csv");
-    let mut csv = std::io::BufWriter::new(
-        std::fs::File::create(&csv_path).with_context(|| csv_path.display().to_string())?,
-    );
-    write!(csv, "number,key,skew_ns,skew_ok")?;
-    for k in 1..=n {
-        write!(csv, ",cam{k}_timestamp_ns,cam{k}_sequence")?;
-    }
-    writeln!(csv)?;
+    let csv = std::fs::File::create(&csv_path).with_context(|| csv_path.display().to_string())?;
+    let (tx, rx) = std::sync::mpsc::sync_channel::<OwnedSet>(WRITE_QUEUE);
+    let writer_thread = std::thread::spawn(move || write_sets(&writer, csv, n, rx));
 
     let bar = ProgressBar::new(args.frames as u64);
     bar.set_style(
@@ -248,63 +251,91 @@ pub fn run(args: &CaptureArgs) -> anyhow::Result<()> {
     let stall = Duration::from_secs_f64(args.stall_s.max(0.1));
     let mut last_set = Instant::now();
     let mut written = 0usize;
-    let mut packed = Vec::new();
+    let mut skipped = 0u64;
+    let mut failure = None;
     while written < args.frames {
-        let Some(set) = rig.next_set(Duration::from_millis(200))? else {
-            if last_set.elapsed() > stall {
-                bar.abandon();
-                rig.log_stats();
-                bail!(
-                    "no complete frame set for {:.1} s after {written} sets (cameras: {})",
-                    stall.as_secs_f64(),
-                    health_line(&rig)
-                );
+        let set = match rig.next_set(Duration::from_millis(200)) {
+            Ok(Some(set)) => set,
+            Ok(None) => {
+                if last_set.elapsed() > stall {
+                    rig.log_stats();
+                    failure = Some(anyhow::anyhow!(
+                        "no complete frame set for {:.1} s after {written} sets (cameras: {})",
+                        stall.as_secs_f64(),
+                        health_line(&rig)
+                    ));
+                    break;
+                }
+                continue;
             }
-            continue;
+            Err(e) => {
+                failure = Some(e.into());
+                break;
+            }
         };
         last_set = Instant::now();
         let number = written as u64 + 1;
-        write!(
-            csv,
+        let mut line = format!(
             "{number},{},{},{}",
             set.key(),
             set.skew_ns(),
             u8::from(set.skew_ok())
-        )?;
-        for (k, f) in set.frames().iter().enumerate() {
+        );
+        let mut images = Vec::with_capacity(n);
+        for f in set.frames() {
             let v = f.view();
-            packed.clear();
+            let mut packed = Vec::with_capacity(v.width() * v.height());
             for r in 0..v.height() {
                 packed.extend_from_slice(v.row(r).context("frame row")?);
             }
-            writer.write_image(k, number, &packed, v.width(), v.height())?;
-            write!(csv, ",{},{}", f.meta().timestamp_ns, f.meta().sequence)?;
+            images.push((packed, v.width(), v.height()));
+            line.push_str(&format!(",{},{}", f.meta().timestamp_ns, f.meta().sequence));
         }
-        writeln!(csv)?;
-        written += 1;
-        bar.inc(1);
+        line.push('\n');
+        drop(set); // hand the mmap buffers back to the driver
+        match tx.try_send(OwnedSet {
+            number,
+            line,
+            images,
+        }) {
+            Ok(()) => {
+                written += 1;
+                bar.inc(1);
+            }
+            Err(TrySendError::Full(_)) => skipped += 1,
+            // The writer stopped: its error comes out of `join` below.
+            Err(TrySendError::Disconnected(_)) => break,
+        }
         if written % 10 == 0 {
             let s = rig.sync_stats();
             bar.set_message(format!(
-                "(incomplete {}, dropped {}, max skew {:.1} ms)",
+                "(incomplete {}, skipped {skipped}, max skew {:.1} ms)",
                 s.sets_incomplete,
-                s.overflow_dropped,
                 s.max_skew_ns as f64 * 1e-6
             ));
         }
     }
-    bar.finish();
-    csv.flush()?;
     rig.log_stats();
-    let summary = summary_json(&rig, &describe, written);
+    let summary = summary_json(&rig, &describe, written, skipped);
     rig.close();
+    drop(tx);
+    let written_ok = writer_thread
+        .join()
+        .map_err(|_| anyhow::anyhow!("the dataset writer panicked"))?;
+    if let Some(e) = failure {
+        bar.abandon();
+        return Err(e);
+    }
+    written_ok?;
+    bar.finish();
     let json_path = args.out.join("capture.json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&summary)? + "\n")
         .with_context(|| json_path.display().to_string())?;
     let s = &summary["sync"];
     println!(
-        "wrote {written} frame sets to {} (incomplete sets {}, dropped by a slow writer {}, \
-         skew over tolerance {}, max skew {:.2} ms; cameras: {})",
+        "wrote {written} frame sets to {} (incomplete sets {}, sets dropped by the sync queue {}, \
+         skipped while the writer was busy {skipped}, skew over tolerance {}, max skew {:.2} ms; \
+         cameras: {})",
         args.out.display(),
         s["sets_incomplete"],
         s["overflow_dropped"],
@@ -312,6 +343,42 @@ pub fn run(args: &CaptureArgs) -> anyhow::Result<()> {
         s["max_skew_ns"].as_f64().unwrap_or(0.0) * 1e-6,
         health_line(&rig)
     );
+    Ok(())
+}
+
+/// Sets waiting for the writer thread before new ones are skipped.
+const WRITE_QUEUE: usize = 16;
+
+/// One frame set copied out of the driver's buffers for the writer.
+struct OwnedSet {
+    /// Dataset frame number (1-based, contiguous).
+    number: u64,
+    /// Its `capture.csv` line.
+    line: String,
+    /// Packed grey image, width, height per camera.
+    images: Vec<(Vec<u8>, usize, usize)>,
+}
+
+/// The writer thread: the PNGs of every set it receives, and `capture.csv`.
+fn write_sets(
+    writer: &DatasetWriter,
+    csv: std::fs::File,
+    cameras: usize,
+    rx: std::sync::mpsc::Receiver<OwnedSet>,
+) -> anyhow::Result<()> {
+    let mut csv = std::io::BufWriter::new(csv);
+    write!(csv, "number,key,skew_ns,skew_ok")?;
+    for k in 1..=cameras {
+        write!(csv, ",cam{k}_timestamp_ns,cam{k}_sequence")?;
+    }
+    writeln!(csv)?;
+    for set in rx {
+        for (k, (data, w, h)) in set.images.iter().enumerate() {
+            writer.write_image(k, set.number, data, *w, *h)?;
+        }
+        csv.write_all(set.line.as_bytes())?;
+    }
+    csv.flush()?;
     Ok(())
 }
 
@@ -401,7 +468,12 @@ fn health_line<T: Trigger>(rig: &Rig<T>) -> String {
         .join("; ")
 }
 
-fn summary_json<T: Trigger>(rig: &Rig<T>, trigger: &str, written: usize) -> serde_json::Value {
+fn summary_json<T: Trigger>(
+    rig: &Rig<T>,
+    trigger: &str,
+    written: usize,
+    skipped: u64,
+) -> serde_json::Value {
     let s = rig.sync_stats();
     let cameras: Vec<_> = rig
         .health()
@@ -427,6 +499,7 @@ fn summary_json<T: Trigger>(rig: &Rig<T>, trigger: &str, written: usize) -> serd
         "triggers_fired": rig.trigger().fired(),
         "trigger_overruns": rig.trigger_overruns(),
         "sets_written": written,
+        "sets_skipped_writer_busy": skipped,
         "sync": {
             "frames_in": s.frames_in,
             "sets_complete": s.sets_complete,

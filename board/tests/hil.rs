@@ -588,6 +588,10 @@ fn main() {
             println!("hil: feeder failed: {e}");
         }
     }
+    if passed + failed == 0 {
+        println!("hil: no test name contains OMNISLAM_HIL_FILTER={filter:?}");
+        failed = 1;
+    }
     println!("{passed} passed, {failed} failed");
     std::process::exit(if failed == 0 { 0 } else { 1 });
 }

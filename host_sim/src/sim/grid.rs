@@ -3,6 +3,7 @@
 //! 2.5-D, so walking cells along a ray's footprint (Amanatides–Woo) finds
 //! the first hit after testing a handful of objects.
 
+use super::noise::floor_fast;
 use super::shape::Ray;
 use glam::Vec3;
 
@@ -17,6 +18,9 @@ pub struct Grid {
     nz: usize,
     /// `starts[c]..starts[c + 1]` indexes `items` for cell `c = iz·nx + ix`.
     starts: Vec<u32>,
+    /// Per cell, the smallest `y` (the highest point, y down) of its objects;
+    /// a ray segment that stays above it skips the cell.
+    tops: Vec<f32>,
     items: Vec<u32>,
 }
 
@@ -39,6 +43,7 @@ impl Grid {
                 nz: 0,
                 starts: vec![0],
                 items: Vec::new(),
+                tops: Vec::new(),
             };
         }
         // A small margin keeps surfaces off the grid boundary.
@@ -54,11 +59,13 @@ impl Grid {
             a..=b
         };
         let mut lists: Vec<Vec<u32>> = vec![Vec::new(); nx * nz];
+        let mut tops = vec![f32::INFINITY; nx * nz];
         for (i, b) in bounds.iter().enumerate() {
             if let Some((lo, hi)) = b {
                 for iz in cell_range(lo.z, hi.z, min.z, nz) {
                     for ix in cell_range(lo.x, hi.x, min.x, nx) {
                         lists[iz * nx + ix].push(i as u32);
+                        tops[iz * nx + ix] = tops[iz * nx + ix].min(lo.y - 0.01);
                     }
                 }
             }
@@ -78,6 +85,7 @@ impl Grid {
             nz,
             starts,
             items,
+            tops,
         }
     }
 
@@ -102,9 +110,9 @@ impl Grid {
         let p = ray.at(enter);
         let inv_cell = 1.0 / self.cell;
         let mut ix =
-            (((p.x - self.min.x) * inv_cell).floor().max(0.0) as usize).min(self.nx - 1) as isize;
+            (floor_fast((p.x - self.min.x) * inv_cell).max(0.0) as usize).min(self.nx - 1) as isize;
         let mut iz =
-            (((p.z - self.min.z) * inv_cell).floor().max(0.0) as usize).min(self.nz - 1) as isize;
+            (floor_fast((p.z - self.min.z) * inv_cell).max(0.0) as usize).min(self.nz - 1) as isize;
         let (dx, dz) = (ray.dir.x, ray.dir.z);
         let step_x: isize = if dx > 0.0 { 1 } else { -1 };
         let step_z: isize = if dz > 0.0 { 1 } else { -1 };
@@ -124,16 +132,23 @@ impl Grid {
         };
         let (nx, nz) = (self.nx as isize, self.nz as isize);
         let mut best = tmax;
+        let mut t_in = enter;
         loop {
             let c = iz as usize * self.nx + ix as usize;
             let (a, b) = (self.starts[c] as usize, self.starts[c + 1] as usize);
-            if a < b {
-                best = visit(&self.items[a..b]);
-            }
             let cell_exit = next_x.min(next_z);
+            if a < b {
+                // The lowest point (largest y) of the ray within the cell.
+                let t_out = cell_exit.min(exit);
+                let low = (ray.origin.y + ray.dir.y * t_in).max(ray.origin.y + ray.dir.y * t_out);
+                if low >= self.tops[c] {
+                    best = visit(&self.items[a..b]);
+                }
+            }
             if best <= cell_exit || cell_exit >= exit {
                 return;
             }
+            t_in = cell_exit;
             if next_x < next_z {
                 ix += step_x;
                 if ix < 0 || ix >= nx {

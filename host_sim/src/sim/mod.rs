@@ -15,6 +15,7 @@ pub mod ply;
 pub mod rays;
 pub mod realism;
 pub mod render;
+pub mod rigs;
 pub mod rng;
 pub mod scenes;
 pub mod sequence;

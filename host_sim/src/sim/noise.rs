@@ -16,6 +16,19 @@ pub struct NoiseTexture {
     data: Vec<f32>,
 }
 
+/// `x.floor()` without a libm call (x86-64's baseline has no rounding
+/// instruction, so `f32::floor` is a function call in the hot path);
+/// exact for `|x| < 2³¹`, saturating beyond.
+#[inline(always)]
+pub fn floor_fast(x: f32) -> f32 {
+    let t = x as i32 as f32;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
 /// Smoothstep fade for value noise.
 fn fade(t: f32) -> f32 {
     t * t * (3.0 - 2.0 * t)
@@ -83,11 +96,11 @@ impl NoiseTexture {
     /// Bilinear, wrapping lookup at texel coordinates `(u, v)`.
     #[inline]
     pub fn sample(&self, u: f32, v: f32) -> f32 {
-        let fu = u.floor();
-        let fv = v.floor();
+        let fu = floor_fast(u);
+        let fv = floor_fast(v);
         let (tx, ty) = (u - fu, v - fv);
-        let x0 = (fu as i64 as usize) & self.mask;
-        let y0 = (fv as i64 as usize) & self.mask;
+        let x0 = (fu as i32 as usize) & self.mask;
+        let y0 = (fv as i32 as usize) & self.mask;
         let x1 = (x0 + 1) & self.mask;
         let y1 = (y0 + 1) & self.mask;
         let r0 = y0 * self.size;
@@ -112,6 +125,9 @@ mod tests {
         let a = t.sample(3.3, 7.9);
         let b = t.sample(3.3 + 64.0, 7.9 - 128.0);
         assert!((a - b).abs() < 1e-6);
+        for x in [-3.5f32, -3.0, -0.2, 0.0, 0.7, 2.0, 1e6 + 0.5, -7e5 - 0.25] {
+            assert_eq!(floor_fast(x), x.floor(), "{x}");
+        }
         let vals: Vec<f32> = (0..64)
             .map(|i| t.sample(i as f32 * 0.9, i as f32 * 0.37))
             .collect();

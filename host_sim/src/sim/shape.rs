@@ -328,6 +328,49 @@ impl Shape {
         }
     }
 
+    /// The face (as [`Shape::intersect`] numbers them) whose surface lies
+    /// nearest to the point `p` (metres, `f64`): for a point on the surface,
+    /// the face it lies on.
+    pub fn face_at(&self, p: [f64; 3]) -> u8 {
+        match *self {
+            Shape::Box { min, max } => {
+                let mut best = (f64::INFINITY, 0u8);
+                for (i, &pi) in p.iter().enumerate() {
+                    for (side, v) in [(0u8, comp(min, i)), (1u8, comp(max, i))] {
+                        let d = (pi - f64::from(v)).abs();
+                        if d < best.0 {
+                            best = (d, 2 * i as u8 + side);
+                        }
+                    }
+                }
+                best.1
+            }
+            Shape::Cylinder {
+                axis,
+                center,
+                radius,
+                lo,
+                hi,
+            } => {
+                let (b, c) = ((axis + 1) % 3, (axis + 2) % 3);
+                let r = ((p[b] - f64::from(center[0])).powi(2)
+                    + (p[c] - f64::from(center[1])).powi(2))
+                .sqrt();
+                let side = (r - f64::from(radius)).abs();
+                let cap_lo = (p[axis] - f64::from(lo)).abs();
+                let cap_hi = (p[axis] - f64::from(hi)).abs();
+                if side <= cap_lo && side <= cap_hi {
+                    0
+                } else if cap_lo <= cap_hi {
+                    1
+                } else {
+                    2
+                }
+            }
+            Shape::Sphere { .. } | Shape::Plane { .. } => 0,
+        }
+    }
+
     /// The axis-aligned bounds `(min, max)`; `None` for an infinite plane.
     pub fn bounds(&self) -> Option<(Vec3, Vec3)> {
         match *self {

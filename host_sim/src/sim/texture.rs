@@ -7,7 +7,7 @@
 //! value the renderer shaded. Albedo is in `[0, 1]`, already in display
 //! (8-bit) space.
 
-use super::noise::NoiseTexture;
+use super::noise::{floor_fast, NoiseTexture};
 use glam::Vec3;
 use serde::Serialize;
 
@@ -158,7 +158,7 @@ impl Material {
         let size = noise.size() as f32;
         let k = size / self.noise_period;
         let coarse = noise.sample(u * k + self.offset[0], v * k + self.offset[1]);
-        let fine = noise.sample(u * k * 8.0 + self.offset[1], v * k * 8.0 + self.offset[0]);
+        let fine = noise.sample(u * k * 4.0 + self.offset[1], v * k * 4.0 + self.offset[0]);
         let grain = 0.65 * coarse + 0.35 * fine - 0.5;
         let surface = self.base * (1.0 + self.contrast * 2.0 * grain);
         let a = match self.pattern {
@@ -178,9 +178,9 @@ impl Material {
                     if height < shop {
                         // Shop storey: large dark windows between pillars.
                         let cu = u / (bay * 2.0);
-                        let fu = cu - cu.floor();
+                        let fu = cu - floor_fast(cu);
                         if height > 0.4 && height < shop - 0.6 && fu > 0.12 && fu < 0.88 {
-                            let h = cell_hash(cu.floor() as i32, -1, self.seed);
+                            let h = cell_hash(floor_fast(cu) as i32, -1, self.seed);
                             0.12 + 0.25 * h + 0.25 * coarse
                         } else {
                             surface * 0.8
@@ -188,7 +188,7 @@ impl Material {
                     } else {
                         let cu = u / bay;
                         let cv = (height - shop) / floor;
-                        let (iu, iv) = (cu.floor(), cv.floor());
+                        let (iu, iv) = (floor_fast(cu), floor_fast(cv));
                         let (fu, fv) = (cu - iu, cv - iv);
                         let mu = 0.5 * (1.0 - win_w);
                         let mv = 0.5 * (1.0 - win_h);
@@ -210,10 +210,10 @@ impl Material {
                 }
             }
             Pattern::Bricks { w, h } => {
-                let row = (v / h).floor();
+                let row = floor_fast(v / h);
                 let shift = if (row as i32) & 1 == 1 { 0.5 } else { 0.0 };
                 let cu = u / w + shift;
-                let col = cu.floor();
+                let col = floor_fast(cu);
                 let (fu, fv) = (cu - col, v / h - row);
                 let mortar_u = 0.02 / w;
                 let mortar_v = 0.02 / h;
@@ -225,7 +225,7 @@ impl Material {
             }
             Pattern::Tiles { size } => tiles(surface, u, v, size, self.seed),
             Pattern::Stripes { period } => {
-                let f = u / period - (u / period).floor();
+                let f = u / period - floor_fast(u / period);
                 if f < 0.5 {
                     surface
                 } else {
@@ -256,7 +256,7 @@ impl Material {
             }
             Pattern::GarageFloor { bay, lane } => {
                 let line = {
-                    let f = p.x / bay - (p.x / bay).floor();
+                    let f = p.x / bay - floor_fast(p.x / bay);
                     p.z.abs() > lane && p.z.abs() < lane + 5.0 && !(0.04..=0.96).contains(&f)
                 };
                 if line || (p.z.abs() - lane).abs() < 0.06 {
@@ -273,7 +273,7 @@ impl Material {
 #[inline]
 fn tiles(surface: f32, u: f32, v: f32, size: f32, seed: u32) -> f32 {
     let (cu, cv) = (u / size, v / size);
-    let (iu, iv) = (cu.floor(), cv.floor());
+    let (iu, iv) = (floor_fast(cu), floor_fast(cv));
     let (fu, fv) = (cu - iu, cv - iv);
     let g = 0.025 / size;
     if fu < g || fv < g {

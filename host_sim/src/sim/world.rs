@@ -182,6 +182,21 @@ impl World {
             .fold(f64::INFINITY, f64::min)
     }
 
+    /// The surface nearest to `p` (metres, `f64`), found from the exact
+    /// signed distances alone (no ray casting): `(object, face, distance)`;
+    /// `None` for an empty world. For a point on a surface this names the
+    /// object and face whose texture a direct lookup
+    /// ([`World::shade_point`]) must use.
+    pub fn surface_at(&self, p: [f64; 3]) -> Option<(u32, u8, f64)> {
+        let (i, d) = self
+            .objects
+            .iter()
+            .enumerate()
+            .map(|(i, o)| (i, o.shape.sdf(p).abs()))
+            .min_by(|a, b| a.1.total_cmp(&b.1))?;
+        Some((i as u32, self.objects[i].shape.face_at(p), d))
+    }
+
     /// Refines a hit of the unit ray `(origin, dir)` in `f64`: Newton steps
     /// on the hit object's signed distance. Returns the distance (metres).
     pub fn refine_hit(&self, origin: [f64; 3], dir: [f64; 3], hit: &Hit) -> f64 {

@@ -84,7 +84,8 @@ impl Builder {
     }
 }
 
-/// The noise every scene bakes (1024², 6 octaves).
+/// The noise every scene bakes (512², 6 octaves: 1 MiB, so that lookups
+/// stay in cache).
 pub(super) fn scene_noise(seed: u64) -> NoiseTexture {
-    NoiseTexture::bake(seed ^ 0x6e6f_6973_6521, 1024, 8, 7, 0.55)
+    NoiseTexture::bake(seed ^ 0x6e6f_6973_6521, 512, 8, 6, 0.55)
 }

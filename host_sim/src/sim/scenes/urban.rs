@@ -273,8 +273,8 @@ pub(super) fn build(params: &SceneParams) -> Scene {
 
     let lighting = Lighting {
         sun: [0.45, -0.75, 0.35],
-        ambient: 0.62,
-        diffuse: 0.55,
+        ambient: 0.5,
+        diffuse: 0.7,
         sky: true,
     };
     let world = b.finish(lighting, scene_noise(params.seed), 4.0, 1.0e4);

@@ -1,12 +1,211 @@
-//! `omnislam map`: TSDF fusion of depth and poses into a mesh (issue 5; not built yet).
+//! `omnislam map`: TSDF fusion of 360° depth maps and poses into a mesh.
+//!
+//! Reads `--data DIR` (OmniMVS layout), fuses the ground-truth inverse depth
+//! (`--depth gt`, `DIR/omnidepth_gt_640/NNNNN.tiff`, 1/m) or a folder of
+//! `omnislam depth` outputs (inverse-depth index maps, decoded with the
+//! config's `omnimvs_sweep_min_depth` and `--ndepth`) at the poses of
+//! `--poses gt` (`DIR/trajectory_gt.tum`) or a TUM file (rig→world), and
+//! writes `OUT/mesh.ply` (binary, metres, world frame) and `OUT/map.json`.
 
+use crate::map::dataset::{load_mapping_input, DepthSource, PoseSource};
+use crate::map::{write_ply, HostTsdf, Strategy};
+use anyhow::{bail, Context};
 use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use omnislam_core::sweep::EquirectGrid;
+use omnislam_core::tsdf::{IntegratorConfig, MeshConfig, Weighting};
+use std::path::PathBuf;
+use std::time::Instant;
 
 /// Arguments of `omnislam map`.
 #[derive(Debug, Args)]
-pub struct MapArgs {}
+pub struct MapArgs {
+    /// Dataset folder (OmniMVS layout).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// `gt` (the dataset's inverse depth, 1/m) or a folder of inverse-depth
+    /// index maps (`NNNNN.tiff`, as `omnislam depth` writes them).
+    #[arg(long, default_value = "gt")]
+    pub depth: String,
+    /// `gt` (`DIR/trajectory_gt.tum`) or a TUM file of `T_world_rig` poses.
+    #[arg(long, default_value = "gt")]
+    pub poses: String,
+    /// Output folder (created).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Voxel edge length, metres.
+    #[arg(long, default_value_t = 0.15)]
+    pub voxel: f32,
+    /// Truncation distance δ, metres (default 3 voxels).
+    #[arg(long)]
+    pub trunc: Option<f32>,
+    /// A voxel must be observed more than this many times to be meshed.
+    #[arg(long, default_value_t = 3)]
+    pub min_obs: u16,
+    /// Longest ray (metres); further points carve free space up to it.
+    #[arg(long, default_value_t = 30.0)]
+    pub max_range: f32,
+    /// Shortest ray, metres.
+    #[arg(long, default_value_t = 0.1)]
+    pub min_range: f32,
+    /// Integration strategy.
+    #[arg(long, value_enum, default_value_t = Strategy::Merged)]
+    pub strategy: Strategy,
+    /// Per-ray weight ρ = 1/|P−O|² instead of 1.
+    #[arg(long)]
+    pub inverse_square_weight: bool,
+    /// Turn voxel carving off (only the ±δ band is updated).
+    #[arg(long)]
+    pub no_carving: bool,
+    /// Number of inverse-depth hypotheses of predicted index maps.
+    #[arg(long, default_value_t = 192)]
+    pub ndepth: usize,
+    /// Block capacity of the map (8³ voxels, 6 KiB each).
+    #[arg(long, default_value_t = 400_000)]
+    pub max_blocks: usize,
+}
+
+/// What `OUT/map.json` records.
+#[derive(Debug, serde::Serialize)]
+struct MapReport {
+    frames: usize,
+    voxel_size: f32,
+    truncation: f32,
+    strategy: Strategy,
+    blocks: usize,
+    block_capacity: usize,
+    observed_voxels: usize,
+    vertices: usize,
+    triangles: usize,
+    integration_ms_per_frame: f64,
+    meshing_ms: f64,
+    rays_cast: u64,
+    voxel_updates: u64,
+    voxels_dropped: u64,
+}
 
 /// Runs `omnislam map`.
-pub fn run(_args: &MapArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`omnislam map` is not built yet (issue 5)")
+pub fn run(args: &MapArgs) -> anyhow::Result<()> {
+    if !(args.voxel > 0.0 && args.voxel.is_finite()) {
+        bail!("--voxel must be a positive number of metres");
+    }
+    let mut cfg = IntegratorConfig::new(args.voxel);
+    if let Some(t) = args.trunc {
+        if !(t > 0.0 && t.is_finite()) {
+            bail!("--trunc must be a positive number of metres");
+        }
+        cfg.truncation = t;
+    }
+    cfg.max_ray_length = args.max_range;
+    cfg.min_ray_length = args.min_range;
+    cfg.carve = !args.no_carving;
+    if args.inverse_square_weight {
+        cfg.weighting = Weighting::InverseSquare;
+    }
+    cfg.validate()
+        .map_err(|e| anyhow::anyhow!("{e} (check --voxel/--trunc/--max-range/--min-range)"))?;
+    if args.max_blocks == 0 {
+        bail!("--max-blocks must be at least 1");
+    }
+    let input = load_mapping_input(
+        &args.data,
+        &DepthSource::parse(&args.depth),
+        &PoseSource::parse(&args.poses),
+        args.ndepth,
+    )?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let first = input.read_depth(0)?;
+    let grid = EquirectGrid::new(first.width, first.height, std::f64::consts::FRAC_PI_4);
+    eprintln!(
+        "fusing {} frames of {}×{} at v = {} m, δ = {} m, {:?}",
+        input.frames.len(),
+        grid.width,
+        grid.height,
+        cfg.voxel_size,
+        cfg.truncation,
+        args.strategy
+    );
+    let mut map = HostTsdf::new(grid, cfg, args.strategy, args.max_blocks)?;
+    let bar = ProgressBar::new(input.frames.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{bar:40} {pos}/{len} frames {elapsed_precise} ETA {eta} {msg}",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let (mut rays, mut updates, mut dropped) = (0u64, 0u64, 0u64);
+    let mut integrate_s = 0.0f64;
+    for (i, f) in input.frames.iter().enumerate() {
+        let depth = if i == 0 {
+            first.clone()
+        } else {
+            input.read_depth(i)?
+        };
+        if depth.width != grid.width || depth.height != grid.height {
+            bail!(
+                "{}: {}×{} depth map, the first one is {}×{}",
+                f.depth.display(),
+                depth.width,
+                depth.height,
+                grid.width,
+                grid.height
+            );
+        }
+        let t0 = Instant::now();
+        let st = map
+            .integrate(&depth.data, input.encoding, None, &f.T_world_rig)
+            .with_context(|| format!("integrating {}", f.depth.display()))?;
+        integrate_s += t0.elapsed().as_secs_f64();
+        rays += st.rays_cast as u64;
+        updates += st.voxel_updates;
+        dropped += st.voxels_dropped;
+        bar.set_message(format!("{} blocks", map.block_count()));
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    if dropped > 0 {
+        eprintln!(
+            "warning: the block store filled up ({} blocks); {dropped} voxel updates were dropped (raise --max-blocks)",
+            map.block_capacity()
+        );
+    }
+    let t0 = Instant::now();
+    let mesh = map.mesh(&MeshConfig {
+        min_weight: 1e-4,
+        observation_threshold: args.min_obs,
+    })?;
+    let meshing_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let path = args.out.join("mesh.ply");
+    write_ply(&path, &mesh)?;
+    let report = MapReport {
+        frames: input.frames.len(),
+        voxel_size: cfg.voxel_size,
+        truncation: cfg.truncation,
+        strategy: args.strategy,
+        blocks: map.block_count(),
+        block_capacity: map.block_capacity(),
+        observed_voxels: map.observed_voxels(),
+        vertices: mesh.vertices.len(),
+        triangles: mesh.triangles.len(),
+        integration_ms_per_frame: integrate_s * 1e3 / input.frames.len() as f64,
+        meshing_ms,
+        rays_cast: rays,
+        voxel_updates: updates,
+        voxels_dropped: dropped,
+    };
+    let json = serde_json::to_string_pretty(&report)?;
+    std::fs::write(args.out.join("map.json"), &json)
+        .with_context(|| format!("writing {}", args.out.join("map.json").display()))?;
+    println!(
+        "{} blocks ({} observed voxels), {} vertices, {} triangles; integration {:.1} ms/frame, meshing {:.1} ms; wrote {}",
+        report.blocks,
+        report.observed_voxels,
+        report.vertices,
+        report.triangles,
+        report.integration_ms_per_frame,
+        report.meshing_ms,
+        path.display()
+    );
+    Ok(())
 }

@@ -403,3 +403,63 @@ fn index_encoding_and_confidence() {
     assert_eq!(st.skipped_confidence as usize, g.len());
     assert_eq!(b.block_count(), 0);
 }
+
+#[test]
+fn urban_with_ground_truth_is_complete_and_accurate() {
+    // The simulator's `urban` street with GT depth and GT poses at
+    // v = 0.15 m (the paper's map evaluation at 0.3 m): completeness against
+    // the surface points the GT rays hit within 20 m (well inside the 30 m
+    // range, so every sample had the chance to be fused), accuracy against
+    // the analytic surface (exact signed distances of the world's shapes).
+    use crate::map::evaluate_map;
+    use crate::sim::ground_truth::omnidepth;
+    use crate::sim::sequence::{sequence_poses, SequenceSpec};
+    use crate::sim::{build_scene, SceneKind, SceneParams};
+    let params = SceneParams::new(SceneKind::Urban, 7);
+    let scene = build_scene(&params);
+    let spec = SequenceSpec::new(params, 6);
+    let g = spec.gt_grid();
+    let cfg = IntegratorConfig::new(0.15);
+    let mut map = HostTsdf::new(g, cfg, Strategy::Merged, 200_000).unwrap();
+    let mut samples: Vec<[f32; 3]> = Vec::new();
+    for (_, pose) in sequence_poses(&scene, &spec) {
+        let inv = omnidepth(&scene.world, &g, &pose);
+        let st = map
+            .integrate(&inv, DepthEncoding::InverseDepth, None, &pose)
+            .unwrap();
+        assert_eq!(st.voxels_dropped, 0);
+        for y in (0..g.height).step_by(2) {
+            for x in (0..g.width).step_by(2) {
+                let v = inv[y * g.width + x] as f64;
+                if v > 1.0 / 20.0 {
+                    let p = pose.transform_point(&(g.ray(x as f64, y as f64) / v));
+                    samples.push([p.x as f32, p.y as f32, p.z as f32]);
+                }
+            }
+        }
+    }
+    let mesh = map.mesh(&MeshConfig::default()).unwrap();
+    assert!(mesh.vertices.len() > 10_000, "{}", mesh.vertices.len());
+    let e = evaluate_map(&mesh.vertices, &samples, &[0.3]);
+    let accurate = mesh
+        .vertices
+        .iter()
+        .filter(|p| {
+            scene
+                .world
+                .surface_distance([p[0] as f64, p[1] as f64, p[2] as f64])
+                <= 0.3
+        })
+        .count() as f64
+        / mesh.vertices.len() as f64;
+    eprintln!(
+        "urban: {} vertices, {} samples; completeness@0.3 {:.4}, accuracy@0.3 {:.4} (vs samples {:.4})",
+        mesh.vertices.len(),
+        samples.len(),
+        e.scores[0].completeness,
+        accurate,
+        e.scores[0].accuracy
+    );
+    assert!(e.scores[0].completeness >= 0.95, "{e:?}");
+    assert!(accurate >= 0.95, "accuracy {accurate}");
+}

@@ -1,12 +1,148 @@
-//! `omnislam bench tsdf`: TSDF integration and meshing speed (issue 5; not built yet).
+//! `omnislam bench tsdf`: TSDF integration and meshing speed on one core.
+//!
+//! Renders ground-truth inverse depth (640×160, ±45°) of the street canyon
+//! (`map::Scene::street_canyon`: ranges ~2 m … ∞, open sky) along a 1 m-step
+//! drive, then times each integration strategy at each voxel size with
+//! carving, clearing and a 30 m maximum range (the issue's setting), and the
+//! mesh extraction after the last frame. Single-threaded by construction.
 
+use crate::map::{HostTsdf, Scene, Strategy};
+use anyhow::bail;
 use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use omnislam_core::math::{Se3, Vector3};
+use omnislam_core::sweep::EquirectGrid;
+use omnislam_core::tsdf::{DepthEncoding, IntegratorConfig, MeshConfig};
+use std::time::Instant;
 
 /// Arguments of `omnislam bench tsdf`.
 #[derive(Debug, Args)]
-pub struct BenchTsdfArgs {}
+pub struct BenchTsdfArgs {
+    /// Frames to integrate per configuration.
+    #[arg(long, default_value_t = 10)]
+    pub frames: usize,
+    /// Comma-separated voxel sizes, metres.
+    #[arg(long, value_delimiter = ',', default_value = "0.15,0.05")]
+    pub voxels: Vec<f32>,
+    /// Maximum ray length, metres.
+    #[arg(long, default_value_t = 30.0)]
+    pub max_range: f32,
+    /// Strategies to time.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "merged,simple"
+    )]
+    pub strategies: Vec<Strategy>,
+    /// Fast carving: stop a ray after this many voxels in a row already
+    /// updated in the frame (0: off).
+    #[arg(long, default_value_t = 0)]
+    pub carving_stop_after: u16,
+}
+
+/// One timed configuration.
+#[derive(Debug, serde::Serialize)]
+struct BenchRow {
+    strategy: Strategy,
+    voxel_size: f32,
+    frames: usize,
+    ms_per_frame: f64,
+    ms_per_frame_max: f64,
+    pixel_rays_per_s: f64,
+    rays_cast_per_frame: f64,
+    voxel_updates_per_frame: f64,
+    blocks: usize,
+    meshing_ms: f64,
+    vertices: usize,
+}
 
 /// Runs `omnislam bench tsdf`.
-pub fn run(_args: &BenchTsdfArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`omnislam bench tsdf` is not built yet (issue 5)")
+pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
+    if args.frames == 0 {
+        bail!("--frames must be at least 1");
+    }
+    if args.voxels.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        bail!("--voxels must be positive metres");
+    }
+    let grid = EquirectGrid::default();
+    let scene = Scene::street_canyon();
+    let poses: Vec<Se3> = (0..args.frames)
+        .map(|i| {
+            Se3::from_axis_angle_translation(
+                &Vector3::new(0.0, 0.02 * i as f64, 0.0),
+                &Vector3::new(0.3 * (i as f64 * 0.7).sin(), 0.0, i as f64 - 5.0),
+            )
+        })
+        .collect();
+    eprintln!(
+        "rendering {} frames of {}×{} (street canyon)…",
+        args.frames, grid.width, grid.height
+    );
+    let depths: Vec<Vec<f32>> = poses
+        .iter()
+        .map(|p| scene.render_inverse_depth(&grid, p).data)
+        .collect();
+    let configs: Vec<(Strategy, f32)> = args
+        .voxels
+        .iter()
+        .flat_map(|&v| args.strategies.iter().map(move |&s| (s, v)))
+        .collect();
+    let bar = ProgressBar::new((configs.len() * args.frames) as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} frames {elapsed_precise} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut rows = Vec::new();
+    for (strategy, v) in configs {
+        bar.set_message(format!("{strategy:?} v = {v} m"));
+        let mut cfg = IntegratorConfig::new(v);
+        cfg.max_ray_length = args.max_range;
+        cfg.carving_stop_after = args.carving_stop_after;
+        // Enough blocks for a 60 m × 20 m × 70 m street at this voxel size.
+        let side = v as f64 * omnislam_core::tsdf::DEFAULT_BLOCK_SIDE as f64;
+        let max_blocks = ((60.0 / side) * (20.0 / side) * (70.0 / side)).ceil() as usize;
+        let mut map = HostTsdf::new(grid, cfg, strategy, max_blocks.clamp(1024, 2_000_000))?;
+        let (mut total, mut worst, mut pixels, mut cast, mut updates) =
+            (0.0, 0.0f64, 0u64, 0u64, 0u64);
+        for (d, p) in depths.iter().zip(&poses) {
+            let t0 = Instant::now();
+            let st = map.integrate(d, DepthEncoding::InverseDepth, None, p)?;
+            let dt = t0.elapsed().as_secs_f64();
+            total += dt;
+            worst = worst.max(dt);
+            pixels += (st.surface_rays + st.clearing_rays) as u64;
+            cast += st.rays_cast as u64;
+            updates += st.voxel_updates;
+            bar.inc(1);
+        }
+        let t0 = Instant::now();
+        let mesh = map.mesh(&MeshConfig::default())?;
+        let meshing_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let n = args.frames as f64;
+        rows.push(BenchRow {
+            strategy,
+            voxel_size: v,
+            frames: args.frames,
+            ms_per_frame: total * 1e3 / n,
+            ms_per_frame_max: worst * 1e3,
+            pixel_rays_per_s: pixels as f64 / total,
+            rays_cast_per_frame: cast as f64 / n,
+            voxel_updates_per_frame: updates as f64 / n,
+            blocks: map.block_count(),
+            meshing_ms,
+            vertices: mesh.vertices.len(),
+        });
+    }
+    bar.finish_and_clear();
+    let out = serde_json::json!({
+        "grid": [grid.width, grid.height],
+        "max_range_m": args.max_range,
+        "carving": true,
+        "carving_stop_after": args.carving_stop_after,
+        "threads": 1,
+        "results": rows,
+    });
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
 }

@@ -508,10 +508,36 @@ fn a_silent_device_times_out_and_recovers() -> TestResult {
 
 // ---------------------------------------------------------------- harness
 
+/// A minimal `log` sink for the guest (`RUST_LOG` = a level name, default
+/// `warn`): keeps env_logger and its regex/time dependencies out of the
+/// static guest build.
+struct GuestLogger;
+
+impl log::Log for GuestLogger {
+    fn enabled(&self, m: &log::Metadata<'_>) -> bool {
+        m.level() <= log::max_level()
+    }
+    fn log(&self, r: &log::Record<'_>) {
+        if self.enabled(r.metadata()) {
+            println!("[{} {}] {}", r.level(), r.target(), r.args());
+        }
+    }
+    fn flush(&self) {}
+}
+
+fn init_logging() {
+    static LOGGER: GuestLogger = GuestLogger;
+    let level = std::env::var("RUST_LOG")
+        .ok()
+        .and_then(|v| v.parse::<log::LevelFilter>().ok())
+        .unwrap_or(log::LevelFilter::Warn);
+    if log::set_logger(&LOGGER).is_ok() {
+        log::set_max_level(level);
+    }
+}
+
 fn main() {
-    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn"))
-        .is_test(false)
-        .try_init();
+    init_logging();
     if std::env::var_os("OMNISLAM_HIL").is_none() {
         let msg = "hil: SKIPPED all 5 hardware-in-the-loop tests: they need vivid and run inside the qemu guest (OMNISLAM_HIL=1); run tests/hil/run-hil.sh";
         println!("{msg}");

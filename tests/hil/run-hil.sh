@@ -18,7 +18,8 @@
 #      failure, timeout, crash).
 #
 # Usage: tests/hil/run-hil.sh   (needs root or sudo for apt-get on the
-# first run, network for the two .deb files, ~150 MB under target/hil)
+# first run, network for the two .deb files; ~120 MB of packages and
+# kernel plus ~200 MB of cargo output under target/hil)
 #
 # Environment: OMNISLAM_HIL_CACHE (cache folder, default <repo>/target/hil),
 # OMNISLAM_HIL_TARGET_DIR (cargo target folder of the static build, default
@@ -123,8 +124,11 @@ if [ "$CAPTURE" = 1 ]; then
 fi
 
 # --- 4. initramfs -------------------------------------------------------------
-IRD="$CACHE/initramfs"
-rm -rf "$IRD"; mkdir -p "$IRD"/{bin,sbin,proc,sys,dev,tmp,etc}
+# Per-run folder (concurrent runs sharing a cache do not clobber each other).
+RUN="$CACHE/run.$$"
+IRD="$RUN/initramfs"
+trap 'rm -rf "$RUN"' EXIT
+rm -rf "$RUN"; mkdir -p "$IRD"/{bin,sbin,proc,sys,dev,tmp,etc}
 cp "$KDIR/bin/busybox" "$IRD/bin/busybox"
 for a in sh mount modprobe insmod poweroff echo cat ls sleep dmesg grep wc; do ln -s busybox "$IRD/bin/$a"; done
 # vivid and the modules it depends on (closure from modules.dep).
@@ -185,19 +189,20 @@ poweroff -f
 INIT
 chmod +x "$IRD/init"
 [ -z "$CLI_BIN" ] || install_bin "$CLI_BIN" "$IRD/omnislam"
-(cd "$IRD" && find . | cpio -o -H newc --quiet | gzip -1) > "$CACHE/initramfs.cpio.gz"
+(cd "$IRD" && find . | cpio -o -H newc --quiet | gzip -1) > "$RUN/initramfs.cpio.gz"
 
 # --- 5. boot ------------------------------------------------------------------
 log "booting $(basename "$VMLINUZ") under qemu (TCG)"
-CONSOLE="$CACHE/console.log"
+CONSOLE="$RUN/console.log"
 set +e
 timeout "$TIMEOUT" qemu-system-x86_64 -accel tcg -smp "$SMP" -m 512 -nographic -nodefaults \
     -serial stdio -no-reboot -fw_cfg name=etc/sercon-port,string=0 \
-    -kernel "$VMLINUZ" -initrd "$CACHE/initramfs.cpio.gz" \
+    -kernel "$VMLINUZ" -initrd "$RUN/initramfs.cpio.gz" \
     -append "console=ttyS0 panic=-1 edd=off quiet loglevel=3" </dev/null 2>&1 |
     tr -d '\r' | grep --line-buffered -v 'fw_cfg item names should be prefixed' | tee "$CONSOLE"
 qrc=${PIPESTATUS[0]}
 set -e
+cp "$CONSOLE" "$CACHE/console.log" # the last run's console, kept
 END=$(date +%s)
 log "qemu finished (status $qrc); $((END - START)) s in total"
 [ "$qrc" = 124 ] && die "qemu timed out after ${TIMEOUT} s"

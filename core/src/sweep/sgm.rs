@@ -33,11 +33,15 @@ pub struct SgmParams {
 }
 
 impl Default for SgmParams {
-    /// Defaults tuned on the simulator (see the depth note).
+    /// Defaults tuned on `omnislam sim` urban frames at 640×160×192 (cost
+    /// defaults of [`super::CostParams`]): mean E fell from 7.9 % at
+    /// `p1 = 0.05, p2 = 0.6` to 1.2 % at `p1 = 1, p2 = 8`; weaker penalties
+    /// leave the textureless walls and road noisy, stronger ones flatten
+    /// poles and cars (1.7 % at `2, 16`, 2.7 % at `4, 32`).
     fn default() -> Self {
         Self {
-            p1: 0.05,
-            p2: 0.6,
+            p1: 1.0,
+            p2: 8.0,
             warmup: 64,
         }
     }

@@ -60,8 +60,9 @@ pub struct MapArgs {
     /// Number of inverse-depth hypotheses of predicted index maps.
     #[arg(long, default_value_t = 192)]
     pub ndepth: usize,
-    /// Block capacity of the map (8³ voxels, 6 KiB each).
-    #[arg(long, default_value_t = 400_000)]
+    /// Block capacity of the map (8³ voxels, 6 KiB each, allocated up front:
+    /// 100 000 blocks take 600 MiB).
+    #[arg(long, default_value_t = 100_000)]
     pub max_blocks: usize,
 }
 
@@ -208,4 +209,87 @@ pub fn run(args: &MapArgs) -> anyhow::Result<()> {
         path.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::{write_tiff_f32, write_tum, TumPose};
+    use crate::map::{read_ply, Scene, Shape};
+    use omnislam_core::math::{Se3, Vector3};
+
+    fn args(data: PathBuf, out: PathBuf) -> MapArgs {
+        MapArgs {
+            data,
+            depth: "gt".into(),
+            poses: "gt".into(),
+            out,
+            voxel: 0.15,
+            trunc: None,
+            min_obs: 3,
+            max_range: 10.0,
+            min_range: 0.1,
+            strategy: Strategy::Merged,
+            inverse_square_weight: false,
+            no_carving: false,
+            ndepth: 192,
+            max_blocks: 20_000,
+        }
+    }
+
+    #[test]
+    fn map_then_eval_on_a_small_gt_dataset_and_bad_input() {
+        let root = std::env::temp_dir().join(format!("omnislam-map-cli-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&root);
+        let data = root.join("data");
+        std::fs::create_dir_all(data.join("omnidepth_gt_640")).unwrap();
+        let scene = Scene {
+            shapes: vec![
+                Shape::Rect {
+                    centre: Vector3::new(0.0, 1.6, 0.0),
+                    u: Vector3::new(20.0, 0.0, 0.0),
+                    v: Vector3::new(0.0, 0.0, 20.0),
+                },
+                Shape::Sphere {
+                    centre: Vector3::new(0.0, 0.0, 3.0),
+                    radius: 1.0,
+                },
+            ],
+        };
+        let grid = EquirectGrid::default();
+        let mut poses = Vec::new();
+        for i in 0..3 {
+            let pose = Se3::from_axis_angle_translation(
+                &Vector3::new(0.0, 0.1 * i as f64, 0.0),
+                &Vector3::new(0.4 * i as f64, 0.0, 0.2 * i as f64),
+            );
+            let inv = scene.render_inverse_depth(&grid, &pose);
+            let path = data.join(format!("omnidepth_gt_640/{:05}.tiff", i + 1));
+            write_tiff_f32(&path, &inv).unwrap();
+            poses.push(TumPose {
+                t: i as f64 * 0.1,
+                T_world_rig: pose,
+            });
+        }
+        write_tum(&data.join("trajectory_gt.tum"), &poses).unwrap();
+        let out = root.join("out");
+        run(&args(data.clone(), out.clone())).unwrap();
+        let mesh = read_ply(&out.join("mesh.ply")).unwrap();
+        assert!(mesh.vertices.len() > 1000);
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("map.json")).unwrap()).unwrap();
+        assert_eq!(report["frames"], 3);
+        assert_eq!(report["vertices"], mesh.vertices.len());
+        // Bad input: clear errors, no panics.
+        let mut bad = args(data.clone(), root.join("bad"));
+        bad.voxel = -1.0;
+        assert!(run(&bad).is_err());
+        let missing = args(root.join("nowhere"), root.join("bad"));
+        let e = run(&missing).unwrap_err();
+        assert!(format!("{e:#}").contains("nowhere"), "{e:#}");
+        let mut pred = args(data.clone(), root.join("bad"));
+        pred.depth = root.join("no_depth_dir").display().to_string();
+        assert!(run(&pred).is_err());
+        let _ = std::fs::remove_dir_all(&root);
+    }
 }

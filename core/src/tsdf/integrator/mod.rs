@@ -17,7 +17,7 @@ pub use merged::{MergeSlot, MergedIntegrator};
 pub use ray_caster::RayWalk;
 pub use simple::SimpleIntegrator;
 
-use super::block::BlockIndex;
+use super::block::{split_global, BlockIndex};
 use super::block_store::BlockStore;
 use super::config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
 use super::error::TsdfError;
@@ -389,6 +389,31 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         }
     }
 
+    /// Fast carving's visit mark: `true` when voxel `g` already carries this
+    /// frame's stamp; otherwise stamps it (its value and weight untouched)
+    /// and returns `false`. A voxel whose block is absent (or cannot be
+    /// allocated) counts as not visited and is left alone.
+    #[inline]
+    fn mark_visited(&mut self, g: [i32; 3]) -> bool {
+        let (b, l) = split_global::<S>(g);
+        let pos = match self.cache_pos {
+            Some(Some(p)) if self.cache_block == b => p,
+            _ => match self.store.find(b) {
+                Some(p) => p,
+                None => return false,
+            },
+        };
+        let stamp = self.stamp;
+        match self.store.block_mut(pos).and_then(|blk| blk.voxel_mut(l)) {
+            Some(v) if v.stamp == stamp => true,
+            Some(v) => {
+                v.stamp = stamp;
+                false
+            }
+            None => false,
+        }
+    }
+
     /// Casts one ray from `origin` along the unit `dir`: to the surface at
     /// `range` (then `clearing` is false) or, clearing, free space up to
     /// `range`. The ray's weight ρ is multiplied by `count` and the voxels'
@@ -488,12 +513,25 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
                 continue;
             }
             let t2 = t * t;
-            let (cone2, fan) = if d >= delta {
+            let carving = d >= delta;
+            let (cone2, fan) = if carving {
                 (carve_spread2, fan_carve)
             } else {
                 (spread2, fan_band)
             };
             if !(t > 0.0) || dot3(c, c) - t2 > cone2 * t2 {
+                // Outside the cone: no update, but fast carving still looks
+                // whether the rays before this one carved the voxel.
+                if stop_after > 0 && carving {
+                    if self.mark_visited(g) {
+                        collisions += 1;
+                        if collisions >= stop_after {
+                            break;
+                        }
+                    } else {
+                        collisions = 0;
+                    }
+                }
                 continue;
             }
             let f = if fan > t2 { fan / t2 } else { 1.0 };
@@ -501,7 +539,6 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
             if w <= 0.0 {
                 continue;
             }
-            let carving = d >= delta;
             let s = S as i32;
             let b = [g[0].div_euclid(s), g[1].div_euclid(s), g[2].div_euclid(s)];
             if self.cache_pos.is_none() || self.cache_block != b {

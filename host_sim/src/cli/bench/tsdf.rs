@@ -39,6 +39,10 @@ pub struct BenchTsdfArgs {
     /// updated in the frame (0: off).
     #[arg(long, default_value_t = 0)]
     pub carving_stop_after: u16,
+    /// Do not clear free space along rays beyond the maximum range (sky);
+    /// carving up to each surface stays on.
+    #[arg(long)]
+    pub no_clearing: bool,
 }
 
 /// One timed configuration.
@@ -99,6 +103,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         let mut cfg = IntegratorConfig::new(v);
         cfg.max_ray_length = args.max_range;
         cfg.carving_stop_after = args.carving_stop_after;
+        cfg.clear_beyond_max = !args.no_clearing;
         // Enough blocks for a 60 m × 20 m × 70 m street at this voxel size.
         let side = v as f64 * omnislam_core::tsdf::DEFAULT_BLOCK_SIDE as f64;
         let max_blocks = ((60.0 / side) * (20.0 / side) * (70.0 / side)).ceil() as usize;
@@ -139,6 +144,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         "grid": [grid.width, grid.height],
         "max_range_m": args.max_range,
         "carving": true,
+        "clearing_beyond_max": !args.no_clearing,
         "carving_stop_after": args.carving_stop_after,
         "threads": 1,
         "results": rows,

@@ -45,3 +45,32 @@ pub fn run(args: &EvalMapArgs) -> anyhow::Result<()> {
     println!("{}", serde_json::to_string_pretty(&e)?);
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::map::{write_ply, Mesh};
+
+    #[test]
+    fn evaluates_ply_files_and_rejects_bad_input() {
+        let dir = std::env::temp_dir().join(format!("omnislam-eval-map-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mesh = Mesh {
+            vertices: (0..50).map(|i| [i as f32 * 0.1, 0.0, 0.0]).collect(),
+            normals: Vec::new(),
+            triangles: vec![[0, 1, 2]],
+        };
+        let p = dir.join("m.ply");
+        write_ply(&p, &mesh).unwrap();
+        let args = |t: Vec<f64>, gt: PathBuf| EvalMapArgs {
+            pred: p.clone(),
+            gt,
+            thresholds: t,
+        };
+        run(&args(vec![0.05, 0.1], p.clone())).unwrap();
+        assert!(run(&args(vec![-0.1], p.clone())).is_err());
+        assert!(run(&args(vec![], p.clone())).is_err());
+        assert!(run(&args(vec![0.1], dir.join("missing.ply"))).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

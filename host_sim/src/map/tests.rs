@@ -420,7 +420,7 @@ fn urban_with_ground_truth_is_complete_and_accurate() {
     let spec = SequenceSpec::new(params, 6);
     let g = spec.gt_grid();
     let cfg = IntegratorConfig::new(0.15);
-    let mut map = HostTsdf::new(g, cfg, Strategy::Merged, 200_000).unwrap();
+    let mut map = HostTsdf::new(g, cfg, Strategy::Merged, 60_000).unwrap();
     let mut samples: Vec<[f32; 3]> = Vec::new();
     for (_, pose) in sequence_poses(&scene, &spec) {
         let inv = omnidepth(&scene.world, &g, &pose);

@@ -57,6 +57,7 @@ struct BenchRow {
     rays_cast_per_frame: f64,
     voxel_updates_per_frame: f64,
     blocks: usize,
+    voxels_dropped: u64,
     meshing_ms: f64,
     vertices: usize,
 }
@@ -104,10 +105,13 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         cfg.max_ray_length = args.max_range;
         cfg.carving_stop_after = args.carving_stop_after;
         cfg.clear_beyond_max = !args.no_clearing;
-        // Enough blocks for a 60 m × 20 m × 70 m street at this voxel size.
-        let side = v as f64 * omnislam_core::tsdf::DEFAULT_BLOCK_SIDE as f64;
-        let max_blocks = ((60.0 / side) * (20.0 / side) * (70.0 / side)).ceil() as usize;
-        let mut map = HostTsdf::new(grid, cfg, strategy, max_blocks.clamp(1024, 2_000_000))?;
+        // Blocks for the free space and surfaces within 30 m of a 6 m drive
+        // (~260 000 at 0.05 m, ~12 000 at 0.15 m for 6 frames; 6 KiB each,
+        // allocated up front, at most 450 000 = 2.6 GiB); a full store
+        // skips and counts (`voxels_dropped`).
+        let max_blocks = (16_000.0 * (0.15 / v as f64).powi(3)).ceil() as usize;
+        let mut map = HostTsdf::new(grid, cfg, strategy, max_blocks.clamp(1024, 450_000))?;
+        let mut dropped = 0u64;
         let (mut total, mut worst, mut pixels, mut cast, mut updates) =
             (0.0, 0.0f64, 0u64, 0u64, 0u64);
         for (d, p) in depths.iter().zip(&poses) {
@@ -119,6 +123,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             pixels += (st.surface_rays + st.clearing_rays) as u64;
             cast += st.rays_cast as u64;
             updates += st.voxel_updates;
+            dropped += st.voxels_dropped;
             bar.inc(1);
         }
         let t0 = Instant::now();
@@ -135,6 +140,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             rays_cast_per_frame: cast as f64 / n,
             voxel_updates_per_frame: updates as f64 / n,
             blocks: map.block_count(),
+            voxels_dropped: dropped,
             meshing_ms,
             vertices: mesh.vertices.len(),
         });

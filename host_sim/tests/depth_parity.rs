@@ -140,7 +140,7 @@ fn check_stages(
     g.upload_luts(&luts).unwrap();
 
     // Normalisation.
-    let norm = cpu::normalize_frame(cpu.masks(), &frame).unwrap();
+    let norm = cpu::normalize_frame(cpu.masks(), &frame, &params.normalize).unwrap();
     let packed: Vec<&[u8]> = images.iter().map(|i| i.data.as_slice()).collect();
     g.normalize(&packed).unwrap();
     for (k, want) in norm.iter().enumerate() {

@@ -29,7 +29,7 @@ fn plausible(name: &str) {
     let max = (geometry.hypotheses.count - 1) as f32;
     assert!(map.index.iter().all(|v| (0.0..=max).contains(v)), "{name}");
     assert!(map.confidence.iter().all(|c| (0.0..=1.0).contains(c)));
-    let norm = cpu::normalize_frame(sweep.masks(), &frame).unwrap();
+    let norm = cpu::normalize_frame(sweep.masks(), &frame, &sweep.params().normalize).unwrap();
     let sizes: Vec<(usize, usize)> = images.iter().map(|i| (i.width, i.height)).collect();
     let c = consistency(&rig, &geometry, &norm, &sizes, &map);
     eprintln!(

@@ -25,3 +25,7 @@ pub const BOX_Y: &[u8] = spirv!("box_y");
 pub const SGM_PATH: &[u8] = spirv!("sgm_path");
 /// Soft-argmin regression.
 pub const REGRESS: &[u8] = spirv!("regress");
+/// Planes m·I, m·I², m of the local normalisation.
+pub const LOCAL_PREMUL: &[u8] = spirv!("local_premul");
+/// Local normalisation from the window means.
+pub const LOCAL_NORMALIZE: &[u8] = spirv!("local_normalize");

@@ -5,7 +5,8 @@
 //! * lookup tables: per camera, in chunks of `chunk` hypotheses
 //!   (`chunk × H × W × 2` floats each, to stay within `maxStorageBufferRange`);
 //! * images and masks: per camera, bytes packed four per word;
-//! * normalised images: per camera, `w × h` floats;
+//! * normalised images: per camera, `w × h` floats; the local
+//!   normalisation's planes and their temporary: `3 × w × h` each (largest camera);
 //! * warped: `cameras × chunk × H × W` (one chunk at a time);
 //! * cost and the filter's temporary, aggregated volume: `N × H × W`;
 //! * SGM scratch: `(N + 1) × max(W, H)` (`L_r` and its minimum per line); index and confidence: `H × W`.
@@ -51,6 +52,8 @@ struct Kernels {
     lookup: Kernel,
     stats: Kernel,
     normalize: Kernel,
+    local_premul: Kernel,
+    local_normalize: Kernel,
     warp: Kernel,
     pair_cost: Kernel,
     box_x: Kernel,
@@ -66,6 +69,8 @@ impl Kernels {
             lookup: Kernel::new(d, "lookup_ocam", shaders::LOOKUP_OCAM, 2, 9, 64)?,
             stats: Kernel::new(d, "image_stats", shaders::IMAGE_STATS, 3, 3, 256)?,
             normalize: Kernel::new(d, "normalize", shaders::NORMALIZE, 4, 2, 64)?,
+            local_premul: Kernel::new(d, "local_premul", shaders::LOCAL_PREMUL, 3, 1, 64)?,
+            local_normalize: Kernel::new(d, "local_normalize", shaders::LOCAL_NORMALIZE, 4, 2, 64)?,
             warp: Kernel::new(d, "warp", shaders::WARP, 3, 4, 64)?,
             pair_cost: Kernel::new(d, "pair_cost", shaders::PAIR_COST, 2, 5, 64)?,
             box_x: Kernel::new(d, "box_x", shaders::BOX_X, 2, 3, 64)?,
@@ -85,6 +90,8 @@ pub struct GpuSweep {
     masks: Vec<Buffer>,
     norm: Vec<Buffer>,
     stats: Buffer,
+    planes: Buffer,
+    planes_tmp: Buffer,
     warped: Buffer,
     cost: Buffer,
     tmp: Buffer,
@@ -146,6 +153,7 @@ impl GpuSweep {
             }
             luts.push(per);
         }
+        let max_pixels = sizes.iter().map(|&(w, h)| w * h).max().unwrap_or(1);
         let mut images = Vec::new();
         let mut masks = Vec::new();
         let mut norm = Vec::new();
@@ -160,6 +168,8 @@ impl GpuSweep {
             masks,
             norm,
             stats: Buffer::new(d, 4 * cams)?,
+            planes: Buffer::new(d, 3 * max_pixels)?,
+            planes_tmp: Buffer::new(d, 3 * max_pixels)?,
             warped: Buffer::new(d, cams * chunk * hw)?,
             cost: Buffer::new(d, dims.len())?,
             tmp: Buffer::new(d, dims.len())?,
@@ -371,8 +381,13 @@ impl GpuSweep {
         for (b, img) in self.images.iter_mut().zip(images) {
             b.write_bytes(img)?;
         }
+        let r = self.params.normalize.local_radius;
         for k in 0..self.sizes.len() {
             let pixels = (self.sizes[k].0 * self.sizes[k].1) as u32;
+            if r > 0 {
+                self.local_normalize(k, r)?;
+                continue;
+            }
             self.cmds.dispatch(
                 &self.kernels.stats,
                 &[&self.images[k], &self.masks[k], &self.stats],
@@ -387,6 +402,44 @@ impl GpuSweep {
             )?;
         }
         self.cmds.submit()
+    }
+
+    /// Records the local normalisation of camera `k` (window radius `r`):
+    /// planes m·I, m·I², m; their box means (the cost's box kernels); the
+    /// normalised image.
+    fn local_normalize(&mut self, k: usize, r: usize) -> Result<(), VkError> {
+        let (w, h) = self.sizes[k];
+        if 2 * r + 1 > w {
+            return Err(VkError::BadInput(
+                "normalisation window wider than the image".into(),
+            ));
+        }
+        let pixels = (w * h) as u32;
+        let total = 3 * pixels;
+        self.cmds.dispatch(
+            &self.kernels.local_premul,
+            &[&self.images[k], &self.masks[k], &self.planes],
+            &[pixels],
+            u64::from(pixels),
+        )?;
+        self.cmds.dispatch(
+            &self.kernels.box_x,
+            &[&self.planes, &self.planes_tmp],
+            &[w as u32, total, r as u32],
+            u64::from(total),
+        )?;
+        self.cmds.dispatch(
+            &self.kernels.box_y,
+            &[&self.planes_tmp, &self.planes],
+            &[w as u32, h as u32, total, r as u32],
+            u64::from(total),
+        )?;
+        self.cmds.dispatch(
+            &self.kernels.local_normalize,
+            &[&self.images[k], &self.masks[k], &self.planes, &self.norm[k]],
+            &[pixels, f(self.params.normalize.local_min_std)],
+            u64::from(pixels),
+        )
     }
 
     /// Camera `k`'s normalised image.

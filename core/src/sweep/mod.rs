@@ -6,7 +6,7 @@
 //! | stage | module | in → out |
 //! |---|---|---|
 //! | lookup tables | [`lookup`] | rig, grid, hypotheses → `N×H×W×2` pixels per camera |
-//! | normalisation | [`normalize`] | grey image, mask → zero-mean unit-std `f32` image |
+//! | normalisation | [`normalize`] | grey image, mask → zero-mean unit-std `f32` image (whole image or local window) |
 //! | warp | [`warp`] | normalised image, table → `N×H×W` warped values (NaN = unseen) |
 //! | matching cost | [`cost`] | warped values of all cameras → `N×H×W` cost |
 //! | aggregation | [`sgm`] | cost → `N×H×W` 8-path SGM sum |
@@ -83,6 +83,8 @@ impl SweepGeometry {
 /// All tunable parameters of the classical sweep, with documented defaults.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SweepParams {
+    /// Per-camera normalisation.
+    pub normalize: normalize::NormalizeParams,
     /// Matching cost.
     pub cost: CostParams,
     /// SGM aggregation.

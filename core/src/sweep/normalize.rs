@@ -4,6 +4,10 @@
 //! deviation over the pixels its valid mask marks (inside the lens' field of
 //! view), so that the matching cost compares cameras with different gains and
 //! offsets. Pixels outside the mask become `0.0` (the mean).
+//!
+//! [`local_normalize`] does the same with the mean and deviation of a
+//! `(2r+1)²` window around each pixel (mask-weighted), which also removes
+//! vignetting and slow shading differences between the cameras.
 
 use super::volume::{check_len, SweepError};
 use crate::camera::CameraModel;
@@ -111,6 +115,113 @@ pub fn normalize_image(
     Ok(())
 }
 
+/// Parameters of the normalisation stage.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NormalizeParams {
+    /// Radius `r` of the local window (pixels of the fisheye image, window
+    /// `(2r+1)²`); `0` normalises by the whole image's mean and deviation.
+    pub local_radius: usize,
+    /// Smallest local deviation used (grey levels): flat, noisy regions are
+    /// divided by this instead of amplifying their noise to unit variance.
+    pub local_min_std: f32,
+}
+
+impl Default for NormalizeParams {
+    /// Local `15 × 15` windows (see the depth note for the measurement).
+    fn default() -> Self {
+        Self {
+            local_radius: 7,
+            local_min_std: 4.0,
+        }
+    }
+}
+
+/// Floats of scratch [`local_normalize`] needs for a `w × h` image: `5·w·h`.
+pub const LOCAL_SCRATCH_PER_PIXEL: usize = 5;
+
+/// Local normalisation: `out = (I − μ)/max(σ, min_std)` where `μ`, `σ` are
+/// the mask-weighted mean and deviation over the `(2r+1)²` window around the
+/// pixel (box means of `m·I`, `m·I²` and `m`: [`super::cost::box_filter_x`],
+/// wrapping at the image's left/right edge, which only meets the black
+/// border of a fisheye image, then [`super::cost::box_filter_y`]); `0.0`
+/// outside the mask. `scratch` holds [`LOCAL_SCRATCH_PER_PIXEL`]`·w·h` floats.
+pub fn local_normalize(
+    image: &ImageView<'_>,
+    mask: &[u8],
+    radius: usize,
+    min_std: f32,
+    scratch: &mut [f32],
+    out: &mut [f32],
+) -> Result<(), SweepError> {
+    use super::cost::{box_filter_x, box_filter_y};
+    if !(min_std > 0.0 && min_std.is_finite()) {
+        return Err(SweepError::BadParameter { what: "min_std" });
+    }
+    let (w, h) = (image.width(), image.height());
+    let n = w * h;
+    check_len("mask", mask.len(), n)?;
+    check_len("normalised image", out.len(), n)?;
+    if scratch.len() < LOCAL_SCRATCH_PER_PIXEL * n {
+        return Err(SweepError::BufferSize {
+            what: "normalisation scratch",
+            needed: LOCAL_SCRATCH_PER_PIXEL * n,
+            got: scratch.len(),
+        });
+    }
+    let (s1, rest) = scratch.split_at_mut(n);
+    let (s2, rest) = rest.split_at_mut(n);
+    let (sm, rest) = rest.split_at_mut(n);
+    let (tmp, rest) = rest.split_at_mut(n);
+    let tmp2 = &mut rest[..n];
+    for y in 0..h {
+        let row = image
+            .row(y)
+            .ok_or(SweepError::Range { what: "image rows" })?;
+        for (x, &px) in row.iter().enumerate().take(w) {
+            let i = y * w + x;
+            let m = if mask[i] != 0 { 1.0 } else { 0.0 };
+            let v = f32::from(px) * m;
+            s1[i] = v;
+            s2[i] = v * v;
+            sm[i] = m;
+        }
+    }
+    for buf in [&mut *s1, &mut *s2, &mut *sm] {
+        box_filter_x(buf, w, radius, tmp)?;
+        box_filter_y(tmp, w, h, radius, tmp2)?;
+        buf.copy_from_slice(tmp2);
+    }
+    for y in 0..h {
+        let row = image
+            .row(y)
+            .ok_or(SweepError::Range { what: "image rows" })?;
+        for (x, &px) in row.iter().enumerate().take(w) {
+            let i = y * w + x;
+            out[i] = local_value(
+                f32::from(px),
+                mask[i] != 0,
+                s1[i],
+                s2[i],
+                sm[i],
+                min_std,
+            );
+        }
+    }
+    Ok(())
+}
+
+/// One pixel of [`local_normalize`] from the window means of `m·I`, `m·I²`
+/// and `m` (the GPU kernel's arithmetic).
+#[inline]
+pub fn local_value(v: f32, valid: bool, b1: f32, b2: f32, bm: f32, min_std: f32) -> f32 {
+    if !valid || !(bm > 0.0) {
+        return 0.0;
+    }
+    let mean = b1 / bm;
+    let var = (b2 / bm - mean * mean).max(0.0);
+    (v - mean) / libm::sqrtf(var).max(min_std)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -129,6 +240,30 @@ mod tests {
         let v: f32 = out[..4].iter().map(|x| (x - m) * (x - m)).sum::<f32>() / 4.0;
         assert!(m.abs() < 1e-6 && (v - 1.0).abs() < 1e-5);
         assert!(out[4..].iter().all(|&x| x == 0.0));
+    }
+
+    #[test]
+    fn local_removes_gain_and_offset() {
+        // Two images of one texture, the second with gain 1.5 and offset 20:
+        // the same local normalisation inside the mask.
+        let (w, h) = (24usize, 20usize);
+        let a: [u8; 480] = core::array::from_fn(|i| ((i * 37 + (i / 24) * 11) % 100) as u8);
+        let b: [u8; 480] = core::array::from_fn(|i| (f32::from(a[i]) * 1.5 + 20.0) as u8);
+        let mut mask = [1u8; 480];
+        mask[..24].iter_mut().for_each(|m| *m = 0);
+        let (va, vb) = (
+            ImageView::packed(&a, w, h).unwrap(),
+            ImageView::packed(&b, w, h).unwrap(),
+        );
+        let mut scratch = [0f32; 5 * 480];
+        let (mut oa, mut ob) = ([0f32; 480], [0f32; 480]);
+        local_normalize(&va, &mask, 2, 1.0, &mut scratch, &mut oa).unwrap();
+        local_normalize(&vb, &mask, 2, 1.0, &mut scratch, &mut ob).unwrap();
+        for i in 24..480 {
+            assert!((oa[i] - ob[i]).abs() < 0.05, "{i}: {} vs {}", oa[i], ob[i]);
+        }
+        assert!(oa[..24].iter().all(|&v| v == 0.0));
+        assert!(local_normalize(&va, &mask, 2, 1.0, &mut scratch[..100], &mut oa).is_err());
     }
 
     #[test]

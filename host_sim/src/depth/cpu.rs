@@ -89,19 +89,33 @@ pub fn check_frame(masks: &[(usize, usize, Vec<u8>)], frame: &Frame<'_>) -> Resu
     Ok(())
 }
 
-/// Normalises the four images (per camera mean/std over its mask).
+/// Normalises the four images (per camera mean/std over its mask, over the
+/// whole image or a local window as `params` says).
 pub fn normalize_frame(
     masks: &[(usize, usize, Vec<u8>)],
     frame: &Frame<'_>,
+    params: &normalize::NormalizeParams,
 ) -> Result<Vec<Vec<f32>>, DepthError> {
     check_frame(masks, frame)?;
     frame
         .par_iter()
         .zip(masks.par_iter())
         .map(|(img, (w, h, mask))| {
-            let st = normalize::image_stats(img, mask)?;
             let mut out = vec![0f32; w * h];
-            normalize::normalize_image(img, mask, &st, &mut out)?;
+            if params.local_radius == 0 {
+                let st = normalize::image_stats(img, mask)?;
+                normalize::normalize_image(img, mask, &st, &mut out)?;
+            } else {
+                let mut scratch = vec![0f32; normalize::LOCAL_SCRATCH_PER_PIXEL * w * h];
+                normalize::local_normalize(
+                    img,
+                    mask,
+                    params.local_radius,
+                    params.local_min_std,
+                    &mut scratch,
+                    &mut out,
+                )?;
+            }
             Ok(out)
         })
         .collect()
@@ -158,7 +172,7 @@ impl CpuSweep {
     pub fn estimate(&self, frame: &Frame<'_>) -> Result<(DepthMap, StageTimes), DepthError> {
         let mut t = StageTimes::default();
         let t0 = Instant::now();
-        let norm = normalize_frame(&self.masks, frame)?;
+        let norm = normalize_frame(&self.masks, frame, &self.params.normalize)?;
         t.normalize = t0.elapsed().as_secs_f64();
         let dims = self.geometry.dims();
 

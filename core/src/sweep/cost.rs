@@ -10,10 +10,11 @@
 //!    `(2r+1) × (2r+1)` window on the equirectangular grid, wrapping around
 //!    in longitude and shrinking at the top and bottom rows.
 //!
-//! Why this cost: the simulator's and the OmniMVS cameras share one
-//! exposure model, so after per-camera normalisation a truncated AD is as
-//! discriminative as ZNCC or census here while costing a fraction of them
-//! (see the depth note for the measured comparison).
+//! Why this cost: on images normalised over a local window (see
+//! [`super::normalize`]) a truncated AD removes the simulator's gain and
+//! vignetting differences between cameras at a fraction of the price of
+//! census or ZNCC (which were not measured); the figures are in the depth
+//! note (`omnislam_sim::depth`, module documentation).
 
 use super::volume::{check_len, SweepError};
 
@@ -29,7 +30,7 @@ pub struct CostParams {
 }
 
 impl Default for CostParams {
-    /// Defaults tuned on the simulator (see the depth note).
+    /// Defaults measured on the simulator (depth note in `omnislam_sim::depth`).
     fn default() -> Self {
         Self {
             truncation: 1.0,

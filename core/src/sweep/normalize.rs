@@ -127,7 +127,7 @@ pub struct NormalizeParams {
 }
 
 impl Default for NormalizeParams {
-    /// Local `15 × 15` windows (see the depth note for the measurement).
+    /// Local `15 × 15` windows (measured in the depth note, `omnislam_sim::depth`).
     fn default() -> Self {
         Self {
             local_radius: 7,
@@ -197,14 +197,7 @@ pub fn local_normalize(
             .ok_or(SweepError::Range { what: "image rows" })?;
         for (x, &px) in row.iter().enumerate().take(w) {
             let i = y * w + x;
-            out[i] = local_value(
-                f32::from(px),
-                mask[i] != 0,
-                s1[i],
-                s2[i],
-                sm[i],
-                min_std,
-            );
+            out[i] = local_value(f32::from(px), mask[i] != 0, s1[i], s2[i], sm[i], min_std);
         }
     }
     Ok(())

@@ -16,7 +16,7 @@ pub struct RegressionParams {
 }
 
 impl Default for RegressionParams {
-    /// Defaults tuned on the simulator (see the depth note).
+    /// Defaults tuned on the simulator (depth note in `omnislam_sim::depth`).
     fn default() -> Self {
         Self { temperature: 0.5 }
     }

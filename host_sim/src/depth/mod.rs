@@ -14,6 +14,55 @@
 //! * [`photometric`] — plausibility on real data: photometric consistency of
 //!   views warped through an estimated depth map.
 
+//!
+//! # Depth note (issue 4): choices, defaults and measured figures
+//!
+//! **Stages** (each a `core::sweep` function and a Vulkan kernel with the
+//! same buffer layout): lookup tables → per-camera normalisation → warp →
+//! truncated-AD pair cost + box window → 8-path SGM wrapping in longitude →
+//! soft-argmin regression with an entropy confidence.
+//!
+//! **Cost.** Mean over camera pairs of `min(|Iₐ − I_b|, 1)` on images
+//! normalised over a local 15×15 mask-weighted window (`σ ≥ 4` grey
+//! levels), then a 5×5 box mean; rays seen by fewer than two cameras cost
+//! 0.6 at that hypothesis. The local normalisation is what made AD work on
+//! the simulator's realistic cameras (±6 % gains, 20 % vignetting, noise
+//! σ = 1.5): on urban frame 1 mean E went 1.19 % → 0.53 %, indoor 9.4 →
+//! 4.8, things 4.7 → 4.2 compared with whole-image normalisation (indoor
+//! rendered `--ideal` gave 4.35 % with whole-image normalisation, so half
+//! of its error was camera effects). A lower invalid cost (0.3) is
+//! catastrophic (things 18.8 %, indoor 28 %): near spheres where fewer
+//! cameras overlap win. Census/ZNCC were not measured.
+//!
+//! **SGM** `p1 = 1`, `p2 = 8` (cost units), warm-up 64 columns on the
+//! horizontal paths. On urban frame 1 (whole-image normalisation): 7.9 %
+//! at the old `0.05/0.6`, 3.2 % at `0.2/2`, 1.8 % at `0.5/4`, 1.2 % at
+//! `1/8`, 1.7 % at `2/16`, 2.7 % at `4/32`. **Regression** softmax
+//! temperature 0.5 over the whole hypothesis range; a ±4 window around the
+//! arg-min gained only 0.03 % and was not adopted.
+//!
+//! **Accuracy** (`omnislam sim --frames 3 --seed 1`, `--step` 15 / 3 / 0.8 m
+//! for urban / indoor / things, realistic camera effects; `omnislam depth
+//! --backend cpu` at 640×160×192; `omnislam eval depth`), mean E and share
+//! of rays with E > 3 %: urban **0.57 %**, 3.9 % (target ≤ 1.0 %, ≤ 10 %:
+//! met); indoor **4.88 %**, 35.7 % (target 2.0 %: not met — textureless
+//! walls and ceiling, low-frequency floor texture); things **3.83 %**,
+//! 16.9 % (target 1.5 %: not met — small objects against the far
+//! background are smoothed away by `p2`, thin objects lost in the window).
+//!
+//! **Plausibility on real data** (no ground truth): the photometric error
+//! of the cameras' views warped through the estimated map must be at least
+//! 10 % below that of every one of 24 constant-depth maps
+//! ([`photometric::consistency`], `tests/depth_real.rs`, 160×40×48):
+//! sunny_single 0.227 vs 0.307, itbt_sample 0.340 vs 0.394.
+//!
+//! **GPU.** Parity per stage on lavapipe (`tests/depth_parity.rs`): lookup
+//! ≤ 6.7e-4 px (OCam rig), normalisation/warp/cost ≤ 1e-3, SGM ≤ 1e-5
+//! relative, regression ≤ 1e-3, final index mean |Δ| ≤ 0.05 (0.0000 at
+//! 96×24×24; the `--ignored` full-size run passes too). lavapipe stops an
+//! invocation's loops after 65535 iterations, so the SGM kernel splits a
+//! line over dispatches of `32768 / (N + 1)` steps.
+
 pub mod colour;
 pub mod cpu;
 pub mod estimator;

@@ -4,8 +4,9 @@
 //! photometrically clearly better than through the best constant depth.
 //!
 //! "Clearly better" is at least 10 % lower error than every one of 24
-//! constant-index maps (measured: sunny_single 0.227 vs 0.307, itbt_sample
-//! 0.340 vs 0.394; the floor is sensor noise and calibration error).
+//! constant-index maps (measured with the default locally normalised
+//! images: sunny_single 0.438 vs 0.557, itbt_sample 0.380 vs 0.463; the
+//! floor is sensor noise and calibration error).
 //!
 //! A reduced 160×40×48 sweep (plausibility does not depend on the grid
 //! size). Skipped loudly without the samples; a failure under `CI=true`.

@@ -33,15 +33,18 @@ pub struct SgmParams {
 }
 
 impl Default for SgmParams {
-    /// Defaults tuned on `omnislam sim` urban frames at 640×160×192 (cost
-    /// defaults of [`super::CostParams`]): mean E fell from 7.9 % at
-    /// `p1 = 0.05, p2 = 0.6` to 1.2 % at `p1 = 1, p2 = 8`; weaker penalties
-    /// leave the textureless walls and road noisy, stronger ones flatten
-    /// poles and cars (1.7 % at `2, 16`, 2.7 % at `4, 32`).
+    /// Defaults tuned on `omnislam sim` frames at 640×160×192 with the
+    /// default cost and local normalisation (depth note in
+    /// `omnislam_sim::depth`). Mean E on the first frame of urban / indoor /
+    /// things: `0.3, 2`: 0.34 / 6.10 / 2.30 %; `0.5, 3`: 0.38 / 4.94 / 2.43;
+    /// **`0.5, 4`: 0.39 / 4.17 / 2.65**; `0.7, 5`: 0.45 / 4.10 / 2.95;
+    /// `1, 8`: 0.53 / 4.78 / 4.17; `1.5, 16`: 0.89 / 4.18 / 4.26. Weaker
+    /// penalties leave textureless walls noisy, stronger ones flatten small
+    /// objects into the background.
     fn default() -> Self {
         Self {
-            p1: 1.0,
-            p2: 8.0,
+            p1: 0.5,
+            p2: 4.0,
             warmup: 64,
         }
     }

@@ -34,27 +34,32 @@
 //! catastrophic (things 18.8 %, indoor 28 %): near spheres where fewer
 //! cameras overlap win. Census/ZNCC were not measured.
 //!
-//! **SGM** `p1 = 1`, `p2 = 8` (cost units), warm-up 64 columns on the
-//! horizontal paths. On urban frame 1 (whole-image normalisation): 7.9 %
-//! at the old `0.05/0.6`, 3.2 % at `0.2/2`, 1.8 % at `0.5/4`, 1.2 % at
-//! `1/8`, 1.7 % at `2/16`, 2.7 % at `4/32`. **Regression** softmax
-//! temperature 0.5 over the whole hypothesis range; a ±4 window around the
-//! arg-min gained only 0.03 % and was not adopted.
+//! **SGM** `p1 = 0.5`, `p2 = 4` (cost units), warm-up 64 columns on the
+//! horizontal paths. With whole-image normalisation urban frame 1 went
+//! 7.9 % at the old `0.05/0.6` → 1.2 % at `1/8`; with the local
+//! normalisation the optimum moved down (first frames urban / indoor /
+//! things: `1/8` 0.53 / 4.78 / 4.17 %, `0.5/4` 0.39 / 4.17 / 2.65 %, `0.3/2`
+//! 0.34 / 6.10 / 2.30 %; full table at [`omnislam_core::sweep::SgmParams`]).
+//! A 3×3 cost window instead of 5×5 was within ±0.2 % (better on urban and
+//! things, worse on indoor). **Regression** softmax temperature 0.5 over
+//! the whole hypothesis range; a ±4 window around the arg-min gained at most
+//! 0.05 % and was not adopted.
 //!
 //! **Accuracy** (`omnislam sim --frames 3 --seed 1`, `--step` 15 / 3 / 0.8 m
 //! for urban / indoor / things, realistic camera effects; `omnislam depth
 //! --backend cpu` at 640×160×192; `omnislam eval depth`), mean E and share
-//! of rays with E > 3 %: urban **0.57 %**, 3.9 % (target ≤ 1.0 %, ≤ 10 %:
-//! met); indoor **4.88 %**, 35.7 % (target 2.0 %: not met — textureless
-//! walls and ceiling, low-frequency floor texture); things **3.83 %**,
-//! 16.9 % (target 1.5 %: not met — small objects against the far
-//! background are smoothed away by `p2`, thin objects lost in the window).
+//! of rays with E > 3 %: urban **0.39 %**, 2.2 % (target ≤ 1.0 %, ≤ 10 %:
+//! met); indoor **4.75 %**, 34.6 % (target 2.0 %: not met — textureless
+//! walls and ceiling, low-frequency floor texture); things **2.57 %**,
+//! 12.4 % (target 1.5 %: not met — small objects against the far
+//! background are partly smoothed away). The Vulkan backend gives the same
+//! figures (urban at `1/8`: 0.567 % on both).
 //!
 //! **Plausibility on real data** (no ground truth): the photometric error
 //! of the cameras' views warped through the estimated map must be at least
 //! 10 % below that of every one of 24 constant-depth maps
 //! ([`photometric::consistency`], `tests/depth_real.rs`, 160×40×48):
-//! sunny_single 0.227 vs 0.307, itbt_sample 0.340 vs 0.394.
+//! sunny_single 0.438 vs 0.557, itbt_sample 0.380 vs 0.463.
 //!
 //! **GPU.** Parity per stage on lavapipe (`tests/depth_parity.rs`): lookup
 //! ≤ 6.7e-4 px (OCam rig), normalisation/warp/cost ≤ 1e-3, SGM ≤ 1e-5

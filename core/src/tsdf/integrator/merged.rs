@@ -27,6 +27,8 @@ pub struct MergeSlot {
     normals: u32,
     /// Nearest neighbouring-pixel range of the points (metres).
     guard: f32,
+    /// Sequence number (in pixel order) of the bundle's first point.
+    first: u32,
 }
 
 impl MergeSlot {
@@ -39,6 +41,7 @@ impl MergeSlot {
         normal_sum: [0.0; 3],
         normals: 0,
         guard: f32::INFINITY,
+        first: 0,
     };
 }
 
@@ -48,7 +51,9 @@ impl MergeSlot {
 /// their normals (used when at least half the points have one and they
 /// agree: the mean has at least half unit length). Clearing rays are
 /// bundled the same way by the voxel of their far end. Bundles are cast in
-/// table order, which depends only on the input: deterministic.
+/// the pixel order of their first point (neighbouring rays one after the
+/// other, for memory locality), which depends only on the input:
+/// deterministic.
 ///
 /// The bundle table is a caller slice (length a power of two; about twice
 /// the number of pixels is plenty). Points beyond 7/8 of its length are not
@@ -102,6 +107,7 @@ impl<const S: usize> Integrator<S> for MergedIntegrator<'_> {
         let mask = table.len() - 1;
         let max_load = table.len() / 8 * 7;
         let mut used = 0usize;
+        let mut seq = 0u32;
         let result = for_each_sample(&cfg, &geo, frame, rays, &mut stats, |s, st| {
             let (dir, range, normal, guard, clearing) = match s {
                 RaySample::Surface {
@@ -112,6 +118,8 @@ impl<const S: usize> Integrator<S> for MergedIntegrator<'_> {
                 } => (dir, range, normal, guard, false),
                 RaySample::Clearing { dir, guard } => (dir, cfg.max_ray_length, None, guard, true),
             };
+            let first = seq;
+            seq = seq.wrapping_add(1);
             let vec = [dir[0] * range, dir[1] * range, dir[2] * range];
             let key = [0, 1, 2].map(|k| libm::floorf((o[k] + vec[k]) * inv_v) as i32);
             let mut slot =
@@ -131,6 +139,7 @@ impl<const S: usize> Integrator<S> for MergedIntegrator<'_> {
                         normal_sum: normal.unwrap_or([0.0; 3]),
                         normals: normal.is_some() as u32,
                         guard,
+                        first,
                     };
                     used += 1;
                     return Ok(());
@@ -152,11 +161,19 @@ impl<const S: usize> Integrator<S> for MergedIntegrator<'_> {
                 slot = (slot + 1) & mask;
             }
         });
-        let mut out = result;
-        for e in table.iter_mut() {
-            if e.count == 0 {
-                continue;
+        // Compact the bundles to the front of the table and cast them in
+        // the pixel order of their first point.
+        let mut n_used = 0usize;
+        for k in 0..table.len() {
+            if table[k].count != 0 {
+                table.swap(n_used, k);
+                n_used += 1;
             }
+        }
+        let bundles = &mut table[..n_used];
+        bundles.sort_unstable_by_key(|e| e.first);
+        let mut out = result;
+        for e in bundles.iter_mut() {
             if out.is_ok() {
                 let n =
                     libm::sqrtf(e.sum[0] * e.sum[0] + e.sum[1] * e.sum[1] + e.sum[2] * e.sum[2]);

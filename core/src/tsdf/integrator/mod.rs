@@ -354,6 +354,18 @@ where
     Ok(())
 }
 
+/// `roundf(x).min(u16::MAX)` as `u16` for finite `x ≥ 0` (half away from
+/// zero, as `roundf`), without the libm call: `x − ⌊x⌋` is exact below 2²⁴.
+#[inline]
+fn round_count(x: f32) -> u16 {
+    if x >= u16::MAX as f32 {
+        u16::MAX
+    } else {
+        let r = x as u32;
+        (r + (x - r as f32 >= 0.5) as u32) as u16
+    }
+}
+
 /// Casts rays into a block store with the shared per-voxel update.
 pub(crate) struct RayCaster<'c, 's, 'a, const S: usize> {
     store: &'c mut BlockStore<'a, S>,
@@ -398,8 +410,13 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         let (b, l) = split_global::<S>(g);
         let pos = match self.cache_pos {
             Some(Some(p)) if self.cache_block == b => p,
+            Some(None) if self.cache_block == b => return false,
             _ => match self.store.find(b) {
-                Some(p) => p,
+                Some(p) => {
+                    self.cache_block = b;
+                    self.cache_pos = Some(Some(p));
+                    p
+                }
                 None => return false,
             },
         };
@@ -581,7 +598,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
                 collisions = 0;
             }
             let dd = if d < delta { d } else { delta };
-            let obs = libm::roundf(f * count as f32).min(u16::MAX as f32) as u16;
+            let obs = round_count(f * count as f32);
             voxel.update(dd, w, cfg.max_weight, obs, self.stamp);
             stats.voxel_updates += 1;
         }

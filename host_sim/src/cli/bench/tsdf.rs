@@ -53,6 +53,9 @@ struct BenchRow {
     frames: usize,
     ms_per_frame: f64,
     ms_per_frame_max: f64,
+    /// CPU time of this thread per frame (Linux `schedstat`), immune to
+    /// other processes' load; `None` where unavailable.
+    cpu_ms_per_frame: Option<f64>,
     pixel_rays_per_s: f64,
     rays_cast_per_frame: f64,
     voxel_updates_per_frame: f64,
@@ -114,10 +117,16 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         let mut dropped = 0u64;
         let (mut total, mut worst, mut pixels, mut cast, mut updates) =
             (0.0, 0.0f64, 0u64, 0u64, 0u64);
+        let mut cpu_total = Some(0.0f64);
         for (d, p) in depths.iter().zip(&poses) {
+            let c0 = thread_cpu_seconds();
             let t0 = Instant::now();
             let st = map.integrate(d, DepthEncoding::InverseDepth, None, p)?;
             let dt = t0.elapsed().as_secs_f64();
+            cpu_total = match (cpu_total, c0, thread_cpu_seconds()) {
+                (Some(acc), Some(a), Some(b)) => Some(acc + (b - a)),
+                _ => None,
+            };
             total += dt;
             worst = worst.max(dt);
             pixels += (st.surface_rays + st.clearing_rays) as u64;
@@ -136,6 +145,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             frames: args.frames,
             ms_per_frame: total * 1e3 / n,
             ms_per_frame_max: worst * 1e3,
+            cpu_ms_per_frame: cpu_total.map(|c| c * 1e3 / n),
             pixel_rays_per_s: pixels as f64 / total,
             rays_cast_per_frame: cast as f64 / n,
             voxel_updates_per_frame: updates as f64 / n,
@@ -157,4 +167,12 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
     });
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())
+}
+
+/// CPU time consumed by the calling thread so far, seconds (the first field
+/// of Linux's `/proc/thread-self/schedstat`, nanoseconds); `None` elsewhere.
+fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: u64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns as f64 * 1e-9)
 }

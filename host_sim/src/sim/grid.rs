@@ -4,7 +4,7 @@
 //! the first hit after testing a handful of objects.
 
 use super::noise::floor_fast;
-use super::shape::Ray;
+use super::shape::{fmax, fmin, vmax, vmin, Ray};
 use glam::Vec3;
 
 /// Cells over `[min.x, min.x + nx·cell] × [min.z, min.z + nz·cell]`, with
@@ -100,19 +100,19 @@ impl Grid {
         }
         let t0 = (self.min - ray.origin) * ray.inv_dir;
         let t1 = (self.max - ray.origin) * ray.inv_dir;
-        let tn = t0.min(t1);
-        let tf = t0.max(t1);
-        let enter = tn.x.max(tn.y).max(tn.z).max(tmin);
-        let exit = tf.x.min(tf.y).min(tf.z).min(tmax);
+        let tn = vmin(t0, t1);
+        let tf = vmax(t0, t1);
+        let enter = fmax(fmax(fmax(tn.x, tn.y), tn.z), tmin);
+        let exit = fmin(fmin(fmin(tf.x, tf.y), tf.z), tmax);
         if !(enter < exit) {
             return;
         }
         let p = ray.at(enter);
         let inv_cell = 1.0 / self.cell;
-        let mut ix =
-            (floor_fast((p.x - self.min.x) * inv_cell).max(0.0) as usize).min(self.nx - 1) as isize;
-        let mut iz =
-            (floor_fast((p.z - self.min.z) * inv_cell).max(0.0) as usize).min(self.nz - 1) as isize;
+        let mut ix = (fmax(floor_fast((p.x - self.min.x) * inv_cell), 0.0) as usize)
+            .min(self.nx - 1) as isize;
+        let mut iz = (fmax(floor_fast((p.z - self.min.z) * inv_cell), 0.0) as usize)
+            .min(self.nz - 1) as isize;
         let (dx, dz) = (ray.dir.x, ray.dir.z);
         let step_x: isize = if dx > 0.0 { 1 } else { -1 };
         let step_z: isize = if dz > 0.0 { 1 } else { -1 };
@@ -136,11 +136,14 @@ impl Grid {
         loop {
             let c = iz as usize * self.nx + ix as usize;
             let (a, b) = (self.starts[c] as usize, self.starts[c + 1] as usize);
-            let cell_exit = next_x.min(next_z);
+            let cell_exit = fmin(next_x, next_z);
             if a < b {
                 // The lowest point (largest y) of the ray within the cell.
-                let t_out = cell_exit.min(exit);
-                let low = (ray.origin.y + ray.dir.y * t_in).max(ray.origin.y + ray.dir.y * t_out);
+                let t_out = fmin(cell_exit, exit);
+                let low = fmax(
+                    ray.origin.y + ray.dir.y * t_in,
+                    ray.origin.y + ray.dir.y * t_out,
+                );
                 if low >= self.tops[c] {
                     best = visit(&self.items[a..b]);
                 }

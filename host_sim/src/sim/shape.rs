@@ -39,6 +39,39 @@ impl Ray {
     }
 }
 
+/// `min(a, b)` as one `minss` (`f32::min` also orders NaNs, which costs
+/// several instructions in the hot loops; rays here carry no NaNs).
+#[inline(always)]
+pub(crate) fn fmin(a: f32, b: f32) -> f32 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `max(a, b)` as one `maxss` (see [`fmin`]).
+#[inline(always)]
+pub(crate) fn fmax(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// Component-wise [`fmin`].
+#[inline(always)]
+pub(crate) fn vmin(a: Vec3, b: Vec3) -> Vec3 {
+    Vec3::new(fmin(a.x, b.x), fmin(a.y, b.y), fmin(a.z, b.z))
+}
+
+/// Component-wise [`fmax`].
+#[inline(always)]
+pub(crate) fn vmax(a: Vec3, b: Vec3) -> Vec3 {
+    Vec3::new(fmax(a.x, b.x), fmax(a.y, b.y), fmax(a.z, b.z))
+}
+
 /// One primitive. Hits from inside a box or sphere return its far side
 /// (rooms and enclosing domes are boxes and spheres seen from inside).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -125,8 +158,8 @@ impl Shape {
             Shape::Box { min, max } => {
                 let t0 = (min - ray.origin) * ray.inv_dir;
                 let t1 = (max - ray.origin) * ray.inv_dir;
-                let tn = t0.min(t1);
-                let tf = t0.max(t1);
+                let tn = vmin(t0, t1);
+                let tf = vmax(t0, t1);
                 // argmax of tn and argmin of tf.
                 let (mut near, mut na) = (tn.x, 0usize);
                 if tn.y > near {

@@ -112,8 +112,18 @@ impl World {
                 best = Some(Hit { t, object: i, face });
             }
         }
+        // Objects spanning several cells are met again in later cells: a
+        // small ring of the ids already tested skips the repeat (exact: a
+        // repeat test with a smaller `best_t` cannot find a new hit).
+        let mut seen = [u32::MAX; 8];
+        let mut slot = 0usize;
         self.grid.walk(ray, T_MIN, best_t, |items| {
             for &i in items {
+                if seen.contains(&i) {
+                    continue;
+                }
+                seen[slot & 7] = i;
+                slot += 1;
                 if let Some((t, face)) =
                     self.objects[i as usize].shape.intersect(ray, T_MIN, best_t)
                 {

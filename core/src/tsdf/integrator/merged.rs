@@ -51,8 +51,8 @@ impl MergeSlot {
 /// their normals (used when at least half the points have one and they
 /// agree: the mean has at least half unit length). Clearing rays are
 /// bundled the same way by the voxel of their far end. Bundles are cast in
-/// the pixel order of their first point (neighbouring rays one after the
-/// other, for memory locality), which depends only on the input:
+/// the visiting order of their first point (pixels strip by strip of 16
+/// columns, neighbouring rays one after the other, for memory locality), which depends only on the input:
 /// deterministic.
 ///
 /// The bundle table is a caller slice (length a power of two; about twice

@@ -286,7 +286,14 @@ fn nearest_neighbour_range(
     best
 }
 
-/// Visits every pixel in row-major order, classifying it; `f` gets the sample.
+/// Width (pixels) of the column strips [`for_each_sample`] visits one after
+/// the other: neighbouring rays follow each other, so the voxels near the
+/// rig that they share stay in the cache.
+const STRIP_WIDTH: usize = 16;
+
+/// Visits every pixel, classifying it, strip by strip of [`STRIP_WIDTH`]
+/// columns (row-major inside a strip, strips left to right): a fixed order
+/// that depends only on the grid. `f` gets the sample.
 pub(crate) fn for_each_sample<F>(
     cfg: &IntegratorConfig,
     geo: &FrameGeometry,
@@ -299,56 +306,61 @@ where
     F: FnMut(RaySample, &mut IntegrationStats) -> Result<(), TsdfError>,
 {
     let w = rays.width();
-    for (y, &[sp, cp]) in rays.rows().iter().enumerate() {
-        let row = &frame.values[y * w..(y + 1) * w];
-        let conf_row = frame.confidence.map(|c| &c[y * w..(y + 1) * w]);
-        for (x, (&value, &[sl, cl])) in row.iter().zip(rays.columns()).enumerate() {
-            stats.pixels += 1;
-            let inv = geo.inv_a + geo.inv_b * value;
-            if !inv.is_finite() || inv < 0.0 {
-                stats.skipped_invalid += 1;
-                continue;
-            }
-            if let Some(c) = conf_row {
-                if !(c[x] >= cfg.min_confidence) {
-                    stats.skipped_confidence += 1;
+    for x0 in (0..w).step_by(STRIP_WIDTH) {
+        let x1 = (x0 + STRIP_WIDTH).min(w);
+        for (y, &[sp, cp]) in rays.rows().iter().enumerate() {
+            let row = &frame.values[y * w + x0..y * w + x1];
+            let conf_row = frame.confidence.map(|c| &c[y * w + x0..y * w + x1]);
+            for (i, (&value, &[sl, cl])) in row.iter().zip(&rays.columns()[x0..x1]).enumerate() {
+                let x = x0 + i;
+                stats.pixels += 1;
+                let inv = geo.inv_a + geo.inv_b * value;
+                if !inv.is_finite() || inv < 0.0 {
+                    stats.skipped_invalid += 1;
                     continue;
                 }
-            }
-            let ray = [cp * sl, sp, cp * cl];
-            let dir = geo.rotate(ray);
-            let range = if inv > 0.0 { 1.0 / inv } else { f32::INFINITY };
-            let guard = if cfg.carve {
-                nearest_neighbour_range(cfg, geo, frame, rays, (x, y))
-            } else {
-                f32::INFINITY
-            };
-            let sample = if range > cfg.max_ray_length {
-                if cfg.carve && cfg.clear_beyond_max {
-                    stats.clearing_rays += 1;
-                    RaySample::Clearing { dir, guard }
-                } else {
-                    stats.skipped_far += 1;
-                    continue;
+                if let Some(c) = conf_row {
+                    if !(c[i] >= cfg.min_confidence) {
+                        stats.skipped_confidence += 1;
+                        continue;
+                    }
                 }
-            } else if range < cfg.min_ray_length {
-                stats.skipped_short += 1;
-                continue;
-            } else {
-                stats.surface_rays += 1;
-                let normal = if cfg.normal_correction {
-                    pixel_normal(cfg, geo, frame, rays, (x, y), ray, range).map(|n| geo.rotate(n))
+                let ray = [cp * sl, sp, cp * cl];
+                let dir = geo.rotate(ray);
+                let range = if inv > 0.0 { 1.0 / inv } else { f32::INFINITY };
+                let guard = if cfg.carve {
+                    nearest_neighbour_range(cfg, geo, frame, rays, (x, y))
                 } else {
-                    None
+                    f32::INFINITY
                 };
-                RaySample::Surface {
-                    dir,
-                    range,
-                    normal,
-                    guard,
-                }
-            };
-            f(sample, stats)?;
+                let sample = if range > cfg.max_ray_length {
+                    if cfg.carve && cfg.clear_beyond_max {
+                        stats.clearing_rays += 1;
+                        RaySample::Clearing { dir, guard }
+                    } else {
+                        stats.skipped_far += 1;
+                        continue;
+                    }
+                } else if range < cfg.min_ray_length {
+                    stats.skipped_short += 1;
+                    continue;
+                } else {
+                    stats.surface_rays += 1;
+                    let normal = if cfg.normal_correction {
+                        pixel_normal(cfg, geo, frame, rays, (x, y), ray, range)
+                            .map(|n| geo.rotate(n))
+                    } else {
+                        None
+                    };
+                    RaySample::Surface {
+                        dir,
+                        range,
+                        normal,
+                        guard,
+                    }
+                };
+                f(sample, stats)?;
+            }
         }
     }
     Ok(())

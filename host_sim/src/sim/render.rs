@@ -144,7 +144,9 @@ pub fn render_camera(
                             dn +=
                                 opts.noise_sigma * gaussian(hash3(stream, row as u64, col as u64));
                         }
-                        dn.round().clamp(0.0, 255.0) as u8
+                        // Round half up and saturate (`as` clamps to 0…255,
+                        // NaN to 0) without the libm `roundf` call.
+                        (dn + 0.5) as u8
                     }
                 };
             }

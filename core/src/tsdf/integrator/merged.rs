@@ -52,8 +52,8 @@ impl MergeSlot {
 /// agree: the mean has at least half unit length). Clearing rays are
 /// bundled the same way by the voxel of their far end. Bundles are cast in
 /// the visiting order of their first point (pixels strip by strip of 16
-/// columns, neighbouring rays one after the other, for memory locality), which depends only on the input:
-/// deterministic.
+/// columns, neighbouring rays one after the other, for memory locality),
+/// which depends only on the input: deterministic.
 ///
 /// The bundle table is a caller slice (length a power of two; about twice
 /// the number of pixels is plenty). Points beyond 7/8 of its length are not

@@ -1,9 +1,18 @@
 //! # omnislam-sim
 //!
-//! The host side of omnislam: calibration and dataset I/O in the public
-//! OmniMVS layout (plus OCamCalib and Kalibr files), the built-in default
-//! rig, and the `omnislam` command-line tool. Later: the synthetic world
-//! renderer with ground truth, evaluation and reports.
+//! The host side of omnislam and the `omnislam` command-line tool:
+//!
+//! * [`calib`] — rig calibration I/O (OmniMVS `config.yaml`, OCamCalib
+//!   `calib_results.txt` + rig file, Kalibr `camchain.yaml`) and the built-in
+//!   default rig;
+//! * [`dataset`], [`io`] — datasets in the public OmniMVS layout, float32
+//!   TIFF maps, TUM trajectories;
+//! * [`sim`] — the synthetic world renderer with exact ground truth;
+//! * [`depth`] — spherical-sweep depth on the CPU reference or Vulkan, and
+//!   its evaluation;
+//! * [`map`] — TSDF fusion on the host, PLY meshes, map evaluation;
+//! * [`cli`] — one file per subcommand; [`samples`] finds the real samples
+//!   for tests.
 
 pub mod calib;
 pub mod cli;

@@ -6,8 +6,11 @@ use omnislam_sim::samples::sample;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// An emptied scratch folder `name` under cargo's `target/tmp` (so runs leave
+/// nothing behind in the system temp folder).
 fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("omnislam-broken-{name}-{}", std::process::id()));
+    let dir =
+        std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("omnislam-broken-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir

@@ -6,8 +6,10 @@ use omnislam_sim::calib::{self, ocamcalib, omnimvs, RigConfig};
 use omnislam_sim::samples::sample;
 use std::path::Path;
 
+/// An emptied scratch folder `name` under cargo's `target/tmp` (so runs leave
+/// nothing behind in the system temp folder).
 fn temp_dir(name: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("omnislam-{name}-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("omnislam-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     dir

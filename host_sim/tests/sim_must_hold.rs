@@ -387,8 +387,10 @@ fn spec(seed: u64) -> SequenceSpec {
     s
 }
 
+/// An emptied scratch folder `name` under cargo's `target/tmp` (so runs leave
+/// nothing behind in the system temp folder).
 fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("omnislam-{name}-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("omnislam-{name}"));
     let _ = std::fs::remove_dir_all(&dir);
     dir
 }

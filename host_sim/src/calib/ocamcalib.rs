@@ -11,7 +11,7 @@
 //! to the rig file, the cam→rig pose as in OmniMVS (axis-angle radians,
 //! metres) and optionally the field of view (default 220°). A line
 //! `min_depth D` sets the sweep's closest depth (default
-//! [`DEFAULT_MIN_DEPTH`](super::DEFAULT_MIN_DEPTH)).
+//! [`super::DEFAULT_MIN_DEPTH`]).
 
 use super::error::{image_size, model_field, CalibError, FieldProblem};
 use super::omnimvs::DEFAULT_IMG_FMT;

@@ -185,20 +185,27 @@ pub fn aggregate_path(
                 acc = a;
             }
             let mut newmin = [f32::INFINITY; SGM_LANES];
+            // `L_r` is added into `accum` in the same pass that computes it,
+            // while the hypothesis' cost row is in cache.
             if step == 0 {
                 for d in 0..n {
                     let c = &cost[d * hw..(d + 1) * hw];
+                    let a = &mut accum[d * hw..(d + 1) * hw];
                     let ld = &mut l[d * SGM_LANES..(d + 1) * SGM_LANES];
                     for j in 0..SGM_LANES {
                         let v = c[idx[j]];
                         ld[j] = v;
                         newmin[j] = newmin[j].min(v);
+                        if acc && j < nl {
+                            a[idx[j]] += v;
+                        }
                     }
                 }
             } else {
                 let mut prev = [f32::INFINITY; SGM_LANES];
                 for d in 0..n {
                     let c = &cost[d * hw..(d + 1) * hw];
+                    let a = &mut accum[d * hw..(d + 1) * hw];
                     for j in 0..SGM_LANES {
                         let old = l[d * SGM_LANES + j];
                         let up = if d + 1 < n {
@@ -212,18 +219,13 @@ pub fn aggregate_path(
                         prev[j] = old;
                         l[d * SGM_LANES + j] = v;
                         newmin[j] = newmin[j].min(v);
+                        if acc && j < nl {
+                            a[idx[j]] += v;
+                        }
                     }
                 }
             }
             minp = newmin;
-            if acc {
-                for d in 0..n {
-                    let a = &mut accum[d * hw..(d + 1) * hw];
-                    for j in 0..nl {
-                        a[idx[j]] += l[d * SGM_LANES + j];
-                    }
-                }
-            }
         }
         l0 += nl;
     }

@@ -259,7 +259,11 @@ pub fn aggregate(
         }
         Ok(acc)
     };
-    let (a, b) = rayon::join(|| run(&SGM_PATHS[..4]), || run(&SGM_PATHS[4..]));
+    // Two halves of equal work for the two cores: each takes one horizontal
+    // path (whose lanes are rows apart in memory, the slowest), one vertical
+    // and two diagonals.
+    let [h0, h1, v0, v1, d0, d1, d2, d3] = SGM_PATHS;
+    let (a, b) = rayon::join(|| run(&[h0, v0, d0, d1]), || run(&[h1, v1, d2, d3]));
     let (mut a, b) = (a?, b?);
     a.par_chunks_mut(dims.slice_len())
         .zip(b.par_chunks(dims.slice_len()))

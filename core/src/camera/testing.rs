@@ -1,5 +1,7 @@
 //! Shared checks that every camera model must pass (test builds only).
 
+// std for printing the measured figures; this module exists in test builds
+// only (`#[cfg(test)] mod testing`), the core itself stays no_std.
 extern crate std;
 
 use super::model::{angle_from_axis, CameraModel};

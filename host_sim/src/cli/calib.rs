@@ -161,6 +161,23 @@ fn parse_line<const K: usize>(line: &str, no: usize) -> anyhow::Result<[f64; K]>
     })
 }
 
+/// Reads lines of `K` numbers on stdin (blank lines skipped) and writes what
+/// `answer` makes of each to stdout; stops at the first bad line.
+fn answer_lines<const K: usize>(
+    mut answer: impl FnMut([f64; K], &mut dyn Write) -> std::io::Result<()>,
+) -> anyhow::Result<()> {
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    for (i, line) in std::io::stdin().lock().lines().enumerate() {
+        let line = line?;
+        if line.trim().is_empty() {
+            continue;
+        }
+        answer(parse_line::<K>(&line, i + 1)?, &mut out)?;
+    }
+    out.flush()?;
+    Ok(())
+}
+
 fn project<const N: usize>(
     config: &RigConfig,
     rig: &Rig<N>,
@@ -168,24 +185,17 @@ fn project<const N: usize>(
 ) -> anyhow::Result<()> {
     let k = camera_index(config, args.cam)?;
     let cam = &config.cameras[k];
-    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
-    for (i, line) in std::io::stdin().lock().lines().enumerate() {
-        let line = line?;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let [x, y, z] = parse_line::<3>(&line, i + 1)?;
+    answer_lines(|[x, y, z], out| {
         let p = Vector3::new(x, y, z);
         let px = match args.frame {
             Frame::Rig => rig.project(k, &p),
             Frame::Cam => cam.model.project(&p),
         };
         match px {
-            Some(px) => writeln!(out, "{:.6} {:.6}", px.x, px.y)?,
-            None => writeln!(out, "nan nan")?,
+            Some(px) => writeln!(out, "{:.6} {:.6}", px.x, px.y),
+            None => writeln!(out, "nan nan"),
         }
-    }
-    Ok(())
+    })
 }
 
 fn unproject<const N: usize>(
@@ -195,13 +205,7 @@ fn unproject<const N: usize>(
 ) -> anyhow::Result<()> {
     let k = camera_index(config, args.cam)?;
     let cam = &config.cameras[k];
-    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
-    for (i, line) in std::io::stdin().lock().lines().enumerate() {
-        let line = line?;
-        if line.trim().is_empty() {
-            continue;
-        }
-        let [col, row] = parse_line::<2>(&line, i + 1)?;
+    answer_lines(|[col, row], out| {
         let px = Vector2::new(col, row);
         let ray = match args.frame {
             Frame::Rig => rig.unproject(k, &px),
@@ -212,9 +216,8 @@ fn unproject<const N: usize>(
                 out,
                 "{:.9} {:.9} {:.9} {:.9} {:.9} {:.9}",
                 o.x, o.y, o.z, d.x, d.y, d.z
-            )?,
-            None => writeln!(out, "nan nan nan nan nan nan")?,
+            ),
+            None => writeln!(out, "nan nan nan nan nan nan"),
         }
-    }
-    Ok(())
+    })
 }

@@ -2,6 +2,31 @@
 //! `%%`), filled with the camera id first and the frame number second, e.g.
 //! `cam%d/%04d.png` → `cam1/0001.png`.
 
+use super::error::DatasetError;
+use crate::calib::RigConfig;
+use std::path::{Path, PathBuf};
+
+/// Path under the dataset folder `dir` of camera `cam`'s (0-based, config
+/// order) image of frame `number`, through the config's `img_fmt` and the
+/// camera's `cam_id` (`cam + 1` for a camera the config does not list).
+pub fn image_path(
+    dir: &Path,
+    config: &RigConfig,
+    cam: usize,
+    number: u64,
+) -> Result<PathBuf, DatasetError> {
+    let id = config
+        .cameras
+        .get(cam)
+        .map_or(cam as u64 + 1, |c| u64::from(c.cam_id));
+    let rel =
+        format_path(&config.img_fmt, &[id, number]).map_err(|message| DatasetError::Format {
+            path: dir.join("config.yaml"),
+            message,
+        })?;
+    Ok(dir.join(rel))
+}
+
 /// Fills `fmt` with `values` in order; `Err` names what is malformed.
 pub fn format_path(fmt: &str, values: &[u64]) -> Result<String, String> {
     let mut out = String::new();

@@ -3,7 +3,7 @@
 
 use super::error::DatasetError;
 use super::grey::GreyImage;
-use super::img_fmt::format_path;
+use super::img_fmt::image_path;
 use super::{GT_DEPTH_DIR, GT_TRAJECTORY, SCENE_JSON};
 use crate::calib::{omnimvs, RigConfig};
 use crate::io::{read_tiff_f32, read_tum, MapF32, TumPose};
@@ -110,18 +110,7 @@ impl Dataset {
     /// Path of camera `cam`'s (0-based, config order) image of frame number
     /// `number`, through the config's `img_fmt` and the camera's `cam_id`.
     pub fn image_path(&self, cam: usize, number: u64) -> Result<PathBuf, DatasetError> {
-        let id = self
-            .config
-            .cameras
-            .get(cam)
-            .map_or(cam as u64 + 1, |c| u64::from(c.cam_id));
-        let rel = format_path(&self.config.img_fmt, &[id, number]).map_err(|message| {
-            DatasetError::Format {
-                path: self.dir.join("config.yaml"),
-                message,
-            }
-        })?;
-        Ok(self.dir.join(rel))
+        image_path(&self.dir, &self.config, cam, number)
     }
 
     /// Camera `cam`'s image of the `index`-th frame set, as grey (colour

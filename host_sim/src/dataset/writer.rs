@@ -1,7 +1,7 @@
 //! Writing a dataset in the OmniMVS layout.
 
 use super::error::DatasetError;
-use super::img_fmt::format_path;
+use super::img_fmt::image_path;
 use super::{GT_DEPTH_DIR, GT_TRAJECTORY, SCENE_JSON, WRITER_IMG_FMT};
 use crate::calib::{omnimvs, RigConfig};
 use crate::io::{write_tiff_f32, write_tum, MapF32, TumPose};
@@ -78,18 +78,7 @@ impl DatasetWriter {
 
     /// Path of camera `cam`'s (0-based) image of frame number `number`.
     pub fn image_path(&self, cam: usize, number: u64) -> Result<PathBuf, DatasetError> {
-        let id = self
-            .config
-            .cameras
-            .get(cam)
-            .map_or(cam as u64 + 1, |c| u64::from(c.cam_id));
-        let rel = format_path(&self.config.img_fmt, &[id, number]).map_err(|message| {
-            DatasetError::Format {
-                path: self.dir.join("config.yaml"),
-                message,
-            }
-        })?;
-        Ok(self.dir.join(rel))
+        image_path(&self.dir, &self.config, cam, number)
     }
 
     /// Writes camera `cam`'s image of frame number `number` (8-bit grey).

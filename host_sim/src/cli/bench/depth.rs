@@ -12,7 +12,7 @@ use crate::dataset::{Dataset, GreyImage};
 use crate::depth::eval::MetricsAccumulator;
 use crate::depth::gpu::VulkanSweep;
 use crate::depth::synthetic::World;
-use crate::depth::{frame_of, CpuSweep, DepthMap, StageTimes};
+use crate::depth::{frame_of, CpuSweep, DepthError, DepthMap, StageTimes};
 use anyhow::Context;
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -74,6 +74,31 @@ fn add(a: &mut StageTimes, b: &StageTimes) {
     a.cost += b.cost;
     a.sgm += b.sgm;
     a.regression += b.regression;
+}
+
+/// Runs one warm-up frame and `repeat` timed frames through `estimate`,
+/// filling `r`'s mean, best and mean-frame times; returns the warm-up map.
+fn time_frames(
+    r: &mut BackendResult,
+    bar: &ProgressBar,
+    name: &str,
+    repeat: usize,
+    mut estimate: impl FnMut() -> Result<(DepthMap, StageTimes), DepthError>,
+) -> Result<DepthMap, DepthError> {
+    bar.set_message(format!("{name}: warm-up frame"));
+    let (map, _) = estimate()?;
+    bar.inc(1);
+    for i in 0..repeat {
+        bar.set_message(format!("{name}: frame {}", i + 1));
+        let (_, t) = estimate()?;
+        add(&mut r.mean, &t);
+        r.best_frame_s = r.best_frame_s.min(t.total());
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    r.mean = scale(&r.mean, 1.0 / repeat as f64);
+    r.mean_frame_s = r.mean.total();
+    Ok(map)
 }
 
 fn scale(a: &StageTimes, s: f64) -> StageTimes {
@@ -159,19 +184,7 @@ pub fn run(args: &BenchDepthArgs) -> anyhow::Result<()> {
             ..Default::default()
         };
         bar.inc(1);
-        bar.set_message("cpu: warm-up frame");
-        let (map, _) = cpu.estimate(&frame)?;
-        bar.inc(1);
-        for i in 0..repeat {
-            bar.set_message(format!("cpu: frame {}", i + 1));
-            let (_, t) = cpu.estimate(&frame)?;
-            add(&mut r.mean, &t);
-            r.best_frame_s = r.best_frame_s.min(t.total());
-            bar.inc(1);
-        }
-        bar.finish_and_clear();
-        r.mean = scale(&r.mean, 1.0 / repeat as f64);
-        r.mean_frame_s = r.mean.total();
+        let map = time_frames(&mut r, &bar, "cpu", repeat, || cpu.estimate(&frame))?;
         if let Some((e, s3)) = accuracy(&map) {
             r.mean_e = Some(e);
             r.share_e_gt_3 = Some(s3);
@@ -201,19 +214,7 @@ pub fn run(args: &BenchDepthArgs) -> anyhow::Result<()> {
                     best_frame_s: f64::INFINITY,
                     ..Default::default()
                 };
-                bar.set_message("vulkan: warm-up frame");
-                let (map, _) = gpu.estimate(&frame)?;
-                bar.inc(1);
-                for i in 0..repeat {
-                    bar.set_message(format!("vulkan: frame {}", i + 1));
-                    let (_, t) = gpu.estimate(&frame)?;
-                    add(&mut r.mean, &t);
-                    r.best_frame_s = r.best_frame_s.min(t.total());
-                    bar.inc(1);
-                }
-                bar.finish_and_clear();
-                r.mean = scale(&r.mean, 1.0 / repeat as f64);
-                r.mean_frame_s = r.mean.total();
+                let map = time_frames(&mut r, &bar, "vulkan", repeat, || gpu.estimate(&frame))?;
                 if let Some((e, s3)) = accuracy(&map) {
                     r.mean_e = Some(e);
                     r.share_e_gt_3 = Some(s3);

@@ -89,10 +89,6 @@ impl CameraModel for DoubleSphere {
         self.max_fov
     }
 
-    fn project(&self, p_cam: &Vector3<f64>) -> Option<Vector2<f64>> {
-        self.project_with_jacobian(p_cam).map(|(px, _)| px)
-    }
-
     fn project_with_jacobian(&self, p: &Vector3<f64>) -> Option<(Vector2<f64>, Matrix2x3<f64>)> {
         if !self.in_fov(p) {
             return None;

@@ -46,7 +46,12 @@ pub trait CameraModel {
     fn max_fov(&self) -> f64;
 
     /// Pixel of the point `p_cam` (camera frame, any non-zero scale).
-    fn project(&self, p_cam: &Vector3<f64>) -> Option<Vector2<f64>>;
+    ///
+    /// The default drops the Jacobian of [`Self::project_with_jacobian`]; a
+    /// model whose pixel alone is cheaper (OCam) overrides it.
+    fn project(&self, p_cam: &Vector3<f64>) -> Option<Vector2<f64>> {
+        self.project_with_jacobian(p_cam).map(|(px, _)| px)
+    }
 
     /// Pixel of `p_cam` and the Jacobian `∂pixel/∂p_cam` (2×3, pixels per metre).
     fn project_with_jacobian(&self, p_cam: &Vector3<f64>)

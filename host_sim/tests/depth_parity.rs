@@ -9,7 +9,7 @@
 //! a 96×24×24 sweep of a small 220° Kannala–Brandt rig for the stages, the
 //! built-in 800×768 OCam rig for the GPU lookup kernel.
 
-use omnislam_core::sweep::{SweepGeometry, SweepParams};
+use omnislam_core::sweep::{CostParams, SweepGeometry, SweepParams};
 use omnislam_sim::calib::default_rig;
 use omnislam_sim::dataset::GreyImage;
 use omnislam_sim::depth::cpu::{self, CpuSweep};
@@ -149,21 +149,30 @@ fn check_stages(
         assert!(d <= 1e-3, "normalise camera {k}: {d}");
     }
 
-    // Warp and pointwise cost, chunk by chunk.
+    // Warp and pointwise cost: one fused kernel on the GPU, against the CPU
+    // composition warp → pointwise cost (a window filter of radius 0).
     let warped = cpu.warp_all(&norm).unwrap();
-    let hw = dims.slice_len();
-    let chunks = dims.count.div_ceil(g.chunk());
-    for c in 0..chunks {
-        let (n0, n) = g.warp_chunk(c).unwrap();
-        let got = g.read_warped(n).unwrap();
-        let want: Vec<f32> = warped
-            .iter()
-            .flat_map(|v| v[n0 * hw..(n0 + n) * hw].iter().copied())
-            .collect();
-        let d = max_abs(&got, &want);
-        assert!(d <= 1e-3, "warp chunk {c}: {d}");
-        g.cost_chunk(c).unwrap();
-    }
+    let raw = cpu::cost_volume(
+        &warped,
+        &dims,
+        &CostParams {
+            radius: 0,
+            ..params.cost
+        },
+    )
+    .unwrap();
+    g.pointwise_cost().unwrap();
+    let d = max_abs(&g.read_cost().unwrap(), &raw);
+    assert!(d <= 1e-3, "warp + pointwise cost: {d}");
+    let seen = raw
+        .iter()
+        .filter(|&&c| c != params.cost.invalid_cost)
+        .count();
+    assert!(
+        seen > dims.len() / 4,
+        "only {seen} entries seen by two cameras"
+    );
+    drop(raw);
 
     // Window filter.
     let cost = cpu::cost_volume(&warped, &dims, &params.cost).unwrap();
@@ -223,12 +232,24 @@ fn every_stage_matches_its_cpu_twin() {
     let Some(mut gpu) = gpu_sweep(&images, geometry) else {
         return;
     };
-    assert_eq!(gpu.gpu().chunk(), geometry.dims().count, "one chunk here");
+    assert_eq!(gpu.gpu().lut_chunks(), 1, "one lookup chunk here");
+    check_stages(&test_rig(192, 180, 0.6), &images, geometry, &mut gpu);
+}
+
+/// A hypothesis count that is not a multiple of 4: the GPU pads each ray's
+/// hypotheses (+inf cost) and every stage must still match.
+#[test]
+fn every_stage_matches_with_padded_hypotheses() {
+    let images = render(192, 180);
+    let geometry = SweepGeometry::new(96, 24, 10, 0.5);
+    let Some(mut gpu) = gpu_sweep(&images, geometry) else {
+        return;
+    };
     check_stages(&test_rig(192, 180, 0.6), &images, geometry, &mut gpu);
 }
 
 /// The same at the full default size on the built-in OCam rig (several
-/// hypothesis chunks on lavapipe). Minutes on 2 cores: run with `--ignored`.
+/// lookup-table chunks on lavapipe). Minutes on 2 cores: run with `--ignored`.
 #[test]
 #[ignore]
 fn every_stage_matches_at_full_size() {

@@ -1,6 +1,8 @@
-// Sweep lookup table of one OCam camera (twin of core::sweep::lookup).
-// Entry i = (n·H + y)·W + x of the chunk of hypotheses first .. first+count:
-// the pixel (col, row) of ray (x, y) on sphere first+n, or (NaN, NaN).
+// Sweep lookup table of one OCam camera (twin of core::sweep::lookup), in
+// the GPU's ray-major layout: entry i = (ray − first_ray)·n4 + n of the
+// chunk of rays first_ray .. first_ray + rays (ray = y·W + x) is the pixel
+// (col, row) of ray (x, y) on sphere n, or (NaN, NaN) (also for the padding
+// hypotheses n ≥ count).
 #version 450
 layout(local_size_x = 64) in;
 
@@ -13,8 +15,10 @@ layout(std430, binding = 1) writeonly buffer Lut { vec2 lut[]; };
 layout(push_constant) uniform Push {
     uint width;
     uint height;
-    uint first;
+    uint first_ray;
+    uint rays;
     uint count;
+    uint n4;
     float inv_min;
     float inv_step;
     float max_lat;
@@ -26,20 +30,23 @@ float nan_value() { return uintBitsToFloat(0x7fc00000u); }
 
 void main() {
     uint i = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 64u + gl_GlobalInvocationID.x;
-    uint total = pc.width * pc.height * pc.count;
-    if (i >= total) {
+    if (i >= pc.rays * pc.n4) {
         return;
     }
-    uint x = i % pc.width;
-    uint yn = i / pc.width;
-    uint y = yn % pc.height;
-    uint n = yn / pc.height;
+    uint n = i % pc.n4;
+    uint rid = pc.first_ray + i / pc.n4;
+    uint x = rid % pc.width;
+    uint y = rid / pc.width;
+    if (n >= pc.count) {
+        lut[i] = vec2(nan_value());
+        return;
+    }
 
     float lam = 6.28318530718 * float(x) / float(pc.width) - 3.14159265359;
     float halfh = (float(pc.height) - 1.0) * 0.5;
     float phi = (float(y) - halfh) / halfh * pc.max_lat;
     vec3 ray = vec3(cos(phi) * sin(lam), sin(phi), cos(phi) * cos(lam));
-    float inv = pc.inv_min + float(pc.first + n) * pc.inv_step;
+    float inv = pc.inv_min + float(n) * pc.inv_step;
     mat3 R = mat3(cam[0], cam[3], cam[6], cam[1], cam[4], cam[7], cam[2], cam[5], cam[8]);
     vec3 tc = vec3(cam[9], cam[10], cam[11]);
     vec3 p = R * ray - inv * tc;

@@ -1,9 +1,13 @@
 // Soft-argmin regression and entropy confidence per ray (twin of
-// core::sweep::regression::regress_rows).
+// core::sweep::regression::regress_rows) on the ray-major volume layout
+// `[ray][hypothesis]` (NC vec4 per ray; entries from `count` on are padding
+// and ignored).
 #version 450
+#extension GL_EXT_control_flow_attributes : require
 layout(local_size_x = 64) in;
+layout(constant_id = 0) const uint NC = 48;
 
-layout(std430, binding = 0) readonly buffer Agg { float agg[]; };
+layout(std430, binding = 0) readonly buffer Agg { vec4 agg[]; };
 layout(std430, binding = 1) writeonly buffer Index { float index_out[]; };
 layout(std430, binding = 2) writeonly buffer Conf { float conf_out[]; };
 
@@ -19,12 +23,19 @@ void main() {
     if (p >= pc.rays) {
         return;
     }
+    uint base = p * NC;
     float m = uintBitsToFloat(0x7f800000u);
     bool bad = false;
-    for (uint d = 0u; d < pc.count; ++d) {
-        float v = agg[d * pc.rays + p];
-        bad = bad || isnan(v);
-        m = min(m, v);
+    vec4 a[NC];
+    [[unroll]] for (uint j = 0u; j < NC; ++j) {
+        a[j] = agg[base + j];
+        [[unroll]] for (uint c = 0u; c < 4u; ++c) {
+            if (4u * j + c < pc.count) {
+                float v = a[j][c];
+                bad = bad || isnan(v);
+                m = min(m, v);
+            }
+        }
     }
     if (bad || isinf(m)) {
         index_out[p] = uintBitsToFloat(0x7fc00000u);
@@ -34,12 +45,17 @@ void main() {
     float z = 0.0;
     float ws = 0.0;
     float es = 0.0;
-    for (uint d = 0u; d < pc.count; ++d) {
-        float a = (agg[d * pc.rays + p] - m) * pc.inv_t;
-        float e = exp(-a);
-        z += e;
-        ws += float(d) * e;
-        es += a * e;
+    [[unroll]] for (uint j = 0u; j < NC; ++j) {
+        vec4 e4 = (a[j] - m) * pc.inv_t;
+        vec4 ex = exp(-e4);
+        [[unroll]] for (uint c = 0u; c < 4u; ++c) {
+            uint d = 4u * j + c;
+            if (d < pc.count) {
+                z += ex[c];
+                ws += float(d) * ex[c];
+                es += e4[c] * ex[c];
+            }
+        }
     }
     float zi = 1.0 / z;
     index_out[p] = ws * zi;

@@ -1,21 +1,29 @@
 // One SGM path direction, one invocation per line (twin of
-// core::sweep::sgm::aggregate_path): L_r is kept in `scratch`
-// ([d][line], then min_d L_r per line) and added into the aggregated volume.
-// One dispatch runs the steps first_step .. end_step of every line, so that
-// a line's work can be split over several dispatches (lavapipe stops a loop
-// after 65535 iterations of an invocation; the host keeps
-// (steps per dispatch) x (count + 1) below that).
+// core::sweep::sgm::aggregate_path), on the ray-major volume layout
+// `[ray][hypothesis]` (`ray = y·W + x`, hypotheses padded to NC·4 with +inf
+// cost): a step reads the ray's cost as NC vec4 loads and updates its
+// aggregated cost in place. L_r of the line's previous ray lives in
+// registers (the hypothesis loop is unrolled over the specialization
+// constant NC), so lavapipe's per-lane memory loops only touch the cost and
+// the aggregate.
+//
+// One dispatch runs the steps first_step .. end_step of every line; between
+// dispatches L_r and its minimum are kept in `state` ([line][NC + 1] vec4).
+// (lavapipe stops a loop after 65535 iterations of an invocation; the host
+// keeps the steps per dispatch below that.)
+// first_path: store L_r instead of adding it (the aggregate starts at 0).
 #version 450
-layout(local_size_x = 32) in;
+#extension GL_EXT_control_flow_attributes : require
+layout(local_size_x = 8) in;
+layout(constant_id = 0) const uint NC = 48;
 
-layout(std430, binding = 0) readonly buffer Cost { float cost[]; };
-layout(std430, binding = 1) buffer Agg { float agg[]; };
-layout(std430, binding = 2) buffer Scratch { float lr[]; };
+layout(std430, binding = 0) readonly buffer Cost { vec4 cost[]; };
+layout(std430, binding = 1) buffer Agg { vec4 agg[]; };
+layout(std430, binding = 2) buffer State { vec4 state[]; };
 
 layout(push_constant) uniform Push {
     uint width;
     uint height;
-    uint count;
     int dx;
     int dy;
     uint warmup;
@@ -24,7 +32,30 @@ layout(push_constant) uniform Push {
     uint lines;
     uint first_step;
     uint end_step;
+    uint first_path;
 } pc;
+
+float hmin(vec4 v) { return min(min(v.x, v.y), min(v.z, v.w)); }
+
+// Ray of `line` at step `st` (and whether the step accumulates).
+uint ray_at(uint line, uint st, int warm, out bool acc) {
+    int w = int(pc.width);
+    uint x;
+    uint y;
+    acc = true;
+    if (pc.dy == 0) {
+        int s = int(st) - warm;
+        int xi = pc.dx > 0 ? s : w - 1 - s;
+        x = uint(((xi % w) + w) % w);
+        y = line;
+        acc = s >= 0;
+    } else {
+        y = pc.dy > 0 ? st : pc.height - 1u - st;
+        int xi = int(line) + pc.dx * int(st);
+        x = uint(((xi % w) + w) % w);
+    }
+    return y * pc.width + x;
+}
 
 void main() {
     uint line = gl_GlobalInvocationID.x;
@@ -32,56 +63,77 @@ void main() {
         return;
     }
     float inf = uintBitsToFloat(0x7f800000u);
-    uint hw = pc.width * pc.height;
-    int w = int(pc.width);
-    int warm = int(min(pc.warmup, pc.width));
+    int warm = pc.dy == 0 ? int(min(pc.warmup, pc.width)) : 0;
     uint steps = pc.dy == 0 ? pc.width + uint(warm) : pc.height;
-    uint min_at = pc.count * pc.lines + line;
-    float minp = pc.first_step == 0u ? 0.0 : lr[min_at];
     uint end = min(pc.end_step, steps);
-    for (uint st = pc.first_step; st < end; ++st) {
-        uint x;
-        uint y;
-        bool acc = true;
-        if (pc.dy == 0) {
-            int s = int(st) - warm;
-            int xi = pc.dx > 0 ? s : w - 1 - s;
-            x = uint(((xi % w) + w) % w);
-            y = line;
-            acc = s >= 0;
-        } else {
-            y = pc.dy > 0 ? st : pc.height - 1u - st;
-            int xi = int(line) + pc.dx * int(st);
-            x = uint(((xi % w) + w) % w);
+    uint sbase = line * (NC + 1u);
+    vec4 L[NC];
+    float minp;
+    uint st = pc.first_step;
+    if (st == 0u) {
+        bool acc;
+        uint base = ray_at(line, 0u, warm, acc) * NC;
+        float nm = inf;
+        [[unroll]] for (uint j = 0u; j < NC; ++j) {
+            vec4 c = cost[base + j];
+            L[j] = c;
+            nm = min(nm, hmin(c));
         }
-        uint p = y * pc.width + x;
-        float newmin = inf;
-        if (st == 0u) {
-            for (uint d = 0u; d < pc.count; ++d) {
-                float v = cost[d * hw + p];
-                lr[d * pc.lines + line] = v;
-                newmin = min(newmin, v);
-                if (acc) {
-                    agg[d * hw + p] += v;
+        if (acc) {
+            if (pc.first_path != 0u) {
+                [[unroll]] for (uint j = 0u; j < NC; ++j) {
+                    agg[base + j] = L[j];
                 }
-            }
-        } else {
-            float prev = inf;
-            float m = minp;
-            for (uint d = 0u; d < pc.count; ++d) {
-                float old = lr[d * pc.lines + line];
-                float up = d + 1u < pc.count ? lr[(d + 1u) * pc.lines + line] : inf;
-                float best = min(min(old, min(prev, up) + pc.p1), m + pc.p2);
-                float v = cost[d * hw + p] + best - m;
-                prev = old;
-                lr[d * pc.lines + line] = v;
-                newmin = min(newmin, v);
-                if (acc) {
-                    agg[d * hw + p] += v;
+            } else {
+                [[unroll]] for (uint j = 0u; j < NC; ++j) {
+                    agg[base + j] += L[j];
                 }
             }
         }
-        minp = newmin;
+        minp = nm;
+        st = 1u;
+    } else {
+        [[unroll]] for (uint j = 0u; j < NC; ++j) {
+            L[j] = state[sbase + j];
+        }
+        minp = state[sbase + NC].x;
     }
-    lr[min_at] = minp;
+    vec4 p1 = vec4(pc.p1);
+    for (; st < end; ++st) {
+        bool acc;
+        uint base = ray_at(line, st, warm, acc) * NC;
+        vec4 mp = vec4(minp + pc.p2);
+        vec4 m = vec4(minp);
+        float prev = inf;
+        float nm = inf;
+        [[unroll]] for (uint j = 0u; j < NC; ++j) {
+            vec4 old = L[j];
+            float upn = j + 1u < NC ? L[j + 1u].x : inf;
+            vec4 up = vec4(old.yzw, upn);
+            vec4 pr = vec4(prev, old.xyz);
+            vec4 best = min(min(old, min(pr, up) + p1), mp);
+            vec4 v = cost[base + j] + best - m;
+            prev = old.w;
+            L[j] = v;
+            nm = min(nm, hmin(v));
+        }
+        minp = nm;
+        if (acc) {
+            if (pc.first_path != 0u) {
+                [[unroll]] for (uint j = 0u; j < NC; ++j) {
+                    agg[base + j] = L[j];
+                }
+            } else {
+                [[unroll]] for (uint j = 0u; j < NC; ++j) {
+                    agg[base + j] += L[j];
+                }
+            }
+        }
+    }
+    if (end < steps) {
+        [[unroll]] for (uint j = 0u; j < NC; ++j) {
+            state[sbase + j] = L[j];
+        }
+        state[sbase + NC] = vec4(minp);
+    }
 }

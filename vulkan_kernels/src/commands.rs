@@ -56,6 +56,9 @@ impl Drop for DescriptorPool {
 /// Descriptor sets one submission may use.
 const MAX_SETS: u32 = 4096;
 
+/// Storage-buffer descriptors one submission may use (all its sets together).
+const MAX_DESCRIPTORS: u32 = 4 * MAX_SETS;
+
 /// Records dispatches into one command buffer and submits them.
 pub struct Commands {
     device: Arc<Device>,
@@ -65,6 +68,7 @@ pub struct Commands {
     pool: CommandPool,
     recording: bool,
     sets: u32,
+    descriptors_used: u32,
 }
 
 impl Commands {
@@ -102,7 +106,7 @@ impl Commands {
         };
         let sizes = [vk::DescriptorPoolSize {
             ty: vk::DescriptorType::STORAGE_BUFFER,
-            descriptor_count: MAX_SETS * 4,
+            descriptor_count: MAX_DESCRIPTORS,
         }];
         let dinfo = vk::DescriptorPoolCreateInfo::default()
             .max_sets(MAX_SETS)
@@ -122,6 +126,7 @@ impl Commands {
             pool,
             recording: false,
             sets: 0,
+            descriptors_used: 0,
         })
     }
 
@@ -155,6 +160,7 @@ impl Commands {
         }
         self.recording = true;
         self.sets = 0;
+        self.descriptors_used = 0;
         Ok(())
     }
 
@@ -221,7 +227,14 @@ impl Commands {
                 kernel.push_words()
             )));
         }
-        if self.sets >= MAX_SETS {
+        if kernel.bindings() > MAX_DESCRIPTORS {
+            return Err(VkError::Unsupported(format!(
+                "{}: {} bindings",
+                kernel.name(),
+                kernel.bindings()
+            )));
+        }
+        if self.sets >= MAX_SETS || self.descriptors_used + kernel.bindings() > MAX_DESCRIPTORS {
             self.submit()?;
         }
         self.begin()?;
@@ -235,6 +248,7 @@ impl Commands {
             d.allocate_descriptor_sets(&ainfo)
         })?[0];
         self.sets += 1;
+        self.descriptors_used += kernel.bindings();
         let infos: Vec<vk::DescriptorBufferInfo> = buffers
             .iter()
             .map(|b| vk::DescriptorBufferInfo {

@@ -136,6 +136,20 @@ impl Kernel {
         push_words: u32,
         local_size: u32,
     ) -> Result<Self, VkError> {
+        Self::specialized(device, name, spirv, bindings, push_words, local_size, &[])
+    }
+
+    /// As [`Self::new`], with 32-bit specialization constants: `spec[i]` is
+    /// `constant_id = i` (sizes the shader's compiler can unroll loops over).
+    pub fn specialized(
+        device: &Arc<Device>,
+        name: &'static str,
+        spirv: &[u8],
+        bindings: u32,
+        push_words: u32,
+        local_size: u32,
+        spec: &[u32],
+    ) -> Result<Self, VkError> {
         let module = ShaderModule::new(device, spirv)?;
         let set_layout = DescriptorSetLayout::storage_buffers(device, bindings)?;
         let ranges = [vk::PushConstantRange::default()
@@ -154,10 +168,24 @@ impl Kernel {
             device: device.clone(),
             raw: raw_layout,
         };
-        let stage = vk::PipelineShaderStageCreateInfo::default()
+        let entries: Vec<vk::SpecializationMapEntry> = (0..spec.len() as u32)
+            .map(|i| vk::SpecializationMapEntry {
+                constant_id: i,
+                offset: 4 * i,
+                size: 4,
+            })
+            .collect();
+        let data: Vec<u8> = spec.iter().flat_map(|w| w.to_le_bytes()).collect();
+        let spec_info = vk::SpecializationInfo::default()
+            .map_entries(&entries)
+            .data(&data);
+        let mut stage = vk::PipelineShaderStageCreateInfo::default()
             .stage(vk::ShaderStageFlags::COMPUTE)
             .module(module.raw)
             .name(c"main");
+        if !spec.is_empty() {
+            stage = stage.specialization_info(&spec_info);
+        }
         let cinfo = [vk::ComputePipelineCreateInfo::default()
             .stage(stage)
             .layout(layout.raw)];

@@ -13,14 +13,18 @@ pub const LOOKUP_OCAM: &[u8] = spirv!("lookup_ocam");
 pub const IMAGE_STATS: &[u8] = spirv!("image_stats");
 /// Per-camera normalisation.
 pub const NORMALIZE: &[u8] = spirv!("normalize");
-/// Bilinear warp through a lookup table.
-pub const WARP: &[u8] = spirv!("warp");
-/// Pointwise pair cost.
-pub const PAIR_COST: &[u8] = spirv!("pair_cost");
-/// Horizontal (wrapping) box mean.
+/// Bilinear taps of a normalised image, one vec4 per sample.
+pub const PACK_TAPS: &[u8] = spirv!("pack_taps");
+/// Warp of every camera and the pointwise pair cost, fused.
+pub const WARP_COST: &[u8] = spirv!("warp_cost");
+/// Horizontal (wrapping) box mean of image planes.
 pub const BOX_X: &[u8] = spirv!("box_x");
-/// Vertical box mean.
+/// Vertical box mean of image planes.
 pub const BOX_Y: &[u8] = spirv!("box_y");
+/// Horizontal (wrapping) box mean of the ray-major cost volume.
+pub const VBOX_X: &[u8] = spirv!("vbox_x");
+/// Vertical box mean of the ray-major cost volume.
+pub const VBOX_Y: &[u8] = spirv!("vbox_y");
 /// One SGM path.
 pub const SGM_PATH: &[u8] = spirv!("sgm_path");
 /// Soft-argmin regression.

@@ -1,15 +1,28 @@
 //! The spherical sweep on the GPU: the same stages as `core::sweep`, with
 //! every tensor kept in device buffers between stages.
 //!
-//! Buffers (layouts as in `core::sweep`, hypothesis-major):
-//! * lookup tables: per camera, in chunks of `chunk` hypotheses
-//!   (`chunk × H × W × 2` floats each, to stay within `maxStorageBufferRange`);
+//! The GPU keeps its volumes **ray-major**, `[ray][hypothesis]` with
+//! `ray = y·W + x` and the hypotheses padded to a multiple of 4
+//! (`n4 = 4·⌈N/4⌉`; padding entries hold +inf cost): every kernel then reads
+//! and writes a ray's hypotheses as `vec4`s, which on lavapipe (whose
+//! storage-buffer accesses are per-lane loops) costs a quarter of scalar
+//! accesses, and SGM keeps a line's `L_r` in registers. The host-side
+//! accessors ([`GpuSweep::read_cost`], [`GpuSweep::upload_cost`], …) convert
+//! from and to `core::sweep`'s hypothesis-major layout.
+//!
+//! Buffers:
+//! * lookup tables: per camera, in chunks of rays (`rays × n4 × 2` floats
+//!   each, to stay within `maxStorageBufferRange`);
 //! * images and masks: per camera, bytes packed four per word;
-//! * normalised images: per camera, `w × h` floats; the local
-//!   normalisation's planes and their temporary: `3 × w × h` each (largest camera);
-//! * warped: `cameras × chunk × H × W` (one chunk at a time);
-//! * cost and the filter's temporary, aggregated volume: `N × H × W`;
-//! * SGM scratch: `(N + 1) × max(W, H)` (`L_r` and its minimum per line); index and confidence: `H × W`.
+//! * normalised images: per camera, `w × h` floats, and their bilinear taps
+//!   (`(w+1) × (h+1)` vec4, `pack_taps.comp`); the local normalisation's
+//!   planes and their temporary: `3 × w × h` each (largest camera);
+//! * cost and the filter's temporary, aggregated volume: `H × W × n4`;
+//! * SGM state between dispatches: `max(W, H) × (n4/4 + 1)` vec4;
+//!   index and confidence: `H × W`.
+//!
+//! Warp and pointwise cost are one kernel (`warp_cost.comp`): the warped
+//! values never reach memory.
 
 use crate::buffer::Buffer;
 use crate::commands::Commands;
@@ -17,7 +30,6 @@ use crate::context::Context;
 use crate::error::VkError;
 use crate::kernel::Kernel;
 use crate::shaders;
-use ash::vk;
 use omnislam_core::camera::{Camera, CameraModel, Rig};
 use omnislam_core::sweep::normalize::MIN_STD;
 use omnislam_core::sweep::{
@@ -26,21 +38,21 @@ use omnislam_core::sweep::{
 use std::time::Instant;
 
 /// Loop iterations one SGM invocation may run per dispatch (lavapipe's
-/// loop limiter stops at 65535).
+/// loop limiter stops at 65535); a step costs at most `n4/4 + 1` of them.
 const SGM_LOOP_BUDGET: usize = 32_768;
 
-/// Most cameras the pair-cost kernel handles.
+/// Most cameras the warp-and-cost kernel handles.
 pub const MAX_CAMERAS: usize = 8;
 
 /// Seconds spent in each stage of one frame on the GPU (submission and wait
 /// included; the read-back of the maps is counted in `regression`).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct GpuStageTimes {
-    /// Upload of the images, statistics and normalisation.
+    /// Upload of the images, normalisation and packing of the bilinear taps.
     pub normalize: f64,
-    /// Warp of all cameras, all hypothesis chunks.
+    /// Warp of all cameras and the pointwise cost: one fused kernel.
     pub warp: f64,
-    /// Pointwise cost and the window filter.
+    /// The cost's window filter.
     pub cost: f64,
     /// SGM over all paths.
     pub sgm: f64,
@@ -54,29 +66,43 @@ struct Kernels {
     normalize: Kernel,
     local_premul: Kernel,
     local_normalize: Kernel,
-    warp: Kernel,
-    pair_cost: Kernel,
     box_x: Kernel,
     box_y: Kernel,
+    pack_taps: Kernel,
+    warp_cost: Kernel,
+    vbox_x: Kernel,
+    vbox_y: Kernel,
     sgm: Kernel,
     regress: Kernel,
 }
 
 impl Kernels {
-    fn new(ctx: &Context) -> Result<Self, VkError> {
+    fn new(ctx: &Context, nc: u32, cams: u32) -> Result<Self, VkError> {
         let d = ctx.device();
+        let sp =
+            |name, spv, b, w, l, spec: &[u32]| Kernel::specialized(d, name, spv, b, w, l, spec);
+        let bindings = 1 + 2 * MAX_CAMERAS as u32;
         Ok(Self {
-            lookup: Kernel::new(d, "lookup_ocam", shaders::LOOKUP_OCAM, 2, 9, 64)?,
+            lookup: Kernel::new(d, "lookup_ocam", shaders::LOOKUP_OCAM, 2, 11, 64)?,
             stats: Kernel::new(d, "image_stats", shaders::IMAGE_STATS, 3, 3, 256)?,
             normalize: Kernel::new(d, "normalize", shaders::NORMALIZE, 4, 2, 64)?,
             local_premul: Kernel::new(d, "local_premul", shaders::LOCAL_PREMUL, 3, 1, 64)?,
             local_normalize: Kernel::new(d, "local_normalize", shaders::LOCAL_NORMALIZE, 4, 2, 64)?,
-            warp: Kernel::new(d, "warp", shaders::WARP, 3, 4, 64)?,
-            pair_cost: Kernel::new(d, "pair_cost", shaders::PAIR_COST, 2, 5, 64)?,
             box_x: Kernel::new(d, "box_x", shaders::BOX_X, 2, 3, 64)?,
             box_y: Kernel::new(d, "box_y", shaders::BOX_Y, 2, 4, 64)?,
-            sgm: Kernel::new(d, "sgm_path", shaders::SGM_PATH, 3, 11, 32)?,
-            regress: Kernel::new(d, "regress", shaders::REGRESS, 3, 4, 64)?,
+            pack_taps: Kernel::new(d, "pack_taps", shaders::PACK_TAPS, 2, 2, 64)?,
+            warp_cost: sp(
+                "warp_cost",
+                shaders::WARP_COST,
+                bindings,
+                21,
+                64,
+                &[nc, cams],
+            )?,
+            vbox_x: sp("vbox_x", shaders::VBOX_X, 2, 3, 64, &[nc])?,
+            vbox_y: sp("vbox_y", shaders::VBOX_Y, 2, 4, 64, &[nc])?,
+            sgm: sp("sgm_path", shaders::SGM_PATH, 3, 11, 8, &[nc])?,
+            regress: sp("regress", shaders::REGRESS, 3, 4, 64, &[nc])?,
         })
     }
 }
@@ -89,14 +115,15 @@ pub struct GpuSweep {
     images: Vec<Buffer>,
     masks: Vec<Buffer>,
     norm: Vec<Buffer>,
+    taps: Vec<Buffer>,
+    dummy: Buffer,
     stats: Buffer,
     planes: Buffer,
     planes_tmp: Buffer,
-    warped: Buffer,
     cost: Buffer,
     tmp: Buffer,
     agg: Buffer,
-    scratch: Buffer,
+    state: Buffer,
     index: Buffer,
     conf: Buffer,
     kernels: Kernels,
@@ -105,7 +132,10 @@ pub struct GpuSweep {
     dims: VolumeDims,
     params: SweepParams,
     sizes: Vec<(usize, usize)>,
-    chunk: usize,
+    /// Padded hypotheses per ray (a multiple of 4).
+    n4: usize,
+    /// Rays per lookup-table chunk.
+    chunk_rays: usize,
 }
 
 fn f(v: f32) -> u32 {
@@ -135,21 +165,23 @@ impl GpuSweep {
         let d = ctx.device();
         let hw = dims.slice_len();
         let cams = sizes.len();
+        let n4 = dims.count.div_ceil(4) * 4;
         let range_words = d.limits().max_storage_buffer_range as usize / 4;
-        let chunk = (range_words / (cams.max(2) * hw)).min(dims.count);
-        if chunk == 0 || dims.len() > range_words {
+        let max_rays = range_words / (2 * n4);
+        if max_rays == 0 || hw * n4 > range_words {
             return Err(VkError::Unsupported(format!(
                 "a {}x{}x{} volume exceeds the device's buffer range",
                 dims.width, dims.height, dims.count
             )));
         }
-        let chunks = dims.count.div_ceil(chunk);
+        let chunks = hw.div_ceil(max_rays);
+        let chunk_rays = hw.div_ceil(chunks);
         let mut luts = Vec::with_capacity(cams);
         for _ in 0..cams {
             let mut per = Vec::with_capacity(chunks);
             for c in 0..chunks {
-                let n = chunk.min(dims.count - c * chunk);
-                per.push(Buffer::new(d, 2 * n * hw)?);
+                let rays = chunk_rays.min(hw - c * chunk_rays);
+                per.push(Buffer::new(d, 2 * n4 * rays)?);
             }
             luts.push(per);
         }
@@ -157,33 +189,38 @@ impl GpuSweep {
         let mut images = Vec::new();
         let mut masks = Vec::new();
         let mut norm = Vec::new();
+        let mut taps = Vec::new();
         for &(w, h) in sizes {
             images.push(Buffer::new(d, (w * h).div_ceil(4))?);
             masks.push(Buffer::new(d, (w * h).div_ceil(4))?);
             norm.push(Buffer::new(d, w * h)?);
+            taps.push(Buffer::new(d, 4 * (w + 1) * (h + 1))?);
         }
+        let nc = n4 / 4;
         Ok(Self {
             luts,
             images,
             masks,
             norm,
+            taps,
+            dummy: Buffer::new(d, 4)?,
             stats: Buffer::new(d, 4 * cams)?,
             planes: Buffer::new(d, 3 * max_pixels)?,
             planes_tmp: Buffer::new(d, 3 * max_pixels)?,
-            warped: Buffer::new(d, cams * chunk * hw)?,
-            cost: Buffer::new(d, dims.len())?,
-            tmp: Buffer::new(d, dims.len())?,
-            agg: Buffer::new(d, dims.len())?,
-            scratch: Buffer::new(d, (dims.count + 1) * dims.width.max(dims.height))?,
+            cost: Buffer::new(d, hw * n4)?,
+            tmp: Buffer::new(d, hw * n4)?,
+            agg: Buffer::new(d, hw * n4)?,
+            state: Buffer::new(d, 4 * (nc + 1) * dims.width.max(dims.height))?,
             index: Buffer::new(d, hw)?,
             conf: Buffer::new(d, hw)?,
-            kernels: Kernels::new(ctx)?,
+            kernels: Kernels::new(ctx, nc as u32, cams as u32)?,
             cmds: Commands::new(d)?,
             ctx: ctx.clone(),
             dims,
             params,
             sizes: sizes.to_vec(),
-            chunk,
+            n4,
+            chunk_rays,
         })
     }
 
@@ -192,9 +229,9 @@ impl GpuSweep {
         self.ctx.name()
     }
 
-    /// Hypotheses per lookup/warp chunk.
-    pub fn chunk(&self) -> usize {
-        self.chunk
+    /// Number of lookup-table chunks (of rays) per camera.
+    pub fn lut_chunks(&self) -> usize {
+        self.dims.slice_len().div_ceil(self.chunk_rays)
     }
 
     /// The volume shape.
@@ -211,16 +248,44 @@ impl GpuSweep {
         Ok(())
     }
 
+    /// `(first ray, rays)` of each lookup-table chunk.
     fn chunks(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
-        (0..self.dims.count.div_ceil(self.chunk)).map(|c| {
-            let n0 = c * self.chunk;
-            (n0, self.chunk.min(self.dims.count - n0))
+        let hw = self.dims.slice_len();
+        (0..self.lut_chunks()).map(move |c| {
+            let r0 = c * self.chunk_rays;
+            (r0, self.chunk_rays.min(hw - r0))
         })
     }
 
-    /// Uploads CPU lookup tables (one `N × H × W × 2` table per camera).
+    /// A hypothesis-major `N × H × W` volume in the GPU's ray-major layout
+    /// (`H × W × n4`, padding `pad`).
+    fn ray_major(&self, vol: &[f32], pad: f32) -> Vec<f32> {
+        let (hw, n, n4) = (self.dims.slice_len(), self.dims.count, self.n4);
+        let mut out = vec![pad; hw * n4];
+        for (d, slice) in vol.chunks_exact(hw).enumerate().take(n) {
+            for (p, &v) in slice.iter().enumerate() {
+                out[p * n4 + d] = v;
+            }
+        }
+        out
+    }
+
+    /// The inverse of [`Self::ray_major`].
+    fn hypothesis_major(&self, vol: &[f32]) -> Vec<f32> {
+        let (hw, n, n4) = (self.dims.slice_len(), self.dims.count, self.n4);
+        let mut out = vec![0f32; hw * n];
+        for (p, ray) in vol.chunks_exact(n4).enumerate().take(hw) {
+            for (d, &v) in ray.iter().enumerate().take(n) {
+                out[d * hw + p] = v;
+            }
+        }
+        out
+    }
+
+    /// Uploads CPU lookup tables (one `N × H × W × 2` table per camera, the
+    /// layout of `core::sweep::lookup`).
     pub fn upload_luts(&mut self, luts: &[&[f32]]) -> Result<(), VkError> {
-        let hw = self.dims.slice_len();
+        let (hw, n, n4) = (self.dims.slice_len(), self.dims.count, self.n4);
         if luts.len() != self.sizes.len() {
             return Err(VkError::BadInput(format!(
                 "{} lookup tables for {} cameras",
@@ -237,8 +302,17 @@ impl GpuSweep {
                     2 * self.dims.len()
                 )));
             }
-            for (c, &(n0, n)) in chunks.iter().enumerate() {
-                self.luts[k][c].write_f32(0, &lut[2 * n0 * hw..2 * (n0 + n) * hw])?;
+            for (c, &(r0, rays)) in chunks.iter().enumerate() {
+                let mut buf = vec![f32::NAN; 2 * n4 * rays];
+                for r in 0..rays {
+                    for d in 0..n {
+                        let src = 2 * (d * hw + r0 + r);
+                        let dst = 2 * (r * n4 + d);
+                        buf[dst] = lut[src];
+                        buf[dst + 1] = lut[src + 1];
+                    }
+                }
+                self.luts[k][c].write_f32(0, &buf)?;
             }
         }
         Ok(())
@@ -310,39 +384,50 @@ impl GpuSweep {
             params.push((b, poly.len() as u32, inv.len() as u32));
         }
         for (k, (pbuf, np, ni)) in params.iter().enumerate() {
-            for (c, &(n0, n)) in chunks.iter().enumerate() {
+            for (c, &(r0, rays)) in chunks.iter().enumerate() {
                 let push = [
                     grid.width as u32,
                     grid.height as u32,
-                    n0 as u32,
-                    n as u32,
+                    r0 as u32,
+                    rays as u32,
+                    hyps.count as u32,
+                    self.n4 as u32,
                     f(hyps.inv_min as f32),
                     f(hyps.step() as f32),
                     f(grid.max_latitude as f32),
                     *np,
                     *ni,
                 ];
-                let entries = (n * self.dims.slice_len()) as u64;
                 self.cmds.dispatch(
                     &self.kernels.lookup,
                     &[pbuf, &self.luts[k][c]],
                     &push,
-                    entries,
+                    (rays * self.n4) as u64,
                 )?;
             }
         }
         self.cmds.submit()
     }
 
-    /// Reads camera `k`'s lookup table back (`N × H × W × 2` floats).
+    /// Reads camera `k`'s lookup table back in `core::sweep::lookup`'s
+    /// layout (`N × H × W × 2` floats).
     pub fn read_lut(&self, k: usize) -> Result<Vec<f32>, VkError> {
         let per = self
             .luts
             .get(k)
             .ok_or_else(|| VkError::BadInput(format!("no camera {k}")))?;
-        let mut out = Vec::with_capacity(2 * self.dims.len());
-        for b in per {
-            out.extend(b.read_f32(0, b.words())?);
+        let (hw, n, n4) = (self.dims.slice_len(), self.dims.count, self.n4);
+        let mut out = vec![0f32; 2 * self.dims.len()];
+        for ((r0, rays), b) in self.chunks().zip(per) {
+            let buf = b.read_f32(0, 2 * n4 * rays)?;
+            for r in 0..rays {
+                for d in 0..n {
+                    let dst = 2 * (d * hw + r0 + r);
+                    let src = 2 * (r * n4 + d);
+                    out[dst] = buf[src];
+                    out[dst + 1] = buf[src + 1];
+                }
+            }
         }
         Ok(out)
     }
@@ -383,22 +468,29 @@ impl GpuSweep {
         }
         let r = self.params.normalize.local_radius;
         for k in 0..self.sizes.len() {
-            let pixels = (self.sizes[k].0 * self.sizes[k].1) as u32;
+            let (w, h) = self.sizes[k];
+            let pixels = (w * h) as u32;
             if r > 0 {
                 self.local_normalize(k, r)?;
-                continue;
+            } else {
+                self.cmds.dispatch(
+                    &self.kernels.stats,
+                    &[&self.images[k], &self.masks[k], &self.stats],
+                    &[pixels, k as u32, f(MIN_STD)],
+                    256,
+                )?;
+                self.cmds.dispatch(
+                    &self.kernels.normalize,
+                    &[&self.images[k], &self.masks[k], &self.stats, &self.norm[k]],
+                    &[pixels, k as u32],
+                    u64::from(pixels),
+                )?;
             }
             self.cmds.dispatch(
-                &self.kernels.stats,
-                &[&self.images[k], &self.masks[k], &self.stats],
-                &[pixels, k as u32, f(MIN_STD)],
-                256,
-            )?;
-            self.cmds.dispatch(
-                &self.kernels.normalize,
-                &[&self.images[k], &self.masks[k], &self.stats, &self.norm[k]],
-                &[pixels, k as u32],
-                u64::from(pixels),
+                &self.kernels.pack_taps,
+                &[&self.norm[k], &self.taps[k]],
+                &[w as u32, h as u32],
+                ((w + 1) * (h + 1)) as u64,
             )?;
         }
         self.cmds.submit()
@@ -457,53 +549,34 @@ impl GpuSweep {
         Ok(s.chunks(4).map(|c| (c[0], c[1])).collect())
     }
 
-    /// Stage 2 for chunk `c`: warps every camera onto its hypotheses into the
-    /// warped buffer (`cameras × n × H × W`). Returns `(n0, n)`.
-    pub fn warp_chunk(&mut self, c: usize) -> Result<(usize, usize), VkError> {
-        let (n0, n) = self
-            .chunks()
-            .nth(c)
-            .ok_or_else(|| VkError::BadInput(format!("no chunk {c}")))?;
-        let entries = n * self.dims.slice_len();
-        for k in 0..self.sizes.len() {
-            let (w, h) = self.sizes[k];
-            self.cmds.dispatch(
-                &self.kernels.warp,
-                &[&self.norm[k], &self.luts[k][c], &self.warped],
-                &[w as u32, h as u32, entries as u32, (k * entries) as u32],
-                entries as u64,
-            )?;
-        }
-        self.cmds.submit()?;
-        Ok((n0, n))
-    }
-
-    /// The warped buffer after [`Self::warp_chunk`]: `cameras × n × H × W`.
-    pub fn read_warped(&self, n: usize) -> Result<Vec<f32>, VkError> {
-        self.warped
-            .read_f32(0, self.sizes.len() * n * self.dims.slice_len())
-    }
-
-    /// Stage 3a for chunk `c` (after its warp): pointwise cost into the cost volume.
-    pub fn cost_chunk(&mut self, c: usize) -> Result<(), VkError> {
-        let (n0, n) = self
-            .chunks()
-            .nth(c)
-            .ok_or_else(|| VkError::BadInput(format!("no chunk {c}")))?;
-        let entries = n * self.dims.slice_len();
+    /// Stages 2 and 3a: warps every camera and computes the pointwise cost
+    /// into the cost volume (one fused kernel per lookup-table chunk).
+    pub fn pointwise_cost(&mut self) -> Result<(), VkError> {
         let p = self.params.cost;
-        self.cmds.dispatch(
-            &self.kernels.pair_cost,
-            &[&self.warped, &self.cost],
-            &[
-                entries as u32,
-                self.sizes.len() as u32,
-                f(p.truncation),
-                f(p.invalid_cost),
-                (n0 * self.dims.slice_len()) as u32,
-            ],
-            entries as u64,
-        )?;
+        let nc = self.n4 / 4;
+        let chunks: Vec<(usize, usize)> = self.chunks().collect();
+        for (c, &(r0, rays)) in chunks.iter().enumerate() {
+            let entries = rays * nc;
+            let mut push = [0u32; 21];
+            for (k, &(w, h)) in self.sizes.iter().enumerate() {
+                push[2 * k] = w as u32;
+                push[2 * k + 1] = h as u32;
+            }
+            push[16] = entries as u32;
+            push[17] = (r0 * nc) as u32;
+            push[18] = self.dims.count as u32;
+            push[19] = f(p.truncation);
+            push[20] = f(p.invalid_cost);
+            let mut bufs: Vec<&Buffer> = vec![&self.cost];
+            for k in 0..MAX_CAMERAS {
+                bufs.push(self.luts.get(k).map_or(&self.dummy, |l| &l[c]));
+            }
+            for k in 0..MAX_CAMERAS {
+                bufs.push(self.taps.get(k).unwrap_or(&self.dummy));
+            }
+            self.cmds
+                .dispatch(&self.kernels.warp_cost, &bufs, &push, entries as u64)?;
+        }
         self.cmds.submit()
     }
 
@@ -516,16 +589,16 @@ impl GpuSweep {
         if 2 * r + 1 > self.dims.width {
             return Err(VkError::BadInput("cost window wider than the grid".into()));
         }
-        let total = self.dims.len() as u32;
+        let total = (self.dims.slice_len() * self.n4 / 4) as u32;
         let (w, h) = (self.dims.width as u32, self.dims.height as u32);
         self.cmds.dispatch(
-            &self.kernels.box_x,
+            &self.kernels.vbox_x,
             &[&self.cost, &self.tmp],
             &[w, total, r as u32],
             u64::from(total),
         )?;
         self.cmds.dispatch(
-            &self.kernels.box_y,
+            &self.kernels.vbox_y,
             &[&self.tmp, &self.cost],
             &[w, h, total, r as u32],
             u64::from(total),
@@ -533,17 +606,20 @@ impl GpuSweep {
         self.cmds.submit()
     }
 
-    /// Replaces the cost volume (`N × H × W`), e.g. to test SGM alone.
+    /// Replaces the cost volume (`N × H × W`, hypothesis-major as in
+    /// `core::sweep`), e.g. to test SGM alone.
     pub fn upload_cost(&mut self, cost: &[f32]) -> Result<(), VkError> {
         if cost.len() != self.dims.len() {
             return Err(VkError::BadInput("cost volume size".into()));
         }
-        self.cost.write_f32(0, cost)
+        let v = self.ray_major(cost, f32::INFINITY);
+        self.cost.write_f32(0, &v)
     }
 
-    /// The cost volume.
+    /// The cost volume (`N × H × W`, hypothesis-major).
     pub fn read_cost(&self) -> Result<Vec<f32>, VkError> {
-        self.cost.read_f32(0, self.dims.len())
+        let v = self.cost.read_f32(0, self.dims.slice_len() * self.n4)?;
+        Ok(self.hypothesis_major(&v))
     }
 
     /// Stage 4: 8-path SGM of the cost volume into the aggregated volume.
@@ -552,24 +628,26 @@ impl GpuSweep {
     }
 
     /// SGM of the cost volume along `paths` only, their sum into the
-    /// aggregated volume (for tests of single paths).
+    /// aggregated volume (for tests of single paths). The first path stores
+    /// its `L_r`, the others add theirs.
     pub fn aggregate_paths(&mut self, paths: &[SgmPath]) -> Result<(), VkError> {
         let p = self.params.sgm;
-        self.cmds.fill_zero(&self.agg)?;
+        if paths.is_empty() {
+            self.cmds.fill_zero(&self.agg)?;
+        }
         // Steps per dispatch: lavapipe ends a loop after 65535 iterations
-        // of one invocation, and a step costs `count + 1` of them.
-        let per = (SGM_LOOP_BUDGET / (self.dims.count + 1)).max(1);
-        for &path in paths {
+        // of one invocation, and a step costs at most `n4/4 + 1` of them.
+        let per = (SGM_LOOP_BUDGET / (self.n4 / 4 + 1)).max(1);
+        for (i, &path) in paths.iter().enumerate() {
             let lines = path.lines(&self.dims) as u32;
             let steps = path.steps(&self.dims, p.warmup);
             for first in (0..steps).step_by(per) {
                 self.cmds.dispatch(
                     &self.kernels.sgm,
-                    &[&self.cost, &self.agg, &self.scratch],
+                    &[&self.cost, &self.agg, &self.state],
                     &[
                         self.dims.width as u32,
                         self.dims.height as u32,
-                        self.dims.count as u32,
                         path.dx as u32,
                         path.dy as u32,
                         p.warmup as u32,
@@ -578,27 +656,31 @@ impl GpuSweep {
                         lines,
                         first as u32,
                         (first + per).min(steps) as u32,
+                        u32::from(i == 0),
                     ],
                     u64::from(lines),
                 )?;
             }
-            // Dispatches share the scratch lines: each is followed by a
+            // Dispatches share the state lines: each is followed by a
             // barrier (recorded by `dispatch`).
         }
         self.cmds.submit()
     }
 
-    /// Replaces the aggregated volume, e.g. to test the regression alone.
+    /// Replaces the aggregated volume (`N × H × W`, hypothesis-major), e.g.
+    /// to test the regression alone.
     pub fn upload_aggregated(&mut self, agg: &[f32]) -> Result<(), VkError> {
         if agg.len() != self.dims.len() {
             return Err(VkError::BadInput("aggregated volume size".into()));
         }
-        self.agg.write_f32(0, agg)
+        let v = self.ray_major(agg, f32::INFINITY);
+        self.agg.write_f32(0, &v)
     }
 
-    /// The aggregated volume.
+    /// The aggregated volume (`N × H × W`, hypothesis-major).
     pub fn read_aggregated(&self) -> Result<Vec<f32>, VkError> {
-        self.agg.read_f32(0, self.dims.len())
+        let v = self.agg.read_f32(0, self.dims.slice_len() * self.n4)?;
+        Ok(self.hypothesis_major(&v))
     }
 
     /// Stage 5: regression; returns `(index, confidence)` (`H × W` each).
@@ -630,7 +712,7 @@ impl GpuSweep {
         Ok((index, self.conf.read_f32(0, rays as usize)?))
     }
 
-    /// The whole frame: normalise, warp + cost per chunk, filter, SGM,
+    /// The whole frame: normalise, warp + pointwise cost, filter, SGM,
     /// regression. Returns `(index, confidence, times)`.
     pub fn run(
         &mut self,
@@ -640,18 +722,12 @@ impl GpuSweep {
         let t0 = Instant::now();
         self.normalize(images)?;
         t.normalize = t0.elapsed().as_secs_f64();
-        let chunks = self.dims.count.div_ceil(self.chunk);
-        for c in 0..chunks {
-            let t0 = Instant::now();
-            self.warp_chunk(c)?;
-            t.warp += t0.elapsed().as_secs_f64();
-            let t0 = Instant::now();
-            self.cost_chunk(c)?;
-            t.cost += t0.elapsed().as_secs_f64();
-        }
+        let t0 = Instant::now();
+        self.pointwise_cost()?;
+        t.warp = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
         self.filter_cost()?;
-        t.cost += t0.elapsed().as_secs_f64();
+        t.cost = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
         self.aggregate()?;
         t.sgm = t0.elapsed().as_secs_f64();
@@ -661,6 +737,3 @@ impl GpuSweep {
         Ok((index, conf, t))
     }
 }
-
-// Keep `vk` in use for the docs of buffer limits.
-const _: vk::DeviceSize = vk::WHOLE_SIZE;

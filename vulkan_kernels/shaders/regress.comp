@@ -7,7 +7,7 @@
 layout(local_size_x = 64) in;
 layout(constant_id = 0) const uint NC = 48;
 
-layout(std430, binding = 0) readonly buffer Agg { vec4 agg[]; };
+layout(binding = 0) uniform samplerBuffer agg; // texel view: a gather on lavapipe
 layout(std430, binding = 1) writeonly buffer Index { float index_out[]; };
 layout(std430, binding = 2) writeonly buffer Conf { float conf_out[]; };
 
@@ -28,7 +28,7 @@ void main() {
     bool bad = false;
     vec4 a[NC];
     [[unroll]] for (uint j = 0u; j < NC; ++j) {
-        a[j] = agg[base + j];
+        a[j] = texelFetch(agg, int(base + j));
         [[unroll]] for (uint c = 0u; c < 4u; ++c) {
             if (4u * j + c < pc.count) {
                 float v = a[j][c];

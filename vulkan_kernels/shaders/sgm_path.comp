@@ -17,9 +17,12 @@
 layout(local_size_x = 8) in;
 layout(constant_id = 0) const uint NC = 48;
 
-layout(std430, binding = 0) readonly buffer Cost { vec4 cost[]; };
-layout(std430, binding = 1) buffer Agg { vec4 agg[]; };
+// Reads go through texel views (on lavapipe a texel fetch is a plain gather;
+// a storage-buffer load is a per-lane loop with bounds-check branches).
+layout(binding = 0) uniform samplerBuffer cost;
+layout(std430, binding = 1) writeonly buffer Agg { vec4 agg[]; };
 layout(std430, binding = 2) buffer State { vec4 state[]; };
+layout(binding = 3) uniform samplerBuffer agg_in; // the same buffer as Agg
 
 layout(push_constant) uniform Push {
     uint width;
@@ -75,7 +78,7 @@ void main() {
         uint base = ray_at(line, 0u, warm, acc) * NC;
         float nm = inf;
         [[unroll]] for (uint j = 0u; j < NC; ++j) {
-            vec4 c = cost[base + j];
+            vec4 c = texelFetch(cost, int(base + j));
             L[j] = c;
             nm = min(nm, hmin(c));
         }
@@ -86,7 +89,7 @@ void main() {
                 }
             } else {
                 [[unroll]] for (uint j = 0u; j < NC; ++j) {
-                    agg[base + j] += L[j];
+                    agg[base + j] = texelFetch(agg_in, int(base + j)) + L[j];
                 }
             }
         }
@@ -112,7 +115,7 @@ void main() {
             vec4 up = vec4(old.yzw, upn);
             vec4 pr = vec4(prev, old.xyz);
             vec4 best = min(min(old, min(pr, up) + p1), mp);
-            vec4 v = cost[base + j] + best - m;
+            vec4 v = texelFetch(cost, int(base + j)) + best - m;
             prev = old.w;
             L[j] = v;
             nm = min(nm, hmin(v));
@@ -125,7 +128,7 @@ void main() {
                 }
             } else {
                 [[unroll]] for (uint j = 0u; j < NC; ++j) {
-                    agg[base + j] += L[j];
+                    agg[base + j] = texelFetch(agg_in, int(base + j)) + L[j];
                 }
             }
         }

@@ -1,31 +1,46 @@
 // Horizontal box mean of the ray-major cost volume `[ray][hypothesis]`
 // (NC vec4 per ray) with wrap-around in longitude (twin of
-// core::sweep::cost::box_filter_x on each hypothesis slice).
+// core::sweep::cost::box_filter_x on each hypothesis slice). One invocation
+// slides along a whole row of one vec4 of hypotheses, keeping the window in
+// registers: one load per output, and each output is the same in-order sum
+// of 2R+1 terms as on the CPU.
 #version 450
+#extension GL_EXT_control_flow_attributes : require
 layout(local_size_x = 64) in;
 layout(constant_id = 0) const uint NC = 48;
+layout(constant_id = 1) const uint R = 2;   // window radius
 
-layout(std430, binding = 0) readonly buffer In { vec4 inv[]; };
+layout(binding = 0) uniform samplerBuffer inv; // texel view: a gather on lavapipe
 layout(std430, binding = 1) writeonly buffer Out { vec4 outv[]; };
 
 layout(push_constant) uniform Push {
     uint width;
-    uint total; // vec4 entries
-    uint radius;
+    uint height;
 } pc;
 
 void main() {
     uint i = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 64u + gl_GlobalInvocationID.x;
-    if (i >= pc.total) {
+    if (i >= pc.height * NC) {
         return;
     }
     uint j = i % NC;
-    uint ray = i / NC;
-    uint x = ray % pc.width;
-    uint row = ray - x;
-    vec4 s = vec4(0.0);
-    for (uint d = 0u; d <= 2u * pc.radius; ++d) {
-        s += inv[(row + (x + pc.width + d - pc.radius) % pc.width) * NC + j];
+    uint row = (i / NC) * pc.width;
+    uint w = pc.width;
+    vec4 win[2u * R + 1u];
+    // Window of output 0: columns −R .. R (wrapping).
+    [[unroll]] for (uint d = 0u; d < 2u * R; ++d) {
+        win[d + 1u] = texelFetch(inv, int((row + (w + d - R) % w) * NC + j));
     }
-    outv[i] = s * (1.0 / float(2u * pc.radius + 1u));
+    float inv_n = 1.0 / float(2u * R + 1u);
+    for (uint x = 0u; x < w; ++x) {
+        [[unroll]] for (uint d = 0u; d < 2u * R; ++d) {
+            win[d] = win[d + 1u];
+        }
+        win[2u * R] = texelFetch(inv, int((row + (x + R) % w) * NC + j));
+        vec4 s = vec4(0.0);
+        [[unroll]] for (uint d = 0u; d <= 2u * R; ++d) {
+            s += win[d];
+        }
+        outv[(row + x) * NC + j] = s * inv_n;
+    }
 }

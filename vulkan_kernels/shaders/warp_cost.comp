@@ -1,7 +1,8 @@
 // Warp and pointwise matching cost in one kernel (twin of
 // core::sweep::warp::warp for every camera followed by
 // core::sweep::cost::pointwise_cost; the warped values never leave
-// registers). One invocation computes 4 hypotheses of one ray: it reads each
+// registers; lookup tables and taps are read through texel views, a gather
+// on lavapipe). One invocation computes 4 hypotheses of one ray: it reads each
 // camera's 4 lookup pixels (the tables are ray-major, `[ray][hypothesis]`,
 // in chunks of rays), samples each camera's normalised image bilinearly
 // from its packed taps (pack_taps.comp: one vec4 per sample) and writes the
@@ -15,22 +16,22 @@ layout(constant_id = 0) const uint NC = 48;   // vec4 hypothesis chunks per ray
 layout(constant_id = 1) const uint CAMS = 4;  // cameras (bindings of absent ones are unused)
 
 layout(std430, binding = 0) writeonly buffer Cost { vec4 cost[]; };
-layout(std430, binding = 1) readonly buffer Lut0 { vec4 lut0[]; };
-layout(std430, binding = 2) readonly buffer Lut1 { vec4 lut1[]; };
-layout(std430, binding = 3) readonly buffer Lut2 { vec4 lut2[]; };
-layout(std430, binding = 4) readonly buffer Lut3 { vec4 lut3[]; };
-layout(std430, binding = 5) readonly buffer Lut4 { vec4 lut4[]; };
-layout(std430, binding = 6) readonly buffer Lut5 { vec4 lut5[]; };
-layout(std430, binding = 7) readonly buffer Lut6 { vec4 lut6[]; };
-layout(std430, binding = 8) readonly buffer Lut7 { vec4 lut7[]; };
-layout(std430, binding = 9) readonly buffer Taps0 { vec4 taps0[]; };
-layout(std430, binding = 10) readonly buffer Taps1 { vec4 taps1[]; };
-layout(std430, binding = 11) readonly buffer Taps2 { vec4 taps2[]; };
-layout(std430, binding = 12) readonly buffer Taps3 { vec4 taps3[]; };
-layout(std430, binding = 13) readonly buffer Taps4 { vec4 taps4[]; };
-layout(std430, binding = 14) readonly buffer Taps5 { vec4 taps5[]; };
-layout(std430, binding = 15) readonly buffer Taps6 { vec4 taps6[]; };
-layout(std430, binding = 16) readonly buffer Taps7 { vec4 taps7[]; };
+layout(binding = 1) uniform samplerBuffer lut0;
+layout(binding = 2) uniform samplerBuffer lut1;
+layout(binding = 3) uniform samplerBuffer lut2;
+layout(binding = 4) uniform samplerBuffer lut3;
+layout(binding = 5) uniform samplerBuffer lut4;
+layout(binding = 6) uniform samplerBuffer lut5;
+layout(binding = 7) uniform samplerBuffer lut6;
+layout(binding = 8) uniform samplerBuffer lut7;
+layout(binding = 9) uniform samplerBuffer taps0;
+layout(binding = 10) uniform samplerBuffer taps1;
+layout(binding = 11) uniform samplerBuffer taps2;
+layout(binding = 12) uniform samplerBuffer taps3;
+layout(binding = 13) uniform samplerBuffer taps4;
+layout(binding = 14) uniform samplerBuffer taps5;
+layout(binding = 15) uniform samplerBuffer taps6;
+layout(binding = 16) uniform samplerBuffer taps7;
 
 layout(push_constant) uniform Push {
     uvec2 size[8];      // camera image (width, height)
@@ -73,84 +74,84 @@ void main() {
     }
     vec4 v[8];
     if (CAMS > 0u) {
-        vec4 a = lut0[2u * i];
-        vec4 b = lut0[2u * i + 1u];
+        vec4 a = texelFetch(lut0, int(2u * i));
+        vec4 b = texelFetch(lut0, int(2u * i + 1u));
         uint w = pc.size[0].x;
         uint h = pc.size[0].y;
-        v[0] = vec4(bilinear(taps0[tap_index(a.xy, w, h)], a.xy, w, h),
-                     bilinear(taps0[tap_index(a.zw, w, h)], a.zw, w, h),
-                     bilinear(taps0[tap_index(b.xy, w, h)], b.xy, w, h),
-                     bilinear(taps0[tap_index(b.zw, w, h)], b.zw, w, h));
+        v[0] = vec4(bilinear(texelFetch(taps0, int(tap_index(a.xy, w, h))), a.xy, w, h),
+                     bilinear(texelFetch(taps0, int(tap_index(a.zw, w, h))), a.zw, w, h),
+                     bilinear(texelFetch(taps0, int(tap_index(b.xy, w, h))), b.xy, w, h),
+                     bilinear(texelFetch(taps0, int(tap_index(b.zw, w, h))), b.zw, w, h));
     }
     if (CAMS > 1u) {
-        vec4 a = lut1[2u * i];
-        vec4 b = lut1[2u * i + 1u];
+        vec4 a = texelFetch(lut1, int(2u * i));
+        vec4 b = texelFetch(lut1, int(2u * i + 1u));
         uint w = pc.size[1].x;
         uint h = pc.size[1].y;
-        v[1] = vec4(bilinear(taps1[tap_index(a.xy, w, h)], a.xy, w, h),
-                     bilinear(taps1[tap_index(a.zw, w, h)], a.zw, w, h),
-                     bilinear(taps1[tap_index(b.xy, w, h)], b.xy, w, h),
-                     bilinear(taps1[tap_index(b.zw, w, h)], b.zw, w, h));
+        v[1] = vec4(bilinear(texelFetch(taps1, int(tap_index(a.xy, w, h))), a.xy, w, h),
+                     bilinear(texelFetch(taps1, int(tap_index(a.zw, w, h))), a.zw, w, h),
+                     bilinear(texelFetch(taps1, int(tap_index(b.xy, w, h))), b.xy, w, h),
+                     bilinear(texelFetch(taps1, int(tap_index(b.zw, w, h))), b.zw, w, h));
     }
     if (CAMS > 2u) {
-        vec4 a = lut2[2u * i];
-        vec4 b = lut2[2u * i + 1u];
+        vec4 a = texelFetch(lut2, int(2u * i));
+        vec4 b = texelFetch(lut2, int(2u * i + 1u));
         uint w = pc.size[2].x;
         uint h = pc.size[2].y;
-        v[2] = vec4(bilinear(taps2[tap_index(a.xy, w, h)], a.xy, w, h),
-                     bilinear(taps2[tap_index(a.zw, w, h)], a.zw, w, h),
-                     bilinear(taps2[tap_index(b.xy, w, h)], b.xy, w, h),
-                     bilinear(taps2[tap_index(b.zw, w, h)], b.zw, w, h));
+        v[2] = vec4(bilinear(texelFetch(taps2, int(tap_index(a.xy, w, h))), a.xy, w, h),
+                     bilinear(texelFetch(taps2, int(tap_index(a.zw, w, h))), a.zw, w, h),
+                     bilinear(texelFetch(taps2, int(tap_index(b.xy, w, h))), b.xy, w, h),
+                     bilinear(texelFetch(taps2, int(tap_index(b.zw, w, h))), b.zw, w, h));
     }
     if (CAMS > 3u) {
-        vec4 a = lut3[2u * i];
-        vec4 b = lut3[2u * i + 1u];
+        vec4 a = texelFetch(lut3, int(2u * i));
+        vec4 b = texelFetch(lut3, int(2u * i + 1u));
         uint w = pc.size[3].x;
         uint h = pc.size[3].y;
-        v[3] = vec4(bilinear(taps3[tap_index(a.xy, w, h)], a.xy, w, h),
-                     bilinear(taps3[tap_index(a.zw, w, h)], a.zw, w, h),
-                     bilinear(taps3[tap_index(b.xy, w, h)], b.xy, w, h),
-                     bilinear(taps3[tap_index(b.zw, w, h)], b.zw, w, h));
+        v[3] = vec4(bilinear(texelFetch(taps3, int(tap_index(a.xy, w, h))), a.xy, w, h),
+                     bilinear(texelFetch(taps3, int(tap_index(a.zw, w, h))), a.zw, w, h),
+                     bilinear(texelFetch(taps3, int(tap_index(b.xy, w, h))), b.xy, w, h),
+                     bilinear(texelFetch(taps3, int(tap_index(b.zw, w, h))), b.zw, w, h));
     }
     if (CAMS > 4u) {
-        vec4 a = lut4[2u * i];
-        vec4 b = lut4[2u * i + 1u];
+        vec4 a = texelFetch(lut4, int(2u * i));
+        vec4 b = texelFetch(lut4, int(2u * i + 1u));
         uint w = pc.size[4].x;
         uint h = pc.size[4].y;
-        v[4] = vec4(bilinear(taps4[tap_index(a.xy, w, h)], a.xy, w, h),
-                     bilinear(taps4[tap_index(a.zw, w, h)], a.zw, w, h),
-                     bilinear(taps4[tap_index(b.xy, w, h)], b.xy, w, h),
-                     bilinear(taps4[tap_index(b.zw, w, h)], b.zw, w, h));
+        v[4] = vec4(bilinear(texelFetch(taps4, int(tap_index(a.xy, w, h))), a.xy, w, h),
+                     bilinear(texelFetch(taps4, int(tap_index(a.zw, w, h))), a.zw, w, h),
+                     bilinear(texelFetch(taps4, int(tap_index(b.xy, w, h))), b.xy, w, h),
+                     bilinear(texelFetch(taps4, int(tap_index(b.zw, w, h))), b.zw, w, h));
     }
     if (CAMS > 5u) {
-        vec4 a = lut5[2u * i];
-        vec4 b = lut5[2u * i + 1u];
+        vec4 a = texelFetch(lut5, int(2u * i));
+        vec4 b = texelFetch(lut5, int(2u * i + 1u));
         uint w = pc.size[5].x;
         uint h = pc.size[5].y;
-        v[5] = vec4(bilinear(taps5[tap_index(a.xy, w, h)], a.xy, w, h),
-                     bilinear(taps5[tap_index(a.zw, w, h)], a.zw, w, h),
-                     bilinear(taps5[tap_index(b.xy, w, h)], b.xy, w, h),
-                     bilinear(taps5[tap_index(b.zw, w, h)], b.zw, w, h));
+        v[5] = vec4(bilinear(texelFetch(taps5, int(tap_index(a.xy, w, h))), a.xy, w, h),
+                     bilinear(texelFetch(taps5, int(tap_index(a.zw, w, h))), a.zw, w, h),
+                     bilinear(texelFetch(taps5, int(tap_index(b.xy, w, h))), b.xy, w, h),
+                     bilinear(texelFetch(taps5, int(tap_index(b.zw, w, h))), b.zw, w, h));
     }
     if (CAMS > 6u) {
-        vec4 a = lut6[2u * i];
-        vec4 b = lut6[2u * i + 1u];
+        vec4 a = texelFetch(lut6, int(2u * i));
+        vec4 b = texelFetch(lut6, int(2u * i + 1u));
         uint w = pc.size[6].x;
         uint h = pc.size[6].y;
-        v[6] = vec4(bilinear(taps6[tap_index(a.xy, w, h)], a.xy, w, h),
-                     bilinear(taps6[tap_index(a.zw, w, h)], a.zw, w, h),
-                     bilinear(taps6[tap_index(b.xy, w, h)], b.xy, w, h),
-                     bilinear(taps6[tap_index(b.zw, w, h)], b.zw, w, h));
+        v[6] = vec4(bilinear(texelFetch(taps6, int(tap_index(a.xy, w, h))), a.xy, w, h),
+                     bilinear(texelFetch(taps6, int(tap_index(a.zw, w, h))), a.zw, w, h),
+                     bilinear(texelFetch(taps6, int(tap_index(b.xy, w, h))), b.xy, w, h),
+                     bilinear(texelFetch(taps6, int(tap_index(b.zw, w, h))), b.zw, w, h));
     }
     if (CAMS > 7u) {
-        vec4 a = lut7[2u * i];
-        vec4 b = lut7[2u * i + 1u];
+        vec4 a = texelFetch(lut7, int(2u * i));
+        vec4 b = texelFetch(lut7, int(2u * i + 1u));
         uint w = pc.size[7].x;
         uint h = pc.size[7].y;
-        v[7] = vec4(bilinear(taps7[tap_index(a.xy, w, h)], a.xy, w, h),
-                     bilinear(taps7[tap_index(a.zw, w, h)], a.zw, w, h),
-                     bilinear(taps7[tap_index(b.xy, w, h)], b.xy, w, h),
-                     bilinear(taps7[tap_index(b.zw, w, h)], b.zw, w, h));
+        v[7] = vec4(bilinear(texelFetch(taps7, int(tap_index(a.xy, w, h))), a.xy, w, h),
+                     bilinear(texelFetch(taps7, int(tap_index(a.zw, w, h))), a.zw, w, h),
+                     bilinear(texelFetch(taps7, int(tap_index(b.xy, w, h))), b.xy, w, h),
+                     bilinear(texelFetch(taps7, int(tap_index(b.zw, w, h))), b.zw, w, h));
     }
     vec4 sum = vec4(0.0);
     vec4 pairs = vec4(0.0);

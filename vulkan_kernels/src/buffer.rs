@@ -28,9 +28,35 @@ impl Drop for Memory {
     }
 }
 
-/// A storage buffer of `len` 4-byte words with its own memory.
+/// Owner of a `VkBufferView` (the whole buffer as `R32G32B32A32_SFLOAT`
+/// texels), through which kernels read a buffer as a texel buffer: on
+/// lavapipe a texel fetch is a gather without the per-lane bounds-check
+/// branches of a storage-buffer load.
+pub struct BufferView {
+    device: Arc<Device>,
+    raw: vk::BufferView,
+}
+
+impl Drop for BufferView {
+    fn drop(&mut self) {
+        // SAFETY: owned by `device`; no pending submission uses it.
+        unsafe { self.device.raw().destroy_buffer_view(self.raw, None) };
+    }
+}
+
+impl BufferView {
+    /// The Vulkan handle.
+    pub fn raw(&self) -> vk::BufferView {
+        self.raw
+    }
+}
+
+/// A storage buffer of `len` 4-byte words with its own memory (and, when
+/// its length is a whole number of vec4 texels within the device's limit,
+/// a texel view).
 pub struct Buffer {
     device: Arc<Device>,
+    view: Option<BufferView>,
     raw: vk::Buffer,
     memory: Memory,
     words: usize,
@@ -42,6 +68,8 @@ unsafe impl Send for Buffer {}
 
 impl Drop for Buffer {
     fn drop(&mut self) {
+        // The view goes before its buffer.
+        drop(self.view.take());
         // SAFETY: the buffer belongs to `device` and no command uses it anymore
         // (every submission is waited for).
         unsafe { self.device.raw().destroy_buffer(self.raw, None) };
@@ -62,6 +90,8 @@ impl Buffer {
             .size(bytes)
             .usage(
                 vk::BufferUsageFlags::STORAGE_BUFFER
+                    | vk::BufferUsageFlags::UNIFORM_TEXEL_BUFFER
+                    | vk::BufferUsageFlags::STORAGE_TEXEL_BUFFER
                     | vk::BufferUsageFlags::TRANSFER_DST
                     | vk::BufferUsageFlags::TRANSFER_SRC,
             )
@@ -117,8 +147,39 @@ impl Buffer {
                 });
             }
         };
+        let texels = words.max(1) / 4;
+        let view = if words.max(1) % 4 == 0
+            && texels <= device.limits().max_texel_buffer_elements as usize
+        {
+            let info = vk::BufferViewCreateInfo::default()
+                .buffer(raw)
+                .format(vk::Format::R32G32B32A32_SFLOAT)
+                .offset(0)
+                .range(vk::WHOLE_SIZE);
+            // SAFETY: the buffer is bound to memory and allows texel use.
+            match unsafe { d.create_buffer_view(&info, None) } {
+                Ok(v) => Some(BufferView {
+                    device: device.clone(),
+                    raw: v,
+                }),
+                Err(result) => {
+                    // SAFETY: both handles are unused.
+                    unsafe {
+                        d.destroy_buffer(raw, None);
+                        d.free_memory(mem, None);
+                    }
+                    return Err(VkError::Call {
+                        what: "vkCreateBufferView",
+                        result,
+                    });
+                }
+            }
+        } else {
+            None
+        };
         Ok(Self {
             device: device.clone(),
+            view,
             raw,
             memory: Memory {
                 device: device.clone(),
@@ -133,6 +194,11 @@ impl Buffer {
     /// The Vulkan handle.
     pub fn raw(&self) -> vk::Buffer {
         self.raw
+    }
+
+    /// The texel view (vec4 texels), if the buffer has one.
+    pub fn view(&self) -> Option<&BufferView> {
+        self.view.as_ref()
     }
 
     /// Length in 4-byte words.

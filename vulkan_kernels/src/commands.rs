@@ -6,9 +6,35 @@
 use crate::buffer::Buffer;
 use crate::context::Device;
 use crate::error::{call, VkError};
-use crate::kernel::Kernel;
+use crate::kernel::{binding_type, Kernel};
 use ash::vk;
+use std::collections::BTreeMap;
 use std::sync::Arc;
+use std::time::Instant;
+
+/// Environment variable that switches on per-kernel profiling: each
+/// dispatch is submitted and waited for on its own, and the wall-clock and
+/// process CPU seconds per kernel are printed to stderr when the recorder
+/// is dropped. For diagnosis only (it serialises the queue).
+pub const PROFILE_ENV: &str = "OMNISLAM_VK_PROFILE";
+
+/// CPU seconds of this process so far (user + system, all threads), from
+/// `/proc/self/stat`; 0 where that is unavailable.
+fn process_cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // Fields after the command name (which may hold spaces) start at ')'.
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    // utime and stime are fields 14 and 15 of the line (indices 11 and 12
+    // from the state field, field 3), in clock ticks of 1/100 s on Linux.
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+/// Per-kernel totals of a profiled recorder: dispatches, wall seconds, CPU seconds.
+type Profile = BTreeMap<&'static str, (u32, f64, f64)>;
 
 /// Most workgroups along x of one dispatch (the Vulkan minimum guarantee);
 /// larger grids spill into y.
@@ -69,6 +95,7 @@ pub struct Commands {
     recording: bool,
     sets: u32,
     descriptors_used: u32,
+    profile: Option<Profile>,
 }
 
 impl Commands {
@@ -104,10 +131,16 @@ impl Commands {
                 d.create_fence(&vk::FenceCreateInfo::default(), None)
             })?,
         };
-        let sizes = [vk::DescriptorPoolSize {
-            ty: vk::DescriptorType::STORAGE_BUFFER,
-            descriptor_count: MAX_DESCRIPTORS,
-        }];
+        let sizes = [
+            vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::STORAGE_BUFFER,
+                descriptor_count: MAX_DESCRIPTORS,
+            },
+            vk::DescriptorPoolSize {
+                ty: vk::DescriptorType::UNIFORM_TEXEL_BUFFER,
+                descriptor_count: MAX_DESCRIPTORS,
+            },
+        ];
         let dinfo = vk::DescriptorPoolCreateInfo::default()
             .max_sets(MAX_SETS)
             .pool_sizes(&sizes);
@@ -127,6 +160,7 @@ impl Commands {
             recording: false,
             sets: 0,
             descriptors_used: 0,
+            profile: std::env::var_os(PROFILE_ENV).map(|_| Profile::new()),
         })
     }
 
@@ -249,6 +283,7 @@ impl Commands {
         })?[0];
         self.sets += 1;
         self.descriptors_used += kernel.bindings();
+        let texels = kernel.texels();
         let infos: Vec<vk::DescriptorBufferInfo> = buffers
             .iter()
             .map(|b| vk::DescriptorBufferInfo {
@@ -257,15 +292,37 @@ impl Commands {
                 range: vk::WHOLE_SIZE,
             })
             .collect();
+        let mut views = Vec::with_capacity(buffers.len());
+        for (i, b) in buffers.iter().enumerate() {
+            let ty = binding_type(texels, i as u32);
+            views.push(if ty == vk::DescriptorType::UNIFORM_TEXEL_BUFFER {
+                b.view()
+                    .ok_or_else(|| {
+                        VkError::Unsupported(format!(
+                            "{}: binding {i} needs a texel view ({} words)",
+                            kernel.name(),
+                            b.words()
+                        ))
+                    })?
+                    .raw()
+            } else {
+                vk::BufferView::null()
+            });
+        }
         let writes: Vec<vk::WriteDescriptorSet> = infos
             .iter()
+            .zip(&views)
             .enumerate()
-            .map(|(i, info)| {
-                vk::WriteDescriptorSet::default()
+            .map(|(i, (info, view))| {
+                let w = vk::WriteDescriptorSet::default()
                     .dst_set(set)
                     .dst_binding(i as u32)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                    .buffer_info(std::slice::from_ref(info))
+                    .descriptor_type(binding_type(texels, i as u32));
+                if *view == vk::BufferView::null() {
+                    w.buffer_info(std::slice::from_ref(info))
+                } else {
+                    w.texel_buffer_view(std::slice::from_ref(view))
+                }
             })
             .collect();
         let bytes: Vec<u8> = push.iter().flat_map(|w| w.to_le_bytes()).collect();
@@ -292,6 +349,15 @@ impl Commands {
             d.cmd_dispatch(self.cmd, gx, gy, 1);
         }
         self.barrier();
+        if self.profile.is_some() {
+            let (t0, c0) = (Instant::now(), process_cpu_seconds());
+            self.submit()?;
+            let (wall, cpu) = (t0.elapsed().as_secs_f64(), process_cpu_seconds() - c0);
+            if let Some(p) = self.profile.as_mut() {
+                let e = p.entry(kernel.name()).or_default();
+                *e = (e.0 + 1, e.1 + wall, e.2 + cpu);
+            }
+        }
         Ok(())
     }
 
@@ -336,6 +402,12 @@ impl Commands {
 
 impl Drop for Commands {
     fn drop(&mut self) {
+        if let Some(p) = &self.profile {
+            eprintln!("{PROFILE_ENV}: kernel, dispatches, wall s, process CPU s (all frames)");
+            for (name, (n, wall, cpu)) in p {
+                eprintln!("{PROFILE_ENV}: {name:<16} {n:>6} {wall:>9.3} {cpu:>9.2}");
+            }
+        }
         if self.recording {
             // SAFETY: ending an unsubmitted recording before the pool goes.
             unsafe {

@@ -59,11 +59,17 @@ impl Drop for DescriptorSetLayout {
 impl DescriptorSetLayout {
     /// `bindings` storage buffers for the compute stage.
     pub fn storage_buffers(device: &Arc<Device>, bindings: u32) -> Result<Self, VkError> {
+        Self::with_texels(device, bindings, 0)
+    }
+
+    /// `bindings` buffers for the compute stage: binding `i` is a uniform
+    /// texel buffer where bit `i` of `texels` is set, else a storage buffer.
+    pub fn with_texels(device: &Arc<Device>, bindings: u32, texels: u32) -> Result<Self, VkError> {
         let b: Vec<vk::DescriptorSetLayoutBinding> = (0..bindings)
             .map(|i| {
                 vk::DescriptorSetLayoutBinding::default()
                     .binding(i)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
+                    .descriptor_type(binding_type(texels, i))
                     .descriptor_count(1)
                     .stage_flags(vk::ShaderStageFlags::COMPUTE)
             })
@@ -82,6 +88,15 @@ impl DescriptorSetLayout {
     /// The Vulkan handle.
     pub fn raw(&self) -> vk::DescriptorSetLayout {
         self.raw
+    }
+}
+
+/// The descriptor type of binding `i` under the texel mask `texels`.
+pub fn binding_type(texels: u32, i: u32) -> vk::DescriptorType {
+    if i < 32 && texels & (1 << i) != 0 {
+        vk::DescriptorType::UNIFORM_TEXEL_BUFFER
+    } else {
+        vk::DescriptorType::STORAGE_BUFFER
     }
 }
 
@@ -119,6 +134,7 @@ pub struct Kernel {
     set_layout: DescriptorSetLayout,
     _module: ShaderModule,
     bindings: u32,
+    texels: u32,
     push_words: u32,
     /// Invocations per workgroup along x (the shader's `local_size_x`).
     pub local_size: u32,
@@ -136,11 +152,23 @@ impl Kernel {
         push_words: u32,
         local_size: u32,
     ) -> Result<Self, VkError> {
-        Self::specialized(device, name, spirv, bindings, push_words, local_size, &[])
+        Self::specialized(
+            device,
+            name,
+            spirv,
+            bindings,
+            push_words,
+            local_size,
+            &[],
+            0,
+        )
     }
 
     /// As [`Self::new`], with 32-bit specialization constants: `spec[i]` is
-    /// `constant_id = i` (sizes the shader's compiler can unroll loops over).
+    /// `constant_id = i` (sizes the shader's compiler can unroll loops over),
+    /// and the bindings whose bit is set in `texels` read as uniform texel
+    /// buffers (`samplerBuffer`, vec4 texels) instead of storage buffers.
+    #[allow(clippy::too_many_arguments)]
     pub fn specialized(
         device: &Arc<Device>,
         name: &'static str,
@@ -149,9 +177,10 @@ impl Kernel {
         push_words: u32,
         local_size: u32,
         spec: &[u32],
+        texels: u32,
     ) -> Result<Self, VkError> {
         let module = ShaderModule::new(device, spirv)?;
-        let set_layout = DescriptorSetLayout::storage_buffers(device, bindings)?;
+        let set_layout = DescriptorSetLayout::with_texels(device, bindings, texels)?;
         let ranges = [vk::PushConstantRange::default()
             .stage_flags(vk::ShaderStageFlags::COMPUTE)
             .offset(0)
@@ -212,6 +241,7 @@ impl Kernel {
             set_layout,
             _module: module,
             bindings,
+            texels,
             push_words,
             local_size,
             name,
@@ -236,6 +266,11 @@ impl Kernel {
     /// Number of storage-buffer bindings.
     pub fn bindings(&self) -> u32 {
         self.bindings
+    }
+
+    /// Bit `i` set: binding `i` is a uniform texel buffer.
+    pub fn texels(&self) -> u32 {
+        self.texels
     }
 
     /// Push-constant words.

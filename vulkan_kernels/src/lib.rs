@@ -19,6 +19,9 @@
 //! [`commands::DescriptorPool`]), each destroying its object on `Drop`;
 //! children keep the device alive through an `Arc`. No global state.
 //!
+//! Diagnosis: with [`commands::PROFILE_ENV`] set, every dispatch is timed on
+//! its own and per-kernel totals are printed to stderr.
+//!
 //! Without a Vulkan loader, driver or device, [`Context::new`] returns
 //! [`VkError::NoVulkan`] with an installation hint.
 #![allow(non_snake_case)]

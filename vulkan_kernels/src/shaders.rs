@@ -17,13 +17,10 @@ pub const NORMALIZE: &[u8] = spirv!("normalize");
 pub const PACK_TAPS: &[u8] = spirv!("pack_taps");
 /// Warp of every camera and the pointwise pair cost, fused.
 pub const WARP_COST: &[u8] = spirv!("warp_cost");
-/// Horizontal (wrapping) box mean of image planes.
-pub const BOX_X: &[u8] = spirv!("box_x");
-/// Vertical box mean of image planes.
-pub const BOX_Y: &[u8] = spirv!("box_y");
-/// Horizontal (wrapping) box mean of the ray-major cost volume.
+/// Horizontal (wrapping) sliding box mean of a ray-major volume or of
+/// interleaved image planes.
 pub const VBOX_X: &[u8] = spirv!("vbox_x");
-/// Vertical box mean of the ray-major cost volume.
+/// Vertical sliding box mean of a ray-major volume or of interleaved image planes.
 pub const VBOX_Y: &[u8] = spirv!("vbox_y");
 /// One SGM path.
 pub const SGM_PATH: &[u8] = spirv!("sgm_path");

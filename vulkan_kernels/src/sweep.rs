@@ -16,7 +16,7 @@
 //! * images and masks: per camera, bytes packed four per word;
 //! * normalised images: per camera, `w × h` floats, and their bilinear taps
 //!   (`(w+1) × (h+1)` vec4, `pack_taps.comp`); the local normalisation's
-//!   planes and their temporary: `3 × w × h` each (largest camera);
+//!   planes (interleaved vec4 m·I, m·I², m, 0) and their temporary: `4 × w × h` each (largest camera);
 //! * cost and the filter's temporary, aggregated volume: `H × W × n4`;
 //! * SGM state between dispatches: `max(W, H) × (n4/4 + 1)` vec4;
 //!   index and confidence: `H × W`.
@@ -66,8 +66,8 @@ struct Kernels {
     normalize: Kernel,
     local_premul: Kernel,
     local_normalize: Kernel,
-    box_x: Kernel,
-    box_y: Kernel,
+    nbox_x: Kernel,
+    nbox_y: Kernel,
     pack_taps: Kernel,
     warp_cost: Kernel,
     vbox_x: Kernel,
@@ -77,10 +77,17 @@ struct Kernels {
 }
 
 impl Kernels {
-    fn new(ctx: &Context, nc: u32, cams: u32) -> Result<Self, VkError> {
+    /// Kernels for `nc` vec4 of hypotheses per ray, `cams` cameras and the
+    /// window radii of `params` (specialization constants: the sliding box
+    /// filters keep their windows in registers).
+    fn new(ctx: &Context, nc: u32, cams: u32, params: &SweepParams) -> Result<Self, VkError> {
+        let rc = params.cost.radius as u32;
+        let rn = params.normalize.local_radius as u32;
         let d = ctx.device();
-        let sp =
-            |name, spv, b, w, l, spec: &[u32]| Kernel::specialized(d, name, spv, b, w, l, spec);
+        // `t`: bindings read as texel buffers (bit i = binding i).
+        let sp = |name, spv, b, w, l, spec: &[u32], t| {
+            Kernel::specialized(d, name, spv, b, w, l, spec, t)
+        };
         let bindings = 1 + 2 * MAX_CAMERAS as u32;
         Ok(Self {
             lookup: Kernel::new(d, "lookup_ocam", shaders::LOOKUP_OCAM, 2, 11, 64)?,
@@ -88,8 +95,8 @@ impl Kernels {
             normalize: Kernel::new(d, "normalize", shaders::NORMALIZE, 4, 2, 64)?,
             local_premul: Kernel::new(d, "local_premul", shaders::LOCAL_PREMUL, 3, 1, 64)?,
             local_normalize: Kernel::new(d, "local_normalize", shaders::LOCAL_NORMALIZE, 4, 2, 64)?,
-            box_x: Kernel::new(d, "box_x", shaders::BOX_X, 2, 3, 64)?,
-            box_y: Kernel::new(d, "box_y", shaders::BOX_Y, 2, 4, 64)?,
+            nbox_x: sp("nbox_x", shaders::VBOX_X, 2, 2, 64, &[1, rn], 1)?,
+            nbox_y: sp("nbox_y", shaders::VBOX_Y, 2, 2, 64, &[1, rn], 1)?,
             pack_taps: Kernel::new(d, "pack_taps", shaders::PACK_TAPS, 2, 2, 64)?,
             warp_cost: sp(
                 "warp_cost",
@@ -98,11 +105,12 @@ impl Kernels {
                 21,
                 64,
                 &[nc, cams],
+                ((1 << bindings) - 1) & !1,
             )?,
-            vbox_x: sp("vbox_x", shaders::VBOX_X, 2, 3, 64, &[nc])?,
-            vbox_y: sp("vbox_y", shaders::VBOX_Y, 2, 4, 64, &[nc])?,
-            sgm: sp("sgm_path", shaders::SGM_PATH, 3, 11, 8, &[nc])?,
-            regress: sp("regress", shaders::REGRESS, 3, 4, 64, &[nc])?,
+            vbox_x: sp("vbox_x", shaders::VBOX_X, 2, 2, 64, &[nc, rc], 1)?,
+            vbox_y: sp("vbox_y", shaders::VBOX_Y, 2, 2, 64, &[nc, rc], 1)?,
+            sgm: sp("sgm_path", shaders::SGM_PATH, 4, 11, 8, &[nc], 0b1001)?,
+            regress: sp("regress", shaders::REGRESS, 3, 4, 64, &[nc], 1)?,
         })
     }
 }
@@ -205,15 +213,15 @@ impl GpuSweep {
             taps,
             dummy: Buffer::new(d, 4)?,
             stats: Buffer::new(d, 4 * cams)?,
-            planes: Buffer::new(d, 3 * max_pixels)?,
-            planes_tmp: Buffer::new(d, 3 * max_pixels)?,
+            planes: Buffer::new(d, 4 * max_pixels)?,
+            planes_tmp: Buffer::new(d, 4 * max_pixels)?,
             cost: Buffer::new(d, hw * n4)?,
             tmp: Buffer::new(d, hw * n4)?,
             agg: Buffer::new(d, hw * n4)?,
             state: Buffer::new(d, 4 * (nc + 1) * dims.width.max(dims.height))?,
             index: Buffer::new(d, hw)?,
             conf: Buffer::new(d, hw)?,
-            kernels: Kernels::new(ctx, nc as u32, cams as u32)?,
+            kernels: Kernels::new(ctx, nc as u32, cams as u32, &params)?,
             cmds: Commands::new(d)?,
             ctx: ctx.clone(),
             dims,
@@ -239,10 +247,17 @@ impl GpuSweep {
         self.dims
     }
 
-    /// Replaces the parameters.
+    /// Replaces the parameters (rebuilding the kernels when a window
+    /// radius changes).
     pub fn set_params(&mut self, params: SweepParams) -> Result<(), VkError> {
         for p in [params.cost.check(), params.sgm.check()] {
             p.map_err(|e| VkError::BadInput(e.to_string()))?;
+        }
+        if params.cost.radius != self.params.cost.radius
+            || params.normalize.local_radius != self.params.normalize.local_radius
+        {
+            let (nc, cams) = ((self.n4 / 4) as u32, self.sizes.len() as u32);
+            self.kernels = Kernels::new(&self.ctx, nc, cams, &params)?;
         }
         self.params = params;
         Ok(())
@@ -497,7 +512,7 @@ impl GpuSweep {
     }
 
     /// Records the local normalisation of camera `k` (window radius `r`):
-    /// planes m·I, m·I², m; their box means (the cost's box kernels); the
+    /// planes m·I, m·I², m (one vec4 per pixel); their sliding box means; the
     /// normalised image.
     fn local_normalize(&mut self, k: usize, r: usize) -> Result<(), VkError> {
         let (w, h) = self.sizes[k];
@@ -507,7 +522,6 @@ impl GpuSweep {
             ));
         }
         let pixels = (w * h) as u32;
-        let total = 3 * pixels;
         self.cmds.dispatch(
             &self.kernels.local_premul,
             &[&self.images[k], &self.masks[k], &self.planes],
@@ -515,16 +529,16 @@ impl GpuSweep {
             u64::from(pixels),
         )?;
         self.cmds.dispatch(
-            &self.kernels.box_x,
+            &self.kernels.nbox_x,
             &[&self.planes, &self.planes_tmp],
-            &[w as u32, total, r as u32],
-            u64::from(total),
+            &[w as u32, h as u32],
+            h as u64,
         )?;
         self.cmds.dispatch(
-            &self.kernels.box_y,
+            &self.kernels.nbox_y,
             &[&self.planes_tmp, &self.planes],
-            &[w as u32, h as u32, total, r as u32],
-            u64::from(total),
+            &[w as u32, h as u32],
+            w as u64,
         )?;
         self.cmds.dispatch(
             &self.kernels.local_normalize,
@@ -589,19 +603,19 @@ impl GpuSweep {
         if 2 * r + 1 > self.dims.width {
             return Err(VkError::BadInput("cost window wider than the grid".into()));
         }
-        let total = (self.dims.slice_len() * self.n4 / 4) as u32;
+        let nc = (self.n4 / 4) as u64;
         let (w, h) = (self.dims.width as u32, self.dims.height as u32);
         self.cmds.dispatch(
             &self.kernels.vbox_x,
             &[&self.cost, &self.tmp],
-            &[w, total, r as u32],
-            u64::from(total),
+            &[w, h],
+            u64::from(h) * nc,
         )?;
         self.cmds.dispatch(
             &self.kernels.vbox_y,
             &[&self.tmp, &self.cost],
-            &[w, h, total, r as u32],
-            u64::from(total),
+            &[w, h],
+            u64::from(w) * nc,
         )?;
         self.cmds.submit()
     }
@@ -644,7 +658,7 @@ impl GpuSweep {
             for first in (0..steps).step_by(per) {
                 self.cmds.dispatch(
                     &self.kernels.sgm,
-                    &[&self.cost, &self.agg, &self.state],
+                    &[&self.cost, &self.agg, &self.state, &self.agg],
                     &[
                         self.dims.width as u32,
                         self.dims.height as u32,

@@ -3,7 +3,7 @@
 //! 2.5-D, so walking cells along a ray's footprint (Amanatides–Woo) finds
 //! the first hit after testing a handful of objects.
 
-use super::noise::floor_fast;
+use super::noise::floor_i32;
 use super::shape::{fmax, fmin, vmax, vmin, Ray};
 use glam::Vec3;
 
@@ -89,14 +89,12 @@ impl Grid {
         }
     }
 
-    /// Walks the cells the ray crosses within `(tmin, tmax)`, nearest first,
-    /// calling `visit(objects_in_cell, t_cell_exit)`; `visit` returns the
-    /// current nearest hit distance, and the walk stops once that lies
-    /// within the cell just visited.
+    /// The walk's state before its first cell: `None` when the ray misses
+    /// the grid within `(tmin, tmax)`.
     #[inline]
-    pub fn walk(&self, ray: &Ray, tmin: f32, tmax: f32, mut visit: impl FnMut(&[u32]) -> f32) {
+    fn start(&self, ray: &Ray, tmin: f32, tmax: f32) -> Option<WalkState> {
         if self.nx == 0 {
-            return;
+            return None;
         }
         let t0 = (self.min - ray.origin) * ray.inv_dir;
         let t1 = (self.max - ray.origin) * ray.inv_dir;
@@ -105,66 +103,344 @@ impl Grid {
         let enter = fmax(fmax(fmax(tn.x, tn.y), tn.z), tmin);
         let exit = fmin(fmin(fmin(tf.x, tf.y), tf.z), tmax);
         if !(enter < exit) {
-            return;
+            return None;
         }
         let p = ray.at(enter);
         let inv_cell = 1.0 / self.cell;
-        let mut ix = (fmax(floor_fast((p.x - self.min.x) * inv_cell), 0.0) as usize)
-            .min(self.nx - 1) as isize;
-        let mut iz = (fmax(floor_fast((p.z - self.min.z) * inv_cell), 0.0) as usize)
-            .min(self.nz - 1) as isize;
+        // `max(0)` then `min(n − 1)`: a point on the far boundary (or a
+        // rounding step outside) stays in the grid.
+        let ix = floor_i32((p.x - self.min.x) * inv_cell).clamp(0, self.nx as i32 - 1);
+        let iz = floor_i32((p.z - self.min.z) * inv_cell).clamp(0, self.nz as i32 - 1);
         let (dx, dz) = (ray.dir.x, ray.dir.z);
-        let step_x: isize = if dx > 0.0 { 1 } else { -1 };
-        let step_z: isize = if dz > 0.0 { 1 } else { -1 };
-        let delta_x = (self.cell * ray.inv_dir.x).abs();
-        let delta_z = (self.cell * ray.inv_dir.z).abs();
-        let mut next_x = if dx != 0.0 {
-            let edge = self.min.x + (ix + isize::from(dx > 0.0)) as f32 * self.cell;
+        let next_x = if dx != 0.0 {
+            let edge = self.min.x + (ix + i32::from(dx > 0.0)) as f32 * self.cell;
             (edge - ray.origin.x) * ray.inv_dir.x
         } else {
             f32::INFINITY
         };
-        let mut next_z = if dz != 0.0 {
-            let edge = self.min.z + (iz + isize::from(dz > 0.0)) as f32 * self.cell;
+        let next_z = if dz != 0.0 {
+            let edge = self.min.z + (iz + i32::from(dz > 0.0)) as f32 * self.cell;
             (edge - ray.origin.z) * ray.inv_dir.z
         } else {
             f32::INFINITY
         };
-        let (nx, nz) = (self.nx as isize, self.nz as isize);
-        let mut best = tmax;
-        let mut t_in = enter;
+        Some(WalkState {
+            ix,
+            iz,
+            step_x: if dx > 0.0 { 1 } else { -1 },
+            step_z: if dz > 0.0 { 1 } else { -1 },
+            next_x,
+            next_z,
+            delta_x: (self.cell * ray.inv_dir.x).abs(),
+            delta_z: (self.cell * ray.inv_dir.z).abs(),
+            t_in: enter,
+            exit,
+        })
+    }
+
+    /// The objects of cell `(ix, iz)` (in the grid) and the cell's top.
+    #[inline(always)]
+    fn cell(&self, ix: i32, iz: i32) -> (&[u32], f32) {
+        let c = iz as usize * self.nx + ix as usize;
+        debug_assert!(c < self.tops.len());
+        // SAFETY: the walks keep 0 ≤ ix < nx and 0 ≤ iz < nz, so
+        // c < nx·nz = tops.len() = starts.len() − 1, and `starts` holds
+        // non-decreasing offsets into `items` (see `build`).
+        unsafe {
+            let a = *self.starts.get_unchecked(c) as usize;
+            let b = *self.starts.get_unchecked(c + 1) as usize;
+            (self.items.get_unchecked(a..b), *self.tops.get_unchecked(c))
+        }
+    }
+
+    /// Runs the walk of one ray from `st` (see [`Grid::walk`]).
+    #[inline]
+    fn run(
+        &self,
+        ray: &Ray,
+        mut st: WalkState,
+        mut best: f32,
+        mut visit: impl FnMut(&[u32]) -> f32,
+    ) {
+        let (nx, nz) = (self.nx as i32, self.nz as i32);
         loop {
-            let c = iz as usize * self.nx + ix as usize;
-            let (a, b) = (self.starts[c] as usize, self.starts[c + 1] as usize);
-            let cell_exit = fmin(next_x, next_z);
-            if a < b {
+            let (items, top) = self.cell(st.ix, st.iz);
+            let cell_exit = fmin(st.next_x, st.next_z);
+            if !items.is_empty() {
                 // The lowest point (largest y) of the ray within the cell.
-                let t_out = fmin(cell_exit, exit);
+                let t_out = fmin(cell_exit, st.exit);
                 let low = fmax(
-                    ray.origin.y + ray.dir.y * t_in,
+                    ray.origin.y + ray.dir.y * st.t_in,
                     ray.origin.y + ray.dir.y * t_out,
                 );
-                if low >= self.tops[c] {
-                    best = visit(&self.items[a..b]);
+                if low >= top {
+                    best = visit(items);
                 }
             }
-            if best <= cell_exit || cell_exit >= exit {
+            if best <= cell_exit || cell_exit >= st.exit {
                 return;
             }
-            t_in = cell_exit;
-            if next_x < next_z {
+            st.t_in = cell_exit;
+            if st.next_x < st.next_z {
+                st.ix += st.step_x;
+                if st.ix < 0 || st.ix >= nx {
+                    return;
+                }
+                st.next_x += st.delta_x;
+            } else {
+                st.iz += st.step_z;
+                if st.iz < 0 || st.iz >= nz {
+                    return;
+                }
+                st.next_z += st.delta_z;
+            }
+        }
+    }
+
+    /// Walks the cells the ray crosses within `(tmin, tmax)`, nearest first,
+    /// calling `visit(objects_in_cell, t_cell_exit)`; `visit` returns the
+    /// current nearest hit distance, and the walk stops once that lies
+    /// within the cell just visited.
+    #[inline]
+    pub fn walk(&self, ray: &Ray, tmin: f32, tmax: f32, visit: impl FnMut(&[u32]) -> f32) {
+        if let Some(st) = self.start(ray, tmin, tmax) {
+            self.run(ray, st, tmax, visit);
+        }
+    }
+
+    /// Walks the cells of up to [`BUNDLE`] rays from one origin (a pixel's
+    /// sub-samples) together: while every ray still searching crosses the
+    /// same cells, each cell's objects are listed once, as
+    /// `visit(objects, mask, best)` with `mask` bit `j` set for the rays
+    /// to test, and `best[j]` their nearest hit distances so far (`visit`
+    /// lowers them; they start as each ray's `tmax`). Where the rays part,
+    /// each goes on alone (`mask` one bit). Every ray is visited with
+    /// every cell its own [`Grid::walk`] would visit before its hit (and
+    /// possibly a few more), so the nearest hits are the same.
+    pub fn walk_bundle(
+        &self,
+        rays: &[Ray],
+        tmin: f32,
+        best: &mut [f32; BUNDLE],
+        mut visit: impl FnMut(&[u32], u32, &mut [f32; BUNDLE]),
+    ) {
+        let m = rays.len().min(BUNDLE);
+        if m == 0 || self.nx == 0 {
+            return;
+        }
+        let o = rays[0].origin;
+        let inside = rays[..m].iter().all(|r| r.origin == o)
+            && o.cmpgt(self.min).all()
+            && o.cmplt(self.max).all();
+        if !inside {
+            // Rays from outside the grid (or from several origins) enter it
+            // at different places: each walks alone.
+            for (j, ray) in rays.iter().enumerate().take(m) {
+                if let Some(st) = self.start(ray, tmin, best[j]) {
+                    let bit = 1u32 << j;
+                    self.run(ray, st, best[j], |items| {
+                        visit(items, bit, best);
+                        best[j]
+                    });
+                }
+            }
+            return;
+        }
+        // Every ray starts in the origin's cell (its walk from t = 0; the
+        // walk from `tmin` may skip that cell, which only adds a visit).
+        let inv_cell = 1.0 / self.cell;
+        let mut ix = floor_i32((o.x - self.min.x) * inv_cell).clamp(0, self.nx as i32 - 1);
+        let mut iz = floor_i32((o.z - self.min.z) * inv_cell).clamp(0, self.nz as i32 - 1);
+        // Lanes `m..BUNDLE` repeat ray 0 (and are never reported).
+        let lane = |j: usize| &rays[if j < m { j } else { 0 }];
+        let (sx, sz) = (rays[0].dir.x > 0.0, rays[0].dir.z > 0.0);
+        let edge_x = self.min.x + (ix + i32::from(sx)) as f32 * self.cell - o.x;
+        let edge_z = self.min.z + (iz + i32::from(sz)) as f32 * self.cell - o.z;
+        let (step_x, step_z) = (if sx { 1 } else { -1 }, if sz { 1 } else { -1 });
+        let (lo, hi) = (self.min - o, self.max - o);
+        let mut next_x = [0.0f32; BUNDLE];
+        let mut next_z = [0.0f32; BUNDLE];
+        let mut delta_x = [0.0f32; BUNDLE];
+        let mut delta_z = [0.0f32; BUNDLE];
+        let mut exit = [0.0f32; BUNDLE];
+        let mut t_in = [tmin; BUNDLE];
+        let mut dir_y = [0.0f32; BUNDLE];
+        let mut active = 0u32;
+        let mut alone = 0u32;
+        for j in 0..BUNDLE {
+            let r = lane(j);
+            let tf = vmax(lo * r.inv_dir, hi * r.inv_dir);
+            let bound = if j < m { best[j] } else { best[0] };
+            exit[j] = fmin(fmin(fmin(tf.x, tf.y), tf.z), bound);
+            next_x[j] = if r.dir.x != 0.0 {
+                edge_x * r.inv_dir.x
+            } else {
+                f32::INFINITY
+            };
+            next_z[j] = if r.dir.z != 0.0 {
+                edge_z * r.inv_dir.z
+            } else {
+                f32::INFINITY
+            };
+            delta_x[j] = (self.cell * r.inv_dir.x).abs();
+            delta_z[j] = (self.cell * r.inv_dir.z).abs();
+            dir_y[j] = r.dir.y;
+            if tmin < exit[j] {
+                if (r.dir.x > 0.0) == sx && (r.dir.z > 0.0) == sz {
+                    active |= 1 << j;
+                } else {
+                    alone |= 1 << j;
+                }
+            }
+        }
+        let state = |j: usize,
+                     ix: i32,
+                     iz: i32,
+                     next_x: &[f32; BUNDLE],
+                     next_z: &[f32; BUNDLE],
+                     t_in: &[f32; BUNDLE]| {
+            let r = lane(j);
+            WalkState {
+                ix,
+                iz,
+                step_x: if r.dir.x > 0.0 { 1 } else { -1 },
+                step_z: if r.dir.z > 0.0 { 1 } else { -1 },
+                next_x: next_x[j],
+                next_z: next_z[j],
+                delta_x: delta_x[j],
+                delta_z: delta_z[j],
+                t_in: t_in[j],
+                exit: exit[j],
+            }
+        };
+        // Rays with other step directions part at once: they walk alone
+        // from the origin's cell.
+        for j in 0..m {
+            if alone & (1 << j) != 0 {
+                // A lane of other steps needs its own boundaries.
+                let r = &rays[j];
+                let ex = self.min.x + (ix + i32::from(r.dir.x > 0.0)) as f32 * self.cell - o.x;
+                let ez = self.min.z + (iz + i32::from(r.dir.z > 0.0)) as f32 * self.cell - o.z;
+                next_x[j] = if r.dir.x != 0.0 {
+                    ex * r.inv_dir.x
+                } else {
+                    f32::INFINITY
+                };
+                next_z[j] = if r.dir.z != 0.0 {
+                    ez * r.inv_dir.z
+                } else {
+                    f32::INFINITY
+                };
+                let st = state(j, ix, iz, &next_x, &next_z, &t_in);
+                let bit = 1u32 << j;
+                self.run(r, st, best[j], |items| {
+                    visit(items, bit, best);
+                    best[j]
+                });
+            }
+        }
+        active &= (1u32 << m) - 1;
+        let (nx, nz) = (self.nx as i32, self.nz as i32);
+        let oy = o.y;
+        while active != 0 {
+            let (items, top) = self.cell(ix, iz);
+            let mut cell_exit = [0.0f32; BUNDLE];
+            for j in 0..BUNDLE {
+                cell_exit[j] = fmin(next_x[j], next_z[j]);
+            }
+            if !items.is_empty() {
+                // Visit if any searching ray gets below the cell's top.
+                let mut below = 0u32;
+                for j in 0..BUNDLE {
+                    let t_out = fmin(cell_exit[j], exit[j]);
+                    let low = fmax(oy + dir_y[j] * t_in[j], oy + dir_y[j] * t_out);
+                    below |= u32::from(low >= top) << j;
+                }
+                if below & active != 0 {
+                    visit(items, active, best);
+                }
+            }
+            // Rays whose hit lies in this cell, or that leave the grid here,
+            // are done; the rest must agree on the next cell.
+            let mut done = 0u32;
+            let mut go_x = 0u32;
+            for j in 0..BUNDLE {
+                let b = if j < m { best[j] } else { best[0] };
+                done |= u32::from(b <= cell_exit[j] || cell_exit[j] >= exit[j]) << j;
+                go_x |= u32::from(next_x[j] < next_z[j]) << j;
+                t_in[j] = cell_exit[j];
+            }
+            active &= !done;
+            if active == 0 {
+                return;
+            }
+            let go_x = go_x & active;
+            if go_x != 0 && go_x != active {
+                // The rays part here: each goes on alone from its next cell.
+                for j in 0..m {
+                    if active & (1 << j) == 0 {
+                        continue;
+                    }
+                    let mut st = state(j, ix, iz, &next_x, &next_z, &t_in);
+                    if go_x & (1 << j) != 0 {
+                        st.ix += step_x;
+                        st.next_x += st.delta_x;
+                    } else {
+                        st.iz += step_z;
+                        st.next_z += st.delta_z;
+                    }
+                    if st.ix < 0 || st.ix >= nx || st.iz < 0 || st.iz >= nz {
+                        continue;
+                    }
+                    let bit = 1u32 << j;
+                    self.run(&rays[j], st, best[j], |items| {
+                        visit(items, bit, best);
+                        best[j]
+                    });
+                }
+                return;
+            }
+            if go_x != 0 {
                 ix += step_x;
                 if ix < 0 || ix >= nx {
                     return;
                 }
-                next_x += delta_x;
+                for j in 0..BUNDLE {
+                    next_x[j] += delta_x[j];
+                }
             } else {
                 iz += step_z;
                 if iz < 0 || iz >= nz {
                     return;
                 }
-                next_z += delta_z;
+                for j in 0..BUNDLE {
+                    next_z[j] += delta_z[j];
+                }
             }
         }
     }
+}
+
+/// Rays per [`Grid::walk_bundle`].
+pub const BUNDLE: usize = 4;
+const _: () = assert!(
+    BUNDLE == 4,
+    "the box pre-test of `World::cast_bundle` is 4 lanes wide"
+);
+
+/// A walk between two cells: the current cell, the step directions, the
+/// ray distances of the next x and z cell boundaries and between
+/// boundaries, where the ray entered the cell and where it leaves the grid.
+#[derive(Clone, Copy, Debug)]
+struct WalkState {
+    ix: i32,
+    iz: i32,
+    step_x: i32,
+    step_z: i32,
+    next_x: f32,
+    next_z: f32,
+    delta_x: f32,
+    delta_z: f32,
+    t_in: f32,
+    exit: f32,
 }

@@ -16,17 +16,30 @@ pub struct NoiseTexture {
     data: Vec<f32>,
 }
 
-/// `x.floor()` without a libm call (x86-64's baseline has no rounding
-/// instruction, so `f32::floor` is a function call in the hot path);
-/// exact for `|x| < 2³¹`, saturating beyond.
+/// `x.floor()` as an integer, without a libm call (x86-64's baseline has
+/// no rounding instruction, so `f32::floor` is a function call in the hot
+/// path) and without the range checks of a saturating `as i32`: exact for
+/// `|x| < 2³¹`; beyond that (and for NaN) some value, never undefined
+/// behaviour.
+#[inline(always)]
+pub fn floor_i32(x: f32) -> i32 {
+    #[cfg(target_arch = "x86_64")]
+    let i = {
+        use std::arch::x86_64::{_mm_cvttss_si32, _mm_set_ss};
+        // cvttss2si: truncation; out of range (and NaN) gives i32::MIN.
+        // SAFETY: SSE is part of the x86-64 baseline.
+        unsafe { _mm_cvttss_si32(_mm_set_ss(x)) }
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    let i = x as i32;
+    i.wrapping_sub(i32::from(i as f32 > x))
+}
+
+/// `x.floor()` without a libm call (see [`floor_i32`]); exact for
+/// `|x| < 2³¹`.
 #[inline(always)]
 pub fn floor_fast(x: f32) -> f32 {
-    let t = x as i32 as f32;
-    if t > x {
-        t - 1.0
-    } else {
-        t
-    }
+    floor_i32(x) as f32
 }
 
 /// Smoothstep fade for value noise.
@@ -96,19 +109,24 @@ impl NoiseTexture {
     /// Bilinear, wrapping lookup at texel coordinates `(u, v)`.
     #[inline]
     pub fn sample(&self, u: f32, v: f32) -> f32 {
-        let fu = floor_fast(u);
-        let fv = floor_fast(v);
-        let (tx, ty) = (u - fu, v - fv);
-        let x0 = (fu as i32 as usize) & self.mask;
-        let y0 = (fv as i32 as usize) & self.mask;
+        let (iu, iv) = (floor_i32(u), floor_i32(v));
+        let (tx, ty) = (u - iu as f32, v - iv as f32);
+        let x0 = iu as usize & self.mask;
+        let y0 = iv as usize & self.mask;
         let x1 = (x0 + 1) & self.mask;
-        let y1 = (y0 + 1) & self.mask;
         let r0 = y0 * self.size;
-        let r1 = y1 * self.size;
-        let a = self.data[r0 + x0];
-        let b = self.data[r0 + x1];
-        let c = self.data[r1 + x0];
-        let d = self.data[r1 + x1];
+        let r1 = ((y0 + 1) & self.mask) * self.size;
+        debug_assert!(self.data.len() == self.size * self.size);
+        // SAFETY: x0, x1, y0, y0 + 1 are masked to `0..size` (a power of
+        // two), and `data` holds `size × size` texels.
+        let (a, b, c, d) = unsafe {
+            (
+                *self.data.get_unchecked(r0 + x0),
+                *self.data.get_unchecked(r0 + x1),
+                *self.data.get_unchecked(r1 + x0),
+                *self.data.get_unchecked(r1 + x1),
+            )
+        };
         let top = a + (b - a) * tx;
         let bot = c + (d - c) * tx;
         top + (bot - top) * ty

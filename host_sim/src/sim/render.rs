@@ -8,6 +8,7 @@
 //! of `(seed, frame, camera, pixel)`, so output does not depend on how rayon
 //! schedules the rows.
 
+use super::grid::BUNDLE;
 use super::rays::{CameraRays, RigRays};
 use super::rng::{hash3, hash3_unit};
 use super::shape::Ray;
@@ -104,13 +105,31 @@ pub fn pixel_radiance(
     let n = cam.supersample * cam.supersample;
     let mut sum = 0.0f32;
     let mut count = 0u32;
+    // The valid sub-samples, cast in bundles of up to `BUNDLE` rays (the
+    // same hits as one `World::radiance` each, in the same order).
+    let mut rays = [Ray::new(origin, Vec3::X); BUNDLE];
+    let mut hits = [None; BUNDLE];
+    let mut m = 0;
+    let mut flush = |rays: &[Ray], sum: &mut f32| {
+        world.cast_bundle(rays, &mut hits);
+        for (ray, hit) in rays.iter().zip(hits) {
+            *sum += world.shade_hit(ray, hit);
+        }
+    };
     for d in &cam.dirs[index * n..(index + 1) * n] {
         if d.x.is_nan() {
             continue;
         }
-        let ray = Ray::new(origin, *r * *d);
-        sum += world.radiance(&ray);
+        rays[m] = Ray::new(origin, *r * *d);
+        m += 1;
         count += 1;
+        if m == BUNDLE {
+            flush(&rays, &mut sum);
+            m = 0;
+        }
+    }
+    if m > 0 {
+        flush(&rays[..m], &mut sum);
     }
     (count > 0).then(|| sum / count as f32)
 }

@@ -5,11 +5,11 @@
 //! is −y and the ground of the urban and indoor scenes is the plane
 //! `y = +ground_y` below the rig's path at `y = 0`.
 
-use super::grid::Grid;
+use super::grid::{Grid, BUNDLE};
 use super::noise::NoiseTexture;
 use super::shape::{Ray, Shape};
 use super::texture::Material;
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 /// Rays start this far (metres) from their origin, to leave the surface
 /// they were cast from.
@@ -136,6 +136,100 @@ impl World {
         best
     }
 
+    /// [`World::cast`] of up to [`BUNDLE`] rays from one origin at once
+    /// (unbounded, `tmax = ∞`): `out[j]` is the nearest hit of `rays[j]`.
+    /// The rays share their grid walk while they cross the same cells (a
+    /// pixel's sub-samples nearly always do), so each cell's objects are
+    /// fetched once; the hits are those of `cast`.
+    #[inline]
+    pub fn cast_bundle(&self, rays: &[Ray], out: &mut [Option<Hit>; BUNDLE]) {
+        let m = rays.len().min(BUNDLE);
+        let mut best_t = [f32::INFINITY; BUNDLE];
+        *out = [None; BUNDLE];
+        for (j, ray) in rays.iter().enumerate().take(m) {
+            for &i in &self.globals {
+                if let Some((t, face)) = self.objects[i as usize]
+                    .shape
+                    .intersect(ray, T_MIN, best_t[j])
+                {
+                    best_t[j] = t;
+                    out[j] = Some(Hit { t, object: i, face });
+                }
+            }
+        }
+        // The ring of `cast`, of objects tested for every ray in
+        // `ring_mask`; a visit for rays outside it starts a new ring.
+        let mut seen = [u32::MAX; 8];
+        let mut slot = 0usize;
+        let mut ring_mask = 0u32;
+        // The bundle's inverse directions, one lane per ray (lanes past `m`
+        // repeat ray 0), for a 4-wide box pre-test when the rays share an
+        // origin (they do in the renderer).
+        let lane = |j: usize| &rays[if j < m { j } else { 0 }];
+        let inv = |f: fn(&Ray) -> f32| Vec4::new(f(lane(0)), f(lane(1)), f(lane(2)), f(lane(3)));
+        let (inv_x, inv_y, inv_z) = (
+            inv(|r| r.inv_dir.x),
+            inv(|r| r.inv_dir.y),
+            inv(|r| r.inv_dir.z),
+        );
+        let origin = rays[0].origin;
+        let shared = rays[..m].iter().all(|r| r.origin == origin);
+        self.grid
+            .walk_bundle(&rays[..m], T_MIN, &mut best_t, |items, mask, best| {
+                if mask & !ring_mask != 0 {
+                    seen = [u32::MAX; 8];
+                    ring_mask = mask;
+                } else {
+                    ring_mask &= mask;
+                }
+                for &i in items {
+                    if seen.contains(&i) {
+                        continue;
+                    }
+                    seen[slot & 7] = i;
+                    slot += 1;
+                    let shape = &self.objects[i as usize].shape;
+                    let mut bits = mask;
+                    if let (true, Shape::Box { min, max }) = (shared, shape) {
+                        // The slab test of `Shape::intersect` for all lanes
+                        // (same operations and operand order), keeping only
+                        // the rays it may hit.
+                        let (lo, hi) = (*min - origin, *max - origin);
+                        let slab = |a: f32, b: f32, inv: Vec4| {
+                            let (t0, t1) = (Vec4::splat(a) * inv, Vec4::splat(b) * inv);
+                            (t0.min(t1), t0.max(t1))
+                        };
+                        let (nx, fx) = slab(lo.x, hi.x, inv_x);
+                        let (ny, fy) = slab(lo.y, hi.y, inv_y);
+                        let (nz, fz) = slab(lo.z, hi.z, inv_z);
+                        let near = nz.max(ny.max(nx));
+                        let far = fz.min(fy.min(fx));
+                        let b = Vec4::from_array(*best);
+                        let miss = near.cmpgt(far) | near.cmpge(b) | far.cmple(Vec4::splat(T_MIN));
+                        bits &= !miss.bitmask();
+                    }
+                    while bits != 0 {
+                        let j = bits.trailing_zeros() as usize;
+                        bits &= bits - 1;
+                        if let Some((t, face)) = shape.intersect(&rays[j], T_MIN, best[j]) {
+                            best[j] = t;
+                            out[j] = Some(Hit { t, object: i, face });
+                        }
+                    }
+                }
+            });
+    }
+
+    /// The intensity seen along a ray whose nearest hit is `hit` (from
+    /// [`World::cast`]): [`World::radiance`] after its cast.
+    #[inline]
+    pub fn shade_hit(&self, ray: &Ray, hit: Option<Hit>) -> f32 {
+        match hit {
+            Some(h) => self.shade_point(ray.at(h.t), h.object, h.face, ray.dir),
+            None => self.sky(ray.dir),
+        }
+    }
+
     /// Shaded intensity in `[0, 1]` (display space) of the surface point `p`
     /// on face `face` of object `object`, seen along the direction `view`.
     #[inline]
@@ -177,10 +271,7 @@ impl World {
     /// Intensity seen along `ray` (one sample).
     #[inline]
     pub fn radiance(&self, ray: &Ray) -> f32 {
-        match self.cast(ray, f32::INFINITY) {
-            Some(h) => self.shade_point(ray.at(h.t), h.object, h.face, ray.dir),
-            None => self.sky(ray.dir),
-        }
+        self.shade_hit(ray, self.cast(ray, f32::INFINITY))
     }
 
     /// Distance (metres) from `p` to the nearest surface of any object
@@ -236,5 +327,63 @@ impl World {
             }
         }
         t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::rng::SplitMix64;
+    use crate::sim::scenes::{build, SceneKind, SceneParams};
+
+    /// A random unit vector.
+    fn unit(rng: &mut SplitMix64) -> Vec3 {
+        loop {
+            let v = Vec3::new(
+                rng.range(-1.0, 1.0) as f32,
+                rng.range(-1.0, 1.0) as f32,
+                rng.range(-1.0, 1.0) as f32,
+            );
+            if v.length_squared() > 0.01 && v.length_squared() <= 1.0 {
+                return v.normalize();
+            }
+        }
+    }
+
+    #[test]
+    fn bundles_find_the_hits_of_single_casts() {
+        let mut rng = SplitMix64::new(7);
+        let (mut rays_checked, mut hits) = (0usize, 0usize);
+        for kind in [SceneKind::Urban, SceneKind::Indoor, SceneKind::Things] {
+            let scene = build(&SceneParams::new(kind, 3));
+            let world = &scene.world;
+            for b in 0..6000 {
+                let sigma = rng.range(0.0, 50.0);
+                let t = scene.route.pose_at(sigma, false).translation;
+                let origin = Vec3::new(t.x as f32, t.y as f32, t.z as f32);
+                let centre = unit(&mut rng);
+                // Pixel-sized bundles (a few mrad) and wide ones that part
+                // early; 1 to 4 rays.
+                let spread = [2e-3, 2e-2, 0.3][b % 3];
+                let m = 1 + (b / 3) % BUNDLE;
+                let rays: Vec<Ray> = (0..m)
+                    .map(|_| Ray::new(origin, (centre + spread * unit(&mut rng)).normalize()))
+                    .collect();
+                let mut got = [None; BUNDLE];
+                world.cast_bundle(&rays, &mut got);
+                for (ray, g) in rays.iter().zip(got) {
+                    let want = world.cast(ray, f32::INFINITY);
+                    assert_eq!(
+                        g.map(|h| (h.t.to_bits(), h.object, h.face)),
+                        want.map(|h| (h.t.to_bits(), h.object, h.face)),
+                        "{kind}: bundle {b} ray {ray:?}"
+                    );
+                    rays_checked += 1;
+                    hits += usize::from(want.is_some());
+                }
+            }
+        }
+        // Not vacuous: most rays hit something.
+        assert!(hits * 2 > rays_checked, "{hits} of {rays_checked}");
     }
 }

@@ -202,6 +202,14 @@ fn check_stages(
     let d = max_abs(&conf, &map.confidence);
     assert!(d <= 1e-3, "regression confidence: {d}");
 
+    // SGM with the regression fused into its last path (what a frame runs),
+    // on the same cost (still in the GPU's cost buffer).
+    let (findex, fconf) = g.aggregate_and_regress().unwrap();
+    let d = max_abs(&findex, &map.index);
+    assert!(d <= 1e-3, "fused SGM + regression index: {d}");
+    let d = max_abs(&fconf, &map.confidence);
+    assert!(d <= 1e-3, "fused SGM + regression confidence: {d}");
+
     // The whole frame, with the GPU's own tables where it has a kernel.
     if rig
         .cameras()

@@ -12,6 +12,9 @@
 // (lavapipe stops a loop after 65535 iterations of an invocation; the host
 // keeps the steps per dispatch below that.)
 // first_path: store L_r instead of adding it (the aggregate starts at 0).
+// last_path: instead of storing the aggregate, regress each ray's final
+// aggregate in registers (the soft-argmin index and entropy confidence of
+// regress.comp) and write the index and confidence maps.
 #version 450
 #extension GL_EXT_control_flow_attributes : require
 layout(local_size_x = 8) in;
@@ -23,6 +26,8 @@ layout(binding = 0) uniform samplerBuffer cost;
 layout(std430, binding = 1) writeonly buffer Agg { vec4 agg[]; };
 layout(std430, binding = 2) buffer State { vec4 state[]; };
 layout(binding = 3) uniform samplerBuffer agg_in; // the same buffer as Agg
+layout(std430, binding = 4) writeonly buffer Index { float index_out[]; };
+layout(std430, binding = 5) writeonly buffer Conf { float conf_out[]; };
 
 layout(push_constant) uniform Push {
     uint width;
@@ -36,9 +41,72 @@ layout(push_constant) uniform Push {
     uint first_step;
     uint end_step;
     uint first_path;
+    uint last_path;
+    uint count;    // real hypotheses (regression)
+    float inv_t;   // 1 / softmax temperature
+    float ln_n;    // ln(count)
 } pc;
 
 float hmin(vec4 v) { return min(min(v.x, v.y), min(v.z, v.w)); }
+
+// Soft-argmin regression of one ray's final aggregate (regress.comp's arithmetic).
+void regress(uint ray, vec4 a[NC]) {
+    float m = uintBitsToFloat(0x7f800000u);
+    bool bad = false;
+    [[unroll]] for (uint j = 0u; j < NC; ++j) {
+        [[unroll]] for (uint c = 0u; c < 4u; ++c) {
+            if (4u * j + c < pc.count) {
+                float v = a[j][c];
+                bad = bad || isnan(v);
+                m = min(m, v);
+            }
+        }
+    }
+    if (bad || isinf(m)) {
+        index_out[ray] = uintBitsToFloat(0x7fc00000u);
+        conf_out[ray] = 0.0;
+        return;
+    }
+    float z = 0.0;
+    float ws = 0.0;
+    float es = 0.0;
+    [[unroll]] for (uint j = 0u; j < NC; ++j) {
+        vec4 e4 = (a[j] - m) * pc.inv_t;
+        vec4 ex = exp(-e4);
+        [[unroll]] for (uint c = 0u; c < 4u; ++c) {
+            uint d = 4u * j + c;
+            if (d < pc.count) {
+                z += ex[c];
+                ws += float(d) * ex[c];
+                es += e4[c] * ex[c];
+            }
+        }
+    }
+    float zi = 1.0 / z;
+    index_out[ray] = ws * zi;
+    float entropy = log(z) + es * zi;
+    conf_out[ray] = clamp(1.0 - entropy / pc.ln_n, 0.0, 1.0);
+}
+
+// Adds L (or stores it, on the first path) into the aggregate of the ray at
+// `base`, or regresses the ray on the last path.
+void accumulate(uint base, vec4 L[NC]) {
+    if (pc.last_path != 0u) {
+        vec4 a[NC];
+        [[unroll]] for (uint j = 0u; j < NC; ++j) {
+            a[j] = pc.first_path != 0u ? L[j] : texelFetch(agg_in, int(base + j)) + L[j];
+        }
+        regress(base / NC, a);
+    } else if (pc.first_path != 0u) {
+        [[unroll]] for (uint j = 0u; j < NC; ++j) {
+            agg[base + j] = L[j];
+        }
+    } else {
+        [[unroll]] for (uint j = 0u; j < NC; ++j) {
+            agg[base + j] = texelFetch(agg_in, int(base + j)) + L[j];
+        }
+    }
+}
 
 // Ray of `line` at step `st` (and whether the step accumulates).
 uint ray_at(uint line, uint st, int warm, out bool acc) {
@@ -83,15 +151,7 @@ void main() {
             nm = min(nm, hmin(c));
         }
         if (acc) {
-            if (pc.first_path != 0u) {
-                [[unroll]] for (uint j = 0u; j < NC; ++j) {
-                    agg[base + j] = L[j];
-                }
-            } else {
-                [[unroll]] for (uint j = 0u; j < NC; ++j) {
-                    agg[base + j] = texelFetch(agg_in, int(base + j)) + L[j];
-                }
-            }
+            accumulate(base, L);
         }
         minp = nm;
         st = 1u;
@@ -122,15 +182,7 @@ void main() {
         }
         minp = nm;
         if (acc) {
-            if (pc.first_path != 0u) {
-                [[unroll]] for (uint j = 0u; j < NC; ++j) {
-                    agg[base + j] = L[j];
-                }
-            } else {
-                [[unroll]] for (uint j = 0u; j < NC; ++j) {
-                    agg[base + j] = texelFetch(agg_in, int(base + j)) + L[j];
-                }
-            }
+            accumulate(base, L);
         }
     }
     if (end < steps) {

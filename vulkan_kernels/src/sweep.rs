@@ -45,7 +45,7 @@ const SGM_LOOP_BUDGET: usize = 32_768;
 pub const MAX_CAMERAS: usize = 8;
 
 /// Seconds spent in each stage of one frame on the GPU (submission and wait
-/// included; the read-back of the maps is counted in `regression`).
+/// included).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct GpuStageTimes {
     /// Upload of the images, normalisation and packing of the bilinear taps.
@@ -54,9 +54,9 @@ pub struct GpuStageTimes {
     pub warp: f64,
     /// The cost's window filter.
     pub cost: f64,
-    /// SGM over all paths.
+    /// SGM over all paths, the regression fused into the last one.
     pub sgm: f64,
-    /// Regression and read-back of index and confidence.
+    /// Read-back of index and confidence.
     pub regression: f64,
 }
 
@@ -109,7 +109,7 @@ impl Kernels {
             )?,
             vbox_x: sp("vbox_x", shaders::VBOX_X, 2, 2, 64, &[nc, rc], 1)?,
             vbox_y: sp("vbox_y", shaders::VBOX_Y, 2, 2, 64, &[nc, rc], 1)?,
-            sgm: sp("sgm_path", shaders::SGM_PATH, 4, 11, 8, &[nc], 0b1001)?,
+            sgm: sp("sgm_path", shaders::SGM_PATH, 6, 15, 8, &[nc], 0b1001)?,
             regress: sp("regress", shaders::REGRESS, 3, 4, 64, &[nc], 1)?,
         })
     }
@@ -645,20 +645,46 @@ impl GpuSweep {
     /// aggregated volume (for tests of single paths). The first path stores
     /// its `L_r`, the others add theirs.
     pub fn aggregate_paths(&mut self, paths: &[SgmPath]) -> Result<(), VkError> {
+        self.record_sgm(paths, false)?;
+        self.cmds.submit()
+    }
+
+    /// Stages 4 and 5 fused: 8-path SGM whose last path regresses each ray
+    /// as soon as its aggregate is complete (the final aggregate is never
+    /// written); returns `(index, confidence)` as [`Self::regress`] does.
+    pub fn aggregate_and_regress(&mut self) -> Result<(Vec<f32>, Vec<f32>), VkError> {
+        self.check_temperature()?;
+        self.record_sgm(&SGM_PATHS, true)?;
+        self.cmds.submit()?;
+        self.read_maps()
+    }
+
+    /// Records SGM along `paths`; with `regress`, the last path writes the
+    /// index and confidence maps instead of the aggregate.
+    fn record_sgm(&mut self, paths: &[SgmPath], regress: bool) -> Result<(), VkError> {
         let p = self.params.sgm;
         if paths.is_empty() {
             self.cmds.fill_zero(&self.agg)?;
         }
+        let t = self.params.regression.temperature;
         // Steps per dispatch: lavapipe ends a loop after 65535 iterations
         // of one invocation, and a step costs at most `n4/4 + 1` of them.
         let per = (SGM_LOOP_BUDGET / (self.n4 / 4 + 1)).max(1);
         for (i, &path) in paths.iter().enumerate() {
             let lines = path.lines(&self.dims) as u32;
             let steps = path.steps(&self.dims, p.warmup);
+            let last = regress && i + 1 == paths.len();
             for first in (0..steps).step_by(per) {
                 self.cmds.dispatch(
                     &self.kernels.sgm,
-                    &[&self.cost, &self.agg, &self.state, &self.agg],
+                    &[
+                        &self.cost,
+                        &self.agg,
+                        &self.state,
+                        &self.agg,
+                        &self.index,
+                        &self.conf,
+                    ],
                     &[
                         self.dims.width as u32,
                         self.dims.height as u32,
@@ -671,6 +697,10 @@ impl GpuSweep {
                         first as u32,
                         (first + per).min(steps) as u32,
                         u32::from(i == 0),
+                        u32::from(last),
+                        self.dims.count as u32,
+                        f(1.0 / t),
+                        f((self.dims.count as f32).ln()),
                     ],
                     u64::from(lines),
                 )?;
@@ -678,7 +708,7 @@ impl GpuSweep {
             // Dispatches share the state lines: each is followed by a
             // barrier (recorded by `dispatch`).
         }
-        self.cmds.submit()
+        Ok(())
     }
 
     /// Replaces the aggregated volume (`N × H × W`, hypothesis-major), e.g.
@@ -697,13 +727,31 @@ impl GpuSweep {
         Ok(self.hypothesis_major(&v))
     }
 
-    /// Stage 5: regression; returns `(index, confidence)` (`H × W` each).
-    /// NaN in the aggregated cost is an error.
-    pub fn regress(&mut self) -> Result<(Vec<f32>, Vec<f32>), VkError> {
+    fn check_temperature(&self) -> Result<(), VkError> {
         let t = self.params.regression.temperature;
         if !(t > 0.0 && t.is_finite()) {
             return Err(VkError::BadInput("temperature".into()));
         }
+        Ok(())
+    }
+
+    /// The index and confidence maps; NaN in the index is an error.
+    fn read_maps(&self) -> Result<(Vec<f32>, Vec<f32>), VkError> {
+        let rays = self.dims.slice_len();
+        let index = self.index.read_f32(0, rays)?;
+        if index.iter().any(|v| !v.is_finite()) {
+            return Err(VkError::BadInput(
+                "the aggregated cost holds NaN or infinity".into(),
+            ));
+        }
+        Ok((index, self.conf.read_f32(0, rays)?))
+    }
+
+    /// Stage 5: regression; returns `(index, confidence)` (`H × W` each).
+    /// NaN in the aggregated cost is an error.
+    pub fn regress(&mut self) -> Result<(Vec<f32>, Vec<f32>), VkError> {
+        self.check_temperature()?;
+        let t = self.params.regression.temperature;
         let rays = self.dims.slice_len() as u32;
         self.cmds.dispatch(
             &self.kernels.regress,
@@ -717,17 +765,12 @@ impl GpuSweep {
             u64::from(rays),
         )?;
         self.cmds.submit()?;
-        let index = self.index.read_f32(0, rays as usize)?;
-        if index.iter().any(|v| !v.is_finite()) {
-            return Err(VkError::BadInput(
-                "the aggregated cost holds NaN or infinity".into(),
-            ));
-        }
-        Ok((index, self.conf.read_f32(0, rays as usize)?))
+        self.read_maps()
     }
 
-    /// The whole frame: normalise, warp + pointwise cost, filter, SGM,
-    /// regression. Returns `(index, confidence, times)`.
+    /// The whole frame: normalise, warp + pointwise cost, filter, SGM with
+    /// the regression fused into its last path. Returns `(index,
+    /// confidence, times)`.
     pub fn run(
         &mut self,
         images: &[&[u8]],
@@ -743,10 +786,12 @@ impl GpuSweep {
         self.filter_cost()?;
         t.cost = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
-        self.aggregate()?;
+        self.check_temperature()?;
+        self.record_sgm(&SGM_PATHS, true)?;
+        self.cmds.submit()?;
         t.sgm = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
-        let (index, conf) = self.regress()?;
+        let (index, conf) = self.read_maps()?;
         t.regression = t0.elapsed().as_secs_f64();
         Ok((index, conf, t))
     }

@@ -124,6 +124,10 @@ pub struct NormalizeParams {
     /// Smallest local deviation used (grey levels): flat, noisy regions are
     /// divided by this instead of amplifying their noise to unit variance.
     pub local_min_std: f32,
+    /// Passes of the `[1, 2, 1]/4` binomial blur ([`binomial_blur`]) over
+    /// the normalised image before it is warped (anti-aliasing: the fisheye
+    /// images hold about two pixels per sweep ray); `0` = none.
+    pub prefilter: usize,
 }
 
 impl Default for NormalizeParams {
@@ -132,6 +136,7 @@ impl Default for NormalizeParams {
         Self {
             local_radius: 7,
             local_min_std: 4.0,
+            prefilter: 0,
         }
     }
 }
@@ -215,6 +220,48 @@ pub fn local_value(v: f32, valid: bool, b1: f32, b2: f32, bm: f32, min_std: f32)
     (v - mean) / libm::sqrtf(var).max(min_std)
 }
 
+/// `passes` times the separable `[1, 2, 1]/4` blur of the `w × h`
+/// row-major `image` in place: first along rows, then along columns, each
+/// with the border pixel repeated (`out[0] = (3·v₀ + v₁)/4`, in this order
+/// of sums: `(v[x−1] + 2·v[x] + v[x+1]) · 0.25`). `scratch` holds `w·h`
+/// floats. One pass is a Gaussian of variance ½ px² per axis.
+pub fn binomial_blur(
+    image: &mut [f32],
+    w: usize,
+    h: usize,
+    passes: usize,
+    scratch: &mut [f32],
+) -> Result<(), SweepError> {
+    if w == 0 || h == 0 {
+        return Err(SweepError::BadDims);
+    }
+    check_len("blurred image", image.len(), w * h)?;
+    if scratch.len() < w * h {
+        return Err(SweepError::BufferSize {
+            what: "blur scratch",
+            needed: w * h,
+            got: scratch.len(),
+        });
+    }
+    let tmp = &mut scratch[..w * h];
+    for _ in 0..passes {
+        for (row, orow) in image.chunks_exact(w).zip(tmp.chunks_exact_mut(w)) {
+            for x in 0..w {
+                let l = row[x.saturating_sub(1)];
+                let r = row[(x + 1).min(w - 1)];
+                orow[x] = (l + 2.0 * row[x] + r) * 0.25;
+            }
+        }
+        for y in 0..h {
+            let (u, d) = (y.saturating_sub(1), (y + 1).min(h - 1));
+            for x in 0..w {
+                image[y * w + x] = (tmp[u * w + x] + 2.0 * tmp[y * w + x] + tmp[d * w + x]) * 0.25;
+            }
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -257,6 +304,23 @@ mod tests {
         }
         assert!(oa[..24].iter().all(|&v| v == 0.0));
         assert!(local_normalize(&va, &mask, 2, 1.0, &mut scratch[..100], &mut oa).is_err());
+    }
+
+    #[test]
+    fn binomial_blur_keeps_constants_and_spreads_a_spike() {
+        let mut img = [0f32; 20];
+        img[7] = 16.0; // (x 2, y 1) of 5 × 4
+        let mut scratch = [0f32; 20];
+        binomial_blur(&mut img, 5, 4, 1, &mut scratch).unwrap();
+        assert_eq!(img[7], 4.0);
+        assert_eq!(img[6], 2.0);
+        assert_eq!(img[2], 2.0);
+        assert_eq!(img[1], 1.0);
+        assert!((img.iter().sum::<f32>() - 16.0).abs() < 1e-5);
+        let mut c = [3f32; 20];
+        binomial_blur(&mut c, 5, 4, 2, &mut scratch).unwrap();
+        assert!(c.iter().all(|&v| v == 3.0));
+        assert!(binomial_blur(&mut c, 5, 4, 1, &mut scratch[..10]).is_err());
     }
 
     #[test]

@@ -90,7 +90,8 @@ pub fn check_frame(masks: &[(usize, usize, Vec<u8>)], frame: &Frame<'_>) -> Resu
 }
 
 /// Normalises the four images (per camera mean/std over its mask, over the
-/// whole image or a local window as `params` says).
+/// whole image or a local window as `params` says), then blurs them
+/// `params.prefilter` times.
 pub fn normalize_frame(
     masks: &[(usize, usize, Vec<u8>)],
     frame: &Frame<'_>,
@@ -115,6 +116,10 @@ pub fn normalize_frame(
                     &mut scratch,
                     &mut out,
                 )?;
+            }
+            if params.prefilter > 0 {
+                let mut scratch = vec![0f32; w * h];
+                normalize::binomial_blur(&mut out, *w, *h, params.prefilter, &mut scratch)?;
             }
             Ok(out)
         })

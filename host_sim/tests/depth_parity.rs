@@ -130,9 +130,10 @@ fn check_stages(
     images: &[GreyImage],
     geometry: SweepGeometry,
     gpu: &mut VulkanSweep,
+    params: SweepParams,
 ) {
     let dims = geometry.dims();
-    let params = SweepParams::default();
+    gpu.set_params(params).unwrap();
     let cpu = CpuSweep::new(rig, geometry, params).unwrap();
     let frame = frame_of(images).unwrap();
     let g = gpu.gpu();
@@ -241,7 +242,13 @@ fn every_stage_matches_its_cpu_twin() {
         return;
     };
     assert_eq!(gpu.gpu().lut_chunks(), 1, "one lookup chunk here");
-    check_stages(&test_rig(192, 180, 0.6), &images, geometry, &mut gpu);
+    check_stages(
+        &test_rig(192, 180, 0.6),
+        &images,
+        geometry,
+        &mut gpu,
+        SweepParams::default(),
+    );
 }
 
 /// A hypothesis count that is not a multiple of 4: the GPU pads each ray's
@@ -253,7 +260,35 @@ fn every_stage_matches_with_padded_hypotheses() {
     let Some(mut gpu) = gpu_sweep(&images, geometry) else {
         return;
     };
-    check_stages(&test_rig(192, 180, 0.6), &images, geometry, &mut gpu);
+    check_stages(
+        &test_rig(192, 180, 0.6),
+        &images,
+        geometry,
+        &mut gpu,
+        SweepParams::default(),
+    );
+}
+
+/// The non-default algorithm options ported from the CPU reference: the
+/// `[1, 2, 1]` prefilter of the normalised images and the windowed
+/// soft-argmin.
+#[test]
+fn every_stage_matches_with_prefilter_and_regression_window() {
+    let images = render(192, 180);
+    let geometry = SweepGeometry::new(96, 24, 24, 0.5);
+    let Some(mut gpu) = gpu_sweep(&images, geometry) else {
+        return;
+    };
+    let mut params = SweepParams::default();
+    params.normalize.prefilter = 2;
+    params.regression.window = 3;
+    check_stages(
+        &test_rig(192, 180, 0.6),
+        &images,
+        geometry,
+        &mut gpu,
+        params,
+    );
 }
 
 /// The same at the full default size on the built-in OCam rig (several
@@ -277,7 +312,7 @@ fn every_stage_matches_at_full_size() {
         .collect();
     let geometry = SweepGeometry::full(config.min_depth);
     let mut gpu = VulkanSweep::new(&rig, geometry, SweepParams::default(), None).unwrap();
-    check_stages(&rig, &images, geometry, &mut gpu);
+    check_stages(&rig, &images, geometry, &mut gpu, SweepParams::default());
 }
 
 /// SGM alone on long horizontal lines (640 columns + warm-up, 192

@@ -1,5 +1,5 @@
 // Soft-argmin regression and entropy confidence per ray (twin of
-// core::sweep::regression::regress_rows) on the ray-major volume layout
+// core::sweep::regression::regress_rows, RegressionParams::window included) on the ray-major volume layout
 // `[ray][hypothesis]` (NC vec4 per ray; entries from `count` on are padding
 // and ignored).
 #version 450
@@ -16,6 +16,7 @@ layout(push_constant) uniform Push {
     uint count;
     float inv_t;
     float ln_n;
+    uint window;  // half-width of the expectation window (0 = all)
 } pc;
 
 void main() {
@@ -25,6 +26,7 @@ void main() {
     }
     uint base = p * NC;
     float m = uintBitsToFloat(0x7f800000u);
+    float am = 0.0; // arg-min: the lowest index among equal minima
     bool bad = false;
     vec4 a[NC];
     [[unroll]] for (uint j = 0u; j < NC; ++j) {
@@ -33,7 +35,10 @@ void main() {
             if (4u * j + c < pc.count) {
                 float v = a[j][c];
                 bad = bad || isnan(v);
-                m = min(m, v);
+                if (v < m) {
+                    m = v;
+                    am = float(4u * j + c);
+                }
             }
         }
     }
@@ -42,9 +47,13 @@ void main() {
         conf_out[p] = 0.0;
         return;
     }
+    // z, es over all hypotheses (entropy); zw, ws over the window around
+    // the arg-min (the expectation), all hypotheses when window = 0.
     float z = 0.0;
+    float zw = 0.0;
     float ws = 0.0;
     float es = 0.0;
+    float win = float(pc.window);
     [[unroll]] for (uint j = 0u; j < NC; ++j) {
         vec4 e4 = (a[j] - m) * pc.inv_t;
         vec4 ex = exp(-e4);
@@ -52,13 +61,16 @@ void main() {
             uint d = 4u * j + c;
             if (d < pc.count) {
                 z += ex[c];
-                ws += float(d) * ex[c];
                 es += e4[c] * ex[c];
+                if (pc.window == 0u || abs(float(d) - am) <= win) {
+                    ws += float(d) * ex[c];
+                    zw += ex[c];
+                }
             }
         }
     }
     float zi = 1.0 / z;
-    index_out[p] = ws * zi;
+    index_out[p] = ws / zw;
     float entropy = log(z) + es * zi;
     conf_out[p] = clamp(1.0 - entropy / pc.ln_n, 0.0, 1.0);
 }

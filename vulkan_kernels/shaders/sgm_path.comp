@@ -45,6 +45,7 @@ layout(push_constant) uniform Push {
     uint count;    // real hypotheses (regression)
     float inv_t;   // 1 / softmax temperature
     float ln_n;    // ln(count)
+    uint window;   // regression: half-width of the expectation window (0 = all)
 } pc;
 
 float hmin(vec4 v) { return min(min(v.x, v.y), min(v.z, v.w)); }
@@ -52,13 +53,17 @@ float hmin(vec4 v) { return min(min(v.x, v.y), min(v.z, v.w)); }
 // Soft-argmin regression of one ray's final aggregate (regress.comp's arithmetic).
 void regress(uint ray, vec4 a[NC]) {
     float m = uintBitsToFloat(0x7f800000u);
+    float am = 0.0; // arg-min: the lowest index among equal minima
     bool bad = false;
     [[unroll]] for (uint j = 0u; j < NC; ++j) {
         [[unroll]] for (uint c = 0u; c < 4u; ++c) {
             if (4u * j + c < pc.count) {
                 float v = a[j][c];
                 bad = bad || isnan(v);
-                m = min(m, v);
+                if (v < m) {
+                    m = v;
+                    am = float(4u * j + c);
+                }
             }
         }
     }
@@ -67,9 +72,13 @@ void regress(uint ray, vec4 a[NC]) {
         conf_out[ray] = 0.0;
         return;
     }
+    // z, es over all hypotheses (entropy); zw, ws over the window around
+    // the arg-min (the expectation), all hypotheses when window = 0.
     float z = 0.0;
+    float zw = 0.0;
     float ws = 0.0;
     float es = 0.0;
+    float win = float(pc.window);
     [[unroll]] for (uint j = 0u; j < NC; ++j) {
         vec4 e4 = (a[j] - m) * pc.inv_t;
         vec4 ex = exp(-e4);
@@ -77,13 +86,16 @@ void regress(uint ray, vec4 a[NC]) {
             uint d = 4u * j + c;
             if (d < pc.count) {
                 z += ex[c];
-                ws += float(d) * ex[c];
                 es += e4[c] * ex[c];
+                if (pc.window == 0u || abs(float(d) - am) <= win) {
+                    ws += float(d) * ex[c];
+                    zw += ex[c];
+                }
             }
         }
     }
     float zi = 1.0 / z;
-    index_out[ray] = ws * zi;
+    index_out[ray] = ws / zw;
     float entropy = log(z) + es * zi;
     conf_out[ray] = clamp(1.0 - entropy / pc.ln_n, 0.0, 1.0);
 }

@@ -13,6 +13,8 @@ pub const LOOKUP_OCAM: &[u8] = spirv!("lookup_ocam");
 pub const IMAGE_STATS: &[u8] = spirv!("image_stats");
 /// Per-camera normalisation.
 pub const NORMALIZE: &[u8] = spirv!("normalize");
+/// One direction of the `[1, 2, 1]/4` blur of a normalised image.
+pub const BLUR121: &[u8] = spirv!("blur121");
 /// Bilinear taps of a normalised image, one vec4 per sample.
 pub const PACK_TAPS: &[u8] = spirv!("pack_taps");
 /// Warp of every camera and the pointwise pair cost, fused.

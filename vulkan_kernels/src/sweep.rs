@@ -74,6 +74,7 @@ struct Kernels {
     vbox_y: Kernel,
     sgm: Kernel,
     regress: Kernel,
+    blur: Kernel,
 }
 
 impl Kernels {
@@ -109,8 +110,9 @@ impl Kernels {
             )?,
             vbox_x: sp("vbox_x", shaders::VBOX_X, 2, 2, 64, &[nc, rc], 1)?,
             vbox_y: sp("vbox_y", shaders::VBOX_Y, 2, 2, 64, &[nc, rc], 1)?,
-            sgm: sp("sgm_path", shaders::SGM_PATH, 6, 15, 8, &[nc], 0b1001)?,
-            regress: sp("regress", shaders::REGRESS, 3, 4, 64, &[nc], 1)?,
+            sgm: sp("sgm_path", shaders::SGM_PATH, 6, 16, 8, &[nc], 0b1001)?,
+            regress: sp("regress", shaders::REGRESS, 3, 5, 64, &[nc], 1)?,
+            blur: Kernel::new(d, "blur121", shaders::BLUR121, 2, 3, 64)?,
         })
     }
 }
@@ -475,7 +477,9 @@ impl GpuSweep {
         Ok(())
     }
 
-    /// Stage 1: uploads the grey images (packed `w·h` bytes each) and normalises them.
+    /// Stage 1: uploads the grey images (packed `w·h` bytes each),
+    /// normalises them, blurs them `prefilter` times and packs their
+    /// bilinear taps.
     pub fn normalize(&mut self, images: &[&[u8]]) -> Result<(), VkError> {
         self.check_images(images, "image")?;
         for (b, img) in self.images.iter_mut().zip(images) {
@@ -500,6 +504,19 @@ impl GpuSweep {
                     &[pixels, k as u32],
                     u64::from(pixels),
                 )?;
+            }
+            for _ in 0..self.params.normalize.prefilter {
+                for (vertical, src, dst) in [
+                    (0, &self.norm[k], &self.planes_tmp),
+                    (1, &self.planes_tmp, &self.norm[k]),
+                ] {
+                    self.cmds.dispatch(
+                        &self.kernels.blur,
+                        &[src, dst],
+                        &[w as u32, h as u32, vertical],
+                        u64::from(pixels),
+                    )?;
+                }
             }
             self.cmds.dispatch(
                 &self.kernels.pack_taps,
@@ -701,6 +718,7 @@ impl GpuSweep {
                         self.dims.count as u32,
                         f(1.0 / t),
                         f((self.dims.count as f32).ln()),
+                        self.params.regression.window as u32,
                     ],
                     u64::from(lines),
                 )?;
@@ -761,6 +779,7 @@ impl GpuSweep {
                 self.dims.count as u32,
                 f(1.0 / t),
                 f((self.dims.count as f32).ln()),
+                self.params.regression.window as u32,
             ],
             u64::from(rays),
         )?;

@@ -50,15 +50,30 @@ impl<const S: usize> Block<S> {
 /// Splits a global voxel index into its block index and local index.
 #[inline]
 pub fn split_global<const S: usize>(g: GlobalVoxelIndex) -> (BlockIndex, [usize; 3]) {
-    let s = S as i32;
-    (
-        [g[0].div_euclid(s), g[1].div_euclid(s), g[2].div_euclid(s)],
-        [
-            g[0].rem_euclid(s) as usize,
-            g[1].rem_euclid(s) as usize,
-            g[2].rem_euclid(s) as usize,
-        ],
-    )
+    if S.is_power_of_two() {
+        // Arithmetic shift and mask: floor division and remainder for
+        // negative indices too.
+        let sh = S.trailing_zeros();
+        let m = S as i32 - 1;
+        (
+            [g[0] >> sh, g[1] >> sh, g[2] >> sh],
+            [
+                (g[0] & m) as usize,
+                (g[1] & m) as usize,
+                (g[2] & m) as usize,
+            ],
+        )
+    } else {
+        let s = S as i32;
+        (
+            [g[0].div_euclid(s), g[1].div_euclid(s), g[2].div_euclid(s)],
+            [
+                g[0].rem_euclid(s) as usize,
+                g[1].rem_euclid(s) as usize,
+                g[2].rem_euclid(s) as usize,
+            ],
+        )
+    }
 }
 
 /// The global voxel index of local voxel `l` in block `b`.
@@ -85,5 +100,7 @@ mod tests {
         }
         assert_eq!(split_global::<8>([-1, 0, 0]).0, [-1, 0, 0]);
         assert_eq!(split_global::<16>([-1, 15, 16]).1, [15, 15, 0]);
+        // A side that is not a power of two takes the division path.
+        assert_eq!(split_global::<6>([-1, 13, -7]), ([-1, 2, -2], [5, 1, 5]));
     }
 }

@@ -57,13 +57,15 @@ pub struct IntegratorConfig {
     pub min_confidence: f32,
     /// Fast carving (Voxblox's "fast" idea, deterministic here): rays are
     /// cast from the surface towards the rig; in the carving region a voxel
-    /// already updated in this frame is not updated again, and after this
-    /// many such voxels in a row the ray stops. Voxels of allocated blocks
-    /// outside the ray's cone, which it does not update, get the frame's
-    /// stamp as a visit mark (value and weight untouched) and count when an
-    /// earlier ray marked them: near the rig, where rays crowd, they stop
-    /// soon; some voxels there then miss this frame's carving. 0 disables it
-    /// (every ray carves all the way).
+    /// in the ray's cone that was already updated in this frame (it carries
+    /// the frame's stamp) is not updated again, and after this many such
+    /// voxels in a row the ray stops (voxels the ray crosses outside its
+    /// cone neither count nor break the run). Near the rig, where rays
+    /// crowd, they stop soon; voxels between a stopped ray and the rig that
+    /// no other ray updates miss this frame's carving. The truncation band
+    /// is never skipped. 0 disables it (every ray carves all the way); the
+    /// fast strategy ([`FastIntegrator`](super::FastIntegrator)) then uses
+    /// [`FAST_STOP_AFTER`](super::FAST_STOP_AFTER).
     pub carving_stop_after: u16,
     /// Tangent-plane distance: each pixel's surface normal `n` is estimated
     /// from its neighbouring pixels, and voxels near `P` get the signed

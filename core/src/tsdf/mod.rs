@@ -8,7 +8,8 @@
 //! * [`frame`] — the input: an equirectangular inverse-depth (index) map and
 //!   its precomputed rays.
 //! * [`integrator`] — ray casting with carving; strategies
-//!   [`SimpleIntegrator`] and [`MergedIntegrator`] behind [`Integrator`].
+//!   [`SimpleIntegrator`], [`MergedIntegrator`] and [`FastIntegrator`]
+//!   behind [`Integrator`].
 //! * [`mesh`] — marching cubes with welded vertices into caller buffers.
 //!
 //! Frames: the map lives in the world frame; a depth map is in the rig frame
@@ -32,7 +33,10 @@ pub use block_store::{BlockStore, StoreState};
 pub use config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
 pub use error::TsdfError;
 pub use frame::{DepthEncoding, DepthFrame, RayTable};
-pub use integrator::{IntegrationStats, Integrator, MergeSlot, MergedIntegrator, SimpleIntegrator};
+pub use integrator::{
+    FastIntegrator, IntegrationStats, Integrator, MergeSlot, MergedIntegrator, SimpleIntegrator,
+    FAST_STOP_AFTER,
+};
 pub use mesh::{extract_mesh, MeshBuffers, MeshConfig, MeshCounts, MeshVertex, WeldSlot};
 pub use voxel::Voxel;
 

@@ -5,9 +5,9 @@ use super::ply::Mesh;
 use omnislam_core::math::Se3;
 use omnislam_core::sweep::EquirectGrid;
 use omnislam_core::tsdf::{
-    extract_mesh, Block, BlockStore, DepthEncoding, DepthFrame, IntegrationStats, Integrator,
-    IntegratorConfig, MergeSlot, MergedIntegrator, MeshBuffers, MeshConfig, MeshVertex, RayTable,
-    SimpleIntegrator, StoreState, TsdfError, Voxel, WeldSlot, DEFAULT_BLOCK_SIDE,
+    extract_mesh, Block, BlockStore, DepthEncoding, DepthFrame, FastIntegrator, IntegrationStats,
+    Integrator, IntegratorConfig, MergeSlot, MergedIntegrator, MeshBuffers, MeshConfig, MeshVertex,
+    RayTable, SimpleIntegrator, StoreState, TsdfError, Voxel, WeldSlot, DEFAULT_BLOCK_SIDE,
 };
 
 /// Block side of the host maps.
@@ -23,6 +23,9 @@ pub enum Strategy {
     Simple,
     /// One ray per end voxel to the mean point (Voxblox's merged integrator).
     Merged,
+    /// One ray per pixel with carving de-duplicated within a frame
+    /// (Voxblox's fast integrator idea; see `FastIntegrator`).
+    Fast,
 }
 
 /// A TSDF map with its storage: a fixed block capacity chosen at creation.
@@ -34,6 +37,7 @@ pub struct HostTsdf {
     table: Vec<u32>,
     state: StoreState,
     merge: Vec<MergeSlot>,
+    ranges: Vec<f32>,
     columns: Vec<[f32; 2]>,
     rows: Vec<[f32; 2]>,
 }
@@ -54,7 +58,11 @@ impl HostTsdf {
         let state = BlockStore::new(&mut blocks, &mut table)?.state();
         let merge = match strategy {
             Strategy::Merged => vec![MergeSlot::EMPTY; (grid.len() * 2).next_power_of_two().max(8)],
-            Strategy::Simple => Vec::new(),
+            Strategy::Simple | Strategy::Fast => Vec::new(),
+        };
+        let ranges = match strategy {
+            Strategy::Fast => vec![0.0; FastIntegrator::scratch_len(grid.width, grid.height)],
+            Strategy::Simple | Strategy::Merged => Vec::new(),
         };
         Ok(Self {
             grid,
@@ -64,6 +72,7 @@ impl HostTsdf {
             table,
             state,
             merge,
+            ranges,
             columns: vec![[0.0; 2]; grid.width],
             rows: vec![[0.0; 2]; grid.height],
         })
@@ -108,6 +117,10 @@ impl HostTsdf {
             }
             Strategy::Merged => {
                 let mut integ = MergedIntegrator::new(self.cfg, &mut self.merge)?;
+                integ.integrate(&mut store, &frame, &rays, T_world_rig)
+            }
+            Strategy::Fast => {
+                let mut integ = FastIntegrator::new(self.cfg, &mut self.ranges)?;
                 integ.integrate(&mut store, &frame, &rays, T_world_rig)
             }
         };

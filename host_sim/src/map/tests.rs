@@ -203,6 +203,11 @@ fn plane_and_sphere_mesh_within_half_voxel_merged() {
 }
 
 #[test]
+fn plane_and_sphere_mesh_within_half_voxel_fast() {
+    check_within_half_voxel(Strategy::Fast);
+}
+
+#[test]
 fn mesh_is_watertight_on_the_sphere() {
     // Every edge of the observed part of the sphere is shared by exactly two
     // triangles of the whole mesh (welded vertices, no cracks between cells
@@ -250,6 +255,20 @@ fn mesh_is_watertight_on_the_sphere() {
 
 #[test]
 fn carving_removes_an_object_that_left() {
+    check_carving_removes_an_object_that_left(Strategy::Merged);
+}
+
+#[test]
+fn carving_removes_an_object_that_left_fast() {
+    check_carving_removes_an_object_that_left(Strategy::Fast);
+}
+
+#[test]
+fn carving_removes_an_object_that_left_simple() {
+    check_carving_removes_an_object_that_left(Strategy::Simple);
+}
+
+fn check_carving_removes_an_object_that_left(strategy: Strategy) {
     let v = 0.1f32;
     let floor = Shape::Rect {
         centre: Vector3::new(0.0, 1.2, 0.0),
@@ -274,7 +293,7 @@ fn carving_removes_an_object_that_left() {
     let mut cfg = IntegratorConfig::new(v);
     cfg.max_ray_length = 10.0;
     let g = grid();
-    let mut map = HostTsdf::new(g, cfg, Strategy::Merged, 20_000).unwrap();
+    let mut map = HostTsdf::new(g, cfg, strategy, 20_000).unwrap();
     let ps = [
         at(0.0, 0.0, 0.0, 0.0),
         at(0.4, 0.0, 0.2, 0.1),
@@ -295,6 +314,7 @@ fn carving_removes_an_object_that_left() {
             .unwrap();
     }
     let before = near_object(&map.mesh(&MeshConfig::default()).unwrap());
+    eprintln!("{strategy:?}: {before} vertices of the object");
     assert!(before > 200, "object not mapped first ({before} vertices)");
     for i in 0..6 {
         let p = at(0.2 * (i as f64 - 2.5), 0.0, 0.1 * i as f64, 0.05 * i as f64);
@@ -344,6 +364,19 @@ fn full_store_is_skipped_and_counted_or_an_error() {
     assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
     assert_eq!(strict.block_count(), 50);
     strict.mesh(&MeshConfig::default()).unwrap();
+    // The fast strategy (pixel rays and near super-rays) likewise.
+    cfg.full_policy = FullPolicy::SkipAndCount;
+    let mut fast = HostTsdf::new(g, cfg, Strategy::Fast, 50).unwrap();
+    let st = fast
+        .integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose)
+        .unwrap();
+    assert_eq!(fast.block_count(), 50);
+    assert!(st.voxels_dropped > 0 && st.rays_hit_full > 0);
+    cfg.full_policy = FullPolicy::Error;
+    let mut fast = HostTsdf::new(g, cfg, Strategy::Fast, 50).unwrap();
+    let r = fast.integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose);
+    assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
+    assert_eq!(fast.block_count(), 50);
 }
 
 #[test]
@@ -363,6 +396,16 @@ fn same_input_gives_identical_ply() {
     );
     assert!(a.len() > 10_000);
     assert!(a == b);
+    let fast = || {
+        ply_bytes(
+            &fuse(&scene, &poses()[..3], cfg, Strategy::Fast)
+                .mesh(&MeshConfig::default())
+                .unwrap(),
+        )
+    };
+    let (c, d) = (fast(), fast());
+    assert!(c.len() > 10_000);
+    assert!(c == d);
 }
 
 #[test]
@@ -406,6 +449,20 @@ fn index_encoding_and_confidence() {
 
 #[test]
 fn urban_with_ground_truth_is_complete_and_accurate() {
+    check_urban_with_ground_truth(Strategy::Merged);
+}
+
+#[test]
+fn urban_with_ground_truth_is_complete_and_accurate_fast() {
+    check_urban_with_ground_truth(Strategy::Fast);
+}
+
+#[test]
+fn urban_with_ground_truth_is_complete_and_accurate_simple() {
+    check_urban_with_ground_truth(Strategy::Simple);
+}
+
+fn check_urban_with_ground_truth(strategy: Strategy) {
     // The simulator's `urban` street with GT depth and GT poses at
     // v = 0.15 m (the paper's map evaluation at 0.3 m): completeness against
     // the surface points the GT rays hit within 20 m (well inside the 30 m
@@ -420,7 +477,7 @@ fn urban_with_ground_truth_is_complete_and_accurate() {
     let spec = SequenceSpec::new(params, 6);
     let g = spec.gt_grid();
     let cfg = IntegratorConfig::new(0.15);
-    let mut map = HostTsdf::new(g, cfg, Strategy::Merged, 60_000).unwrap();
+    let mut map = HostTsdf::new(g, cfg, strategy, 60_000).unwrap();
     let mut samples: Vec<[f32; 3]> = Vec::new();
     for (_, pose) in sequence_poses(&scene, &spec) {
         let inv = omnidepth(&scene.world, &g, &pose);
@@ -453,7 +510,7 @@ fn urban_with_ground_truth_is_complete_and_accurate() {
         .count() as f64
         / mesh.vertices.len() as f64;
     eprintln!(
-        "urban: {} vertices, {} samples; completeness@0.3 {:.4}, accuracy@0.3 {:.4} (vs samples {:.4})",
+        "urban {strategy:?}: {} vertices, {} samples; completeness@0.3 {:.4}, accuracy@0.3 {:.4} (vs samples {:.4})",
         mesh.vertices.len(),
         samples.len(),
         e.scores[0].completeness,

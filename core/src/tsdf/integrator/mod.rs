@@ -6,13 +6,17 @@
 //! `d = |P−O| − ((P−O)/|P−O|)·(X−O)`, drop-off weight, running average,
 //! weight cap, carving and the full-store policy ([`RayCaster`]).
 //! Strategies, one per file, all behind [`Integrator`]:
-//! [`SimpleIntegrator`] (one ray per pixel) and [`MergedIntegrator`] (one
-//! ray per end voxel, to the mean of its points, weighted by their number).
+//! [`SimpleIntegrator`] (one ray per pixel), [`MergedIntegrator`] (one
+//! ray per end voxel, to the mean of its points, weighted by their number)
+//! and [`FastIntegrator`] (one ray per pixel, carving de-duplicated within a
+//! frame).
 
+mod fast;
 mod merged;
 mod ray_caster;
 mod simple;
 
+pub use fast::{FastIntegrator, FAST_STOP_AFTER};
 pub use merged::{MergeSlot, MergedIntegrator};
 pub use ray_caster::RayWalk;
 pub use simple::SimpleIntegrator;
@@ -378,6 +382,15 @@ fn round_count(x: f32) -> u16 {
     }
 }
 
+/// Number of entries of [`RayCaster`]'s recent-block cache.
+const RECENT_SLOTS: usize = 64;
+
+/// Slot of block `b` in [`RayCaster`]'s recent-block cache.
+#[inline]
+fn recent_slot(b: BlockIndex) -> usize {
+    ((b[0] & 3) | ((b[1] & 3) << 2) | ((b[2] & 3) << 4)) as usize
+}
+
 /// Casts rays into a block store with the shared per-voxel update.
 pub(crate) struct RayCaster<'c, 's, 'a, const S: usize> {
     store: &'c mut BlockStore<'a, S>,
@@ -386,10 +399,17 @@ pub(crate) struct RayCaster<'c, 's, 'a, const S: usize> {
     cache_block: BlockIndex,
     /// `None`: no cached block; `Some(None)`: the cached block could not be allocated.
     cache_pos: Option<Option<usize>>,
+    /// Recently used blocks, direct-mapped by the low 2 bits of each block
+    /// index component (a 4×4×4 neighbourhood never collides): positions
+    /// in the store, `u32::MAX` for an empty slot.
+    recent: [(BlockIndex, u32); RECENT_SLOTS],
     inv_voxel: f32,
     max_voxels: u32,
     /// Cone half-angle of one pixel (radians), the cone of every carving update.
     pixel_spread: f32,
+    /// Distance from the rig (metres) where [`RayCaster::cast`] stops
+    /// carving (0: all the way; the fast strategy's super-rays carve nearer).
+    near: f32,
 }
 
 impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
@@ -407,40 +427,119 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
             stamp,
             cache_block: [0; 3],
             cache_pos: None,
+            recent: [([0; 3], u32::MAX); RECENT_SLOTS],
             inv_voxel,
             max_voxels: (libm::ceilf(len * 1.7321) as u32).saturating_add(4),
             pixel_spread,
+            near: 0.0,
         }
     }
 
-    /// Fast carving's visit mark: `true` when voxel `g` already carries this
-    /// frame's stamp; otherwise stamps it (its value and weight untouched)
-    /// and returns `false`. A voxel whose block is absent (or cannot be
-    /// allocated) counts as not visited and is left alone.
+    /// The store's [`BlockStore::find_or_insert`] through the recent-block cache.
     #[inline]
-    fn mark_visited(&mut self, g: [i32; 3]) -> bool {
-        let (b, l) = split_global::<S>(g);
-        let pos = match self.cache_pos {
-            Some(Some(p)) if self.cache_block == b => p,
-            Some(None) if self.cache_block == b => return false,
-            _ => match self.store.find(b) {
-                Some(p) => {
-                    self.cache_block = b;
-                    self.cache_pos = Some(Some(p));
-                    p
-                }
-                None => return false,
-            },
-        };
-        let stamp = self.stamp;
-        match self.store.block_mut(pos).and_then(|blk| blk.voxel_mut(l)) {
-            Some(v) if v.stamp == stamp => true,
-            Some(v) => {
-                v.stamp = stamp;
-                false
-            }
-            None => false,
+    fn find_or_insert(&mut self, b: BlockIndex) -> Result<usize, TsdfError> {
+        let slot = &mut self.recent[recent_slot(b)];
+        if slot.1 != u32::MAX && slot.0 == b {
+            return Ok(slot.1 as usize);
         }
+        let p = self.store.find_or_insert(b)?;
+        *slot = (b, p as u32);
+        Ok(p)
+    }
+
+    /// Sets where the next [`RayCaster::cast`]s stop carving (metres from
+    /// the rig, ≥ 0).
+    #[inline]
+    pub(crate) fn set_near(&mut self, near: f32) {
+        self.near = near;
+    }
+
+    /// Carves free space along the unit `dir` from `origin` between `t_hi`
+    /// and `t_lo` metres (walked from `t_hi` down), for a ray that stands
+    /// for the cone of half-angle `spread` (radians) and `count` pixels of
+    /// total weight `rho`: every voxel whose centre lies in the cone (at
+    /// `t > 0`) and was not updated in this frame gets `+δ` with weight
+    /// `F·rho` and `round(F·count)` observations, `F` as in
+    /// [`RayCaster::cast`]. The caller has checked that every pixel of the
+    /// cone carves this whole segment (no surface or silhouette within it).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn carve_segment(
+        &mut self,
+        origin: [f32; 3],
+        dir: [f32; 3],
+        t_lo: f32,
+        t_hi: f32,
+        spread: f32,
+        rho: f32,
+        count: u32,
+        stats: &mut IntegrationStats,
+    ) -> Result<(), TsdfError> {
+        let cfg = self.cfg;
+        let v = cfg.voxel_size;
+        let delta = cfg.truncation;
+        let fan = v * v / (core::f32::consts::PI * spread * spread).max(f32::MIN_POSITIVE);
+        let cone2 = spread * spread;
+        let at = |t: f32| {
+            [
+                (origin[0] + dir[0] * t) * self.inv_voxel,
+                (origin[1] + dir[1] * t) * self.inv_voxel,
+                (origin[2] + dir[2] * t) * self.inv_voxel,
+            ]
+        };
+        let walk = RayWalk::new(at(t_hi), at(t_lo.min(t_hi)), self.max_voxels);
+        stats.rays_cast += 1;
+        let mut hit_full = false;
+        for g in walk {
+            let c = [
+                (g[0] as f32 + 0.5) * v - origin[0],
+                (g[1] as f32 + 0.5) * v - origin[1],
+                (g[2] as f32 + 0.5) * v - origin[2],
+            ];
+            let t = dot3(dir, c);
+            let t2 = t * t;
+            if !(t > 0.0) || dot3(c, c) - t2 > cone2 * t2 {
+                continue;
+            }
+            let f = if fan > t2 { fan / t2 } else { 1.0 };
+            let w = rho * f;
+            let (b, l) = split_global::<S>(g);
+            if self.cache_pos.is_none() || self.cache_block != b {
+                self.cache_block = b;
+                self.cache_pos = Some(match self.find_or_insert(b) {
+                    Ok(p) => Some(p),
+                    Err(e) => {
+                        if cfg.full_policy == FullPolicy::Error {
+                            self.cache_pos = None;
+                            return Err(e);
+                        }
+                        None
+                    }
+                });
+            }
+            let Some(Some(pos)) = self.cache_pos else {
+                stats.voxels_dropped += 1;
+                if !hit_full {
+                    hit_full = true;
+                    stats.rays_hit_full += 1;
+                }
+                continue;
+            };
+            let Some(voxel) = self.store.block_mut(pos).and_then(|blk| blk.voxel_mut(l)) else {
+                continue;
+            };
+            if voxel.stamp == self.stamp {
+                continue;
+            }
+            voxel.update(
+                delta,
+                w,
+                cfg.max_weight,
+                round_count(f * count as f32),
+                self.stamp,
+            );
+            stats.voxel_updates += 1;
+        }
+        Ok(())
     }
 
     /// Casts one ray from `origin` along the unit `dir`: to the surface at
@@ -494,9 +593,9 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         let (fan_band, fan_carve) = (fan(spread), fan(carve_spread));
         let carve_spread2 = carve_spread * carve_spread;
         let (far, near) = if clearing {
-            (range, 0.0)
+            (range, self.near.min(range))
         } else if cfg.carve {
-            (range + delta, 0.0)
+            (range + delta, self.near.min(range + delta))
         } else {
             (range + delta, (range - delta).max(0.0))
         };
@@ -549,18 +648,8 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
                 (spread2, fan_band)
             };
             if !(t > 0.0) || dot3(c, c) - t2 > cone2 * t2 {
-                // Outside the cone: no update, but fast carving still looks
-                // whether the rays before this one carved the voxel.
-                if stop_after > 0 && carving {
-                    if self.mark_visited(g) {
-                        collisions += 1;
-                        if collisions >= stop_after {
-                            break;
-                        }
-                    } else {
-                        collisions = 0;
-                    }
-                }
+                // Outside the cone: no update, and no say in fast carving's
+                // collision count.
                 continue;
             }
             let f = if fan > t2 { fan / t2 } else { 1.0 };
@@ -568,11 +657,10 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
             if w <= 0.0 {
                 continue;
             }
-            let s = S as i32;
-            let b = [g[0].div_euclid(s), g[1].div_euclid(s), g[2].div_euclid(s)];
+            let (b, l) = split_global::<S>(g);
             if self.cache_pos.is_none() || self.cache_block != b {
                 self.cache_block = b;
-                self.cache_pos = Some(match self.store.find_or_insert(b) {
+                self.cache_pos = Some(match self.find_or_insert(b) {
                     Ok(p) => Some(p),
                     Err(e) => {
                         if cfg.full_policy == FullPolicy::Error {
@@ -591,11 +679,6 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
                 }
                 continue;
             };
-            let l = [
-                g[0].rem_euclid(s) as usize,
-                g[1].rem_euclid(s) as usize,
-                g[2].rem_euclid(s) as usize,
-            ];
             let Some(voxel) = self.store.block_mut(pos).and_then(|blk| blk.voxel_mut(l)) else {
                 continue;
             };

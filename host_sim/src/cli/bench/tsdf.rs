@@ -12,7 +12,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use omnislam_core::math::{Se3, Vector3};
 use omnislam_core::sweep::EquirectGrid;
-use omnislam_core::tsdf::{DepthEncoding, IntegratorConfig, MeshConfig};
+use omnislam_core::tsdf::{DepthEncoding, IntegratorConfig, MeshConfig, FAST_STOP_AFTER};
 use std::time::Instant;
 
 /// Arguments of `omnislam bench tsdf`.
@@ -32,11 +32,12 @@ pub struct BenchTsdfArgs {
         long,
         value_enum,
         value_delimiter = ',',
-        default_value = "merged,simple"
+        default_value = "fast,merged,simple"
     )]
     pub strategies: Vec<Strategy>,
     /// Fast carving: stop a ray after this many voxels in a row already
-    /// updated in the frame (0: off).
+    /// updated in the frame (0: off for simple and merged, the default of
+    /// 1 for fast).
     #[arg(long, default_value_t = 0)]
     pub carving_stop_after: u16,
     /// Do not clear free space along rays beyond the maximum range (sky);
@@ -50,6 +51,8 @@ pub struct BenchTsdfArgs {
 struct BenchRow {
     strategy: Strategy,
     voxel_size: f32,
+    /// Fast carving's stop count in effect (0: off).
+    carving_stop_after: u16,
     frames: usize,
     ms_per_frame: f64,
     ms_per_frame_max: f64,
@@ -142,6 +145,10 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         rows.push(BenchRow {
             strategy,
             voxel_size: v,
+            carving_stop_after: match (strategy, args.carving_stop_after) {
+                (Strategy::Fast, 0) => FAST_STOP_AFTER,
+                (_, n) => n,
+            },
             frames: args.frames,
             ms_per_frame: total * 1e3 / n,
             ms_per_frame_max: worst * 1e3,

@@ -30,6 +30,10 @@ pub struct SgmParams {
     pub p2: f32,
     /// Columns a horizontal path runs before it starts accumulating.
     pub warmup: usize,
+    /// Edge awareness `α` (1 / normalised grey units): with a guide image
+    /// `G` ([`edge_guide`]) the jump penalty of the step `q → p` is
+    /// `max(p1, p2 / (1 + α·|G(p) − G(q)|))`; `0` = a constant `p2`.
+    pub edge_alpha: f32,
 }
 
 impl Default for SgmParams {
@@ -46,17 +50,30 @@ impl Default for SgmParams {
             p1: 0.5,
             p2: 4.0,
             warmup: 64,
+            edge_alpha: 0.0,
         }
     }
 }
 
 impl SgmParams {
-    /// `Err` unless `0 ≤ p1 ≤ p2` and both are finite.
+    /// `Err` unless `0 ≤ p1 ≤ p2`, both finite, and `edge_alpha ≥ 0` finite.
     pub fn check(&self) -> Result<(), SweepError> {
         if !(self.p1 >= 0.0 && self.p2 >= self.p1 && self.p2.is_finite()) {
             return Err(SweepError::BadParameter { what: "sgm p1/p2" });
         }
+        if !(self.edge_alpha >= 0.0 && self.edge_alpha.is_finite()) {
+            return Err(SweepError::BadParameter {
+                what: "sgm edge_alpha",
+            });
+        }
         Ok(())
+    }
+
+    /// The jump penalty of a step between rays whose guide values are `gq`
+    /// and `gp`: `max(p1, p2 / (1 + α·|gp − gq|))`.
+    #[inline]
+    pub fn edge_p2(&self, gq: f32, gp: f32) -> f32 {
+        (self.p2 / (1.0 + self.edge_alpha * (gp - gq).abs())).max(self.p1)
     }
 }
 
@@ -138,11 +155,76 @@ impl SgmPath {
     }
 }
 
+/// The guide image of edge-aware SGM, rows `row0 .. row0 + out.len()/W`:
+/// for each ray `p`, `d̂` = the arg-min over hypotheses of `cost` (the
+/// lowest index among equal minima) and `G(p)` = the mean of the cameras'
+/// warped values `views[k][(d̂, p)]` that are not NaN (`0` when none is).
+/// `views` are the `N × H × W` warped volumes of [`super::warp`].
+pub fn edge_guide(
+    cost: &[f32],
+    views: &[&[f32]],
+    dims: &VolumeDims,
+    row0: usize,
+    out: &mut [f32],
+) -> Result<(), SweepError> {
+    dims.check()?;
+    check_len("cost volume", cost.len(), dims.len())?;
+    for v in views {
+        check_len("warped view", v.len(), dims.len())?;
+    }
+    let w = dims.width;
+    let rows = out.len() / w;
+    check_len("guide rows", out.len(), rows * w)?;
+    if row0 + rows > dims.height {
+        return Err(SweepError::Range { what: "guide rows" });
+    }
+    let hw = dims.slice_len();
+    for (i, o) in out.iter_mut().enumerate() {
+        let ray = row0 * w + i;
+        let (mut best, mut arg) = (f32::INFINITY, 0usize);
+        for d in 0..dims.count {
+            let c = cost[d * hw + ray];
+            if c < best {
+                best = c;
+                arg = d;
+            }
+        }
+        let (mut sum, mut k) = (0f32, 0u32);
+        for v in views {
+            let x = v[arg * hw + ray];
+            if !x.is_nan() {
+                sum += x;
+                k += 1;
+            }
+        }
+        *o = if k == 0 { 0.0 } else { sum / k as f32 };
+    }
+    Ok(())
+}
+
 /// Aggregates `cost` (`N × H × W`) along `path` for the lines `lines` and
 /// adds `L_r` into `accum` (same shape). `scratch` holds at least
-/// `N · SGM_LANES` floats. Lines of one path cover disjoint rays.
+/// `N · SGM_LANES` floats. Lines of one path cover disjoint rays. The jump
+/// penalty is the constant `p2` (see [`aggregate_path_guided`]).
 pub fn aggregate_path(
     cost: &[f32],
+    dims: &VolumeDims,
+    params: &SgmParams,
+    path: SgmPath,
+    lines: Range<usize>,
+    scratch: &mut [f32],
+    accum: &mut [f32],
+) -> Result<(), SweepError> {
+    aggregate_path_guided(cost, None, dims, params, path, lines, scratch, accum)
+}
+
+/// [`aggregate_path`] with an optional `H × W` guide image ([`edge_guide`]):
+/// with a guide and `edge_alpha > 0`, the jump penalty of the step from
+/// ray `q` to ray `p` is [`SgmParams::edge_p2`]`(G(q), G(p))`.
+#[allow(clippy::too_many_arguments)]
+pub fn aggregate_path_guided(
+    cost: &[f32],
+    guide: Option<&[f32]>,
     dims: &VolumeDims,
     params: &SgmParams,
     path: SgmPath,
@@ -154,6 +236,10 @@ pub fn aggregate_path(
     params.check()?;
     path.check()?;
     check_len("cost volume", cost.len(), dims.len())?;
+    if let Some(g) = guide {
+        check_len("sgm guide", g.len(), dims.slice_len())?;
+    }
+    let guide = guide.filter(|_| params.edge_alpha > 0.0);
     check_len("aggregated volume", accum.len(), dims.len())?;
     let n = dims.count;
     if scratch.len() < n * SGM_LANES {
@@ -174,6 +260,7 @@ pub fn aggregate_path(
     while l0 < lines.end {
         let nl = SGM_LANES.min(lines.end - l0);
         let mut minp = [0f32; SGM_LANES];
+        let mut previdx = [0usize; SGM_LANES];
         for step in 0..steps {
             let mut idx = [0usize; SGM_LANES];
             let mut acc = false;
@@ -202,6 +289,12 @@ pub fn aggregate_path(
                     }
                 }
             } else {
+                let mut p2v = [p2; SGM_LANES];
+                if let Some(g) = guide {
+                    for j in 0..SGM_LANES {
+                        p2v[j] = params.edge_p2(g[previdx[j]], g[idx[j]]);
+                    }
+                }
                 let mut prev = [f32::INFINITY; SGM_LANES];
                 for d in 0..n {
                     let c = &cost[d * hw..(d + 1) * hw];
@@ -214,7 +307,7 @@ pub fn aggregate_path(
                             f32::INFINITY
                         };
                         let m = minp[j];
-                        let best = old.min(prev[j].min(up) + p1).min(m + p2);
+                        let best = old.min(prev[j].min(up) + p1).min(m + p2v[j]);
                         let v = c[idx[j]] + best - m;
                         prev[j] = old;
                         l[d * SGM_LANES + j] = v;
@@ -226,6 +319,7 @@ pub fn aggregate_path(
                 }
             }
             minp = newmin;
+            previdx = idx;
         }
         l0 += nl;
     }
@@ -256,8 +350,14 @@ mod tests {
 
     /// Plain per-pixel SGM recursion along one line, for reference.
     fn naive_line(costs: &[[f32; 4]], p1: f32, p2: f32) -> [f32; 4] {
+        naive_line_p2(costs, p1, &[p2; 8])
+    }
+
+    /// The naive recursion with the jump penalty `p2s[s]` at step `s`.
+    fn naive_line_p2(costs: &[[f32; 4]], p1: f32, p2s: &[f32]) -> [f32; 4] {
         let mut l = costs[0];
-        for c in &costs[1..] {
+        for (s, c) in costs.iter().enumerate().skip(1) {
+            let p2 = p2s[s];
             let m = l.iter().cloned().fold(f32::INFINITY, f32::min);
             let mut nl = [0f32; 4];
             for d in 0..4 {
@@ -286,6 +386,7 @@ mod tests {
             p1: 0.1,
             p2: 0.5,
             warmup: 12,
+            edge_alpha: 0.0,
         };
         let mut scratch = [0f32; 4 * SGM_LANES];
         for path in SGM_PATHS {
@@ -297,6 +398,7 @@ mod tests {
                 p1: 0.0,
                 p2: 0.0,
                 warmup: 12,
+                edge_alpha: 0.0,
             };
             aggregate_path(
                 &ones,
@@ -331,6 +433,67 @@ mod tests {
     }
 
     #[test]
+    fn edge_aware_penalty_and_guide() {
+        let dims = VolumeDims::new(12, 5, 4);
+        let mut cost = [0f32; 12 * 5 * 4];
+        for (i, c) in cost.iter_mut().enumerate() {
+            *c = ((i * 7919) % 23) as f32 / 10.0;
+        }
+        // Guide: a value per ray that changes from row to row.
+        let guide: [f32; 60] = core::array::from_fn(|i| ((i * 13) % 7) as f32 * 0.3);
+        let params = SgmParams {
+            p1: 0.1,
+            p2: 0.9,
+            warmup: 12,
+            edge_alpha: 2.0,
+        };
+        assert_eq!(params.edge_p2(0.0, 0.0), 0.9);
+        assert!((params.edge_p2(1.0, 0.0) - 0.3).abs() < 1e-6);
+        assert_eq!(params.edge_p2(0.0, 100.0), 0.1);
+        let mut scratch = [0f32; 4 * SGM_LANES];
+        for path in [SGM_PATHS[2], SGM_PATHS[5]] {
+            let mut acc = [0f32; 12 * 5 * 4];
+            aggregate_path_guided(
+                &cost,
+                Some(&guide),
+                &dims,
+                &params,
+                path,
+                3..4,
+                &mut scratch,
+                &mut acc,
+            )
+            .unwrap();
+            let mut seq = [[0f32; 4]; 5];
+            let mut p2s = [0f32; 5];
+            for (s, item) in seq.iter_mut().enumerate() {
+                let (x, y, _) = path.position(&dims, 12, 3, s);
+                for d in 0..4 {
+                    item[d] = cost[dims.index(d, y, x)];
+                }
+                if s > 0 {
+                    let (qx, qy, _) = path.position(&dims, 12, 3, s - 1);
+                    p2s[s] = params.edge_p2(guide[qy * 12 + qx], guide[y * 12 + x]);
+                }
+            }
+            let want = naive_line_p2(&seq, 0.1, &p2s);
+            let (x, y, _) = path.position(&dims, 12, 3, 4);
+            for d in 0..4 {
+                assert!((acc[dims.index(d, y, x)] - want[d]).abs() < 1e-5);
+            }
+        }
+        // The guide: warped values at the cost's arg-min, NaN skipped.
+        let dims = VolumeDims::new(1, 2, 3);
+        let cost = [0.5, 0.2, 0.1, 0.2, 0.3, 0.9];
+        let a = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+        let b = [f32::NAN, f32::NAN, 1.0, f32::NAN, 0.0, 0.0];
+        let mut g = [0f32; 2];
+        edge_guide(&cost, &[&a, &b], &dims, 0, &mut g).unwrap();
+        assert_eq!(g, [2.0, 2.0]);
+        assert!(edge_guide(&cost, &[&a[..4]], &dims, 0, &mut g).is_err());
+    }
+
+    #[test]
     fn horizontal_paths_wrap_without_a_seam() {
         // A constant cost with its minimum at d = 2 stays a constant
         // aggregated cost along the wrapped rows.
@@ -347,6 +510,7 @@ mod tests {
             p1: 0.1,
             p2: 0.5,
             warmup: 16,
+            edge_alpha: 0.0,
         };
         aggregate(&cost, &dims, &p, &SGM_PATHS[..2], &mut scratch, &mut acc).unwrap();
         for d in 0..4 {

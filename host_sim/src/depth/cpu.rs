@@ -187,11 +187,16 @@ impl CpuSweep {
 
         let t0 = Instant::now();
         let cost = cost_volume(&warped, &dims, &self.params.cost)?;
-        drop(warped);
         t.cost = t0.elapsed().as_secs_f64();
 
         let t0 = Instant::now();
-        let agg = aggregate(&cost, &dims, &self.params.sgm)?;
+        let guide = if self.params.sgm.edge_alpha > 0.0 {
+            Some(edge_guide(&cost, &warped, &dims)?)
+        } else {
+            None
+        };
+        drop(warped);
+        let agg = aggregate_guided(&cost, guide.as_deref(), &dims, &self.params.sgm)?;
         drop(cost);
         t.sgm = t0.elapsed().as_secs_f64();
 
@@ -242,9 +247,33 @@ pub fn cost_volume(
     Ok(raw)
 }
 
+/// The `H × W` guide image of edge-aware SGM ([`sgm::edge_guide`]), rows in parallel.
+pub fn edge_guide(
+    cost: &[f32],
+    warped: &[Vec<f32>],
+    dims: &VolumeDims,
+) -> Result<Vec<f32>, DepthError> {
+    let views: Vec<&[f32]> = warped.iter().map(|v| v.as_slice()).collect();
+    let mut g = vec![0f32; dims.slice_len()];
+    g.par_chunks_mut(dims.width)
+        .enumerate()
+        .try_for_each(|(y, row)| sgm::edge_guide(cost, &views, dims, y, row))?;
+    Ok(g)
+}
+
 /// 8-path SGM: paths split into two groups (one accumulator each), summed.
 pub fn aggregate(
     cost: &[f32],
+    dims: &VolumeDims,
+    params: &sgm::SgmParams,
+) -> Result<Vec<f32>, DepthError> {
+    aggregate_guided(cost, None, dims, params)
+}
+
+/// [`aggregate`] with an optional edge guide (`H × W`, [`edge_guide`]).
+pub fn aggregate_guided(
+    cost: &[f32],
+    guide: Option<&[f32]>,
     dims: &VolumeDims,
     params: &sgm::SgmParams,
 ) -> Result<Vec<f32>, DepthError> {
@@ -252,8 +281,9 @@ pub fn aggregate(
         let mut acc = vec![0f32; dims.len()];
         let mut scratch = vec![0f32; dims.count * sgm::SGM_LANES];
         for &p in paths {
-            sgm::aggregate_path(
+            sgm::aggregate_path_guided(
                 cost,
+                guide,
                 dims,
                 params,
                 p,

@@ -5,7 +5,7 @@
 
 use super::noise::floor_i32;
 use super::shape::{fmax, fmin, vmax, vmin, Ray};
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 
 /// Cells over `[min.x, min.x + nx·cell] × [min.z, min.z + nz·cell]`, with
 /// the objects' vertical extent `[min.y, max.y]`.
@@ -251,137 +251,110 @@ impl Grid {
         let inv_cell = 1.0 / self.cell;
         let mut ix = floor_i32((o.x - self.min.x) * inv_cell).clamp(0, self.nx as i32 - 1);
         let mut iz = floor_i32((o.z - self.min.z) * inv_cell).clamp(0, self.nz as i32 - 1);
-        // Lanes `m..BUNDLE` repeat ray 0 (and are never reported).
+        // One 4-wide lane per ray (lanes `m..BUNDLE` repeat ray 0 and are
+        // never reported), with the scalar walk's operations in the same
+        // operand order (`Vec4::min(a, b)` is `fmin(a, b)`), so each lane
+        // computes what its ray's own walk would.
         let lane = |j: usize| &rays[if j < m { j } else { 0 }];
+        let gather =
+            |f: &dyn Fn(&Ray) -> f32| Vec4::new(f(lane(0)), f(lane(1)), f(lane(2)), f(lane(3)));
+        let inv_x = gather(&|r| r.inv_dir.x);
+        let inv_y = gather(&|r| r.inv_dir.y);
+        let inv_z = gather(&|r| r.inv_dir.z);
+        let dir_x = gather(&|r| r.dir.x);
+        let dir_y = gather(&|r| r.dir.y);
+        let dir_z = gather(&|r| r.dir.z);
         let (sx, sz) = (rays[0].dir.x > 0.0, rays[0].dir.z > 0.0);
-        let edge_x = self.min.x + (ix + i32::from(sx)) as f32 * self.cell - o.x;
-        let edge_z = self.min.z + (iz + i32::from(sz)) as f32 * self.cell - o.z;
         let (step_x, step_z) = (if sx { 1 } else { -1 }, if sz { 1 } else { -1 });
+        let edge = |i: i32, positive: bool, min: f32, o: f32| {
+            Vec4::splat(min + (i + i32::from(positive)) as f32 * self.cell - o)
+        };
         let (lo, hi) = (self.min - o, self.max - o);
-        let mut next_x = [0.0f32; BUNDLE];
-        let mut next_z = [0.0f32; BUNDLE];
-        let mut delta_x = [0.0f32; BUNDLE];
-        let mut delta_z = [0.0f32; BUNDLE];
-        let mut exit = [0.0f32; BUNDLE];
-        let mut t_in = [tmin; BUNDLE];
-        let mut dir_y = [0.0f32; BUNDLE];
-        let mut active = 0u32;
-        let mut alone = 0u32;
-        for j in 0..BUNDLE {
-            let r = lane(j);
-            let tf = vmax(lo * r.inv_dir, hi * r.inv_dir);
-            let bound = if j < m { best[j] } else { best[0] };
-            exit[j] = fmin(fmin(fmin(tf.x, tf.y), tf.z), bound);
-            next_x[j] = if r.dir.x != 0.0 {
-                edge_x * r.inv_dir.x
-            } else {
-                f32::INFINITY
-            };
-            next_z[j] = if r.dir.z != 0.0 {
-                edge_z * r.inv_dir.z
-            } else {
-                f32::INFINITY
-            };
-            delta_x[j] = (self.cell * r.inv_dir.x).abs();
-            delta_z[j] = (self.cell * r.inv_dir.z).abs();
-            dir_y[j] = r.dir.y;
-            if tmin < exit[j] {
-                if (r.dir.x > 0.0) == sx && (r.dir.z > 0.0) == sz {
-                    active |= 1 << j;
-                } else {
-                    alone |= 1 << j;
-                }
-            }
-        }
-        let state = |j: usize,
-                     ix: i32,
-                     iz: i32,
-                     next_x: &[f32; BUNDLE],
-                     next_z: &[f32; BUNDLE],
-                     t_in: &[f32; BUNDLE]| {
+        let slab = |a: f32, b: f32, inv: Vec4| (Vec4::splat(a) * inv).max(Vec4::splat(b) * inv);
+        let best4 = |best: &[f32; BUNDLE]| Vec4::from_array(*best);
+        let exit = slab(lo.x, hi.x, inv_x)
+            .min(slab(lo.y, hi.y, inv_y))
+            .min(slab(lo.z, hi.z, inv_z))
+            .min(best4(best));
+        let zero = Vec4::ZERO;
+        let inf = Vec4::splat(f32::INFINITY);
+        let boundary = |e: Vec4, d: Vec4, inv: Vec4| Vec4::select(d.cmpne(zero), e * inv, inf);
+        let mut next_x = boundary(edge(ix, sx, self.min.x, o.x), dir_x, inv_x);
+        let mut next_z = boundary(edge(iz, sz, self.min.z, o.z), dir_z, inv_z);
+        let delta_x = (Vec4::splat(self.cell) * inv_x).abs();
+        let delta_z = (Vec4::splat(self.cell) * inv_z).abs();
+        let mut t_in = Vec4::splat(tmin);
+        let searching = Vec4::splat(tmin).cmplt(exit).bitmask() & ((1u32 << m) - 1);
+        let same = !(dir_x.cmpgt(zero).bitmask() ^ if sx { 15 } else { 0 })
+            & !(dir_z.cmpgt(zero).bitmask() ^ if sz { 15 } else { 0 });
+        let mut active = searching & same;
+        let state = |j: usize, ix: i32, iz: i32, next_x: Vec4, next_z: Vec4, t_in: Vec4| {
             let r = lane(j);
             WalkState {
                 ix,
                 iz,
                 step_x: if r.dir.x > 0.0 { 1 } else { -1 },
                 step_z: if r.dir.z > 0.0 { 1 } else { -1 },
-                next_x: next_x[j],
-                next_z: next_z[j],
-                delta_x: delta_x[j],
-                delta_z: delta_z[j],
-                t_in: t_in[j],
-                exit: exit[j],
+                next_x: next_x.to_array()[j],
+                next_z: next_z.to_array()[j],
+                delta_x: delta_x.to_array()[j],
+                delta_z: delta_z.to_array()[j],
+                t_in: t_in.to_array()[j],
+                exit: exit.to_array()[j],
             }
         };
         // Rays with other step directions part at once: they walk alone
-        // from the origin's cell.
-        for j in 0..m {
-            if alone & (1 << j) != 0 {
-                // A lane of other steps needs its own boundaries.
-                let r = &rays[j];
-                let ex = self.min.x + (ix + i32::from(r.dir.x > 0.0)) as f32 * self.cell - o.x;
-                let ez = self.min.z + (iz + i32::from(r.dir.z > 0.0)) as f32 * self.cell - o.z;
-                next_x[j] = if r.dir.x != 0.0 {
-                    ex * r.inv_dir.x
-                } else {
-                    f32::INFINITY
-                };
-                next_z[j] = if r.dir.z != 0.0 {
-                    ez * r.inv_dir.z
-                } else {
-                    f32::INFINITY
-                };
-                let st = state(j, ix, iz, &next_x, &next_z, &t_in);
-                let bit = 1u32 << j;
-                self.run(r, st, best[j], |items| {
-                    visit(items, bit, best);
-                    best[j]
-                });
-            }
+        // from the origin's cell, with their own boundaries.
+        let mut alone = searching & !same;
+        while alone != 0 {
+            let j = alone.trailing_zeros() as usize;
+            alone &= alone - 1;
+            let r = &rays[j];
+            let ex = edge(ix, r.dir.x > 0.0, self.min.x, o.x);
+            let ez = edge(iz, r.dir.z > 0.0, self.min.z, o.z);
+            let st = state(
+                j,
+                ix,
+                iz,
+                boundary(ex, dir_x, inv_x),
+                boundary(ez, dir_z, inv_z),
+                t_in,
+            );
+            let bit = 1u32 << j;
+            self.run(r, st, best[j], |items| {
+                visit(items, bit, best);
+                best[j]
+            });
         }
-        active &= (1u32 << m) - 1;
         let (nx, nz) = (self.nx as i32, self.nz as i32);
-        let oy = o.y;
+        let oy = Vec4::splat(o.y);
         while active != 0 {
             let (items, top) = self.cell(ix, iz);
-            let mut cell_exit = [0.0f32; BUNDLE];
-            for j in 0..BUNDLE {
-                cell_exit[j] = fmin(next_x[j], next_z[j]);
-            }
+            let cell_exit = next_x.min(next_z);
             if !items.is_empty() {
                 // Visit if any searching ray gets below the cell's top.
-                let mut below = 0u32;
-                for j in 0..BUNDLE {
-                    let t_out = fmin(cell_exit[j], exit[j]);
-                    let low = fmax(oy + dir_y[j] * t_in[j], oy + dir_y[j] * t_out);
-                    below |= u32::from(low >= top) << j;
-                }
-                if below & active != 0 {
+                let t_out = cell_exit.min(exit);
+                let low = (oy + dir_y * t_in).max(oy + dir_y * t_out);
+                if low.cmpge(Vec4::splat(top)).bitmask() & active != 0 {
                     visit(items, active, best);
                 }
             }
             // Rays whose hit lies in this cell, or that leave the grid here,
             // are done; the rest must agree on the next cell.
-            let mut done = 0u32;
-            let mut go_x = 0u32;
-            for j in 0..BUNDLE {
-                let b = if j < m { best[j] } else { best[0] };
-                done |= u32::from(b <= cell_exit[j] || cell_exit[j] >= exit[j]) << j;
-                go_x |= u32::from(next_x[j] < next_z[j]) << j;
-                t_in[j] = cell_exit[j];
-            }
+            let done = (best4(best).cmple(cell_exit) | cell_exit.cmpge(exit)).bitmask();
             active &= !done;
             if active == 0 {
                 return;
             }
-            let go_x = go_x & active;
+            t_in = cell_exit;
+            let go_x = next_x.cmplt(next_z).bitmask() & active;
             if go_x != 0 && go_x != active {
                 // The rays part here: each goes on alone from its next cell.
-                for j in 0..m {
-                    if active & (1 << j) == 0 {
-                        continue;
-                    }
-                    let mut st = state(j, ix, iz, &next_x, &next_z, &t_in);
+                let mut rest = active;
+                while rest != 0 {
+                    let j = rest.trailing_zeros() as usize;
+                    rest &= rest - 1;
+                    let mut st = state(j, ix, iz, next_x, next_z, t_in);
                     if go_x & (1 << j) != 0 {
                         st.ix += step_x;
                         st.next_x += st.delta_x;
@@ -405,17 +378,13 @@ impl Grid {
                 if ix < 0 || ix >= nx {
                     return;
                 }
-                for j in 0..BUNDLE {
-                    next_x[j] += delta_x[j];
-                }
+                next_x += delta_x;
             } else {
                 iz += step_z;
                 if iz < 0 || iz >= nz {
                     return;
                 }
-                for j in 0..BUNDLE {
-                    next_z[j] += delta_z[j];
-                }
+                next_z += delta_z;
             }
         }
     }

@@ -149,27 +149,97 @@ pub fn render_camera(
     let origin = r * cam.origin + t;
     let gain = opts.gain(k) * 255.0;
     let stream = hash3(opts.seed, frame, k as u64);
+    let row_fn = RowFn::detect();
     out.par_chunks_mut(cam.width)
         .enumerate()
         .for_each(|(row, line)| {
-            for (col, px) in line.iter_mut().enumerate() {
-                let index = row * cam.width + col;
-                *px = match pixel_radiance(world, cam, &r, origin, index) {
-                    None => 0,
-                    Some(v) => {
-                        let rr = cam.radius[index];
-                        let mut dn = v * gain * (1.0 - opts.vignetting * rr * rr);
-                        if opts.noise_sigma > 0.0 {
-                            dn +=
-                                opts.noise_sigma * gaussian(hash3(stream, row as u64, col as u64));
-                        }
-                        // Round half up and saturate (`as` clamps to 0…255,
-                        // NaN to 0) without the libm `roundf` call.
-                        (dn + 0.5) as u8
-                    }
-                };
-            }
+            let job = Row {
+                world,
+                cam,
+                r: &r,
+                origin,
+                gain,
+                stream,
+                opts,
+                row,
+            };
+            row_fn.run(&job, line);
         });
+}
+
+/// One image row to render.
+struct Row<'a> {
+    world: &'a World,
+    cam: &'a CameraRays,
+    r: &'a Mat3,
+    origin: Vec3,
+    gain: f32,
+    stream: u64,
+    opts: &'a RenderOptions,
+    row: usize,
+}
+
+/// Renders `line` (row `job.row`).
+#[inline(always)]
+fn render_row(job: &Row<'_>, line: &mut [u8]) {
+    let (cam, opts, row) = (job.cam, job.opts, job.row);
+    for (col, px) in line.iter_mut().enumerate() {
+        let index = row * cam.width + col;
+        *px = match pixel_radiance(job.world, cam, job.r, job.origin, index) {
+            None => 0,
+            Some(v) => {
+                let rr = cam.radius[index];
+                let mut dn = v * job.gain * (1.0 - opts.vignetting * rr * rr);
+                if opts.noise_sigma > 0.0 {
+                    dn += opts.noise_sigma * gaussian(hash3(job.stream, row as u64, col as u64));
+                }
+                // Round half up and saturate (`as` clamps to 0…255,
+                // NaN to 0) without the libm `roundf` call.
+                (dn + 0.5) as u8
+            }
+        };
+    }
+}
+
+/// [`render_row`] compiled for the x86-64 baseline or, where the CPU has
+/// them, with AVX2 (the same IEEE operations, so the same bytes: Rust
+/// never contracts a multiply and add into an FMA).
+#[derive(Clone, Copy)]
+enum RowFn {
+    Baseline,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+}
+
+impl RowFn {
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2")
+            && std::arch::is_x86_feature_detected!("bmi2")
+            && std::arch::is_x86_feature_detected!("sse4.1")
+        {
+            return Self::Avx2;
+        }
+        Self::Baseline
+    }
+
+    #[inline]
+    fn run(self, job: &Row<'_>, line: &mut [u8]) {
+        match self {
+            Self::Baseline => render_row(job, line),
+            // SAFETY: `detect` chose this only where the CPU has the
+            // features `render_row_avx2` is compiled for.
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx2 => unsafe { render_row_avx2(job, line) },
+        }
+    }
+}
+
+/// [`render_row`] with AVX2, BMI2 and SSE4.1 (no FMA: see [`RowFn`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,bmi1,bmi2,lzcnt,popcnt,sse4.1,sse4.2")]
+fn render_row_avx2(job: &Row<'_>, line: &mut [u8]) {
+    render_row(job, line);
 }
 
 /// Renders every camera of the rig at `T_world_rig`: one 8-bit grey image

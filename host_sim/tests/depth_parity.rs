@@ -177,15 +177,40 @@ fn check_stages(
 
     // Window filter.
     let cost = cpu::cost_volume(&warped, &dims, &params.cost).unwrap();
-    drop(warped);
     g.filter_cost().unwrap();
     let d = max_abs(&g.read_cost().unwrap(), &cost);
     assert!(d <= 1e-3, "cost: {d}");
 
+    // Edge-aware SGM's guide image (GPU from its own tables and taps, CPU
+    // from its warped volumes), on the same cost; SGM then runs on the
+    // CPU's guide. Arg-min near-ties of the two costs (within the cost's
+    // 1e-3 tolerance) may pick another hypothesis at a few rays.
+    let guide = if params.sgm.edge_alpha > 0.0 {
+        g.upload_cost(&cost).unwrap();
+        g.compute_guide().unwrap();
+        let got = g.read_guide().unwrap();
+        let want = cpu::edge_guide(&cost, &warped, &dims).unwrap();
+        let close = got
+            .iter()
+            .zip(&want)
+            .filter(|(a, b)| (*a - *b).abs() <= 1e-3)
+            .count();
+        assert!(
+            close * 100 >= 99 * want.len(),
+            "guide: only {close} of {} rays agree",
+            want.len()
+        );
+        g.upload_guide(&want).unwrap();
+        Some(want)
+    } else {
+        None
+    };
+    drop(warped);
+
     // SGM on the same cost.
     g.upload_cost(&cost).unwrap();
     g.aggregate().unwrap();
-    let agg = cpu::aggregate(&cost, &dims, &params.sgm).unwrap();
+    let agg = cpu::aggregate_guided(&cost, guide.as_deref(), &dims, &params.sgm).unwrap();
     drop(cost);
     let got = g.read_aggregated().unwrap();
     let scale = agg.iter().fold(0f32, |m, v| m.max(v.abs()));
@@ -270,10 +295,10 @@ fn every_stage_matches_with_padded_hypotheses() {
 }
 
 /// The non-default algorithm options ported from the CPU reference: the
-/// `[1, 2, 1]` prefilter of the normalised images and the windowed
-/// soft-argmin.
+/// `[1, 2, 1]` prefilter of the normalised images, edge-aware SGM and the
+/// windowed soft-argmin.
 #[test]
-fn every_stage_matches_with_prefilter_and_regression_window() {
+fn every_stage_matches_with_prefilter_edge_sgm_and_regression_window() {
     let images = render(192, 180);
     let geometry = SweepGeometry::new(96, 24, 24, 0.5);
     let Some(mut gpu) = gpu_sweep(&images, geometry) else {
@@ -282,6 +307,7 @@ fn every_stage_matches_with_prefilter_and_regression_window() {
     let mut params = SweepParams::default();
     params.normalize.prefilter = 2;
     params.regression.window = 3;
+    params.sgm.edge_alpha = 1.5;
     check_stages(
         &test_rig(192, 180, 0.6),
         &images,

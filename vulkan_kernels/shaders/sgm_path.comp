@@ -28,6 +28,8 @@ layout(std430, binding = 2) buffer State { vec4 state[]; };
 layout(binding = 3) uniform samplerBuffer agg_in; // the same buffer as Agg
 layout(std430, binding = 4) writeonly buffer Index { float index_out[]; };
 layout(std430, binding = 5) writeonly buffer Conf { float conf_out[]; };
+// Edge-aware SGM: the guide image (edge_guide.comp), read when edge_alpha > 0.
+layout(std430, binding = 6) readonly buffer Guide { float guide[]; };
 
 layout(push_constant) uniform Push {
     uint width;
@@ -46,6 +48,7 @@ layout(push_constant) uniform Push {
     float inv_t;   // 1 / softmax temperature
     float ln_n;    // ln(count)
     uint window;   // regression: half-width of the expectation window (0 = all)
+    float edge_alpha; // edge-aware jump penalty: max(p1, p2 / (1 + α|G(p) − G(q)|))
 } pc;
 
 float hmin(vec4 v) { return min(min(v.x, v.y), min(v.z, v.w)); }
@@ -176,8 +179,15 @@ void main() {
     vec4 p1 = vec4(pc.p1);
     for (; st < end; ++st) {
         bool acc;
-        uint base = ray_at(line, st, warm, acc) * NC;
-        vec4 mp = vec4(minp + pc.p2);
+        uint ray = ray_at(line, st, warm, acc);
+        uint base = ray * NC;
+        float p2 = pc.p2;
+        if (pc.edge_alpha > 0.0) {
+            bool unused;
+            uint q = ray_at(line, st - 1u, warm, unused);
+            p2 = max(pc.p2 / (1.0 + pc.edge_alpha * abs(guide[ray] - guide[q])), pc.p1);
+        }
+        vec4 mp = vec4(minp + p2);
         vec4 m = vec4(minp);
         float prev = inf;
         float nm = inf;

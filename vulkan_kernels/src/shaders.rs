@@ -24,6 +24,8 @@ pub const WARP_COST: &[u8] = spirv!("warp_cost");
 pub const VBOX_X: &[u8] = spirv!("vbox_x");
 /// Vertical sliding box mean of a ray-major volume or of interleaved image planes.
 pub const VBOX_Y: &[u8] = spirv!("vbox_y");
+/// Guide image of edge-aware SGM.
+pub const EDGE_GUIDE: &[u8] = spirv!("edge_guide");
 /// One SGM path.
 pub const SGM_PATH: &[u8] = spirv!("sgm_path");
 /// Soft-argmin regression.

@@ -54,7 +54,8 @@ pub struct GpuStageTimes {
     pub warp: f64,
     /// The cost's window filter.
     pub cost: f64,
-    /// SGM over all paths, the regression fused into the last one.
+    /// SGM over all paths (and its edge guide, when edge-aware), the
+    /// regression fused into the last path.
     pub sgm: f64,
     /// Read-back of index and confidence.
     pub regression: f64,
@@ -73,6 +74,7 @@ struct Kernels {
     vbox_x: Kernel,
     vbox_y: Kernel,
     sgm: Kernel,
+    edge_guide: Kernel,
     regress: Kernel,
     blur: Kernel,
 }
@@ -110,7 +112,16 @@ impl Kernels {
             )?,
             vbox_x: sp("vbox_x", shaders::VBOX_X, 2, 2, 64, &[nc, rc], 1)?,
             vbox_y: sp("vbox_y", shaders::VBOX_Y, 2, 2, 64, &[nc, rc], 1)?,
-            sgm: sp("sgm_path", shaders::SGM_PATH, 6, 16, 8, &[nc], 0b1001)?,
+            sgm: sp("sgm_path", shaders::SGM_PATH, 7, 17, 8, &[nc], 0b1001)?,
+            edge_guide: sp(
+                "edge_guide",
+                shaders::EDGE_GUIDE,
+                bindings + 1,
+                19,
+                64,
+                &[nc, cams],
+                ((1 << (bindings + 1)) - 1) & !1,
+            )?,
             regress: sp("regress", shaders::REGRESS, 3, 5, 64, &[nc], 1)?,
             blur: Kernel::new(d, "blur121", shaders::BLUR121, 2, 3, 64)?,
         })
@@ -134,6 +145,7 @@ pub struct GpuSweep {
     tmp: Buffer,
     agg: Buffer,
     state: Buffer,
+    guide: Buffer,
     index: Buffer,
     conf: Buffer,
     kernels: Kernels,
@@ -221,6 +233,7 @@ impl GpuSweep {
             tmp: Buffer::new(d, hw * n4)?,
             agg: Buffer::new(d, hw * n4)?,
             state: Buffer::new(d, 4 * (nc + 1) * dims.width.max(dims.height))?,
+            guide: Buffer::new(d, hw)?,
             index: Buffer::new(d, hw)?,
             conf: Buffer::new(d, hw)?,
             kernels: Kernels::new(ctx, nc as u32, cams as u32, &params)?,
@@ -658,9 +671,50 @@ impl GpuSweep {
         self.aggregate_paths(&SGM_PATHS)
     }
 
+    /// Edge-aware SGM's guide image from the (filtered) cost volume, the
+    /// lookup tables and the packed taps ([`Self::normalize`]): per ray, the
+    /// mean warped value at the cost's arg-min (`core::sweep::sgm::edge_guide`).
+    pub fn compute_guide(&mut self) -> Result<(), VkError> {
+        let chunks: Vec<(usize, usize)> = self.chunks().collect();
+        for (c, &(r0, rays)) in chunks.iter().enumerate() {
+            let mut push = [0u32; 19];
+            for (k, &(w, h)) in self.sizes.iter().enumerate() {
+                push[2 * k] = w as u32;
+                push[2 * k + 1] = h as u32;
+            }
+            push[16] = rays as u32;
+            push[17] = r0 as u32;
+            push[18] = self.dims.count as u32;
+            let mut bufs: Vec<&Buffer> = vec![&self.guide, &self.cost];
+            for k in 0..MAX_CAMERAS {
+                bufs.push(self.luts.get(k).map_or(&self.dummy, |l| &l[c]));
+            }
+            for k in 0..MAX_CAMERAS {
+                bufs.push(self.taps.get(k).unwrap_or(&self.dummy));
+            }
+            self.cmds
+                .dispatch(&self.kernels.edge_guide, &bufs, &push, rays as u64)?;
+        }
+        self.cmds.submit()
+    }
+
+    /// The guide image (`H × W`).
+    pub fn read_guide(&self) -> Result<Vec<f32>, VkError> {
+        self.guide.read_f32(0, self.dims.slice_len())
+    }
+
+    /// Replaces the guide image (`H × W`), e.g. to test SGM alone.
+    pub fn upload_guide(&mut self, guide: &[f32]) -> Result<(), VkError> {
+        if guide.len() != self.dims.slice_len() {
+            return Err(VkError::BadInput("guide image size".into()));
+        }
+        self.guide.write_f32(0, guide)
+    }
+
     /// SGM of the cost volume along `paths` only, their sum into the
     /// aggregated volume (for tests of single paths). The first path stores
-    /// its `L_r`, the others add theirs.
+    /// its `L_r`, the others add theirs. With `edge_alpha > 0` the guide
+    /// image must be computed ([`Self::compute_guide`]) or uploaded first.
     pub fn aggregate_paths(&mut self, paths: &[SgmPath]) -> Result<(), VkError> {
         self.record_sgm(paths, false)?;
         self.cmds.submit()
@@ -669,6 +723,8 @@ impl GpuSweep {
     /// Stages 4 and 5 fused: 8-path SGM whose last path regresses each ray
     /// as soon as its aggregate is complete (the final aggregate is never
     /// written); returns `(index, confidence)` as [`Self::regress`] does.
+    /// With `edge_alpha > 0` the guide image must be computed
+    /// ([`Self::compute_guide`]) or uploaded first.
     pub fn aggregate_and_regress(&mut self) -> Result<(Vec<f32>, Vec<f32>), VkError> {
         self.check_temperature()?;
         self.record_sgm(&SGM_PATHS, true)?;
@@ -701,6 +757,7 @@ impl GpuSweep {
                         &self.agg,
                         &self.index,
                         &self.conf,
+                        &self.guide,
                     ],
                     &[
                         self.dims.width as u32,
@@ -719,6 +776,7 @@ impl GpuSweep {
                         f(1.0 / t),
                         f((self.dims.count as f32).ln()),
                         self.params.regression.window as u32,
+                        f(p.edge_alpha),
                     ],
                     u64::from(lines),
                 )?;
@@ -806,6 +864,9 @@ impl GpuSweep {
         t.cost = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
         self.check_temperature()?;
+        if self.params.sgm.edge_alpha > 0.0 {
+            self.compute_guide()?;
+        }
         self.record_sgm(&SGM_PATHS, true)?;
         self.cmds.submit()?;
         t.sgm = t0.elapsed().as_secs_f64();

@@ -27,6 +27,10 @@ pub struct CostParams {
     pub invalid_cost: f32,
     /// Window radius `r` (window `(2r+1)²` rays).
     pub radius: usize,
+    /// `0`: the pointwise cost is the truncated AD ([`pair_cost`]); `1` or
+    /// `2`: a census cost over `(2c+1)² − 1` neighbours instead
+    /// ([`census_cost_slice`]).
+    pub census_radius: usize,
 }
 
 impl Default for CostParams {
@@ -36,6 +40,7 @@ impl Default for CostParams {
             truncation: 1.0,
             invalid_cost: 0.6,
             radius: 2,
+            census_radius: 0,
         }
     }
 }
@@ -51,8 +56,94 @@ impl CostParams {
                 what: "invalid_cost",
             });
         }
+        if self.census_radius > 2 {
+            return Err(SweepError::BadParameter {
+                what: "census_radius",
+            });
+        }
         Ok(())
     }
+}
+
+/// Census cost of one hypothesis slice: `views[k]` is camera `k`'s warped
+/// `width × height` slice (NaN = not seen). For each ray and camera whose
+/// value `v` is not NaN, the census bits compare `v` with its neighbours
+/// `(y + dy, x + dx)`, `|dx|, |dy| ≤ c`, `(dx, dy) ≠ 0` (the column wraps
+/// around, the row is clamped into the grid): bit = `neighbour < v` (a NaN
+/// neighbour gives 0). The cost is the mean over camera pairs of
+/// `popcount(bitsₐ ⊕ bits_b) / ((2c+1)² − 1)`; `invalid_cost` with fewer
+/// than two cameras. At most 8 cameras, `1 ≤ c ≤ 2`.
+pub fn census_cost_slice(
+    views: &[&[f32]],
+    width: usize,
+    height: usize,
+    params: &CostParams,
+    out: &mut [f32],
+) -> Result<(), SweepError> {
+    params.check()?;
+    let c = params.census_radius;
+    if c == 0 || width < 2 * c + 1 || height == 0 {
+        return Err(SweepError::BadParameter {
+            what: "census_radius",
+        });
+    }
+    if views.len() > 8 {
+        return Err(SweepError::BadParameter { what: "cameras" });
+    }
+    check_len("census slice", out.len(), width * height)?;
+    for v in views {
+        check_len("warped view", v.len(), out.len())?;
+    }
+    let nbits = ((2 * c + 1) * (2 * c + 1) - 1) as f32;
+    let ci = c as i64;
+    for y in 0..height {
+        for x in 0..width {
+            let i = y * width + x;
+            let mut bits = [0u32; 8];
+            let mut valid = [false; 8];
+            for (k, v) in views.iter().enumerate() {
+                let centre = v[i];
+                if centre.is_nan() {
+                    continue;
+                }
+                valid[k] = true;
+                let mut b = 0u32;
+                let mut bit = 0;
+                for dy in -ci..=ci {
+                    let yy = (y as i64 + dy).clamp(0, height as i64 - 1) as usize;
+                    for dx in -ci..=ci {
+                        if dx == 0 && dy == 0 {
+                            continue;
+                        }
+                        let xx = (x as i64 + dx).rem_euclid(width as i64) as usize;
+                        if v[yy * width + xx] < centre {
+                            b |= 1 << bit;
+                        }
+                        bit += 1;
+                    }
+                }
+                bits[k] = b;
+            }
+            let (mut sum, mut pairs) = (0f32, 0u32);
+            for a in 0..views.len() {
+                if !valid[a] {
+                    continue;
+                }
+                for b in a + 1..views.len() {
+                    if valid[b] {
+                        sum += (bits[a] ^ bits[b]).count_ones() as f32 / nbits;
+                        pairs += 1;
+                    }
+                }
+            }
+            out[i] = if pairs == 0 {
+                params.invalid_cost
+            } else {
+                sum / pairs as f32
+            };
+        }
+    }
+    Ok(())
 }
 
 /// The pointwise cost of one entry from the cameras' warped values (NaN =
@@ -178,6 +269,7 @@ mod tests {
             truncation: 1.0,
             invalid_cost: 0.7,
             radius: 1,
+            census_radius: 0,
         };
         assert_eq!(pair_cost(&[0.0, 0.5, f32::NAN], &p), 0.5);
         assert_eq!(pair_cost(&[0.0, 3.0], &p), 1.0);
@@ -189,6 +281,30 @@ mod tests {
         pointwise_cost(&[&a, &b], &p, &mut out).unwrap();
         assert_eq!(out, [0.5, 0.7, 0.7]);
         assert!(pointwise_cost(&[&a, &b[..2]], &p, &mut out).is_err());
+    }
+
+    #[test]
+    fn census_counts_differing_bits() {
+        // 3 × 3 slices, census radius 1 (8 bits) at the centre ray.
+        let p = CostParams {
+            census_radius: 1,
+            ..CostParams::default()
+        };
+        let a = [0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0];
+        let mut b = a;
+        b[0] = 5.0; // one neighbour no longer below the centre
+        let n = [f32::NAN; 9];
+        let mut out = [0f32; 9];
+        census_cost_slice(&[&a, &b, &n], 3, 3, &p, &mut out).unwrap();
+        // The centre: neighbour (0, 0) is seen at offsets (-1, -1) only.
+        assert!((out[4] - 1.0 / 8.0).abs() < 1e-6);
+        census_cost_slice(&[&a, &n, &n], 3, 3, &p, &mut out).unwrap();
+        assert!(out.iter().all(|&c| c == p.invalid_cost));
+        let q = CostParams {
+            census_radius: 3,
+            ..p
+        };
+        assert!(census_cost_slice(&[&a, &b], 3, 3, &q, &mut out).is_err());
     }
 
     #[test]

@@ -232,7 +232,11 @@ pub fn cost_volume(
     let mut raw = vec![0f32; dims.len()];
     raw.par_chunks_mut(hw).enumerate().try_for_each(|(n, o)| {
         let views: Vec<&[f32]> = warped.iter().map(|v| &v[n * hw..(n + 1) * hw]).collect();
-        cost::pointwise_cost(&views, params, o)
+        if params.census_radius > 0 {
+            cost::census_cost_slice(&views, dims.width, dims.height, params, o)
+        } else {
+            cost::pointwise_cost(&views, params, o)
+        }
     })?;
     if params.radius == 0 {
         return Ok(raw);

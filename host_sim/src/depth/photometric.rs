@@ -42,6 +42,7 @@ pub fn photometric_error(
         truncation: 1.0,
         invalid_cost: 0.0,
         radius: 0,
+        census_radius: 0,
     };
     let (sum, n) = (0..g.height)
         .into_par_iter()

@@ -401,4 +401,9 @@ fn gpu_rejects_bad_input() {
     gpu.gpu().upload_aggregated(&agg).unwrap();
     assert!(gpu.gpu().regress().is_err());
     assert!(gpu.gpu().upload_cost(&agg[1..]).is_err());
+    // An option without a kernel is refused, not computed differently.
+    let mut census = SweepParams::default();
+    census.cost.census_radius = 1;
+    let err = gpu.gpu().set_params(census).unwrap_err();
+    assert!(err.to_string().contains("census"), "{err}");
 }

@@ -164,6 +164,22 @@ fn f(v: f32) -> u32 {
     v.to_bits()
 }
 
+/// `Err` for invalid parameters, and `Unsupported` for options the kernels
+/// do not compute yet (the census cost, `CostParams::census_radius > 0`), so
+/// that callers fall back to the CPU reference instead of getting another
+/// cost.
+fn check_params(params: &SweepParams) -> Result<(), VkError> {
+    for p in [params.cost.check(), params.sgm.check()] {
+        p.map_err(|e| VkError::BadInput(e.to_string()))?;
+    }
+    if params.cost.census_radius != 0 {
+        return Err(VkError::Unsupported(
+            "the census cost (census_radius > 0) has no Vulkan kernel yet".into(),
+        ));
+    }
+    Ok(())
+}
+
 impl GpuSweep {
     /// Allocates the kernels and buffers for a `dims` sweep over cameras of
     /// image sizes `sizes` (`(width, height)`, 2…8 cameras).
@@ -181,9 +197,7 @@ impl GpuSweep {
                 sizes.len()
             )));
         }
-        for p in [params.cost.check(), params.sgm.check()] {
-            p.map_err(|e| VkError::BadInput(e.to_string()))?;
-        }
+        check_params(&params)?;
         let d = ctx.device();
         let hw = dims.slice_len();
         let cams = sizes.len();
@@ -265,9 +279,7 @@ impl GpuSweep {
     /// Replaces the parameters (rebuilding the kernels when a window
     /// radius changes).
     pub fn set_params(&mut self, params: SweepParams) -> Result<(), VkError> {
-        for p in [params.cost.check(), params.sgm.check()] {
-            p.map_err(|e| VkError::BadInput(e.to_string()))?;
-        }
+        check_params(&params)?;
         if params.cost.radius != self.params.cost.radius
             || params.normalize.local_radius != self.params.normalize.local_radius
         {

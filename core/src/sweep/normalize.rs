@@ -131,12 +131,17 @@ pub struct NormalizeParams {
 }
 
 impl Default for NormalizeParams {
-    /// Local `15 × 15` windows (measured in the depth note, `omnislam_sim::depth`).
+    /// Local `15 × 15` windows and two blur passes (measured in the depth
+    /// note, `omnislam_sim::depth`). Prefilter passes, mean E on
+    /// `omnislam sim --frames 3 --seed 1`, first two frames each, urban /
+    /// indoor / things: `0`: 0.47 / 4.17 / 2.57 %; `1`: 0.41 / 3.92 /
+    /// 2.44 %; **`2`: 0.42 / 3.70 / 2.44 %**; on `--seed 2` frame 0 of
+    /// each: `0` 0.29 / 3.98 / 2.63 %, `2` 0.27 / 3.84 / 2.38 %.
     fn default() -> Self {
         Self {
             local_radius: 7,
             local_min_std: 4.0,
-            prefilter: 0,
+            prefilter: 2,
         }
     }
 }

@@ -32,7 +32,44 @@
 //! rendered `--ideal` gave 4.35 % with whole-image normalisation, so half
 //! of its error was camera effects). A lower invalid cost (0.3) is
 //! catastrophic (things 18.8 %, indoor 28 %): near spheres where fewer
-//! cameras overlap win. Census/ZNCC were not measured.
+//! cameras overlap win. **Census** (3×3, `CostParams::census_radius = 1`,
+//! same 5×5 window, with one blur pass) was measured and is worse on two
+//! of the three scenes, so truncated AD stays (first two frames of each
+//! `--seed 1` set, urban / indoor / things mean E: AD 0.41 / 3.92 / 2.44 %,
+//! census 0.39 / 4.08 / 2.77 %): on the simulator's locally normalised
+//! images AD keeps the intensity evidence census throws away, and census
+//! costs ~24 compares per camera and entry.
+//!
+//! **Prefilter** (`NormalizeParams::prefilter`, default 2): the normalised
+//! fisheye images are blurred by two `[1,2,1]/4` passes before warping —
+//! the 800×768 fisheyes hold about two pixels per 640×160 sweep ray, and
+//! bilinear sampling of unfiltered high-frequency textures aliases
+//! differently in each camera. Same frames: `0` passes 0.47 / 4.17 /
+//! 2.57 %, `1` 0.41 / 3.92 / 2.44 %, `2` **0.42 / 3.70 / 2.44 %**.
+//!
+//! **Why indoor and things fail** (error maps of `--seed 1` frame 0 at the
+//! old defaults): indoor — the top 40 rows (latitude > 34°, the ceiling)
+//! carry 3.2 of the 4.8 points of mean E: the ceiling is textureless (flat
+//! cost at the noise level, ~0.28 for every hypothesis), so SGM's
+//! fronto-parallel prior carries the wall tops' depth up into it (GT index
+//! ~60, estimate ~24). Its true inverse depth is constant along a row (a
+//! horizontal plane), but a row of ceiling has no boundary to take it from.
+//! Things — 17 % of the rays are near objects (GT index > 20), and half of
+//! those come out as background: often only two cameras see them, their
+//! textures are periodic (several cost minima 7 indices apart along the
+//! epipolar curve), and occlusion at their rims leaves the true hypothesis
+//! no better than the background's. Geometry is not the cause: where the
+//! estimate is within 20 % the median ratio estimate/GT is 0.99–1.0.
+//!
+//! **Edge-aware P2** (`SgmParams::edge_alpha`, default 0, with a guide
+//! image = mean warped value at each ray's cost arg-min) helps things a
+//! little and hurts indoor badly, because the guide is noise on textureless
+//! walls (first two frames, urban / indoor / things: `α = 1` 0.53 / 5.85 /
+//! 2.36 %; `α = 3` 1.10 / 8.49 / 3.60 %; `α = 3, p2 = 8` 0.53 / 5.48 /
+//! 2.45 %): not adopted. Other measured variants at the old defaults (same
+//! frames): cost window `r = 3` 0.50 / 4.16 / 2.76 %, `r = 4` 0.53 / 4.28 /
+//! 2.89 %; SGM `0.3/6` 0.37 / 5.74 / 3.02 %, `0.2/8` 0.36 / 6.01 / 3.52 %,
+//! `0.5/8` 0.47 / 5.98 / 3.87 %, `0.7/5` 0.51 / 4.23 / 2.99 %.
 //!
 //! **SGM** `p1 = 0.5`, `p2 = 4` (cost units), warm-up 64 columns on the
 //! horizontal paths. With whole-image normalisation urban frame 1 went
@@ -43,7 +80,9 @@
 //! A 3×3 cost window instead of 5×5 was within ±0.2 % (better on urban and
 //! things, worse on indoor). **Regression** softmax temperature 0.5 over
 //! the whole hypothesis range; a ±4 window around the arg-min gained at most
-//! 0.05 % and was not adopted.
+//! 0.05 % and was not adopted (`RegressionParams::window`; with one blur
+//! pass `±6` gave 0.40 / 4.05 / 2.46 %: fewer rays above 1 % and 3 % but a
+//! higher indoor mean, default stays 0 = the whole range).
 //!
 //! **Accuracy** (`omnislam sim --frames 3 --seed 1`, `--step` 15 / 3 / 0.8 m
 //! for urban / indoor / things, realistic camera effects; `omnislam depth

@@ -84,15 +84,17 @@
 //! pass `±6` gave 0.40 / 4.05 / 2.46 %: fewer rays above 1 % and 3 % but a
 //! higher indoor mean, default stays 0 = the whole range).
 //!
-//! **Accuracy** (`omnislam sim --frames 3 --seed 1`, `--step` 15 / 3 / 0.8 m
-//! for urban / indoor / things, realistic camera effects; `omnislam depth
-//! --backend cpu` at 640×160×192; `omnislam eval depth`), mean E and share
-//! of rays with E > 3 %: urban **0.39 %**, 2.2 % (target ≤ 1.0 %, ≤ 10 %:
-//! met); indoor **4.75 %**, 34.6 % (target 2.0 %: not met — textureless
-//! walls and ceiling, low-frequency floor texture); things **2.57 %**,
-//! 12.4 % (target 1.5 %: not met — small objects against the far
-//! background are partly smoothed away). The Vulkan backend gives the same
-//! figures (urban at `1/8`: 0.567 % on both).
+//! **Accuracy** at the current defaults (prefilter 2; `omnislam sim
+//! --frames 3 --seed 1` at the default steps, realistic camera effects;
+//! the CPU reference at 640×160×192, evaluated as `omnislam eval depth`
+//! does), mean E and shares of rays with E > 1 / 3 / 5 %: urban **0.41 %**,
+//! 6.4 / 2.9 / 1.9 % (target ≤ 1.0 %, ≤ 10 % above 3 %: met); indoor
+//! **3.67 %**, 45.3 / 29.1 / 22.6 % (target 2.0 %: not met — the
+//! textureless ceiling, see above); things **2.34 %**, 13.1 / 11.8 / 10.0 %
+//! (target 1.5 %: not met — near objects lost to the background). Before
+//! the prefilter (same data): indoor 4.17 %, things 2.46 %. The Vulkan
+//! backend gave the same figures as the CPU before the prefilter (urban at
+//! `1/8`: 0.567 % on both); it has to port the prefilter.
 //!
 //! **Plausibility on real data** (no ground truth): the photometric error
 //! of the cameras' views warped through the estimated map must be at least

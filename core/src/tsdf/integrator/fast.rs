@@ -3,12 +3,12 @@
 //! and a per-frame range buffer for the neighbourhood tests.
 
 use super::{
-    check_sizes, pixel_spread, tangent, FrameGeometry, IntegrationStats, Integrator, RayCaster,
+    check_sizes, pixel_spread, FrameGeometry, IntegrationStats, Integrator, RayCaster,
     GUARD_RADIUS, STRIP_WIDTH,
 };
 use crate::math::Se3;
 use crate::tsdf::block_store::BlockStore;
-use crate::tsdf::config::{IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
+use crate::tsdf::config::{IntegratorConfig, Weighting};
 use crate::tsdf::error::TsdfError;
 use crate::tsdf::frame::{DepthFrame, RayTable};
 
@@ -79,51 +79,19 @@ impl<'m> FastIntegrator<'m> {
     }
 }
 
-/// Unit normal (rig frame, facing the rig) at pixel `(x, y)` of range `r`
-/// along `ray`, from the decoded `ranges` (∞ = not a valid neighbour): the
-/// same estimate as the simple strategy's.
+/// The simple strategy's normal estimate ([`super::normal_from`]) at pixel
+/// `(x, y)` of range `r` along `ray`, from the decoded `ranges` (∞ = not a
+/// valid neighbour).
 fn normal_from_ranges(
     ranges: &[f32],
     rays: &RayTable<'_>,
-    (x, y): (usize, usize),
+    pixel: (usize, usize),
     ray: [f32; 3],
     r: f32,
 ) -> Option<[f32; 3]> {
-    let w = rays.width();
-    let h = rays.height();
-    let point = |xx: usize, yy: usize| -> Option<([f32; 3], f32)> {
-        let rn = *ranges.get(yy * w + xx)?;
-        if !rn.is_finite() {
-            return None;
-        }
-        let d = rays.ray(xx, yy)?;
-        Some(([d[0] * rn, d[1] * rn, d[2] * rn], rn))
-    };
-    let p = [ray[0] * r, ray[1] * r, ray[2] * r];
-    let tx = tangent(p, r, point((x + w - 1) % w, y), point((x + 1) % w, y))?;
-    let ty = tangent(
-        p,
-        r,
-        if y > 0 { point(x, y - 1) } else { None },
-        if y + 1 < h { point(x, y + 1) } else { None },
-    )?;
-    let n = [
-        tx[1] * ty[2] - tx[2] * ty[1],
-        tx[2] * ty[0] - tx[0] * ty[2],
-        tx[0] * ty[1] - tx[1] * ty[0],
-    ];
-    let len2 = super::dot3(n, n);
-    let len = libm::sqrtf(len2);
-    if !(len > 0.0 && len.is_finite()) {
-        return None;
-    }
-    let inv = 1.0 / len;
-    let mut n = n.map(|c| c * inv);
-    let c = super::dot3(n, ray);
-    if c > 0.0 {
-        n = n.map(|v| -v);
-    }
-    (c.abs() >= MIN_INCIDENCE_COS).then_some(n)
+    super::normal_from(rays, pixel, ray, r, |i| {
+        ranges.get(i).copied().filter(|rn| rn.is_finite())
+    })
 }
 
 impl<const S: usize> Integrator<S> for FastIntegrator<'_> {

@@ -21,11 +21,12 @@ pub use merged::{MergeSlot, MergedIntegrator};
 pub use ray_caster::RayWalk;
 pub use simple::SimpleIntegrator;
 
-use super::block::{split_global, BlockIndex};
+use super::block::{split_global, BlockIndex, GlobalVoxelIndex};
 use super::block_store::BlockStore;
 use super::config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
 use super::error::TsdfError;
 use super::frame::{DepthFrame, RayTable};
+use super::voxel::Voxel;
 use super::weight::dropoff_weight;
 use crate::math::Se3;
 
@@ -223,14 +224,27 @@ fn pixel_normal(
     geo: &FrameGeometry,
     frame: &DepthFrame<'_>,
     rays: &RayTable<'_>,
+    pixel: (usize, usize),
+    ray: [f32; 3],
+    r: f32,
+) -> Option<[f32; 3]> {
+    normal_from(rays, pixel, ray, r, |i| neighbour_range(cfg, geo, frame, i))
+}
+
+/// [`pixel_normal`] with the neighbours' ranges (metres) from `range` of
+/// the pixel index `y·W + x` (`None`: not a valid neighbour), so strategies
+/// that decode the ranges once share the same estimate.
+pub(crate) fn normal_from(
+    rays: &RayTable<'_>,
     (x, y): (usize, usize),
     ray: [f32; 3],
     r: f32,
+    range: impl Fn(usize) -> Option<f32>,
 ) -> Option<[f32; 3]> {
     let w = rays.width();
     let h = rays.height();
     let point = |xx: usize, yy: usize| -> Option<([f32; 3], f32)> {
-        let rn = neighbour_range(cfg, geo, frame, yy * w + xx)?;
+        let rn = range(yy * w + xx)?;
         let d = rays.ray(xx, yy)?;
         Some(([d[0] * rn, d[1] * rn, d[2] * rn], rn))
     };
@@ -447,6 +461,43 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         Ok(p)
     }
 
+    /// The voxel at global voxel index `g`, through the one-block cache and
+    /// [`RayCaster::find_or_insert`]. `Ok(None)` when its block cannot be
+    /// allocated under [`FullPolicy::Skip`] (counted in `stats`: the voxel
+    /// as dropped, the ray once as having hit a full store via `hit_full`);
+    /// `Err` under [`FullPolicy::Error`].
+    #[inline]
+    fn voxel_mut(
+        &mut self,
+        g: GlobalVoxelIndex,
+        stats: &mut IntegrationStats,
+        hit_full: &mut bool,
+    ) -> Result<Option<&mut Voxel>, TsdfError> {
+        let (b, l) = split_global::<S>(g);
+        if self.cache_pos.is_none() || self.cache_block != b {
+            self.cache_block = b;
+            self.cache_pos = Some(match self.find_or_insert(b) {
+                Ok(p) => Some(p),
+                Err(e) => {
+                    if self.cfg.full_policy == FullPolicy::Error {
+                        self.cache_pos = None;
+                        return Err(e);
+                    }
+                    None
+                }
+            });
+        }
+        let Some(Some(pos)) = self.cache_pos else {
+            stats.voxels_dropped += 1;
+            if !*hit_full {
+                *hit_full = true;
+                stats.rays_hit_full += 1;
+            }
+            return Ok(None);
+        };
+        Ok(self.store.block_mut(pos).and_then(|blk| blk.voxel_mut(l)))
+    }
+
     /// Sets where the next [`RayCaster::cast`]s stop carving (metres from
     /// the rig, ≥ 0).
     #[inline]
@@ -489,6 +540,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         let walk = RayWalk::new(at(t_hi), at(t_lo.min(t_hi)), self.max_voxels);
         stats.rays_cast += 1;
         let mut hit_full = false;
+        let stamp = self.stamp;
         for g in walk {
             let c = [
                 (g[0] as f32 + 0.5) * v - origin[0],
@@ -502,32 +554,10 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
             }
             let f = if fan > t2 { fan / t2 } else { 1.0 };
             let w = rho * f;
-            let (b, l) = split_global::<S>(g);
-            if self.cache_pos.is_none() || self.cache_block != b {
-                self.cache_block = b;
-                self.cache_pos = Some(match self.find_or_insert(b) {
-                    Ok(p) => Some(p),
-                    Err(e) => {
-                        if cfg.full_policy == FullPolicy::Error {
-                            self.cache_pos = None;
-                            return Err(e);
-                        }
-                        None
-                    }
-                });
-            }
-            let Some(Some(pos)) = self.cache_pos else {
-                stats.voxels_dropped += 1;
-                if !hit_full {
-                    hit_full = true;
-                    stats.rays_hit_full += 1;
-                }
+            let Some(voxel) = self.voxel_mut(g, stats, &mut hit_full)? else {
                 continue;
             };
-            let Some(voxel) = self.store.block_mut(pos).and_then(|blk| blk.voxel_mut(l)) else {
-                continue;
-            };
-            if voxel.stamp == self.stamp {
+            if voxel.stamp == stamp {
                 continue;
             }
             voxel.update(
@@ -535,7 +565,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
                 w,
                 cfg.max_weight,
                 round_count(f * count as f32),
-                self.stamp,
+                stamp,
             );
             stats.voxel_updates += 1;
         }
@@ -621,6 +651,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         let stop_after = cfg.carving_stop_after;
         let mut collisions: u16 = 0;
         let mut hit_full = false;
+        let stamp = self.stamp;
         let spread2 = spread * spread;
         for g in walk {
             let c = [
@@ -657,33 +688,11 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
             if w <= 0.0 {
                 continue;
             }
-            let (b, l) = split_global::<S>(g);
-            if self.cache_pos.is_none() || self.cache_block != b {
-                self.cache_block = b;
-                self.cache_pos = Some(match self.find_or_insert(b) {
-                    Ok(p) => Some(p),
-                    Err(e) => {
-                        if cfg.full_policy == FullPolicy::Error {
-                            self.cache_pos = None;
-                            return Err(e);
-                        }
-                        None
-                    }
-                });
-            }
-            let Some(Some(pos)) = self.cache_pos else {
-                stats.voxels_dropped += 1;
-                if !hit_full {
-                    hit_full = true;
-                    stats.rays_hit_full += 1;
-                }
-                continue;
-            };
-            let Some(voxel) = self.store.block_mut(pos).and_then(|blk| blk.voxel_mut(l)) else {
+            let Some(voxel) = self.voxel_mut(g, stats, &mut hit_full)? else {
                 continue;
             };
             if stop_after > 0 && carving {
-                if voxel.stamp == self.stamp {
+                if voxel.stamp == stamp {
                     collisions += 1;
                     if collisions >= stop_after {
                         break;
@@ -694,7 +703,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
             }
             let dd = if d < delta { d } else { delta };
             let obs = round_count(f * count as f32);
-            voxel.update(dd, w, cfg.max_weight, obs, self.stamp);
+            voxel.update(dd, w, cfg.max_weight, obs, stamp);
             stats.voxel_updates += 1;
         }
         Ok(())

@@ -16,7 +16,8 @@
 //! census or ZNCC (which were not measured); the figures are in the depth
 //! note (`omnislam_sim::depth`, module documentation).
 
-use super::volume::{check_len, SweepError};
+use super::volume::{check_len, SweepError, VolumeDims};
+use super::warp::sample_bilinear;
 
 /// Parameters of the matching cost.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -211,15 +212,40 @@ pub fn box_filter_x(
     check_len("box filter rows", input.len(), input.len() / width * width)?;
     let inv = 1.0 / (2 * radius + 1) as f32;
     for (row, orow) in input.chunks_exact(width).zip(out.chunks_exact_mut(width)) {
-        for (x, o) in orow.iter_mut().enumerate() {
-            let mut s = 0f32;
-            for d in 0..=2 * radius {
-                s += row[(x + width + d - radius) % width];
-            }
-            *o = s * inv;
-        }
+        box_row(row, radius, inv, orow);
     }
     Ok(())
+}
+
+/// One row of [`box_filter_x`]: `out[x] = (Σ_{d=0}^{2r} row[(x + d − r) mod W])·inv`,
+/// summed from `d = 0` upwards (the wrap only at the row's ends). Needs
+/// `2r + 1 ≤ W`.
+#[inline]
+fn box_row(row: &[f32], radius: usize, inv: f32, out: &mut [f32]) {
+    let width = row.len();
+    let edge = |x: usize| {
+        let mut s = 0f32;
+        for d in 0..=2 * radius {
+            s += row[(x + width + d - radius) % width];
+        }
+        s * inv
+    };
+    let lo = radius.min(width);
+    let hi = width.saturating_sub(radius).max(lo);
+    for (x, o) in out.iter_mut().enumerate().take(lo) {
+        *o = edge(x);
+    }
+    // Interior: tap by tap over the columns (vectorises), same order of sums.
+    let inner = &mut out[lo..hi];
+    inner.iter_mut().for_each(|o| *o = 0.0);
+    for d in 0..=2 * radius {
+        let src = &row[lo + d - radius..hi + d - radius];
+        inner.iter_mut().zip(src).for_each(|(o, &v)| *o += v);
+    }
+    inner.iter_mut().for_each(|o| *o *= inv);
+    for (x, o) in out.iter_mut().enumerate().skip(hi) {
+        *o = edge(x);
+    }
 }
 
 /// Vertical box mean of radius `radius` over whole `width × height` slices;
@@ -254,6 +280,177 @@ pub fn box_filter_y(
                 }
                 *ov = acc * inv;
             }
+        }
+    }
+    Ok(())
+}
+
+/// One camera as [`cost_rows_ray_major`] reads it.
+#[derive(Clone, Copy, Debug)]
+pub struct WarpSource<'a> {
+    /// The normalised image, `width × height`, row-major.
+    pub image: &'a [f32],
+    /// Image columns.
+    pub width: usize,
+    /// Image rows.
+    pub height: usize,
+    /// The camera's lookup table, `N × H × W × 2` floats in the
+    /// hypothesis-major layout of [`super::lookup`] (pixels, NaN = unseen).
+    pub lut: &'a [f32],
+}
+
+/// Hypotheses handled together by [`cost_rows_ray_major`] (the block of its
+/// in-cache transpose).
+const COST_BLOCK: usize = 8;
+
+/// Floats of scratch [`cost_rows_ray_major`] needs for `cameras` cameras:
+/// `(2r + 1)·W·N` for the box-filtered rows around the output row plus
+/// `(cameras + 11)·W`.
+pub const fn ray_cost_scratch_len(dims: &VolumeDims, radius: usize, cameras: usize) -> usize {
+    (2 * radius + 1) * dims.width * dims.count + (cameras + 3 + COST_BLOCK) * dims.width
+}
+
+/// The matching cost of rows `row0 .. row0 + out.len()/(W·N)` straight from
+/// the cameras' normalised images and lookup tables, written **ray-major**
+/// (entry `(n, y, x)` at `((y − row0)·W + x)·N + n`, see
+/// [`VolumeDims::ray_index`]).
+///
+/// Per entry it is exactly [`super::warp::warp`] of every camera, then
+/// [`pointwise_cost`], [`box_filter_x`] and [`box_filter_y`] with the same
+/// arithmetic in the same order (the same bits as those stages on the
+/// hypothesis-major volumes), but the warped values never leave the cache:
+/// each grid row is warped, costed and filtered along `x` for all
+/// hypotheses into a ring of `2r + 1` rows, from which the vertical mean
+/// of an output row is taken. Rows within `r` of the range are computed
+/// too (a caller splitting the rows over threads recomputes those).
+/// Only the truncated-AD cost (`census_radius = 0`); at most 8 cameras.
+/// `scratch` holds [`ray_cost_scratch_len`] floats.
+pub fn cost_rows_ray_major(
+    cams: &[WarpSource<'_>],
+    dims: &VolumeDims,
+    params: &CostParams,
+    row0: usize,
+    scratch: &mut [f32],
+    out: &mut [f32],
+) -> Result<(), SweepError> {
+    dims.check()?;
+    params.check()?;
+    if params.census_radius != 0 {
+        return Err(SweepError::BadParameter {
+            what: "census_radius",
+        });
+    }
+    let (w, h, n) = (dims.width, dims.height, dims.count);
+    let r = params.radius;
+    if cams.len() > 8 {
+        return Err(SweepError::BadParameter { what: "cameras" });
+    }
+    if r > 0 && 2 * r + 1 > w {
+        return Err(SweepError::BadParameter { what: "radius" });
+    }
+    let rs = w * n;
+    let rows = out.len() / rs;
+    check_len("cost rows", out.len(), rows * rs)?;
+    if row0 + rows > h {
+        return Err(SweepError::Range { what: "cost rows" });
+    }
+    for c in cams {
+        if c.width == 0 || c.height == 0 {
+            return Err(SweepError::BadDims);
+        }
+        check_len("image", c.image.len(), c.width * c.height)?;
+        check_len("lookup table", c.lut.len(), 2 * dims.len())?;
+    }
+    let need = ray_cost_scratch_len(dims, r, cams.len());
+    if scratch.len() < need {
+        return Err(SweepError::BufferSize {
+            what: "cost scratch",
+            needed: need,
+            got: scratch.len(),
+        });
+    }
+    let slots = 2 * r + 1;
+    let (ring, rest) = scratch[..need].split_at_mut(slots * rs);
+    let (block, rest) = rest.split_at_mut(COST_BLOCK * w);
+    let (warped, rest) = rest.split_at_mut(cams.len() * w);
+    let (point, rest) = rest.split_at_mut(w);
+    let (sum, cnt) = rest.split_at_mut(w);
+    let cnt = &mut cnt[..w];
+    let hw = dims.slice_len();
+    let inv_x = 1.0 / slots as f32;
+    let trunc = params.truncation;
+    let mut next_src = row0.saturating_sub(r);
+    for y in row0..row0 + rows {
+        let y0 = y.saturating_sub(r);
+        let y1 = (y + r).min(h - 1);
+        // Box-filtered rows up to `y1` into the ring.
+        while next_src <= y1 {
+            let yy = next_src;
+            let dst = &mut ring[(yy % slots) * rs..(yy % slots + 1) * rs];
+            let mut n0 = 0;
+            while n0 < n {
+                let nb = COST_BLOCK.min(n - n0);
+                for b in 0..nb {
+                    let e0 = (n0 + b) * hw + yy * w;
+                    for (c, wrow) in cams.iter().zip(warped.chunks_exact_mut(w)) {
+                        let lut = &c.lut[2 * e0..2 * (e0 + w)];
+                        for (o, p) in wrow.iter_mut().zip(lut.chunks_exact(2)) {
+                            *o = sample_bilinear(c.image, c.width, c.height, p[0], p[1]);
+                        }
+                    }
+                    // `pair_cost` over the cameras, column-parallel: pairs in
+                    // the same order, unseen pairs adding +0.
+                    sum.iter_mut().for_each(|v| *v = 0.0);
+                    cnt.iter_mut().for_each(|v| *v = 0.0);
+                    for a in 0..cams.len() {
+                        for bb in a + 1..cams.len() {
+                            let (wa, wb) = (&warped[a * w..(a + 1) * w], &warped[bb * w..(bb + 1) * w]);
+                            for x in 0..w {
+                                let (va, vb) = (wa[x], wb[x]);
+                                // `t` is finite even for NaN (`min` drops it);
+                                // `t·0 = +0` leaves the sum's bits alone.
+                                let ok = f32::from(u8::from(!(va.is_nan() || vb.is_nan())));
+                                let t = (va - vb).abs().min(trunc);
+                                sum[x] += t * ok;
+                                cnt[x] += ok;
+                            }
+                        }
+                    }
+                    for x in 0..w {
+                        point[x] = if cnt[x] == 0.0 {
+                            params.invalid_cost
+                        } else {
+                            sum[x] / cnt[x]
+                        };
+                    }
+                    let brow = &mut block[b * w..(b + 1) * w];
+                    if r == 0 {
+                        brow.copy_from_slice(point);
+                    } else {
+                        box_row(point, r, inv_x, brow);
+                    }
+                }
+                // Transpose the block into the ray-major row.
+                for x in 0..w {
+                    let o = &mut dst[x * n + n0..x * n + n0 + nb];
+                    for (b, ov) in o.iter_mut().enumerate() {
+                        *ov = block[b * w + x];
+                    }
+                }
+                n0 += nb;
+            }
+            next_src += 1;
+        }
+        // Vertical mean of rows `y0 ..= y1` (the window shrinks at the edges).
+        let orow = &mut out[(y - row0) * rs..(y - row0 + 1) * rs];
+        orow.iter_mut().for_each(|v| *v = 0.0);
+        for yy in y0..=y1 {
+            let src = &ring[(yy % slots) * rs..(yy % slots + 1) * rs];
+            orow.iter_mut().zip(src).for_each(|(o, &v)| *o += v);
+        }
+        if r > 0 {
+            let inv_y = 1.0 / (y1 - y0 + 1) as f32;
+            orow.iter_mut().for_each(|v| *v *= inv_y);
         }
     }
     Ok(())

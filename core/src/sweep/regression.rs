@@ -34,6 +34,33 @@ impl Default for RegressionParams {
     }
 }
 
+/// `e^{−a}` for `a ≥ 0`, the softmax weight of both regressions: Cephes'
+/// `expf` polynomial (within 2 ulp of `expf(−a)` over `0 ≤ a ≤ 87`), `0`
+/// for `a > 87` (weights below `1.7·10⁻³⁸` next to the arg-min's `1`).
+/// Branch-free, so loops over it vectorise (`libm::expf` does not).
+#[inline(always)]
+pub fn exp_neg(a: f32) -> f32 {
+    const LOG2E: f32 = core::f32::consts::LOG2_E;
+    const ROUND: f32 = 12_582_912.0; // 1.5·2²³: adding it rounds to an integer
+    let x = -a.min(87.0);
+    // x = n·ln 2 + r, |r| ≤ ln 2 / 2.
+    let n = (x * LOG2E + ROUND) - ROUND;
+    let r = x - n * 0.693_359_4 - n * -2.121_944_4e-4;
+    let mut p = 1.987_569_1e-4;
+    p = p * r + 1.398_199_9e-3;
+    p = p * r + 8.333_452e-3;
+    p = p * r + 4.166_579_6e-2;
+    p = p * r + 0.166_666_65;
+    p = p * r + 0.5;
+    let e = p * (r * r) + r + 1.0;
+    let scale = f32::from_bits((((n as i32) + 127) as u32) << 23);
+    if a > 87.0 {
+        0.0
+    } else {
+        e * scale
+    }
+}
+
 /// Floats of scratch that [`regress_rows`] needs per grid column.
 pub const REGRESSION_SCRATCH_PER_COLUMN: usize = 6;
 
@@ -115,7 +142,7 @@ pub fn regress_rows(
             let df = d as f32;
             for x in 0..w {
                 let a = (s[x] - mins[x]) * inv_t;
-                let e = libm::expf(-a);
+                let e = exp_neg(a);
                 z[x] += e;
                 esum[x] += a * e;
                 if params.window == 0 || (df - argmin[x]).abs() <= win {
@@ -136,9 +163,107 @@ pub fn regress_rows(
     Ok(())
 }
 
+/// Regresses rays of **ray-major** aggregated cost (`N` contiguous floats
+/// per ray, see [`super::VolumeDims::ray_index`]): the aggregated cost of
+/// ray `i` at hypothesis `d` is the sum `parts[0][i·N + d] + parts[1][…] + …`
+/// (left to right), e.g. the two halves of
+/// [`super::sgm::aggregate_half_ray_major`]. `index` and `confidence`
+/// receive one value per ray (`index.len()` rays; each part holds
+/// `index.len()·count` floats); `scratch` holds at least `count` floats.
+/// The arithmetic, and its order, is that of [`regress_rows`] on the
+/// hypothesis-major volume, so both give the same bits. A NaN is an error.
+pub fn regress_rays(
+    parts: &[&[f32]],
+    count: usize,
+    params: &RegressionParams,
+    scratch: &mut [f32],
+    index: &mut [f32],
+    confidence: &mut [f32],
+) -> Result<(), SweepError> {
+    if count < 2 || parts.is_empty() {
+        return Err(SweepError::BadDims);
+    }
+    if !(params.temperature > 0.0 && params.temperature.is_finite()) {
+        return Err(SweepError::BadParameter {
+            what: "temperature",
+        });
+    }
+    let rays = index.len();
+    check_len("confidence rays", confidence.len(), rays)?;
+    for p in parts {
+        check_len("aggregated rays", p.len(), rays * count)?;
+    }
+    if scratch.len() < 2 * count {
+        return Err(SweepError::BufferSize {
+            what: "regression scratch",
+            needed: 2 * count,
+            got: scratch.len(),
+        });
+    }
+    let inv_t = 1.0 / params.temperature;
+    let ln_n = libm::logf(count as f32);
+    let win = params.window as f32;
+    let (s, ex) = scratch[..2 * count].split_at_mut(count);
+    for (i, (oi, oc)) in index.iter_mut().zip(confidence.iter_mut()).enumerate() {
+        s.copy_from_slice(&parts[0][i * count..(i + 1) * count]);
+        for p in &parts[1..] {
+            s.iter_mut()
+                .zip(&p[i * count..(i + 1) * count])
+                .for_each(|(a, &b)| *a += b);
+        }
+        let (mut m, mut arg, mut bad) = (f32::INFINITY, 0f32, false);
+        for (d, &v) in s.iter().enumerate() {
+            bad |= v.is_nan();
+            if v < m {
+                m = v;
+                arg = d as f32;
+            }
+        }
+        if bad || !m.is_finite() {
+            return Err(SweepError::NonFinite {
+                what: "aggregated cost",
+            });
+        }
+        // The weights first (vectorised), then the sums in hypothesis order.
+        ex.iter_mut()
+            .zip(s.iter())
+            .for_each(|(e, &v)| *e = exp_neg((v - m) * inv_t));
+        let (mut z, mut esum, mut wsum, mut zwin) = (0f32, 0f32, 0f32, 0f32);
+        for (d, (&v, &e)) in s.iter().zip(ex.iter()).enumerate() {
+            let df = d as f32;
+            let a = (v - m) * inv_t;
+            z += e;
+            esum += a * e;
+            if params.window == 0 || (df - arg).abs() <= win {
+                wsum += df * e;
+                zwin += e;
+            }
+        }
+        let zi = 1.0 / z;
+        *oi = wsum / zwin;
+        let entropy = libm::logf(z) + esum * zi;
+        *oc = (1.0 - entropy / ln_n).clamp(0.0, 1.0);
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn exp_neg_is_expf_within_two_ulp() {
+        let mut a = 0f32;
+        while a < 87.0 {
+            let (got, want) = (exp_neg(a), libm::expf(-a));
+            let ulp = (got.to_bits() as i64 - want.to_bits() as i64).abs();
+            assert!(ulp <= 2, "a = {a}: {got} vs {want} ({ulp} ulp)");
+            a += 0.0137;
+        }
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert_eq!(exp_neg(87.5), 0.0);
+        assert_eq!(exp_neg(f32::INFINITY), 0.0);
+    }
 
     #[test]
     fn peak_flat_and_subindex() {

@@ -344,6 +344,263 @@ pub fn aggregate(
     Ok(())
 }
 
+/// Which half of the eight paths [`aggregate_half_ray_major`] sums.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SgmHalf {
+    /// Left→right and the three downward paths, [`SGM_PATHS`]`[0, 2, 4, 5]`,
+    /// swept from row 0 to row `H − 1`.
+    Down,
+    /// Right→left and the three upward paths, [`SGM_PATHS`]`[1, 3, 6, 7]`,
+    /// swept from row `H − 1` to row 0.
+    Up,
+}
+
+impl SgmHalf {
+    /// The half's paths in the order their `L_r` are summed: horizontal,
+    /// vertical, then the diagonals with `dx = +1` and `dx = −1`.
+    pub const fn paths(&self) -> [SgmPath; 4] {
+        match self {
+            Self::Down => [SGM_PATHS[0], SGM_PATHS[2], SGM_PATHS[4], SGM_PATHS[5]],
+            Self::Up => [SGM_PATHS[1], SGM_PATHS[3], SGM_PATHS[6], SGM_PATHS[7]],
+        }
+    }
+}
+
+/// Floats per path state of one ray in the ray-major SGM: `+∞`, the `N`
+/// values `L_r(p, ·)`, `+∞`, and their minimum.
+const fn state_stride(n: usize) -> usize {
+    n + 3
+}
+
+/// Floats of scratch [`aggregate_half_ray_major`] needs: `(5·W + 3)·(N + 3)`.
+pub const fn half_ray_major_scratch_len(dims: &VolumeDims) -> usize {
+    (5 * dims.width + 3) * state_stride(dims.count)
+}
+
+#[inline(always)]
+fn fmin(a: f32, b: f32) -> f32 {
+    // `a < b ? a : b`: one `minps`; equal to `f32::min` without NaN.
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
+/// How a path's new `L_r` enters the sum.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Acc {
+    /// Warm-up step: not summed.
+    Skip,
+    /// The half's first path: the sum starts with it.
+    Set,
+    /// Added to the sum.
+    Add,
+}
+
+/// The first step of a line: `L_r(p, ·) = C(p, ·)`.
+#[inline(always)]
+fn first_step(cost: &[f32], out: &mut [f32], acc: &mut [f32], mode: Acc) {
+    let n = cost.len();
+    let mut mins = [f32::INFINITY; 8];
+    let o = &mut out[1..n + 1];
+    let mut i = 0;
+    while i + 8 <= n {
+        for j in 0..8 {
+            let c = cost[i + j];
+            o[i + j] = c;
+            mins[j] = fmin(mins[j], c);
+        }
+        i += 8;
+    }
+    for (j, &c) in cost.iter().enumerate().skip(i) {
+        o[j] = c;
+        mins[0] = fmin(mins[0], c);
+    }
+    accumulate(o, acc, mode);
+    out[0] = f32::INFINITY;
+    out[n + 1] = f32::INFINITY;
+    out[n + 2] = mins.iter().fold(f32::INFINITY, |m, &v| fmin(m, v));
+}
+
+#[inline(always)]
+fn accumulate(l: &[f32], acc: &mut [f32], mode: Acc) {
+    match mode {
+        Acc::Skip => {}
+        // `0 + L = L` exactly (L ≥ 0): the hypothesis-major sum starts at 0.
+        Acc::Set => acc.copy_from_slice(l),
+        Acc::Add => acc.iter_mut().zip(l).for_each(|(a, &v)| *a += v),
+    }
+}
+
+/// One step of the recursion from the state `prev` (see [`state_stride`])
+/// to `out`, with the cost `cost` of the new ray: the same arithmetic, in
+/// the same order, as [`aggregate_path_guided`].
+#[inline(always)]
+fn step(prev: &[f32], cost: &[f32], p1: f32, p2: f32, out: &mut [f32], acc: &mut [f32], mode: Acc) {
+    let n = cost.len();
+    let m = prev[n + 2];
+    let mp2 = m + p2;
+    let lo = &prev[..n];
+    let mid = &prev[1..n + 1];
+    let hi = &prev[2..n + 2];
+    let o = &mut out[1..n + 1];
+    let mut mins = [f32::INFINITY; 8];
+    let mut i = 0;
+    while i + 8 <= n {
+        for j in 0..8 {
+            let d = i + j;
+            let best = fmin(fmin(mid[d], fmin(lo[d], hi[d]) + p1), mp2);
+            let v = cost[d] + best - m;
+            o[d] = v;
+            mins[j] = fmin(mins[j], v);
+        }
+        i += 8;
+    }
+    for d in i..n {
+        let best = fmin(fmin(mid[d], fmin(lo[d], hi[d]) + p1), mp2);
+        let v = cost[d] + best - m;
+        o[d] = v;
+        mins[0] = fmin(mins[0], v);
+    }
+    accumulate(o, acc, mode);
+    out[0] = f32::INFINITY;
+    out[n + 1] = f32::INFINITY;
+    out[n + 2] = mins.iter().fold(f32::INFINITY, |m, &v| fmin(m, v));
+}
+
+/// Four of the eight SGM paths over a **ray-major** cost volume.
+///
+/// `cost` and `out` are `H × W × N` volumes in the ray-major layout
+/// (entry `(n, y, x)` at `(y·W + x)·N + n`, hypotheses contiguous, see
+/// [`super::VolumeDims::ray_index`]); `out` is overwritten with
+/// `((L_h + L_v) + L_{dx=+1}) + L_{dx=−1}` of the half's paths
+/// ([`SgmHalf::paths`]). Each `L_r` is bit-for-bit the value
+/// [`aggregate_path_guided`] computes on the hypothesis-major volume, and
+/// the sums are taken in the order a hypothesis-major accumulator that
+/// starts at zero and adds the four paths in that order would take them, so
+/// `Down + Up` equals the two-accumulator sum of the CPU host exactly.
+///
+/// One sweep over the rows carries the vertical and diagonal paths of the
+/// whole row and runs the row's horizontal path (with its warm-up) in
+/// place: every step reads and writes `N` contiguous floats. `scratch`
+/// holds [`half_ray_major_scratch_len`] floats; `guide` is the optional
+/// `H × W` edge guide ([`edge_guide`]) used when `edge_alpha > 0`.
+#[allow(clippy::too_many_arguments)]
+pub fn aggregate_half_ray_major(
+    cost: &[f32],
+    guide: Option<&[f32]>,
+    dims: &VolumeDims,
+    params: &SgmParams,
+    half: SgmHalf,
+    scratch: &mut [f32],
+    out: &mut [f32],
+) -> Result<(), SweepError> {
+    dims.check()?;
+    params.check()?;
+    check_len("cost volume", cost.len(), dims.len())?;
+    check_len("aggregated volume", out.len(), dims.len())?;
+    if let Some(g) = guide {
+        check_len("sgm guide", g.len(), dims.slice_len())?;
+    }
+    let guide = guide.filter(|_| params.edge_alpha > 0.0);
+    let need = half_ray_major_scratch_len(dims);
+    if scratch.len() < need {
+        return Err(SweepError::BufferSize {
+            what: "sgm scratch",
+            needed: need,
+            got: scratch.len(),
+        });
+    }
+    let (w, h, n) = (dims.width, dims.height, dims.count);
+    let s = state_stride(n);
+    let rs = w * n;
+    let (p1, p2) = (params.p1, params.p2);
+    let p2_of = |q: usize, p: usize| match guide {
+        Some(g) => params.edge_p2(g[q], g[p]),
+        None => p2,
+    };
+    let (hstate, rest) = scratch[..need].split_at_mut(2 * s);
+    let (vtmp, rest) = rest.split_at_mut(s);
+    let (vert, rest) = rest.split_at_mut(w * s);
+    let (diag_a, diag_b) = rest.split_at_mut(2 * w * s);
+    let [ph, pv, pa, pb] = half.paths();
+    debug_assert!(ph.dy == 0 && pv.dx == 0 && pa.dx == 1 && pb.dx == -1);
+    let warm = params.warmup.min(w);
+    for r in 0..h {
+        let y = if half == SgmHalf::Down { r } else { h - 1 - r };
+        let crow = &cost[y * rs..(y + 1) * rs];
+        let orow = &mut out[y * rs..(y + 1) * rs];
+        // Horizontal path along row `y` (first in the sum).
+        let (h0, h1) = hstate.split_at_mut(s);
+        let mut cur: &mut [f32] = h0;
+        let mut nxt: &mut [f32] = h1;
+        let mut prev_x = 0;
+        for st in 0..w + warm {
+            let (x, _, a) = ph.position(dims, params.warmup, y, st);
+            let mode = if a { Acc::Set } else { Acc::Skip };
+            let c = &crow[x * n..(x + 1) * n];
+            let acc = &mut orow[x * n..(x + 1) * n];
+            if st == 0 {
+                first_step(c, nxt, acc, mode);
+            } else {
+                let p2v = p2_of(y * w + prev_x, y * w + x);
+                step(cur, c, p1, p2v, nxt, acc, mode);
+            }
+            core::mem::swap(&mut cur, &mut nxt);
+            prev_x = x;
+        }
+        // Vertical and diagonal paths: the previous row's states.
+        let (a_old, a_new) = diag_a.split_at_mut(w * s);
+        let (b_old, b_new) = diag_b.split_at_mut(w * s);
+        let (a_prev, a_cur, b_prev, b_cur): (&[f32], &mut [f32], &[f32], &mut [f32]) = if r % 2 == 0
+        {
+            (a_old, a_new, b_old, b_new)
+        } else {
+            (a_new, a_old, b_new, b_old)
+        };
+        let yq = if half == SgmHalf::Down { y.wrapping_sub(1) } else { y + 1 };
+        for x in 0..w {
+            let c = &crow[x * n..(x + 1) * n];
+            let acc = &mut orow[x * n..(x + 1) * n];
+            let vs = &mut vert[x * s..(x + 1) * s];
+            let ac = &mut a_cur[x * s..(x + 1) * s];
+            let bc = &mut b_cur[x * s..(x + 1) * s];
+            if r == 0 {
+                first_step(c, vs, acc, Acc::Add);
+                first_step(c, ac, acc, Acc::Add);
+                first_step(c, bc, acc, Acc::Add);
+                continue;
+            }
+            let p = y * w + x;
+            // Vertical: from (x, yq), in place through a copy.
+            let xa = if x == 0 { w - 1 } else { x - 1 };
+            let xb = if x + 1 == w { 0 } else { x + 1 };
+            vtmp.copy_from_slice(vs);
+            step(vtmp, c, p1, p2_of(yq * w + x, p), vs, acc, Acc::Add);
+            step(
+                &a_prev[xa * s..(xa + 1) * s],
+                c,
+                p1,
+                p2_of(yq * w + xa, p),
+                ac,
+                acc,
+                Acc::Add,
+            );
+            step(
+                &b_prev[xb * s..(xb + 1) * s],
+                c,
+                p1,
+                p2_of(yq * w + xb, p),
+                bc,
+                acc,
+                Acc::Add,
+            );
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

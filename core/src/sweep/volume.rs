@@ -5,6 +5,13 @@
 //! `N × H × W` volume sits at `n·H·W + y·W + x` (`x` fastest). A lookup table
 //! holds two `f32` per entry, `(col, row)`, at `2·(n·H·W + y·W + x)`. The
 //! Vulkan kernels use exactly the same layout for their buffers.
+//!
+//! The CPU host's fast path keeps its cost and aggregated volumes
+//! **ray-major** instead: entry `(n, y, x)` at `(y·W + x)·N + n`
+//! ([`VolumeDims::ray_index`]), so that one SGM step or one ray's regression
+//! reads `N` contiguous floats ([`super::cost::cost_rows_ray_major`],
+//! [`super::sgm::aggregate_half_ray_major`],
+//! [`super::regression::regress_rays`]).
 
 /// The shape of an `N × H × W` volume: `count` hypotheses over a
 /// `width × height` equirectangular grid.
@@ -47,6 +54,11 @@ impl VolumeDims {
     /// Linear index of entry `(n, y, x)`.
     pub const fn index(&self, n: usize, y: usize, x: usize) -> usize {
         (n * self.height + y) * self.width + x
+    }
+
+    /// Linear index of entry `(n, y, x)` in the ray-major layout.
+    pub const fn ray_index(&self, n: usize, y: usize, x: usize) -> usize {
+        (y * self.width + x) * self.count + n
     }
 
     /// The half-resolution shape the networks use: `W/2 × H/2`, `N/2` spheres.

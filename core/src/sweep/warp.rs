@@ -16,12 +16,17 @@ pub fn sample_bilinear(image: &[f32], width: usize, height: usize, u: f32, v: f3
     if !(u >= -0.5 && v >= -0.5 && u < wf - 0.5 && v < hf - 0.5) {
         return f32::NAN;
     }
-    let (fu, fv) = (libm::floorf(u), libm::floorf(v));
-    let (au, av) = (u - fu, v - fv);
-    let x0 = (fu.max(0.0) as usize).min(width - 1);
-    let y0 = (fv.max(0.0) as usize).min(height - 1);
-    let x1 = ((fu + 1.0).max(0.0) as usize).min(width - 1);
-    let y1 = ((fv + 1.0).max(0.0) as usize).min(height - 1);
+    // floor(u), exactly, for −0.5 ≤ u < W: truncate, one down below zero
+    // (what `floorf` gives, without its call; −0.0 floors to +0.0).
+    let (tu, tv) = (u as i32, v as i32);
+    let xi = tu - i32::from(tu as f32 > u);
+    let yi = tv - i32::from(tv as f32 > v);
+    let (au, av) = (u - xi as f32, v - yi as f32);
+    // Neighbours clamped into the image (`xi ≥ −1`, `xi ≤ W − 1`).
+    let x0 = xi.max(0) as usize;
+    let y0 = yi.max(0) as usize;
+    let x1 = ((xi + 1) as usize).min(width - 1);
+    let y1 = ((yi + 1) as usize).min(height - 1);
     let (r0, r1) = (y0 * width, y1 * width);
     let p00 = image[r0 + x0];
     let p01 = image[r0 + x1];

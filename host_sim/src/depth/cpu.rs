@@ -2,9 +2,24 @@
 //!
 //! Lookup tables and field-of-view masks are computed once per rig
 //! ([`CpuSweep::new`]); each frame then runs normalisation, warp, cost, SGM
-//! and regression ([`CpuSweep::estimate`]). Work is split over disjoint
-//! hypothesis slices (warp, cost), rows (regression) and path groups (SGM,
-//! each group into its own accumulator, summed at the end).
+//! and regression ([`CpuSweep::estimate`]).
+//!
+//! Two compositions of the same arithmetic:
+//! * [`CpuSweep::estimate`] (what the CLI runs) keeps its volumes
+//!   **ray-major** (hypotheses contiguous per ray) in buffers it reuses
+//!   from frame to frame: warp, pointwise cost and window filter fused per
+//!   grid row ([`cost::cost_rows_ray_major`], rows over the threads, the
+//!   warped volumes never stored), SGM as two half sweeps over the rows
+//!   (left→right + the three downward paths, right→left + the three upward
+//!   ones, [`sgm::aggregate_half_ray_major`], one per thread), and the
+//!   regression of their sum per ray ([`regression::regress_rays`]).
+//! * the stage functions below ([`CpuSweep::warp_all`], [`cost_volume`],
+//!   [`aggregate_guided`], [`regress`], composed by
+//!   [`CpuSweep::estimate_staged`]) keep the hypothesis-major tensors of
+//!   the Vulkan kernels, stage by stage, for the parity tests.
+//!
+//! Both give the same bits (`tests/depth_cpu_fast.rs`); the census cost
+//! has no fused kernel and always runs staged.
 
 use super::{DepthError, DepthMap, Frame, StageTimes, CAMERAS};
 use omnislam_core::camera::{CameraModel, Rig};
@@ -13,6 +28,7 @@ use omnislam_core::sweep::{
     SGM_PATHS,
 };
 use rayon::prelude::*;
+use std::sync::Mutex;
 use std::time::Instant;
 
 /// The CPU sweep for one rig: its tables, masks and parameters.
@@ -23,6 +39,37 @@ pub struct CpuSweep {
     luts: Vec<Vec<f32>>,
     /// Per camera: image size and field-of-view mask.
     masks: Vec<(usize, usize, Vec<u8>)>,
+    /// Buffers of the fast path, kept from frame to frame (fresh pages are
+    /// slow to fault in).
+    buffers: Mutex<FrameBuffers>,
+}
+
+/// The fast path's per-frame buffers (empty until the first frame).
+#[derive(Default)]
+struct FrameBuffers {
+    /// Normalised images, one per camera.
+    norm: Vec<Vec<f32>>,
+    /// Normalisation scratch, one per camera.
+    norm_scratch: Vec<Vec<f32>>,
+    /// Ray-major cost volume `H × W × N`.
+    cost: Vec<f32>,
+    /// Ray-major sums of the two SGM halves.
+    down: Vec<f32>,
+    up: Vec<f32>,
+    /// Fused cost scratch, one per row chunk.
+    cost_scratch: Vec<Vec<f32>>,
+    /// SGM scratch, one per half.
+    sgm_scratch: [Vec<f32>; 2],
+    /// Edge guide `H × W` (edge-aware SGM only).
+    guide: Vec<f32>,
+}
+
+/// Resizes `v` to `len` (contents unspecified; no reallocation when it fits).
+fn fit(v: &mut Vec<f32>, len: usize) {
+    if v.len() != len {
+        v.clear();
+        v.resize(len, 0.0);
+    }
 }
 
 /// Computes camera `k`'s lookup table (all hypotheses) with rayon.
@@ -97,33 +144,53 @@ pub fn normalize_frame(
     frame: &Frame<'_>,
     params: &normalize::NormalizeParams,
 ) -> Result<Vec<Vec<f32>>, DepthError> {
+    let (mut out, mut scratch) = (Vec::new(), Vec::new());
+    normalize_into(masks, frame, params, &mut out, &mut scratch)?;
+    Ok(out)
+}
+
+/// [`normalize_frame`] into `out`, reusing `out` and `scratch` (one buffer
+/// per camera each, resized as needed).
+fn normalize_into(
+    masks: &[(usize, usize, Vec<u8>)],
+    frame: &Frame<'_>,
+    params: &normalize::NormalizeParams,
+    out: &mut Vec<Vec<f32>>,
+    scratch: &mut Vec<Vec<f32>>,
+) -> Result<(), DepthError> {
     check_frame(masks, frame)?;
+    out.resize_with(CAMERAS, Vec::new);
+    scratch.resize_with(CAMERAS, Vec::new);
     frame
         .par_iter()
         .zip(masks.par_iter())
-        .map(|(img, (w, h, mask))| {
-            let mut out = vec![0f32; w * h];
+        .zip(out.par_iter_mut().zip(scratch.par_iter_mut()))
+        .try_for_each(|((img, (w, h, mask)), (out, scratch))| {
+            fit(out, w * h);
+            let per_pixel = if params.local_radius == 0 {
+                1
+            } else {
+                normalize::LOCAL_SCRATCH_PER_PIXEL
+            };
+            fit(scratch, per_pixel * w * h);
             if params.local_radius == 0 {
                 let st = normalize::image_stats(img, mask)?;
-                normalize::normalize_image(img, mask, &st, &mut out)?;
+                normalize::normalize_image(img, mask, &st, out)?;
             } else {
-                let mut scratch = vec![0f32; normalize::LOCAL_SCRATCH_PER_PIXEL * w * h];
                 normalize::local_normalize(
                     img,
                     mask,
                     params.local_radius,
                     params.local_min_std,
-                    &mut scratch,
-                    &mut out,
+                    scratch,
+                    out,
                 )?;
             }
             if params.prefilter > 0 {
-                let mut scratch = vec![0f32; w * h];
-                normalize::binomial_blur(&mut out, *w, *h, params.prefilter, &mut scratch)?;
+                normalize::binomial_blur(out, *w, *h, params.prefilter, &mut scratch[..w * h])?;
             }
-            Ok(out)
+            Ok::<(), DepthError>(())
         })
-        .collect()
 }
 
 impl CpuSweep {
@@ -142,6 +209,7 @@ impl CpuSweep {
             params,
             luts: lookup_tables(rig, &geometry)?,
             masks: fov_masks(rig)?,
+            buffers: Mutex::new(FrameBuffers::default()),
         })
     }
 
@@ -173,8 +241,124 @@ impl CpuSweep {
         Ok(())
     }
 
-    /// Estimates the inverse-depth index map of one frame set.
+    /// Estimates the inverse-depth index map of one frame set (the fast,
+    /// ray-major composition; the same bits as [`Self::estimate_staged`]).
     pub fn estimate(&self, frame: &Frame<'_>) -> Result<(DepthMap, StageTimes), DepthError> {
+        if self.params.cost.census_radius > 0 {
+            return self.estimate_staged(frame);
+        }
+        let mut guard = self.buffers.lock().unwrap_or_else(|e| e.into_inner());
+        let b = &mut *guard;
+        let mut t = StageTimes::default();
+        let t0 = Instant::now();
+        normalize_into(
+            &self.masks,
+            frame,
+            &self.params.normalize,
+            &mut b.norm,
+            &mut b.norm_scratch,
+        )?;
+        t.normalize = t0.elapsed().as_secs_f64();
+        let dims = self.geometry.dims();
+        let (w, h, n) = (dims.width, dims.height, dims.count);
+        let rs = w * n;
+
+        // Warp + cost, fused per row; rows in chunks over the threads.
+        let t0 = Instant::now();
+        let cams: Vec<cost::WarpSource<'_>> = b
+            .norm
+            .iter()
+            .zip(&self.masks)
+            .zip(&self.luts)
+            .map(|((img, (iw, ih, _)), lut)| cost::WarpSource {
+                image: img,
+                width: *iw,
+                height: *ih,
+                lut,
+            })
+            .collect();
+        let chunks = (2 * rayon::current_num_threads()).clamp(1, h);
+        let rows_per = h.div_ceil(chunks);
+        fit(&mut b.cost, dims.len());
+        let need = cost::ray_cost_scratch_len(&dims, self.params.cost.radius, CAMERAS);
+        b.cost_scratch.resize_with(h.div_ceil(rows_per), Vec::new);
+        b.cost
+            .par_chunks_mut(rows_per * rs)
+            .zip(b.cost_scratch.par_iter_mut())
+            .enumerate()
+            .try_for_each(|(i, (out, scratch))| {
+                fit(scratch, need);
+                cost::cost_rows_ray_major(
+                    &cams,
+                    &dims,
+                    &self.params.cost,
+                    i * rows_per,
+                    scratch,
+                    out,
+                )
+            })?;
+        // The split of the time between warp and cost is not measured
+        // (they are one kernel): all of it is reported as cost.
+        t.warp = 0.0;
+        t.cost = t0.elapsed().as_secs_f64();
+
+        let t0 = Instant::now();
+        let guide = if self.params.sgm.edge_alpha > 0.0 {
+            fit(&mut b.guide, dims.slice_len());
+            let cost = &b.cost;
+            b.guide
+                .par_chunks_mut(w)
+                .enumerate()
+                .for_each(|(y, g)| guide_row(cost, &cams, &dims, y, g));
+            Some(b.guide.as_slice())
+        } else {
+            None
+        };
+        fit(&mut b.down, dims.len());
+        fit(&mut b.up, dims.len());
+        let need = sgm::half_ray_major_scratch_len(&dims);
+        let [s0, s1] = &mut b.sgm_scratch;
+        fit(s0, need);
+        fit(s1, need);
+        let (cost, p) = (&b.cost, &self.params.sgm);
+        let (down, up) = (&mut b.down, &mut b.up);
+        let (r0, r1) = rayon::join(
+            || sgm::aggregate_half_ray_major(cost, guide, &dims, p, sgm::SgmHalf::Down, s0, down),
+            || sgm::aggregate_half_ray_major(cost, guide, &dims, p, sgm::SgmHalf::Up, s1, up),
+        );
+        r0?;
+        r1?;
+        t.sgm = t0.elapsed().as_secs_f64();
+
+        let t0 = Instant::now();
+        let mut index = vec![0f32; dims.slice_len()];
+        let mut confidence = vec![0f32; dims.slice_len()];
+        let params = &self.params.regression;
+        index
+            .par_chunks_mut(w)
+            .zip(confidence.par_chunks_mut(w))
+            .zip(b.down.par_chunks(rs).zip(b.up.par_chunks(rs)))
+            .try_for_each_init(
+                || vec![0f32; 2 * n],
+                |scratch, ((i, c), (d, u))| {
+                    regression::regress_rays(&[d, u], n, params, scratch, i, c)
+                },
+            )?;
+        t.regression = t0.elapsed().as_secs_f64();
+        Ok((
+            DepthMap {
+                width: w,
+                height: h,
+                index,
+                confidence,
+            },
+            t,
+        ))
+    }
+
+    /// The same estimate composed of the hypothesis-major stage functions
+    /// (the Vulkan kernels' tensors; fresh buffers every call).
+    pub fn estimate_staged(&self, frame: &Frame<'_>) -> Result<(DepthMap, StageTimes), DepthError> {
         let mut t = StageTimes::default();
         let t0 = Instant::now();
         let norm = normalize_frame(&self.masks, frame, &self.params.normalize)?;
@@ -263,6 +447,46 @@ pub fn edge_guide(
         .enumerate()
         .try_for_each(|(y, row)| sgm::edge_guide(cost, &views, dims, y, row))?;
     Ok(g)
+}
+
+/// Row `y` of the edge guide ([`sgm::edge_guide`]) from the ray-major cost:
+/// the arg-min hypothesis of each ray (lowest index among equal minima) and
+/// the mean of the cameras' samples there, warped on the spot (the same
+/// values and order of sums as the guide from the warped volumes).
+fn guide_row(
+    cost: &[f32],
+    cams: &[cost::WarpSource<'_>],
+    dims: &VolumeDims,
+    y: usize,
+    out: &mut [f32],
+) {
+    let (w, n) = (dims.width, dims.count);
+    for (x, o) in out.iter_mut().enumerate() {
+        let c = &cost[(y * w + x) * n..(y * w + x + 1) * n];
+        let (mut best, mut arg) = (f32::INFINITY, 0usize);
+        for (d, &v) in c.iter().enumerate() {
+            if v < best {
+                best = v;
+                arg = d;
+            }
+        }
+        let e = dims.index(arg, y, x);
+        let (mut sum, mut k) = (0f32, 0u32);
+        for cam in cams {
+            let v = warp::sample_bilinear(
+                cam.image,
+                cam.width,
+                cam.height,
+                cam.lut[2 * e],
+                cam.lut[2 * e + 1],
+            );
+            if !v.is_nan() {
+                sum += v;
+                k += 1;
+            }
+        }
+        *o = if k == 0 { 0.0 } else { sum / k as f32 };
+    }
 }
 
 /// 8-path SGM: paths split into two groups (one accumulator each), summed.

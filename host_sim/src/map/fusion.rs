@@ -7,7 +7,8 @@ use omnislam_core::sweep::EquirectGrid;
 use omnislam_core::tsdf::{
     extract_mesh, Block, BlockStore, DepthEncoding, DepthFrame, FastIntegrator, IntegrationStats,
     Integrator, IntegratorConfig, MergeSlot, MergedIntegrator, MeshBuffers, MeshConfig, MeshVertex,
-    RayTable, SimpleIntegrator, StoreState, TsdfError, Voxel, WeldSlot, DEFAULT_BLOCK_SIDE,
+    ProjectiveIntegrator, ProjectivePixel, RayTable, SimpleIntegrator, StoreState, TsdfError,
+    Voxel, WeldSlot, DEFAULT_BLOCK_SIDE,
 };
 
 /// Block side of the host maps.
@@ -26,6 +27,9 @@ pub enum Strategy {
     /// One ray per pixel with carving de-duplicated within a frame
     /// (Voxblox's fast integrator idea; see `FastIntegrator`).
     Fast,
+    /// No rays: every voxel within reach projects into its pixel, free
+    /// space is carved block by block (see `ProjectiveIntegrator`).
+    Projective,
 }
 
 /// A TSDF map with its storage: a fixed block capacity chosen at creation.
@@ -38,6 +42,8 @@ pub struct HostTsdf {
     state: StoreState,
     merge: Vec<MergeSlot>,
     ranges: Vec<f32>,
+    pixels: Vec<ProjectivePixel>,
+    pyramid: Vec<[f32; 2]>,
     columns: Vec<[f32; 2]>,
     rows: Vec<[f32; 2]>,
 }
@@ -58,11 +64,21 @@ impl HostTsdf {
         let state = BlockStore::new(&mut blocks, &mut table)?.state();
         let merge = match strategy {
             Strategy::Merged => vec![MergeSlot::EMPTY; (grid.len() * 2).next_power_of_two().max(8)],
-            Strategy::Simple | Strategy::Fast => Vec::new(),
+            Strategy::Simple | Strategy::Fast | Strategy::Projective => Vec::new(),
         };
         let ranges = match strategy {
             Strategy::Fast => vec![0.0; FastIntegrator::scratch_len(grid.width, grid.height)],
-            Strategy::Simple | Strategy::Merged => Vec::new(),
+            Strategy::Simple | Strategy::Merged | Strategy::Projective => Vec::new(),
+        };
+        let (pixels, pyramid) = match strategy {
+            Strategy::Projective => (
+                vec![
+                    ProjectivePixel::EMPTY;
+                    ProjectiveIntegrator::pixels_len(grid.width, grid.height)
+                ],
+                vec![[0.0; 2]; ProjectiveIntegrator::pyramid_len(grid.width, grid.height)],
+            ),
+            Strategy::Simple | Strategy::Merged | Strategy::Fast => (Vec::new(), Vec::new()),
         };
         Ok(Self {
             grid,
@@ -73,6 +89,8 @@ impl HostTsdf {
             state,
             merge,
             ranges,
+            pixels,
+            pyramid,
             columns: vec![[0.0; 2]; grid.width],
             rows: vec![[0.0; 2]; grid.height],
         })
@@ -121,6 +139,11 @@ impl HostTsdf {
             }
             Strategy::Fast => {
                 let mut integ = FastIntegrator::new(self.cfg, &mut self.ranges)?;
+                integ.integrate(&mut store, &frame, &rays, T_world_rig)
+            }
+            Strategy::Projective => {
+                let mut integ =
+                    ProjectiveIntegrator::new(self.cfg, &mut self.pixels, &mut self.pyramid)?;
                 integ.integrate(&mut store, &frame, &rays, T_world_rig)
             }
         };

@@ -208,7 +208,21 @@ fn plane_and_sphere_mesh_within_half_voxel_fast() {
 }
 
 #[test]
+fn plane_and_sphere_mesh_within_half_voxel_projective() {
+    check_within_half_voxel(Strategy::Projective);
+}
+
+#[test]
 fn mesh_is_watertight_on_the_sphere() {
+    check_watertight_on_the_sphere(Strategy::Merged);
+}
+
+#[test]
+fn mesh_is_watertight_on_the_sphere_projective() {
+    check_watertight_on_the_sphere(Strategy::Projective);
+}
+
+fn check_watertight_on_the_sphere(strategy: Strategy) {
     // Every edge of the observed part of the sphere is shared by exactly two
     // triangles of the whole mesh (welded vertices, no cracks between cells
     // or blocks). The cap under the sphere (y > 0.6) is excluded: no pose
@@ -216,7 +230,7 @@ fn mesh_is_watertight_on_the_sphere() {
     let scene = plane_and_sphere();
     let mut cfg = IntegratorConfig::new(0.1);
     cfg.max_ray_length = 8.0;
-    let mut map = fuse(&scene, &poses(), cfg, Strategy::Merged);
+    let mut map = fuse(&scene, &poses(), cfg, strategy);
     let mesh = map.mesh(&MeshConfig::default()).unwrap();
     let on_sphere = |i: u32| {
         let p = mesh.vertices[i as usize];
@@ -266,6 +280,11 @@ fn carving_removes_an_object_that_left_fast() {
 #[test]
 fn carving_removes_an_object_that_left_simple() {
     check_carving_removes_an_object_that_left(Strategy::Simple);
+}
+
+#[test]
+fn carving_removes_an_object_that_left_projective() {
+    check_carving_removes_an_object_that_left(Strategy::Projective);
 }
 
 fn check_carving_removes_an_object_that_left(strategy: Strategy) {
@@ -377,6 +396,22 @@ fn full_store_is_skipped_and_counted_or_an_error() {
     let r = fast.integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose);
     assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
     assert_eq!(fast.block_count(), 50);
+    // The projective strategy counts blocks, not rays.
+    cfg.full_policy = FullPolicy::SkipAndCount;
+    let mut proj = HostTsdf::new(g, cfg, Strategy::Projective, 50).unwrap();
+    let st = proj
+        .integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose)
+        .unwrap();
+    assert_eq!(proj.block_count(), 50);
+    assert!(st.voxels_dropped > 0 && st.blocks_hit_full > 0);
+    assert!(st.voxel_updates > 0);
+    proj.mesh(&MeshConfig::default()).unwrap();
+    cfg.full_policy = FullPolicy::Error;
+    let mut proj = HostTsdf::new(g, cfg, Strategy::Projective, 50).unwrap();
+    let r = proj.integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose);
+    assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
+    assert_eq!(proj.block_count(), 50);
+    proj.mesh(&MeshConfig::default()).unwrap();
 }
 
 #[test]
@@ -406,6 +441,16 @@ fn same_input_gives_identical_ply() {
     let (c, d) = (fast(), fast());
     assert!(c.len() > 10_000);
     assert!(c == d);
+    let projective = || {
+        ply_bytes(
+            &fuse(&scene, &poses()[..3], cfg, Strategy::Projective)
+                .mesh(&MeshConfig::default())
+                .unwrap(),
+        )
+    };
+    let (e, f) = (projective(), projective());
+    assert!(e.len() > 10_000);
+    assert!(e == f);
 }
 
 #[test]
@@ -460,6 +505,11 @@ fn urban_with_ground_truth_is_complete_and_accurate_fast() {
 #[test]
 fn urban_with_ground_truth_is_complete_and_accurate_simple() {
     check_urban_with_ground_truth(Strategy::Simple);
+}
+
+#[test]
+fn urban_with_ground_truth_is_complete_and_accurate_projective() {
+    check_urban_with_ground_truth(Strategy::Projective);
 }
 
 fn check_urban_with_ground_truth(strategy: Strategy) {

@@ -7,17 +7,20 @@
 //! weight cap, carving and the full-store policy ([`RayCaster`]).
 //! Strategies, one per file, all behind [`Integrator`]:
 //! [`SimpleIntegrator`] (one ray per pixel), [`MergedIntegrator`] (one
-//! ray per end voxel, to the mean of its points, weighted by their number)
-//! and [`FastIntegrator`] (one ray per pixel, carving de-duplicated within a
-//! frame).
+//! ray per end voxel, to the mean of its points, weighted by their number),
+//! [`FastIntegrator`] (one ray per pixel, carving de-duplicated within a
+//! frame) and [`ProjectiveIntegrator`] (no rays: every voxel within reach
+//! looks up its pixel, whole blocks of free space are carved at once).
 
 mod fast;
 mod merged;
+mod projective;
 mod ray_caster;
 mod simple;
 
 pub use fast::{FastIntegrator, FAST_STOP_AFTER};
 pub use merged::{MergeSlot, MergedIntegrator};
+pub use projective::{ProjectiveIntegrator, ProjectivePixel};
 pub use ray_caster::RayWalk;
 pub use simple::SimpleIntegrator;
 
@@ -58,6 +61,15 @@ pub struct IntegrationStats {
     /// Points the merged integrator could not bundle (its table was full)
     /// and cast on their own instead.
     pub merge_overflow: u32,
+    /// Blocks the projective strategy (which casts no rays and counts here
+    /// instead of in `rays_hit_full`) had updates for but could not allocate.
+    pub blocks_hit_full: u32,
+    /// Cubes of voxels (whole blocks or parts of one) the projective
+    /// strategy carved whole (every voxel `+δ`), one per block they cover.
+    pub cells_carved: u32,
+    /// Cubes of voxels the projective strategy updated voxel by voxel
+    /// (those with at least one update).
+    pub cells_projected: u32,
 }
 
 /// An integration strategy. Every strategy takes the same input and applies

@@ -62,6 +62,10 @@ struct BenchRow {
     pixel_rays_per_s: f64,
     rays_cast_per_frame: f64,
     voxel_updates_per_frame: f64,
+    /// Projective strategy: cubes of voxels carved whole / updated voxel by
+    /// voxel, per frame (`IntegrationStats::cells_carved`, `cells_projected`).
+    cells_carved_per_frame: f64,
+    cells_projected_per_frame: f64,
     blocks: usize,
     voxels_dropped: u64,
     meshing_ms: f64,
@@ -121,6 +125,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         let (mut total, mut worst, mut pixels, mut cast, mut updates) =
             (0.0, 0.0f64, 0u64, 0u64, 0u64);
         let mut cpu_total = Some(0.0f64);
+        let (mut carved, mut projected) = (0u64, 0u64);
         for (d, p) in depths.iter().zip(&poses) {
             let c0 = thread_cpu_seconds();
             let t0 = Instant::now();
@@ -135,6 +140,8 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             pixels += (st.surface_rays + st.clearing_rays) as u64;
             cast += st.rays_cast as u64;
             updates += st.voxel_updates;
+            carved += st.cells_carved as u64;
+            projected += st.cells_projected as u64;
             dropped += st.voxels_dropped;
             bar.inc(1);
         }
@@ -156,6 +163,8 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             pixel_rays_per_s: pixels as f64 / total,
             rays_cast_per_frame: cast as f64 / n,
             voxel_updates_per_frame: updates as f64 / n,
+            cells_carved_per_frame: carved as f64 / n,
+            cells_projected_per_frame: projected as f64 / n,
             blocks: map.block_count(),
             voxels_dropped: dropped,
             meshing_ms,

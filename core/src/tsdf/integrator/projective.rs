@@ -1,0 +1,924 @@
+//! The projective strategy: voxels look up their pixel instead of rays
+//! walking through voxels (Voxblox's "projective" integrator idea).
+
+use super::{
+    check_sizes, dot3, normal_from, pixel_spread, round_count, FrameGeometry, IntegrationStats,
+    Integrator, GUARD_RADIUS,
+};
+use crate::math::Se3;
+use crate::tsdf::block::split_global;
+use crate::tsdf::block_store::BlockStore;
+use crate::tsdf::config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
+use crate::tsdf::error::TsdfError;
+use crate::tsdf::frame::{DepthFrame, RayTable};
+use crate::tsdf::weight::dropoff_weight;
+
+/// What one pixel tells the voxels that project into it (rig frame,
+/// metres): caller storage of [`ProjectiveIntegrator`], one per pixel
+/// (fill a slice with [`ProjectivePixel::EMPTY`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProjectivePixel {
+    /// Range of the surface point (metres); `+∞` for a clearing pixel,
+    /// `−∞` for a pixel that updates nothing.
+    range: f32,
+    /// Distance from the rig (metres) beyond which the pixel carves nothing
+    /// (the silhouette guard `guard − δ`, for clearing pixels also the
+    /// maximum ray length).
+    carve_limit: f32,
+    /// The tangent plane's distance is used while `range − t < band`
+    /// (metres; `−∞`: never).
+    band: f32,
+    /// `range · (n·ray)`: the plane distance is `n·(X−O) − q`.
+    q: f32,
+    /// Unit surface normal (rig frame, facing the rig).
+    n: [f32; 3],
+    /// The pixel's weight ρ.
+    rho: f32,
+}
+
+impl ProjectivePixel {
+    /// A pixel that updates nothing.
+    pub const EMPTY: ProjectivePixel = ProjectivePixel {
+        range: f32::NEG_INFINITY,
+        carve_limit: f32::NEG_INFINITY,
+        band: f32::NEG_INFINITY,
+        q: 0.0,
+        n: [0.0; 3],
+        rho: 0.0,
+    };
+}
+
+/// Fuses a frame by projecting voxels into the depth map instead of casting
+/// rays: per frame,
+///
+/// 1. every pixel is decoded once (range, silhouette guard, tangent plane,
+///    weight ρ: exactly what the simple strategy's ray of that pixel uses)
+///    and a min/max pyramid of the pixels' ranges of influence is built
+///    (per pixel: up to where it carves for certain, up to where it updates
+///    anything);
+/// 2. the blocks within reach of the rig are visited by an octree descent
+///    over world-aligned cubes of `2^k` blocks: each cube's bounding sphere
+///    (of its voxel centres) is projected to a conservative pixel rectangle
+///    of the equirectangular map, and the pyramid says whether no voxel of
+///    it can be updated (skipped, never allocated), whether every voxel of
+///    it is carved (all voxels get `+δ`, no projection needed), or, down to
+///    single blocks, that it needs the per-voxel path;
+/// 3. per voxel: the centre `X` is projected into its nearest pixel (rig
+///    frame: `λ = atan2(x, z)`, `φ = atan2(y, √(x²+z²))` by polynomial
+///    approximations accurate to about 10⁻⁵ rad, ~0.001 pixel), and updated
+///    as that pixel's ray would update it in the simple strategy: the
+///    along-ray distance `d = r − |X−O|` (the issue's `|P−O| − r̂·(X−O)`
+///    with `r̂` the voxel's own direction, within a pixel of the pixel's
+///    ray), or the tangent-plane distance near the surface
+///    ([`IntegratorConfig::normal_correction`]), the drop-off weight, the
+///    truncation clamp (carving: `d ≥ δ` updates with `δ`), nothing beyond
+///    `r + δ`, no carving beyond the silhouette guard, the weight cap.
+///
+/// Each voxel is updated at most once per frame, by one pixel. Its weight
+/// is `ρ·F` and its observation count grows by `round(F)`, with
+/// `F = max(1, v²/(α²·t²))` (`t = |X−O|`, `α` the pixel pitch of
+/// [`RayTable::pixel_angle`]): the number of pixels in the voxel's solid
+/// angle, at least one. This is about the weight the simple strategy's rays
+/// deposit near the rig, where many rays cross a voxel; far away, where the
+/// simple strategy's overlapping pixel cones update a voxel about 1.6 times
+/// per frame, it is 1. Voxels are visited block by block (no ray
+/// crossings, no random access into the block store), which is what makes
+/// it fast: the cost is about the number of voxels within reach of the
+/// frame, most of them carved in bulk.
+///
+/// Differences to the simple strategy: a voxel takes its pixel's value
+/// (nearest pixel), not the values of all the pixel cones that hold its
+/// centre; with [`Weighting::InverseSquare`] every block takes the
+/// per-voxel path. Deterministic (fixed block order). Blocks that cannot
+/// be allocated are counted in [`IntegrationStats::blocks_hit_full`] and
+/// their voxels in [`IntegrationStats::voxels_dropped`]
+/// ([`FullPolicy::SkipAndCount`]), or stop the frame
+/// ([`FullPolicy::Error`]). No rays are cast: `rays_cast` stays 0.
+pub struct ProjectiveIntegrator<'m> {
+    cfg: IntegratorConfig,
+    pixels: &'m mut [ProjectivePixel],
+    pyramid: &'m mut [[f32; 2]],
+}
+
+/// Most pyramid levels (a 2³²-pixel side).
+const MAX_LEVELS: usize = 33;
+
+/// Levels of the octree descent: the top cubes are `2^TOP_LEVEL` blocks a side.
+const TOP_LEVEL: u32 = 3;
+
+/// Side (voxels) of the smallest cubes of the descent, which
+/// [`Fuser::project_cell`] updates voxel by voxel.
+const LEAF: usize = 2;
+
+/// Most halvings from a top cube down to a leaf (blocks of up to 64 voxels a side).
+const MAX_DEPTH: usize = TOP_LEVEL as usize + 6;
+
+/// Pixels added to each side of a cube's projected rectangle: covers the
+/// approximation error of the angles (~0.002 pixel).
+const RECT_MARGIN: f32 = 0.05;
+
+impl<'m> ProjectiveIntegrator<'m> {
+    /// Length of the pixel slice for frames of `width × height` pixels.
+    pub const fn pixels_len(width: usize, height: usize) -> usize {
+        width * height
+    }
+
+    /// Length of the pyramid slice for frames of `width × height` pixels
+    /// (levels halving each side, rounding up, down to one cell).
+    pub const fn pyramid_len(width: usize, height: usize) -> usize {
+        let (mut w, mut h, mut n) = (width, height, 0);
+        loop {
+            n += w * h;
+            if w <= 1 && h <= 1 {
+                return n;
+            }
+            w = w.div_ceil(2);
+            h = h.div_ceil(2);
+        }
+    }
+
+    /// A projective integrator with `cfg` (validated) over caller storage:
+    /// `pixels` (at least [`ProjectiveIntegrator::pixels_len`] elements)
+    /// and `pyramid` (at least [`ProjectiveIntegrator::pyramid_len`]); both
+    /// are checked against the frame by [`Integrator::integrate`].
+    pub fn new(
+        cfg: IntegratorConfig,
+        pixels: &'m mut [ProjectivePixel],
+        pyramid: &'m mut [[f32; 2]],
+    ) -> Result<Self, TsdfError> {
+        cfg.validate()?;
+        Ok(Self {
+            cfg,
+            pixels,
+            pyramid,
+        })
+    }
+}
+
+/// `atan(a)` for `a ∈ [0, 1]`, |error| ≤ 1.1·10⁻⁵ rad (Abramowitz & Stegun 4.4.49).
+#[inline(always)]
+fn atan_unit(a: f32) -> f32 {
+    let s = a * a;
+    a * (0.999_866 + s * (-0.330_299_5 + s * (0.180_141 + s * (-0.085_133 + s * 0.020_835_1))))
+}
+
+/// `atan2(y, x)` in `[−π, π]` from [`atan_unit`] (0 for `x = y = 0`), branch-free.
+#[inline(always)]
+fn fast_atan2(y: f32, x: f32) -> f32 {
+    let (ax, ay) = (x.abs(), y.abs());
+    let mx = if ax > ay { ax } else { ay };
+    let mn = if ax > ay { ay } else { ax };
+    let a = if mx > 0.0 { mn / mx } else { 0.0 };
+    let mut r = atan_unit(a);
+    r = if ay > ax {
+        core::f32::consts::FRAC_PI_2 - r
+    } else {
+        r
+    };
+    r = if x < 0.0 {
+        core::f32::consts::PI - r
+    } else {
+        r
+    };
+    if y < 0.0 {
+        -r
+    } else {
+        r
+    }
+}
+
+/// What the octree descent decides for a cube of voxels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Class {
+    /// No voxel of it can be updated.
+    Skip,
+    /// Every voxel of it is carved (`+δ`).
+    Carve,
+    /// Some voxels may need their own pixels: `[min carve limit, max touch
+    /// limit]` (metres) over the cube's pixel rectangle.
+    Mixed([f32; 2]),
+}
+
+/// Per-frame constants of the projection.
+struct Projection {
+    /// `R_world_rig` rows.
+    r: [[f32; 3]; 3],
+    origin: [f32; 3],
+    width: usize,
+    height: usize,
+    /// Columns per radian of longitude, `W/2π`.
+    kx: f32,
+    /// Rows per radian of latitude, `((H−1)/2)/φmax`.
+    ky: f32,
+    /// Row of latitude 0, `(H−1)/2`.
+    y0: f32,
+    /// `tan²` of the latitude where the band of rows ends (half a row
+    /// beyond the last row's): a direction `(x, y, z)` is inside when
+    /// `y² < tan_edge·(x² + z²)`.
+    tan_edge: f32,
+}
+
+impl Projection {
+    /// `R_world_rigᵀ · v`: a world vector in the rig frame.
+    #[inline(always)]
+    fn to_rig(&self, v: [f32; 3]) -> [f32; 3] {
+        let r = &self.r;
+        [
+            r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],
+            r[0][1] * v[0] + r[1][1] * v[1] + r[2][1] * v[2],
+            r[0][2] * v[0] + r[1][2] * v[1] + r[2][2] * v[2],
+        ]
+    }
+
+    /// Fractional column (`[0, W]`) and row of the rig-frame direction `c`
+    /// (`h = √(x² + z²)`).
+    #[inline(always)]
+    fn pixel_coords(&self, c: [f32; 3], h: f32) -> (f32, f32) {
+        let lam = fast_atan2(c[0], c[2]);
+        let phi = fast_atan2(c[1], h);
+        (
+            (lam + core::f32::consts::PI) * self.kx,
+            phi * self.ky + self.y0,
+        )
+    }
+}
+
+/// The min/max pyramid: level `l` has `⌈W/2^l⌉ × ⌈H/2^l⌉` cells of
+/// `[min carve limit, max touch limit]` over the `2^l × 2^l` pixels below.
+struct Pyramid<'p> {
+    cells: &'p [[f32; 2]],
+    offsets: [usize; MAX_LEVELS],
+    widths: [usize; MAX_LEVELS],
+    levels: usize,
+}
+
+impl Pyramid<'_> {
+    /// `[min, max]` over the pixels of columns `c0..=c1` and rows `r0..=r1`
+    /// (`c0 ≤ c1 < W`, `r0 ≤ r1 < H`).
+    #[inline]
+    fn query(&self, c0: usize, c1: usize, r0: usize, r1: usize, acc: &mut [f32; 2]) {
+        let span = (c1 - c0).max(r1 - r0);
+        let mut l = 0;
+        while (span >> l) > 2 && l + 1 < self.levels {
+            l += 1;
+        }
+        let (off, w) = (self.offsets[l], self.widths[l]);
+        for cy in (r0 >> l)..=(r1 >> l) {
+            let row = &self.cells[off + cy * w..off + cy * w + w];
+            for cell in &row[(c0 >> l)..=(c1 >> l)] {
+                acc[0] = acc[0].min(cell[0]);
+                acc[1] = acc[1].max(cell[1]);
+            }
+        }
+    }
+
+    /// The top cell: `[min, max]` over the whole frame.
+    fn all(&self) -> [f32; 2] {
+        self.cells[self.offsets[self.levels - 1]]
+    }
+}
+
+/// The voxels of one frame: classification, carving and per-voxel updates.
+struct Fuser<'f, 'a, const S: usize> {
+    store: &'f mut BlockStore<'a, S>,
+    cfg: IntegratorConfig,
+    proj: Projection,
+    pixels: &'f [ProjectivePixel],
+    /// Per column `(sin λ, cos λ)`, per row `(sin φ, cos φ)` (the ray table).
+    columns: &'f [[f32; 2]],
+    rows: &'f [[f32; 2]],
+    pyramid: Pyramid<'f>,
+    /// Squared half-angle `s²` of a pixel's cone ([`pixel_spread`]).
+    cone2: f32,
+    /// `v²/(π·s²)`: a pixel's update at distance `t` counts for
+    /// `max(1, fan/t²)` rays, as in the simple strategy.
+    fan: f32,
+    /// `v²/α²` and `π·s²/α²`: the weight of a carving update of a whole
+    /// cube, `max(bulk_min, bulk_fan/t²)`, the expected sum over the pixel
+    /// cones that hold a voxel centre (α the pixel pitch).
+    bulk_fan: f32,
+    bulk_min: f32,
+    /// Smallest `t²` used for the weights (keeps them finite at the rig).
+    min_t2: f32,
+    /// Smallest `range − t` that updates: `−(δ + v)`, the far end of the
+    /// simple strategy's ray walks (to `r + δ`, in whole voxels).
+    min_along: f32,
+    /// Largest `range − t` that updates (∞ when carving, `δ + v` without).
+    max_along: f32,
+    /// Whole cubes may be carved without projecting (constant ρ, carving on).
+    bulk: bool,
+    stamp: u16,
+    /// The last block looked up: its index and position (`None`: full).
+    cache: Option<([i32; 3], Option<usize>)>,
+}
+
+impl<const S: usize> Fuser<'_, '_, S> {
+    /// What the cube of voxel centres with centre `centre` (world, metres)
+    /// and half-diagonal `radius` needs; `frame_max` is the largest touch
+    /// limit of the frame.
+    fn classify(&self, centre: [f32; 3], radius: f32, frame_max: f32) -> Class {
+        let p = &self.proj;
+        let o = p.origin;
+        let c = p.to_rig([centre[0] - o[0], centre[1] - o[1], centre[2] - o[2]]);
+        let tc = libm::sqrtf(dot3(c, c));
+        let eps = 1e-4 * (tc + self.cfg.voxel_size);
+        // A pixel ray within the cone measures `t` down to `|c|·cos s`.
+        let t_lo = (tc - radius - eps) * (1.0 - self.cone2);
+        let t_hi = tc + radius + eps;
+        if t_lo > frame_max {
+            return Class::Skip;
+        }
+        if tc <= radius * 1.001 + eps {
+            return Class::Mixed(self.pyramid.all());
+        }
+        let sin_a = radius / tc;
+        let cos_a = libm::sqrtf(1.0 - sin_a * sin_a);
+        let alpha = fast_atan2(sin_a, cos_a);
+        let h = libm::sqrtf(c[0] * c[0] + c[2] * c[2]);
+        let (col, row) = p.pixel_coords(c, h);
+        // The pixels a voxel looks at: floor and floor + 1 of its row and column.
+        let hs_row = alpha * p.ky + RECT_MARGIN;
+        let last_row = (p.height - 1) as f32;
+        let r_lo = libm::floorf(row - hs_row);
+        let r_hi = libm::floorf(row + hs_row) + 1.0;
+        if r_hi < 0.0 || r_lo > last_row {
+            return Class::Skip;
+        }
+        let partial = r_lo < 0.0 || r_hi > last_row;
+        let (r0, r1) = (r_lo.max(0.0) as usize, r_hi.min(last_row) as usize);
+        // Longitude half-width of a spherical cap of radius α at latitude φc:
+        // asin(sin α / cos(|φc| + α)).
+        let cos_edge = (h * cos_a - c[1].abs() * sin_a) / tc;
+        let w = p.width;
+        let mut acc = [f32::INFINITY, f32::NEG_INFINITY];
+        let full = cos_edge <= sin_a * 1.0001 || {
+            let dl = fast_atan2(sin_a, libm::sqrtf(cos_edge * cos_edge - sin_a * sin_a));
+            let hs_col = dl * p.kx + RECT_MARGIN;
+            if 2.0 * hs_col + 3.0 >= w as f32 {
+                true
+            } else {
+                let c_lo = libm::floorf(col - hs_col) as i64;
+                let c_hi = libm::floorf(col + hs_col) as i64 + 1;
+                let wi = w as i64;
+                let a = c_lo.rem_euclid(wi) as usize;
+                let b = c_hi.rem_euclid(wi) as usize;
+                if a <= b {
+                    self.pyramid.query(a, b, r0, r1, &mut acc);
+                } else {
+                    self.pyramid.query(a, w - 1, r0, r1, &mut acc);
+                    self.pyramid.query(0, b, r0, r1, &mut acc);
+                }
+                false
+            }
+        };
+        if full {
+            self.pyramid.query(0, w - 1, r0, r1, &mut acc);
+        }
+        if t_lo > acc[1] {
+            Class::Skip
+        } else if self.bulk && !partial && t_hi <= acc[0] {
+            Class::Carve
+        } else {
+            Class::Mixed(acc)
+        }
+    }
+
+    /// Position of block `b` in the store, allocating it (through a
+    /// one-block cache); `None` when the store is full
+    /// ([`FullPolicy::SkipAndCount`], counted once per block).
+    #[inline]
+    fn block_pos(
+        &mut self,
+        b: [i32; 3],
+        stats: &mut IntegrationStats,
+    ) -> Result<Option<usize>, TsdfError> {
+        if let Some((cb, p)) = self.cache {
+            if cb == b {
+                return Ok(p);
+            }
+        }
+        let p = match self.store.find_or_insert(b) {
+            Ok(p) => Some(p),
+            Err(e) => {
+                if self.cfg.full_policy == FullPolicy::Error {
+                    return Err(e);
+                }
+                stats.blocks_hit_full += 1;
+                None
+            }
+        };
+        self.cache = Some((b, p));
+        Ok(p)
+    }
+
+    /// Carves every voxel of the cube of `size` voxels a side at global
+    /// voxel index `g0` (aligned: whole blocks, or inside one block):
+    /// `+δ` with weight `max(bulk_min, bulk_fan/t²)`.
+    fn carve_cell(
+        &mut self,
+        g0: [i32; 3],
+        size: i32,
+        stats: &mut IntegrationStats,
+    ) -> Result<(), TsdfError> {
+        let s = S as i32;
+        let nb = (size + s - 1) / s;
+        let m = size.min(s) as usize;
+        let o = self.proj.origin;
+        let (v, delta, cap, stamp) = (
+            self.cfg.voxel_size,
+            self.cfg.truncation,
+            self.cfg.max_weight,
+            self.stamp,
+        );
+        let (fan, f_min, min_t2) = (self.bulk_fan, self.bulk_min, self.min_t2);
+        for bz in 0..nb {
+            for by in 0..nb {
+                for bx in 0..nb {
+                    let g = [g0[0] + bx * s, g0[1] + by * s, g0[2] + bz * s];
+                    let (b, l) = split_global::<S>(g);
+                    let Some(pos) = self.block_pos(b, stats)? else {
+                        stats.voxels_dropped += (m * m * m) as u64;
+                        continue;
+                    };
+                    let Some(block) = self.store.block_mut(pos) else {
+                        continue;
+                    };
+                    let x0 = [0, 1, 2].map(|k| (g[k] as f32 + 0.5) * v - o[k]);
+                    for (k, plane) in block.voxels[l[2]..l[2] + m].iter_mut().enumerate() {
+                        let dz = x0[2] + k as f32 * v;
+                        for (j, row) in plane[l[1]..l[1] + m].iter_mut().enumerate() {
+                            let dy = x0[1] + j as f32 * v;
+                            let ryz = dy * dy + dz * dz;
+                            for (i, voxel) in row[l[0]..l[0] + m].iter_mut().enumerate() {
+                                let dx = x0[0] + i as f32 * v;
+                                let t2 = (dx * dx + ryz).max(min_t2);
+                                let f = (fan / t2).max(f_min);
+                                voxel.update(delta, f, cap, round_count(f), stamp);
+                            }
+                        }
+                    }
+                    stats.voxel_updates += (m * m * m) as u64;
+                    stats.cells_carved += 1;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Updates the voxels of the cube of `size ≤ LEAF` voxels at `g0`
+    /// (inside one block) from their pixels; `lim` is its `[min carve
+    /// limit, max touch limit]` (metres) over its pixel rectangle
+    /// ([`Fuser::classify`]): voxels beyond the touch limit are skipped and
+    /// voxels (in the latitude band) within the carve limit carved as by
+    /// [`Fuser::carve_cell`].
+    ///
+    /// Every other voxel is updated as the simple strategy's rays update it:
+    /// by each pixel whose cone (half-angle `s`) holds its centre, among the
+    /// four around its direction, with that pixel's distance
+    /// (`t = ray·(X−O)`), drop-off weight, silhouette guard and `max(1,
+    /// fan/t²)` weight factor; the updates are combined into one (the
+    /// weighted mean of the distances, the sum of weights and observations).
+    fn project_cell(
+        &mut self,
+        g0: [i32; 3],
+        size: usize,
+        lim: [f32; 2],
+        stats: &mut IntegrationStats,
+    ) -> Result<(), TsdfError> {
+        if !(lim[1] >= 0.0) {
+            return Ok(());
+        }
+        let cfg = self.cfg;
+        let (v, delta) = (cfg.voxel_size, cfg.truncation);
+        let touch = lim[1] * (1.0 + self.cone2) + 1e-4 * v;
+        let touch2 = touch * touch;
+        let carve2 = if self.bulk && lim[0] > 0.0 {
+            lim[0] * lim[0]
+        } else {
+            -1.0
+        };
+        let p = &self.proj;
+        let o = p.origin;
+        let (w, h) = (p.width, p.height);
+        let m = size.min(LEAF);
+        let mut upd = [(0.0f32, 0.0f32, 0u16); LEAF * LEAF * LEAF];
+        let mut n = 0u64;
+        for k in 0..m {
+            for j in 0..m {
+                for i in 0..m {
+                    let u = &mut upd[(k * m + j) * m + i];
+                    u.1 = 0.0;
+                    let g = [g0[0] + i as i32, g0[1] + j as i32, g0[2] + k as i32];
+                    let cw = [0, 1, 2].map(|a| (g[a] as f32 + 0.5) * v - o[a]);
+                    let c = p.to_rig(cw);
+                    let t2 = dot3(c, c);
+                    if t2 > touch2 {
+                        continue;
+                    }
+                    let hz2 = c[0] * c[0] + c[2] * c[2];
+                    if t2 <= carve2 && c[1] * c[1] < p.tan_edge * hz2 {
+                        let f = (self.bulk_fan / t2.max(self.min_t2)).max(self.bulk_min);
+                        *u = (delta, f, round_count(f));
+                        n += 1;
+                        continue;
+                    }
+                    let (col, row) = p.pixel_coords(c, libm::sqrtf(hz2));
+                    let (cf, rf) = (col as usize, libm::floorf(row));
+                    let cols = [cf % w, (cf + 1) % w];
+                    let (mut sw, mut swd, mut so) = (0.0f32, 0.0f32, 0u32);
+                    for dr in 0..2 {
+                        let rr = rf + dr as f32;
+                        if !(rr >= 0.0 && rr < h as f32) {
+                            continue;
+                        }
+                        let ri = rr as usize;
+                        let [sp, cp] = self.rows[ri];
+                        for &ci in &cols {
+                            let [sl, cl] = self.columns[ci];
+                            let ray = [cp * sl, sp, cp * cl];
+                            let t = dot3(ray, c);
+                            let tt = t * t;
+                            if !(t > 0.0) || t2 - tt > self.cone2 * tt {
+                                continue;
+                            }
+                            let px = &self.pixels[ri * w + ci];
+                            let along = px.range - t;
+                            let d = if along < px.band {
+                                dot3(px.n, c) - px.q
+                            } else {
+                                along
+                            };
+                            if !(along >= self.min_along && along <= self.max_along)
+                                || (d >= delta && t > px.carve_limit)
+                            {
+                                continue;
+                            }
+                            let f = (self.fan / tt.max(self.min_t2)).max(1.0);
+                            let wt = dropoff_weight(d, px.rho * f, v, delta);
+                            if wt > 0.0 {
+                                sw += wt;
+                                swd += wt * d.min(delta);
+                                so += round_count(f) as u32;
+                            }
+                        }
+                    }
+                    if sw > 0.0 {
+                        *u = (swd / sw, sw, so.min(u16::MAX as u32) as u16);
+                        n += 1;
+                    }
+                }
+            }
+        }
+        if n == 0 {
+            return Ok(());
+        }
+        let (b, l) = split_global::<S>(g0);
+        let Some(pos) = self.block_pos(b, stats)? else {
+            stats.voxels_dropped += n;
+            return Ok(());
+        };
+        let Some(block) = self.store.block_mut(pos) else {
+            return Ok(());
+        };
+        for (k, plane) in block.voxels[l[2]..l[2] + m].iter_mut().enumerate() {
+            for (j, row) in plane[l[1]..l[1] + m].iter_mut().enumerate() {
+                for (i, voxel) in row[l[0]..l[0] + m].iter_mut().enumerate() {
+                    let (d, wt, obs) = upd[(k * m + j) * m + i];
+                    if wt > 0.0 {
+                        voxel.update(d, wt, cfg.max_weight, obs, self.stamp);
+                    }
+                }
+            }
+        }
+        stats.voxel_updates += n;
+        stats.cells_projected += 1;
+        Ok(())
+    }
+}
+
+impl<const S: usize> Integrator<S> for ProjectiveIntegrator<'_> {
+    fn config(&self) -> &IntegratorConfig {
+        &self.cfg
+    }
+
+    fn integrate(
+        &mut self,
+        store: &mut BlockStore<'_, S>,
+        frame: &DepthFrame<'_>,
+        rays: &RayTable<'_>,
+        T_world_rig: &Se3,
+    ) -> Result<IntegrationStats, TsdfError> {
+        check_sizes(frame, rays)?;
+        let (w, h) = (rays.width(), rays.height());
+        let n = w * h;
+        if self.pixels.len() < n {
+            return Err(TsdfError::ScratchTooSmall {
+                needed: n,
+                provided: self.pixels.len(),
+            });
+        }
+        let needed = Self::pyramid_len(w, h);
+        if self.pyramid.len() < needed {
+            return Err(TsdfError::ScratchTooSmall {
+                needed,
+                provided: self.pyramid.len(),
+            });
+        }
+        let mut stats = IntegrationStats::default();
+        if n == 0 {
+            return Ok(stats);
+        }
+        let cfg = self.cfg;
+        let geo = FrameGeometry::new(T_world_rig, frame);
+        let (v, delta) = (cfg.voxel_size, cfg.truncation);
+        let rho_of = |range: f32| match cfg.weighting {
+            Weighting::Constant => 1.0,
+            Weighting::InverseSquare => 1.0 / (range * range),
+        };
+        let clearing = cfg.carve && cfg.clear_beyond_max;
+        // Pass 1: every pixel's range if it is a valid surface point (the
+        // neighbours of the normal estimate and of the silhouette guard), ∞
+        // otherwise, in the pyramid's first level (its scratch until pass 3).
+        let (level0, _) = self.pyramid.split_at_mut(n);
+        for (i, (cell, &value)) in level0.iter_mut().zip(frame.values).enumerate() {
+            let inv = geo.inv_a + geo.inv_b * value;
+            let conf_ok = match frame.confidence {
+                Some(c) => c.get(i).is_some_and(|&c| c >= cfg.min_confidence),
+                None => true,
+            };
+            cell[0] = if inv.is_finite() && inv > 0.0 && conf_ok {
+                let range = 1.0 / inv;
+                if range >= cfg.min_ray_length && range <= cfg.max_ray_length {
+                    range
+                } else {
+                    f32::INFINITY
+                }
+            } else {
+                f32::INFINITY
+            };
+        }
+        // Pass 2: what each pixel's ray would do, as the simple strategy
+        // classifies it.
+        let level0 = &*level0;
+        for y in 0..h {
+            let [sp, cp] = rays.rows()[y];
+            for x in 0..w {
+                let i = y * w + x;
+                let px = &mut self.pixels[i];
+                *px = ProjectivePixel::EMPTY;
+                stats.pixels += 1;
+                let inv = geo.inv_a + geo.inv_b * frame.values[i];
+                if !inv.is_finite() || inv < 0.0 {
+                    stats.skipped_invalid += 1;
+                    continue;
+                }
+                if let Some(c) = frame.confidence {
+                    if !(c[i] >= cfg.min_confidence) {
+                        stats.skipped_confidence += 1;
+                        continue;
+                    }
+                }
+                let range = if inv > 0.0 { 1.0 / inv } else { f32::INFINITY };
+                let guard = if cfg.carve {
+                    let mut best = f32::INFINITY;
+                    for yy in y.saturating_sub(GUARD_RADIUS)..(y + GUARD_RADIUS + 1).min(h) {
+                        let row = &level0[yy * w..yy * w + w];
+                        for dx in (w - GUARD_RADIUS)..(w + GUARD_RADIUS + 1) {
+                            let xx = (x + dx) % w;
+                            if xx != x || yy != y {
+                                best = best.min(row[xx][0]);
+                            }
+                        }
+                    }
+                    best
+                } else {
+                    f32::INFINITY
+                };
+                if range > cfg.max_ray_length {
+                    if clearing {
+                        stats.clearing_rays += 1;
+                        px.range = f32::INFINITY;
+                        px.carve_limit = (guard - delta).min(cfg.max_ray_length);
+                        px.rho = rho_of(cfg.max_ray_length);
+                    } else {
+                        stats.skipped_far += 1;
+                    }
+                    continue;
+                }
+                if range < cfg.min_ray_length {
+                    stats.skipped_short += 1;
+                    continue;
+                }
+                stats.surface_rays += 1;
+                let [sl, cl] = rays.columns()[x];
+                let ray = [cp * sl, sp, cp * cl];
+                px.range = range;
+                px.carve_limit = guard - delta;
+                px.rho = rho_of(range);
+                if cfg.normal_correction {
+                    let normal = normal_from(rays, (x, y), ray, range, |k| {
+                        level0.get(k).map(|c| c[0]).filter(|r| r.is_finite())
+                    });
+                    if let Some(nv) = normal {
+                        let nd = dot3(nv, ray);
+                        if nd <= -MIN_INCIDENCE_COS {
+                            px.n = nv;
+                            px.q = range * nd;
+                            px.band = (delta / -nd).min(4.0 * delta) + v;
+                        }
+                    }
+                }
+            }
+        }
+        // Pass 3: the pyramid. Per pixel: up to where it certainly carves
+        // every voxel projecting into it (the band where `d < δ` may begin
+        // at `range − max(band, δ)`), and up to where it may update anything.
+        let max_along = if cfg.carve { f32::INFINITY } else { delta + v };
+        let min_along = -(delta + v);
+        let mut offsets = [0usize; MAX_LEVELS];
+        let mut widths = [0usize; MAX_LEVELS];
+        let mut heights = [0usize; MAX_LEVELS];
+        let mut levels = 0;
+        {
+            let (mut lw, mut lh, mut off) = (w, h, 0);
+            while levels < MAX_LEVELS {
+                offsets[levels] = off;
+                widths[levels] = lw;
+                heights[levels] = lh;
+                levels += 1;
+                off += lw * lh;
+                if lw <= 1 && lh <= 1 {
+                    break;
+                }
+                lw = lw.div_ceil(2);
+                lh = lh.div_ceil(2);
+            }
+        }
+        for (cell, px) in self.pyramid[..n].iter_mut().zip(&self.pixels[..n]) {
+            let carve = if cfg.carve {
+                px.carve_limit
+                    .min(px.range - if px.band > delta { px.band } else { delta })
+            } else {
+                f32::NEG_INFINITY
+            };
+            let touch = if px.range.is_finite() {
+                px.range - min_along
+            } else {
+                px.carve_limit
+            };
+            *cell = [carve, touch];
+        }
+        for l in 1..levels {
+            let (pw, ph, po) = (widths[l - 1], heights[l - 1], offsets[l - 1]);
+            let (lw, lh, lo) = (widths[l], heights[l], offsets[l]);
+            let (done, cur) = self.pyramid.split_at_mut(lo);
+            for cy in 0..lh {
+                for cx in 0..lw {
+                    let mut acc = [f32::INFINITY, f32::NEG_INFINITY];
+                    for py in (2 * cy)..(2 * cy + 2).min(ph) {
+                        for pxx in (2 * cx)..(2 * cx + 2).min(pw) {
+                            let c = done[po + py * pw + pxx];
+                            acc[0] = acc[0].min(c[0]);
+                            acc[1] = acc[1].max(c[1]);
+                        }
+                    }
+                    cur[cy * lw + cx] = acc;
+                }
+            }
+        }
+        let stamp = store.next_stamp();
+        let m = T_world_rig.rotation.matrix();
+        let half = (h as f32 - 1.0) / 2.0;
+        let max_lat = {
+            // φmax from the last row's (sin φ, cos φ).
+            let [s, c] = rays.rows()[h - 1];
+            libm::atan2f(s, c)
+        };
+        let proj = Projection {
+            r: [0, 1, 2].map(|i| [0, 1, 2].map(|j| m[(i, j)] as f32)),
+            origin: geo.origin,
+            width: w,
+            height: h,
+            kx: w as f32 / core::f32::consts::TAU,
+            ky: if max_lat > 0.0 { half / max_lat } else { 0.0 },
+            y0: half,
+            tan_edge: {
+                let edge = (half + 0.5) / (half / max_lat);
+                if max_lat > 0.0 && edge < core::f32::consts::FRAC_PI_2 {
+                    let t = libm::tanf(edge);
+                    t * t
+                } else {
+                    f32::INFINITY
+                }
+            },
+        };
+        let alpha = rays.pixel_angle();
+        let spread = pixel_spread(rays);
+        let mut fuser = Fuser::<S> {
+            store,
+            cfg,
+            proj,
+            pixels: &self.pixels[..n],
+            columns: rays.columns(),
+            rows: rays.rows(),
+            pyramid: Pyramid {
+                cells: &self.pyramid[..offsets[levels - 1] + 1],
+                offsets,
+                widths,
+                levels,
+            },
+            cone2: spread * spread,
+            fan: v * v / (core::f32::consts::PI * spread * spread).max(f32::MIN_POSITIVE),
+            bulk_fan: v * v / (alpha * alpha).max(f32::MIN_POSITIVE),
+            bulk_min: core::f32::consts::PI * spread * spread
+                / (alpha * alpha).max(f32::MIN_POSITIVE),
+            min_t2: 0.25 * v * v,
+            min_along,
+            max_along,
+            bulk: cfg.carve && cfg.weighting == Weighting::Constant,
+            stamp,
+            cache: None,
+        };
+        let frame_max = fuser.pyramid.all()[1];
+        if !(frame_max >= 0.0) {
+            return Ok(stats);
+        }
+        // Pass 4: the octree descent over the cubes of voxels within reach.
+        let top = (S as i32) << TOP_LEVEL;
+        let reach = frame_max * (1.0 + fuser.cone2) + top as f32 * v;
+        let o = geo.origin;
+        let lo = o.map(|c| libm::floorf((c - reach) / (top as f32 * v)) as i32 * top);
+        let hi = o.map(|c| libm::floorf((c + reach) / v) as i32);
+        let mut stack = [([0i32; 3], 0i32); 8 * MAX_DEPTH + 1];
+        let mut z = lo[2];
+        while z <= hi[2] {
+            let mut yb = lo[1];
+            while yb <= hi[1] {
+                let mut xb = lo[0];
+                while xb <= hi[0] {
+                    stack[0] = ([xb, yb, z], top);
+                    let mut len = 1;
+                    while len > 0 {
+                        len -= 1;
+                        let (g, size) = stack[len];
+                        let centre = [0, 1, 2].map(|k| (g[k] as f32 + 0.5 * size as f32) * v);
+                        let radius = 0.5 * 1.732_051 * (size - 1) as f32 * v;
+                        match fuser.classify(centre, radius, frame_max) {
+                            Class::Skip => {}
+                            Class::Carve => fuser.carve_cell(g, size, &mut stats)?,
+                            Class::Mixed(lim) if size as usize <= LEAF => {
+                                fuser.project_cell(g, size as usize, lim, &mut stats)?
+                            }
+                            Class::Mixed(_) => {
+                                let hs = size / 2;
+                                // Pushed in reverse so that they pop in z, y, x order.
+                                for q in (0..8).rev() {
+                                    stack[len] = (
+                                        [
+                                            g[0] + (q & 1) * hs,
+                                            g[1] + ((q >> 1) & 1) * hs,
+                                            g[2] + ((q >> 2) & 1) * hs,
+                                        ],
+                                        hs,
+                                    );
+                                    len += 1;
+                                }
+                            }
+                        }
+                    }
+                    xb += top;
+                }
+                yb += top;
+            }
+            z += top;
+        }
+        Ok(stats)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_atan2_is_accurate() {
+        let mut worst = 0.0f64;
+        for i in 0..2000 {
+            let a = i as f64 * core::f64::consts::TAU / 2000.0 - core::f64::consts::PI + 1e-4;
+            for r in [1e-3, 1.0, 37.0] {
+                let (y, x) = (r * libm::sin(a), r * libm::cos(a));
+                let e = (fast_atan2(y as f32, x as f32) as f64 - libm::atan2(y, x)).abs();
+                worst = worst.max(e);
+            }
+        }
+        assert!(worst < 2e-5, "{worst}");
+        assert_eq!(fast_atan2(0.0, 0.0), 0.0);
+    }
+
+    #[test]
+    fn pyramid_len_counts_every_level() {
+        assert_eq!(ProjectiveIntegrator::pyramid_len(1, 1), 1);
+        assert_eq!(ProjectiveIntegrator::pyramid_len(4, 2), 8 + 2 + 1);
+        assert_eq!(ProjectiveIntegrator::pyramid_len(5, 3), 15 + 6 + 2 + 1);
+    }
+}

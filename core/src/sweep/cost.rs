@@ -273,13 +273,13 @@ pub fn box_filter_y(
             let y1 = (y + radius).min(height - 1);
             let inv = 1.0 / (y1 - y0 + 1) as f32;
             let orow = &mut o[y * width..(y + 1) * width];
-            for (x, ov) in orow.iter_mut().enumerate() {
-                let mut acc = 0f32;
-                for yy in y0..=y1 {
-                    acc += s[yy * width + x];
-                }
-                *ov = acc * inv;
+            // Row by row over the columns (vectorises), the same order of sums.
+            orow.iter_mut().for_each(|v| *v = 0.0);
+            for yy in y0..=y1 {
+                let src = &s[yy * width..(yy + 1) * width];
+                orow.iter_mut().zip(src).for_each(|(v, &a)| *v += a);
             }
+            orow.iter_mut().for_each(|v| *v *= inv);
         }
     }
     Ok(())

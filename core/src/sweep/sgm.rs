@@ -436,7 +436,8 @@ fn accumulate(l: &[f32], acc: &mut [f32], mode: Acc) {
 /// One step of the recursion from the state `prev` (see [`state_stride`])
 /// to `out`, with the cost `cost` of the new ray: the same arithmetic, in
 /// the same order, as [`aggregate_path_guided`].
-#[inline(always)]
+// Not inlined: its slices keep their no-alias guarantee, so the loops vectorise.
+#[inline(never)]
 fn step(prev: &[f32], cost: &[f32], p1: f32, p2: f32, out: &mut [f32], acc: &mut [f32], mode: Acc) {
     let n = cost.len();
     let m = prev[n + 2];
@@ -445,28 +446,35 @@ fn step(prev: &[f32], cost: &[f32], p1: f32, p2: f32, out: &mut [f32], acc: &mut
     let mid = &prev[1..n + 1];
     let hi = &prev[2..n + 2];
     let o = &mut out[1..n + 1];
-    let mut mins = [f32::INFINITY; 8];
-    let mut i = 0;
-    while i + 8 <= n {
-        for j in 0..8 {
-            let d = i + j;
-            let best = fmin(fmin(mid[d], fmin(lo[d], hi[d]) + p1), mp2);
-            let v = cost[d] + best - m;
-            o[d] = v;
-            mins[j] = fmin(mins[j], v);
-        }
-        i += 8;
+    for ((o, &c), ((&l, &md), &h)) in o
+        .iter_mut()
+        .zip(cost)
+        .zip(lo.iter().zip(mid).zip(hi))
+    {
+        let best = fmin(fmin(md, fmin(l, h) + p1), mp2);
+        *o = c + best - m;
     }
-    for d in i..n {
-        let best = fmin(fmin(mid[d], fmin(lo[d], hi[d]) + p1), mp2);
-        let v = cost[d] + best - m;
-        o[d] = v;
-        mins[0] = fmin(mins[0], v);
-    }
+    let mn = min8(o);
     accumulate(o, acc, mode);
     out[0] = f32::INFINITY;
     out[n + 1] = f32::INFINITY;
-    out[n + 2] = mins.iter().fold(f32::INFINITY, |m, &v| fmin(m, v));
+    out[n + 2] = mn;
+}
+
+/// The minimum of `v` (no NaN) with 8 running minima (vectorises).
+#[inline(always)]
+fn min8(v: &[f32]) -> f32 {
+    let mut mins = [f32::INFINITY; 8];
+    let mut chunks = v.chunks_exact(8);
+    for c in &mut chunks {
+        for j in 0..8 {
+            mins[j] = fmin(mins[j], c[j]);
+        }
+    }
+    for &x in chunks.remainder() {
+        mins[0] = fmin(mins[0], x);
+    }
+    mins.iter().fold(f32::INFINITY, |m, &x| fmin(m, x))
 }
 
 /// Four of the eight SGM paths over a **ray-major** cost volume.

@@ -50,6 +50,11 @@ pub struct SimArgs {
     /// Render without camera effects (no gain spread, vignetting or noise).
     #[arg(long)]
     pub ideal: bool,
+    /// Look the texture noise up for every sub-sample (slower; default: once
+    /// per pixel where all its sub-samples meet the same surface, with
+    /// geometry and pattern edges still anti-aliased).
+    #[arg(long)]
+    pub full_shading: bool,
     /// Do not write the ground-truth surface sample `scene_gt.ply`.
     #[arg(long)]
     pub no_ply: bool,
@@ -110,6 +115,7 @@ pub fn spec_of(args: &SimArgs) -> anyhow::Result<SequenceSpec> {
         RenderOptions::realistic(args.seed)
     };
     spec.render.supersample = args.supersample;
+    spec.render.shared_noise = !args.full_shading;
     Ok(spec)
 }
 

@@ -4,6 +4,17 @@
 //! effects — per-camera gain, vignetting and sensor noise — and 8-bit
 //! quantisation. Pixels outside the field of view are black.
 //!
+//! By default ([`RenderOptions::shared_noise`]) a pixel whose sub-samples
+//! all meet the same face of the same object looks the material's baked
+//! noise up once, at the mean of their hit points, while the pattern
+//! (windows, bricks, tiles, road lines) and the lighting stay per
+//! sub-sample; a pixel of pure sky looks the clouds up once, in the mean
+//! direction. Geometry and pattern edges keep their 2×2 anti-aliasing; the
+//! noise inside a pixel is point-sampled. This took the `urban` render
+//! from about 2.0 to about 1.6 core-seconds per 4×800×768 frame set on a
+//! loaded 2-core machine (1.27×; `omnislam bench sim`, both interleaved);
+//! `sim --full-shading` renders the former images byte for byte.
+//!
 //! All effects are deterministic: gain and noise come from stateless hashes
 //! of `(seed, frame, camera, pixel)`, so output does not depend on how rayon
 //! schedules the rows.
@@ -33,10 +44,16 @@ pub struct RenderOptions {
     pub noise_sigma: f32,
     /// Seed of gain and noise.
     pub seed: u64,
+    /// Look the material (or cloud) noise up once per pixel where all its
+    /// sub-samples meet the same face (or the sky), see
+    /// [`World::shade_bundle`]: point-sampled noise, still anti-aliased
+    /// geometry and pattern edges. `false` shades every sub-sample in full.
+    pub shared_noise: bool,
 }
 
 impl Default for RenderOptions {
-    /// 2×2 supersampling, no camera effects (what the exactness tests use).
+    /// 2×2 supersampling with shared noise lookups, no camera effects (what
+    /// the exactness tests use).
     fn default() -> Self {
         Self {
             supersample: 2,
@@ -44,12 +61,14 @@ impl Default for RenderOptions {
             vignetting: 0.0,
             noise_sigma: 0.0,
             seed: 0,
+            shared_noise: true,
         }
     }
 }
 
 impl RenderOptions {
-    /// The `sim` command's defaults: 2×2 supersampling, ±6 % camera gains,
+    /// The `sim` command's defaults: 2×2 supersampling with shared noise
+    /// lookups, ±6 % camera gains,
     /// 20 % vignetting at the edge of the field of view, σ = 1.5 levels of
     /// noise.
     pub fn realistic(seed: u64) -> Self {
@@ -59,6 +78,7 @@ impl RenderOptions {
             vignetting: 0.2,
             noise_sigma: 1.5,
             seed,
+            shared_noise: true,
         }
     }
 
@@ -98,6 +118,7 @@ pub fn pixel_radiance(
     r: &Mat3,
     origin: Vec3,
     index: usize,
+    shared_noise: bool,
 ) -> Option<f32> {
     if cam.valid[index] == 0 {
         return None;
@@ -112,9 +133,7 @@ pub fn pixel_radiance(
     let mut m = 0;
     let mut flush = |rays: &[Ray], sum: &mut f32| {
         world.cast_bundle(rays, &mut hits);
-        for (ray, hit) in rays.iter().zip(hits) {
-            *sum += world.shade_hit(ray, hit);
-        }
+        *sum = world.shade_bundle(*sum, rays, &hits[..rays.len()], shared_noise);
     };
     for d in &cam.dirs[index * n..(index + 1) * n] {
         if d.x.is_nan() {
@@ -185,7 +204,7 @@ fn render_row(job: &Row<'_>, line: &mut [u8]) {
     let (cam, opts, row) = (job.cam, job.opts, job.row);
     for (col, px) in line.iter_mut().enumerate() {
         let index = row * cam.width + col;
-        *px = match pixel_radiance(job.world, cam, job.r, job.origin, index) {
+        *px = match pixel_radiance(job.world, cam, job.r, job.origin, index, opts.shared_noise) {
             None => 0,
             Some(v) => {
                 let rr = cam.radius[index];

@@ -259,6 +259,7 @@ impl Shape {
     }
 
     /// Outward unit normal at the surface point `p` of face `face`.
+    #[inline]
     pub fn normal(&self, p: Vec3, face: u8) -> Vec3 {
         match *self {
             Shape::Box { .. } => {
@@ -285,6 +286,7 @@ impl Shape {
     /// face normal to x they are `(z, y)`, normal to y `(x, z)`, normal to z
     /// `(x, y)`; around a cylinder (arc length, axial); on a sphere
     /// (longitude·r, latitude·r).
+    #[inline]
     pub fn uv(&self, p: Vec3, face: u8) -> (f32, f32) {
         let planar = |axis: usize| match axis {
             0 => (p.z, p.y),

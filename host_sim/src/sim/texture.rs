@@ -155,10 +155,25 @@ impl Material {
     /// (world, metres) with outward normal `n`.
     #[inline]
     pub fn albedo(&self, noise: &NoiseTexture, u: f32, v: f32, p: Vec3, n: Vec3) -> f32 {
+        let (coarse, fine) = self.grain_at(noise, u, v);
+        self.albedo_with(coarse, fine, u, v, p, n)
+    }
+
+    /// The material's two noise lookups (coarse, fine) at surface
+    /// coordinates `(u, v)` (metres).
+    #[inline]
+    pub fn grain_at(&self, noise: &NoiseTexture, u: f32, v: f32) -> (f32, f32) {
         let size = noise.size() as f32;
         let k = size / self.noise_period;
         let coarse = noise.sample(u * k + self.offset[0], v * k + self.offset[1]);
         let fine = noise.sample(u * k * 4.0 + self.offset[1], v * k * 4.0 + self.offset[0]);
+        (coarse, fine)
+    }
+
+    /// [`Material::albedo`] with its noise lookups `(coarse, fine)` given
+    /// (from [`Material::grain_at`], possibly at another point).
+    #[inline]
+    pub fn albedo_with(&self, coarse: f32, fine: f32, u: f32, v: f32, p: Vec3, n: Vec3) -> f32 {
         let grain = 0.65 * coarse + 0.35 * fine - 0.5;
         let surface = self.base * (1.0 + self.contrast * 2.0 * grain);
         let a = match self.pattern {

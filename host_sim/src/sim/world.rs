@@ -230,14 +230,85 @@ impl World {
         }
     }
 
+    /// `acc` plus the intensities seen along `rays` whose nearest hits are
+    /// `hits` (from [`World::cast_bundle`]), added in order. With
+    /// `shared_noise`, when every ray meets the same face of the same
+    /// object, the material's noise is looked up once, at the mean hit
+    /// point, and the pattern and lighting per ray (point-sampled noise,
+    /// anti-aliased geometry and pattern edges); likewise the clouds once
+    /// in the mean direction when every ray sees the sky. Otherwise (and
+    /// without `shared_noise`) each is [`World::shade_hit`].
+    #[inline]
+    pub fn shade_bundle(
+        &self,
+        acc: f32,
+        rays: &[Ray],
+        hits: &[Option<Hit>],
+        shared_noise: bool,
+    ) -> f32 {
+        if shared_noise && rays.len() > 1 {
+            if let Some(h0) = hits[0] {
+                if hits[1..rays.len()]
+                    .iter()
+                    .all(|h| matches!(h, Some(h) if h.object == h0.object && h.face == h0.face))
+                {
+                    let obj = &self.objects[h0.object as usize];
+                    let mat = &self.materials[usize::from(obj.material)];
+                    let mut centre = Vec3::ZERO;
+                    for (ray, h) in rays.iter().zip(hits) {
+                        centre += ray.at(h.map_or(0.0, |h| h.t));
+                    }
+                    let centre = centre / rays.len() as f32;
+                    let (cu, cv) = obj.shape.uv(centre, h0.face);
+                    let (coarse, fine) = mat.grain_at(&self.noise, cu, cv);
+                    let mut sum = acc;
+                    for (ray, h) in rays.iter().zip(hits) {
+                        let p = ray.at(h.map_or(0.0, |h| h.t));
+                        let n = obj.shape.normal(p, h0.face);
+                        let (u, v) = obj.shape.uv(p, h0.face);
+                        let albedo = mat.albedo_with(coarse, fine, u, v, p, n);
+                        sum += self.light(albedo, n, ray.dir);
+                    }
+                    return sum;
+                }
+            }
+        }
+        if shared_noise && rays.len() > 1 && self.lighting.sky && hits.iter().all(Option::is_none) {
+            // All sky: one cloud lookup in the mean direction.
+            let mean = rays
+                .iter()
+                .fold(Vec3::ZERO, |a, r| a + r.dir)
+                .normalize_or_zero();
+            if -mean.y > 0.02 {
+                let c = self.cloud_noise(mean);
+                let mut sum = acc;
+                for ray in rays {
+                    sum += self.sky_with(ray.dir, c);
+                }
+                return sum;
+            }
+        }
+        let mut sum = acc;
+        for (ray, hit) in rays.iter().zip(hits) {
+            sum += self.shade_hit(ray, *hit);
+        }
+        sum
+    }
+
     /// Shaded intensity in `[0, 1]` (display space) of the surface point `p`
     /// on face `face` of object `object`, seen along the direction `view`.
     #[inline]
     pub fn shade_point(&self, p: Vec3, object: u32, face: u8, view: Vec3) -> f32 {
         let obj = &self.objects[object as usize];
-        let mut n = obj.shape.normal(p, face);
+        let n = obj.shape.normal(p, face);
         let (u, v) = obj.shape.uv(p, face);
         let albedo = self.materials[usize::from(obj.material)].albedo(&self.noise, u, v, p, n);
+        self.light(albedo, n, view)
+    }
+
+    /// `albedo` lit on a surface of outward normal `n` seen along `view`.
+    #[inline(always)]
+    fn light(&self, albedo: f32, mut n: Vec3, view: Vec3) -> f32 {
         if n.dot(view) > 0.0 {
             n = -n;
         }
@@ -255,14 +326,31 @@ impl World {
             return 0.0;
         }
         let e = -dir.y; // elevation sine, up positive
+        if e <= 0.02 {
+            return self.sky_with(dir, 0.0);
+        }
+        self.sky_with(dir, self.cloud_noise(dir))
+    }
+
+    /// The cloud noise in direction `dir` (elevation sine `−dir.y > 0`):
+    /// clouds lie on a plane 1000 m up.
+    #[inline]
+    fn cloud_noise(&self, dir: Vec3) -> f32 {
+        let e = -dir.y;
+        let s = self.noise.size() as f32 / 4000.0;
+        let k = 1000.0 / e * s;
+        self.noise.sample(dir.x * k + 311.0, dir.z * k + 97.0)
+    }
+
+    /// [`World::sky`] (with a sky) given the cloud noise `c` (unused below
+    /// the clouds' horizon, elevation sine ≤ 0.02).
+    #[inline]
+    fn sky_with(&self, dir: Vec3, c: f32) -> f32 {
+        let e = -dir.y; // elevation sine, up positive
         let base = 0.5 + 0.3 * (1.0 - e.clamp(0.0, 1.0)).powi(3);
         if e <= 0.02 {
             return base;
         }
-        // Clouds on a plane 1000 m up.
-        let s = self.noise.size() as f32 / 4000.0;
-        let k = 1000.0 / e * s;
-        let c = self.noise.sample(dir.x * k + 311.0, dir.z * k + 97.0);
         let cloud = ((c - 0.48) / 0.22).clamp(0.0, 1.0);
         let cloud = cloud * cloud * (3.0 - 2.0 * cloud) * (e * 6.0).min(1.0);
         base + (0.93 - base) * cloud

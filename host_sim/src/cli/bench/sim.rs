@@ -38,6 +38,10 @@ pub struct BenchSimArgs {
     /// Scene seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Look the texture noise up for every sub-sample (as `sim
+    /// --full-shading`).
+    #[arg(long)]
+    pub full_shading: bool,
     /// Also print the realism report against a real frame set.
     #[arg(long)]
     pub report: bool,
@@ -145,6 +149,7 @@ pub fn run(args: &BenchSimArgs) -> anyhow::Result<()> {
         supersample: args.supersample,
         ..RenderOptions::realistic(args.seed)
     };
+    spec.render.shared_noise = !args.full_shading;
     let poses = sequence_poses(&scene, &spec);
     // Warm-up set (page faults, thread pool start).
     let mut last = render_rig(&scene.world, &rays, &poses[0].1, &spec.render, 0);

@@ -89,7 +89,11 @@ fn fast_path_equals_staged_path_with_options() {
     p.normalize.local_radius = 0;
     p.normalize.prefilter = 0;
     p.sgm.warmup = 200;
-    check(geometry, p, "no window, whole-image normalisation, long warm-up");
+    check(
+        geometry,
+        p,
+        "no window, whole-image normalisation, long warm-up",
+    );
     let mut p = SweepParams::default();
     p.cost.radius = 3;
     p.sgm.warmup = 0;

@@ -404,7 +404,8 @@ pub fn cost_rows_ray_major(
                     cnt.iter_mut().for_each(|v| *v = 0.0);
                     for a in 0..cams.len() {
                         for bb in a + 1..cams.len() {
-                            let (wa, wb) = (&warped[a * w..(a + 1) * w], &warped[bb * w..(bb + 1) * w]);
+                            let (wa, wb) =
+                                (&warped[a * w..(a + 1) * w], &warped[bb * w..(bb + 1) * w]);
                             for x in 0..w {
                                 let (va, vb) = (wa[x], wb[x]);
                                 // `t` is finite even for NaN (`min` drops it);
@@ -517,5 +518,89 @@ mod tests {
         box_filter_y(&col, 1, 3, 1, &mut o).unwrap();
         assert_eq!(o, [1.5, 3.0, 3.0]);
         assert!(box_filter_x(&row, 6, 3, &mut out).is_err());
+    }
+
+    #[test]
+    fn fused_ray_major_cost_equals_the_staged_stages() {
+        const W: usize = 8;
+        const H: usize = 4;
+        const N: usize = 3;
+        const IW: usize = 6;
+        const IH: usize = 5;
+        let dims = VolumeDims::new(W, H, N);
+        let imgs: [[f32; IW * IH]; 3] = core::array::from_fn(|k| {
+            core::array::from_fn(|i| (((i + 3 * k) * 37) % 17) as f32 / 4.0 - 2.0)
+        });
+        let luts: [[f32; 2 * W * H * N]; 3] = core::array::from_fn(|k| {
+            core::array::from_fn(|i| {
+                let e = i / 2;
+                if (e + k) % 7 == 0 {
+                    f32::NAN
+                } else if i % 2 == 0 {
+                    ((e * 13 + k * 5) % 67) as f32 / 10.0 - 0.5
+                } else {
+                    ((e * 29 + k * 3) % 53) as f32 / 10.0 - 0.5
+                }
+            })
+        });
+        for radius in [0, 1] {
+            let p = CostParams {
+                radius,
+                ..CostParams::default()
+            };
+            // Staged: warp, pointwise cost, box x, box y (hypothesis-major).
+            let mut warped = [[0f32; W * H * N]; 3];
+            for k in 0..3 {
+                crate::sweep::warp::warp(&imgs[k], IW, IH, &luts[k], &mut warped[k]).unwrap();
+            }
+            let mut want = [0f32; W * H * N];
+            pointwise_cost(&[&warped[0], &warped[1], &warped[2]], &p, &mut want).unwrap();
+            if radius > 0 {
+                let mut tmp = [0f32; W * H * N];
+                box_filter_x(&want, W, radius, &mut tmp).unwrap();
+                box_filter_y(&tmp, W, H, radius, &mut want).unwrap();
+            }
+            let cams: [WarpSource<'_>; 3] = core::array::from_fn(|k| WarpSource {
+                image: &imgs[k],
+                width: IW,
+                height: IH,
+                lut: &luts[k],
+            });
+            let mut scratch = [0f32; 3 * W * H * N + 14 * W];
+            assert!(scratch.len() >= ray_cost_scratch_len(&dims, radius, 3));
+            // All rows at once, and rows 1..3 alone.
+            let mut got = [0f32; W * H * N];
+            cost_rows_ray_major(&cams, &dims, &p, 0, &mut scratch, &mut got).unwrap();
+            let mut part = [0f32; 2 * W * N];
+            cost_rows_ray_major(&cams, &dims, &p, 1, &mut scratch, &mut part).unwrap();
+            for n in 0..N {
+                for y in 0..H {
+                    for x in 0..W {
+                        let w = want[dims.index(n, y, x)];
+                        let g = got[dims.ray_index(n, y, x)];
+                        assert_eq!(g.to_bits(), w.to_bits(), "r {radius} ({n}, {y}, {x})");
+                        if (1..3).contains(&y) {
+                            let g = part[dims.ray_index(n, y - 1, x)];
+                            assert_eq!(g.to_bits(), w.to_bits(), "rows 1..3 ({n}, {y}, {x})");
+                        }
+                    }
+                }
+            }
+        }
+        let cams = [WarpSource {
+            image: &imgs[0],
+            width: IW,
+            height: IH,
+            lut: &luts[0][..10],
+        }];
+        let mut scratch = [0f32; 3 * W * H * N + 14 * W];
+        let mut got = [0f32; W * H * N];
+        let p = CostParams::default();
+        assert!(cost_rows_ray_major(&cams, &dims, &p, 0, &mut scratch, &mut got).is_err());
+        let census = CostParams {
+            census_radius: 1,
+            ..p
+        };
+        assert!(cost_rows_ray_major(&[], &dims, &census, 0, &mut scratch, &mut got).is_err());
     }
 }

@@ -299,4 +299,49 @@ mod tests {
         assert!(regress_rows(&agg, &dims, &p, 0, &mut scratch, &mut idx, &mut conf).is_err());
         assert!(regress_rows(&agg, &dims, &p, 1, &mut scratch, &mut idx, &mut conf).is_err());
     }
+
+    #[test]
+    fn ray_major_regression_equals_regress_rows() {
+        const W: usize = 7;
+        const H: usize = 3;
+        const N: usize = 11;
+        let dims = VolumeDims::new(W, H, N);
+        let (mut a, mut b) = ([0f32; W * H * N], [0f32; W * H * N]);
+        for i in 0..W * H * N {
+            a[i] = ((i * 7919) % 37) as f32 / 3.0;
+            b[i] = ((i * 104_729) % 29) as f32 / 5.0;
+        }
+        // Hypothesis-major sum of the ray-major parts, in the same order.
+        let mut agg = [0f32; W * H * N];
+        for n in 0..N {
+            for y in 0..H {
+                for x in 0..W {
+                    let r = dims.ray_index(n, y, x);
+                    agg[dims.index(n, y, x)] = a[r] + b[r];
+                }
+            }
+        }
+        for window in [0, 2] {
+            let p = RegressionParams {
+                temperature: 0.7,
+                window,
+            };
+            let mut scratch = [0f32; REGRESSION_SCRATCH_PER_COLUMN * W];
+            let (mut wi, mut wc) = ([0f32; W * H], [0f32; W * H]);
+            regress_rows(&agg, &dims, &p, 0, &mut scratch, &mut wi, &mut wc).unwrap();
+            let mut s2 = [0f32; 2 * N];
+            let (mut gi, mut gc) = ([0f32; W * H], [0f32; W * H]);
+            regress_rays(&[&a, &b], N, &p, &mut s2, &mut gi, &mut gc).unwrap();
+            for i in 0..W * H {
+                assert_eq!(gi[i].to_bits(), wi[i].to_bits(), "index {i}");
+                assert_eq!(gc[i].to_bits(), wc[i].to_bits(), "confidence {i}");
+            }
+            assert!(regress_rays(&[&a, &b], N, &p, &mut s2[..N], &mut gi, &mut gc).is_err());
+        }
+        a[5] = f32::NAN;
+        let mut s2 = [0f32; 2 * N];
+        let (mut gi, mut gc) = ([0f32; W * H], [0f32; W * H]);
+        let p = RegressionParams::default();
+        assert!(regress_rays(&[&a], N, &p, &mut s2, &mut gi, &mut gc).is_err());
+    }
 }

@@ -446,11 +446,7 @@ fn step(prev: &[f32], cost: &[f32], p1: f32, p2: f32, out: &mut [f32], acc: &mut
     let mid = &prev[1..n + 1];
     let hi = &prev[2..n + 2];
     let o = &mut out[1..n + 1];
-    for ((o, &c), ((&l, &md), &h)) in o
-        .iter_mut()
-        .zip(cost)
-        .zip(lo.iter().zip(mid).zip(hi))
-    {
+    for ((o, &c), ((&l, &md), &h)) in o.iter_mut().zip(cost).zip(lo.iter().zip(mid).zip(hi)) {
         let best = fmin(fmin(md, fmin(l, h) + p1), mp2);
         *o = c + best - m;
     }
@@ -567,7 +563,11 @@ pub fn aggregate_half_ray_major(
         } else {
             (a_new, a_old, b_new, b_old)
         };
-        let yq = if half == SgmHalf::Down { y.wrapping_sub(1) } else { y + 1 };
+        let yq = if half == SgmHalf::Down {
+            y.wrapping_sub(1)
+        } else {
+            y + 1
+        };
         for x in 0..w {
             let c = &crow[x * n..(x + 1) * n];
             let acc = &mut orow[x * n..(x + 1) * n];
@@ -784,5 +784,83 @@ mod tests {
                 assert!((acc[dims.index(d, 1, x)] - v0).abs() < 1e-5);
             }
         }
+    }
+
+    #[test]
+    fn ray_major_halves_equal_the_hypothesis_major_paths() {
+        const W: usize = 12;
+        const H: usize = 5;
+        const N: usize = 6;
+        let dims = VolumeDims::new(W, H, N);
+        let mut cost = [0f32; W * H * N];
+        for (i, c) in cost.iter_mut().enumerate() {
+            *c = ((i * 7919) % 23) as f32 / 10.0;
+        }
+        let mut rm = [0f32; W * H * N];
+        for n in 0..N {
+            for y in 0..H {
+                for x in 0..W {
+                    rm[dims.ray_index(n, y, x)] = cost[dims.index(n, y, x)];
+                }
+            }
+        }
+        let guide: [f32; W * H] = core::array::from_fn(|i| ((i * 13) % 7) as f32 * 0.3);
+        let mut scratch = [0f32; N * SGM_LANES];
+        let mut hs = [0f32; (5 * W + 3) * (N + 3)];
+        assert_eq!(hs.len(), half_ray_major_scratch_len(&dims));
+        for (alpha, warmup) in [(0.0, 5), (1.5, 12), (0.0, 0)] {
+            let params = SgmParams {
+                p1: 0.2,
+                p2: 0.9,
+                warmup,
+                edge_alpha: alpha,
+            };
+            for half in [SgmHalf::Down, SgmHalf::Up] {
+                let mut want = [0f32; W * H * N];
+                for p in half.paths() {
+                    aggregate_path_guided(
+                        &cost,
+                        Some(&guide),
+                        &dims,
+                        &params,
+                        p,
+                        0..p.lines(&dims),
+                        &mut scratch,
+                        &mut want,
+                    )
+                    .unwrap();
+                }
+                let mut got = [0f32; W * H * N];
+                aggregate_half_ray_major(
+                    &rm,
+                    Some(&guide),
+                    &dims,
+                    &params,
+                    half,
+                    &mut hs,
+                    &mut got,
+                )
+                .unwrap();
+                for n in 0..N {
+                    for y in 0..H {
+                        for x in 0..W {
+                            let (g, w) = (got[dims.ray_index(n, y, x)], want[dims.index(n, y, x)]);
+                            assert_eq!(
+                                g.to_bits(),
+                                w.to_bits(),
+                                "{half:?} ({n}, {y}, {x}): {g} vs {w}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        let mut short = [0f32; 10];
+        let mut got = [0f32; W * H * N];
+        let p = SgmParams::default();
+        assert!(
+            aggregate_half_ray_major(&rm, None, &dims, &p, SgmHalf::Up, &mut short, &mut got)
+                .is_err()
+        );
     }
 }

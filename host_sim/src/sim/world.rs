@@ -474,4 +474,45 @@ mod tests {
         // Not vacuous: most rays hit something.
         assert!(hits * 2 > rays_checked, "{hits} of {rays_checked}");
     }
+
+    #[test]
+    fn shared_noise_shading_stays_close_to_full_shading() {
+        let mut rng = SplitMix64::new(9);
+        let (mut shared_cases, mut sum_diff, mut n) = (0usize, 0.0f64, 0usize);
+        for kind in [SceneKind::Urban, SceneKind::Indoor, SceneKind::Things] {
+            let scene = build(&SceneParams::new(kind, 2));
+            let world = &scene.world;
+            for _ in 0..3000 {
+                let t = scene.route.pose_at(rng.range(0.0, 30.0), false).translation;
+                let origin = Vec3::new(t.x as f32, t.y as f32, t.z as f32);
+                let centre = unit(&mut rng);
+                // Four sub-samples of a ~4 mrad pixel.
+                let rays: Vec<Ray> = (0..BUNDLE)
+                    .map(|_| Ray::new(origin, (centre + 1e-3 * unit(&mut rng)).normalize()))
+                    .collect();
+                let mut hits = [None; BUNDLE];
+                world.cast_bundle(&rays, &mut hits);
+                // Without sharing: exactly the sub-samples' own shading, in order.
+                let mut want = 0.5f32;
+                for (ray, hit) in rays.iter().zip(hits) {
+                    want += world.shade_hit(ray, hit);
+                }
+                let full = world.shade_bundle(0.5, &rays, &hits, false);
+                assert_eq!(full.to_bits(), want.to_bits(), "{kind}");
+                // With sharing: only the noise inside the pixel differs.
+                let shared = world.shade_bundle(0.5, &rays, &hits, true);
+                let same = hits
+                    .iter()
+                    .all(|h| h.map(|h| (h.object, h.face)) == hits[0].map(|h| (h.object, h.face)));
+                shared_cases += usize::from(same);
+                let d = f64::from((shared - full).abs()) / BUNDLE as f64 * 255.0;
+                assert!(d < 40.0, "{kind}: {d} levels, hits {hits:?}");
+                sum_diff += d;
+                n += 1;
+            }
+        }
+        assert!(shared_cases * 2 > n, "{shared_cases} of {n}");
+        let mean = sum_diff / n as f64;
+        assert!(mean < 1.5, "mean difference {mean} levels");
+    }
 }

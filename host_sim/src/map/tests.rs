@@ -547,26 +547,30 @@ fn check_urban_with_ground_truth(strategy: Strategy) {
     }
     let mesh = map.mesh(&MeshConfig::default()).unwrap();
     assert!(mesh.vertices.len() > 10_000, "{}", mesh.vertices.len());
-    let e = evaluate_map(&mesh.vertices, &samples, &[0.3]);
-    let accurate = mesh
+    let thresholds = [0.05, 0.1, 0.2, 0.3];
+    let e = evaluate_map(&mesh.vertices, &samples, &thresholds);
+    let distances: Vec<f64> = mesh
         .vertices
         .iter()
-        .filter(|p| {
+        .map(|p| {
             scene
                 .world
                 .surface_distance([p[0] as f64, p[1] as f64, p[2] as f64])
-                <= 0.3
         })
-        .count() as f64
-        / mesh.vertices.len() as f64;
-    eprintln!(
-        "urban {strategy:?}: {} vertices, {} samples; completeness@0.3 {:.4}, accuracy@0.3 {:.4} (vs samples {:.4})",
-        mesh.vertices.len(),
-        samples.len(),
-        e.scores[0].completeness,
-        accurate,
-        e.scores[0].accuracy
-    );
-    assert!(e.scores[0].completeness >= 0.95, "{e:?}");
+        .collect();
+    let accuracy_at =
+        |t: f64| distances.iter().filter(|&&d| d <= t).count() as f64 / distances.len() as f64;
+    for (k, &t) in thresholds.iter().enumerate() {
+        eprintln!(
+            "urban {strategy:?}: {} vertices, {} samples; completeness@{t} {:.4}, accuracy@{t} {:.4} (vs samples {:.4})",
+            mesh.vertices.len(),
+            samples.len(),
+            e.scores[k].completeness,
+            accuracy_at(t),
+            e.scores[k].accuracy
+        );
+    }
+    let accurate = accuracy_at(0.3);
+    assert!(e.scores[3].completeness >= 0.95, "{e:?}");
     assert!(accurate >= 0.95, "accuracy {accurate}");
 }

@@ -108,7 +108,7 @@ const TOP_LEVEL: u32 = 3;
 
 /// Side (voxels) of the smallest cubes of the descent, which
 /// [`Fuser::project_cell`] updates voxel by voxel.
-const LEAF: usize = 2;
+const LEAF: usize = 4;
 
 /// Most halvings from a top cube down to a leaf (blocks of up to 64 voxels a side).
 const MAX_DEPTH: usize = TOP_LEVEL as usize + 6;
@@ -187,6 +187,17 @@ fn fast_atan2(y: f32, x: f32) -> f32 {
     }
 }
 
+/// `⌊x⌋` for `|x| < 2³¹` (inlined; libm's is a call).
+#[inline(always)]
+fn floor(x: f32) -> f32 {
+    let t = x as i32 as f32;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
 /// What the octree descent decides for a cube of voxels.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Class {
@@ -195,8 +206,9 @@ enum Class {
     /// Every voxel of it is carved (`+δ`).
     Carve,
     /// Some voxels may need their own pixels: `[min carve limit, max touch
-    /// limit]` (metres) over the cube's pixel rectangle.
-    Mixed([f32; 2]),
+    /// limit]` (metres) over the cube's pixel rectangle, and whether that
+    /// rectangle leaves the latitude band.
+    Mixed([f32; 2], bool),
 }
 
 /// Per-frame constants of the projection.
@@ -329,7 +341,7 @@ impl<const S: usize> Fuser<'_, '_, S> {
             return Class::Skip;
         }
         if tc <= radius * 1.001 + eps {
-            return Class::Mixed(self.pyramid.all());
+            return Class::Mixed(self.pyramid.all(), true);
         }
         let sin_a = radius / tc;
         let cos_a = libm::sqrtf(1.0 - sin_a * sin_a);
@@ -339,8 +351,8 @@ impl<const S: usize> Fuser<'_, '_, S> {
         // The pixels a voxel looks at: floor and floor + 1 of its row and column.
         let hs_row = alpha * p.ky + RECT_MARGIN;
         let last_row = (p.height - 1) as f32;
-        let r_lo = libm::floorf(row - hs_row);
-        let r_hi = libm::floorf(row + hs_row) + 1.0;
+        let r_lo = floor(row - hs_row);
+        let r_hi = floor(row + hs_row) + 1.0;
         if r_hi < 0.0 || r_lo > last_row {
             return Class::Skip;
         }
@@ -357,8 +369,8 @@ impl<const S: usize> Fuser<'_, '_, S> {
             if 2.0 * hs_col + 3.0 >= w as f32 {
                 true
             } else {
-                let c_lo = libm::floorf(col - hs_col) as i64;
-                let c_hi = libm::floorf(col + hs_col) as i64 + 1;
+                let c_lo = floor(col - hs_col) as i64;
+                let c_hi = floor(col + hs_col) as i64 + 1;
                 let wi = w as i64;
                 let a = c_lo.rem_euclid(wi) as usize;
                 let b = c_hi.rem_euclid(wi) as usize;
@@ -379,7 +391,25 @@ impl<const S: usize> Fuser<'_, '_, S> {
         } else if self.bulk && !partial && t_hi <= acc[0] {
             Class::Carve
         } else {
-            Class::Mixed(acc)
+            Class::Mixed(acc, partial)
+        }
+    }
+
+    /// [`Fuser::classify`] from the limits `lim` of an enclosing cube (and
+    /// whether its rectangle left the latitude band): `None` when they do
+    /// not decide.
+    #[inline]
+    fn triage(&self, centre: [f32; 3], radius: f32, lim: [f32; 2], partial: bool) -> Option<Class> {
+        let o = self.proj.origin;
+        let c = [centre[0] - o[0], centre[1] - o[1], centre[2] - o[2]];
+        let tc = libm::sqrtf(dot3(c, c));
+        let eps = 1e-4 * (tc + self.cfg.voxel_size);
+        if (tc - radius - eps) * (1.0 - self.cone2) > lim[1] {
+            Some(Class::Skip)
+        } else if self.bulk && !partial && tc + radius + eps <= lim[0] {
+            Some(Class::Carve)
+        } else {
+            None
         }
     }
 
@@ -523,7 +553,7 @@ impl<const S: usize> Fuser<'_, '_, S> {
                         continue;
                     }
                     let (col, row) = p.pixel_coords(c, libm::sqrtf(hz2));
-                    let (cf, rf) = (col as usize, libm::floorf(row));
+                    let (cf, rf) = (col as usize, floor(row));
                     let cols = [cf % w, (cf + 1) % w];
                     let (mut sw, mut swd, mut so) = (0.0f32, 0.0f32, 0u32);
                     for dr in 0..2 {
@@ -849,27 +879,35 @@ impl<const S: usize> Integrator<S> for ProjectiveIntegrator<'_> {
         let o = geo.origin;
         let lo = o.map(|c| libm::floorf((c - reach) / (top as f32 * v)) as i32 * top);
         let hi = o.map(|c| libm::floorf((c + reach) / v) as i32);
-        let mut stack = [([0i32; 3], 0i32); 8 * MAX_DEPTH + 1];
+        let mut stack = [([0i32; 3], 0i32, [0.0f32; 2], true); 8 * MAX_DEPTH + 1];
+        let all = fuser.pyramid.all();
         let mut z = lo[2];
         while z <= hi[2] {
             let mut yb = lo[1];
             while yb <= hi[1] {
                 let mut xb = lo[0];
                 while xb <= hi[0] {
-                    stack[0] = ([xb, yb, z], top);
+                    stack[0] = ([xb, yb, z], top, all, true);
                     let mut len = 1;
                     while len > 0 {
                         len -= 1;
-                        let (g, size) = stack[len];
+                        let (g, size, lim, partial) = stack[len];
                         let centre = [0, 1, 2].map(|k| (g[k] as f32 + 0.5 * size as f32) * v);
                         let radius = 0.5 * 1.732_051 * (size - 1) as f32 * v;
-                        match fuser.classify(centre, radius, frame_max) {
+                        // The parent's limits hold for its children (their
+                        // rectangles lie inside its own): decide without
+                        // projecting when they suffice.
+                        let class = match fuser.triage(centre, radius, lim, partial) {
+                            Some(c) => c,
+                            None => fuser.classify(centre, radius, frame_max),
+                        };
+                        match class {
                             Class::Skip => {}
                             Class::Carve => fuser.carve_cell(g, size, &mut stats)?,
-                            Class::Mixed(lim) if size as usize <= LEAF => {
+                            Class::Mixed(lim, _) if size as usize <= LEAF => {
                                 fuser.project_cell(g, size as usize, lim, &mut stats)?
                             }
-                            Class::Mixed(_) => {
+                            Class::Mixed(lim, partial) => {
                                 let hs = size / 2;
                                 // Pushed in reverse so that they pop in z, y, x order.
                                 for q in (0..8).rev() {
@@ -880,6 +918,8 @@ impl<const S: usize> Integrator<S> for ProjectiveIntegrator<'_> {
                                             g[2] + ((q >> 2) & 1) * hs,
                                         ],
                                         hs,
+                                        lim,
+                                        partial,
                                     );
                                     len += 1;
                                 }

@@ -27,8 +27,9 @@ pub enum Strategy {
     /// One ray per pixel with carving de-duplicated within a frame
     /// (Voxblox's fast integrator idea; see `FastIntegrator`).
     Fast,
-    /// No rays: every voxel within reach projects into its pixel, free
-    /// space is carved block by block (see `ProjectiveIntegrator`).
+    /// No rays: every voxel within reach looks up the pixels whose cones
+    /// hold it, free space is carved cube by cube (see
+    /// `ProjectiveIntegrator`; slower than fast on the street canyon).
     Projective,
 }
 

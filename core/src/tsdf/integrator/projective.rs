@@ -49,51 +49,56 @@ impl ProjectivePixel {
 }
 
 /// Fuses a frame by projecting voxels into the depth map instead of casting
-/// rays: per frame,
+/// rays (world frame, metres; pixels on the frame's equirectangular grid):
+/// per frame,
 ///
 /// 1. every pixel is decoded once (range, silhouette guard, tangent plane,
-///    weight ρ: exactly what the simple strategy's ray of that pixel uses)
-///    and a min/max pyramid of the pixels' ranges of influence is built
-///    (per pixel: up to where it carves for certain, up to where it updates
-///    anything);
-/// 2. the blocks within reach of the rig are visited by an octree descent
-///    over world-aligned cubes of `2^k` blocks: each cube's bounding sphere
-///    (of its voxel centres) is projected to a conservative pixel rectangle
-///    of the equirectangular map, and the pyramid says whether no voxel of
-///    it can be updated (skipped, never allocated), whether every voxel of
-///    it is carved (all voxels get `+δ`, no projection needed), or, down to
-///    single blocks, that it needs the per-voxel path;
-/// 3. per voxel: the centre `X` is projected into its nearest pixel (rig
-///    frame: `λ = atan2(x, z)`, `φ = atan2(y, √(x²+z²))` by polynomial
-///    approximations accurate to about 10⁻⁵ rad, ~0.001 pixel), and updated
-///    as that pixel's ray would update it in the simple strategy: the
-///    along-ray distance `d = r − |X−O|` (the issue's `|P−O| − r̂·(X−O)`
-///    with `r̂` the voxel's own direction, within a pixel of the pixel's
-///    ray), or the tangent-plane distance near the surface
-///    ([`IntegratorConfig::normal_correction`]), the drop-off weight, the
-///    truncation clamp (carving: `d ≥ δ` updates with `δ`), nothing beyond
-///    `r + δ`, no carving beyond the silhouette guard, the weight cap.
+///    weight ρ: what the simple strategy's ray of that pixel uses) and a
+///    min/max pyramid of the pixels' reach is built (per pixel: up to what
+///    distance from the rig it carves for certain, up to what distance it
+///    may update anything);
+/// 2. the voxels within reach of the rig are visited by an octree descent
+///    over world-aligned cubes (from 8 blocks a side down to 4³ voxels):
+///    each cube's bounding sphere (of its voxel centres) is projected to a
+///    conservative pixel rectangle, and the pyramid says whether no voxel
+///    of it can be updated (skipped, its blocks never allocated), whether
+///    every voxel of it is carved (all get `+δ` without looking at a
+///    pixel), or that its voxels need their pixels;
+/// 3. such a voxel's centre `X` is projected (rig frame: `λ = atan2(x, z)`,
+///    `φ = atan2(y, √(x²+z²))`, polynomial approximations within ~10⁻⁵ rad,
+///    ~0.001 pixel), and each of the four pixels around that direction
+///    whose cone (half-angle `s`, half a pixel diagonal) holds `X` updates
+///    it exactly as its ray does in the simple strategy: the paper's
+///    `d = |P−O| − r̂·(X−O)` (`r̂` the pixel's ray) or the tangent-plane
+///    distance near the surface ([`IntegratorConfig::normal_correction`]),
+///    nothing beyond `r + δ` (+ one voxel, where the simple strategy's walk
+///    ends), the drop-off weight, the truncation clamp (carving: `d ≥ δ`
+///    updates with `δ`), no carving beyond the silhouette guard, the
+///    `max(1, v²/(π s² t²))` weight factor near the rig; the pixels'
+///    updates are combined into one (weighted mean distance, summed weight
+///    and observations).
 ///
-/// Each voxel is updated at most once per frame, by one pixel. Its weight
-/// is `ρ·F` and its observation count grows by `round(F)`, with
-/// `F = max(1, v²/(α²·t²))` (`t = |X−O|`, `α` the pixel pitch of
-/// [`RayTable::pixel_angle`]): the number of pixels in the voxel's solid
-/// angle, at least one. This is about the weight the simple strategy's rays
-/// deposit near the rig, where many rays cross a voxel; far away, where the
-/// simple strategy's overlapping pixel cones update a voxel about 1.6 times
-/// per frame, it is 1. Voxels are visited block by block (no ray
-/// crossings, no random access into the block store), which is what makes
-/// it fast: the cost is about the number of voxels within reach of the
-/// frame, most of them carved in bulk.
+/// Cubes carved in bulk give each voxel the expected sum of those updates
+/// instead: weight `max(π s²/α², v²/(α² t²))` (`α` the pixel pitch of
+/// [`RayTable::pixel_angle`], `t = |X−O|`: π/2 far from the rig, the number
+/// of pixels in the voxel's solid angle near it) and its rounding as
+/// observations. With [`Weighting::InverseSquare`] nothing is carved in
+/// bulk. Where the simple strategy's rays miss voxels (far away a pixel
+/// cone is wider than a voxel and the walk visits only the voxels its
+/// centre line crosses) this strategy does not: it observes distant
+/// surfaces more often and meshes more of them.
 ///
-/// Differences to the simple strategy: a voxel takes its pixel's value
-/// (nearest pixel), not the values of all the pixel cones that hold its
-/// centre; with [`Weighting::InverseSquare`] every block takes the
-/// per-voxel path. Deterministic (fixed block order). Blocks that cannot
-/// be allocated are counted in [`IntegrationStats::blocks_hit_full`] and
-/// their voxels in [`IntegrationStats::voxels_dropped`]
-/// ([`FullPolicy::SkipAndCount`]), or stop the frame
-/// ([`FullPolicy::Error`]). No rays are cast: `rays_cast` stays 0.
+/// Cost: about the number of voxels within reach of the frame (∝ 1/v³),
+/// not the number of ray steps (∝ 1/v); on the `bench tsdf` street canyon
+/// it is *slower* than [`FastIntegrator`](super::FastIntegrator) (about
+/// 1.5× at v = 0.15 m, 3× at v = 0.05 m).
+///
+/// Deterministic (fixed visiting order). Blocks that cannot be allocated
+/// are counted in [`IntegrationStats::blocks_hit_full`] and their voxels in
+/// [`IntegrationStats::voxels_dropped`] ([`FullPolicy::SkipAndCount`]), or
+/// stop the frame ([`FullPolicy::Error`]). No rays are cast: `rays_cast`
+/// stays 0; [`IntegrationStats::cells_carved`] and
+/// [`IntegrationStats::cells_projected`] count the cubes.
 pub struct ProjectiveIntegrator<'m> {
     cfg: IntegratorConfig,
     pixels: &'m mut [ProjectivePixel],

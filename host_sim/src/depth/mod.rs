@@ -102,6 +102,30 @@
 //! ([`photometric::consistency`], `tests/depth_real.rs`, 160×40×48):
 //! sunny_single 0.438 vs 0.557, itbt_sample 0.380 vs 0.463.
 //!
+//! **Speed of the CPU reference** (`omnislam bench depth --repeat 2
+//! --backend cpu`: 640×160×192 from 4×800×768, 2 rayon threads, mean of
+//! two frames after a warm-up; seconds). [`cpu::CpuSweep::estimate`] keeps
+//! its cost and aggregated volumes ray-major (the `N` hypotheses of a ray
+//! contiguous) in buffers reused from frame to frame, fuses warp + pair
+//! cost + 5×5 window per grid row (the four warped volumes, 4 × 19.7 M
+//! floats, are never stored; the bench shows the fused time under `cost`
+//! and `0` under `warp`), runs SGM as two half sweeps over the rows (one
+//! per thread, each step a vector operation over `N` contiguous floats)
+//! and regresses per ray; its maps are bit-identical to the
+//! hypothesis-major, stage-by-stage composition
+//! ([`cpu::CpuSweep::estimate_staged`], `tests/depth_cpu_fast.rs`), so the
+//! accuracy figures above are unchanged (re-measured with `omnislam depth
+//! --backend cpu` + `omnislam eval depth`: 0.41 / 3.67 / 2.34 %, the
+//! same to 1e-9 as the old build; only the softmax weight's `exp` changed
+//! bits, `regression::exp_neg`, within 2 ulp of `expf`). Old (60fe01e, hypothesis-major stages) vs new on this shared
+//! 2-core VM, back to back, `uptime` load average in brackets: frame
+//! **22.2 → 3.13** [load 6.0], **26.7 → 6.23** [8.4], **11.70 → 1.71**
+//! [5.0], **7.75 → 1.78** [4.7] (ratios 4.3–7.1; the first two runs were
+//! slightly older builds of the same path); the last new run per stage: normalise
+//! 0.12, warp + cost 1.26, SGM 0.18, regression 0.21 (old: 0.70 / 1.49 +
+//! 1.04 / 4.18 / 0.33). The fused warp is what is left: ~80 M bilinear
+//! samples per frame, scalar gathers from the 4 × 2.4 MB normalised images.
+//!
 //! **GPU.** Parity per stage on lavapipe (`tests/depth_parity.rs`): lookup
 //! ≤ 6.7e-4 px (OCam rig), normalisation/warp/cost ≤ 1e-3, SGM ≤ 1e-5
 //! relative, regression ≤ 1e-3, final index mean |Δ| ≤ 0.05 (0.0000 at
@@ -160,7 +184,8 @@ pub struct DepthMap {
 pub struct StageTimes {
     /// Upload (GPU only) and per-camera normalisation.
     pub normalize: f64,
-    /// Warping all cameras onto all spheres.
+    /// Warping all cameras onto all spheres (`0` on the CPU's fast path,
+    /// whose warp is fused into `cost`).
     pub warp: f64,
     /// Pointwise cost and the window filter.
     pub cost: f64,

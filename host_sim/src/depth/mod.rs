@@ -120,10 +120,12 @@
 //! bits, `regression::exp_neg`, within 2 ulp of `expf`). Old (60fe01e, hypothesis-major stages) vs new on this shared
 //! 2-core VM, back to back, `uptime` load average in brackets: frame
 //! **22.2 → 3.13** [load 6.0], **26.7 → 6.23** [8.4], **11.70 → 1.71**
-//! [5.0], **7.75 → 1.78** [4.7] (ratios 4.3–7.1; the first two runs were
-//! slightly older builds of the same path); the last new run per stage: normalise
-//! 0.12, warp + cost 1.26, SGM 0.18, regression 0.21 (old: 0.70 / 1.49 +
-//! 1.04 / 4.18 / 0.33). The fused warp is what is left: ~80 M bilinear
+//! [5.0], **7.75 → 1.78** [4.7], and on a nearly idle machine (new, old,
+//! new at load 0.4–1.6) **7.39 → 1.51 / 1.65** (ratios 4.3–7.1; the first
+//! two runs were slightly older builds of the same path). Per stage at
+//! the near-idle runs, new: normalise 0.10, warp + cost 1.08–1.10, SGM
+//! 0.16–0.23, regression 0.17–0.21 (old: 0.64 / 1.55 + 1.09 / 3.76 /
+//! 0.34). The fused warp is what is left: ~80 M bilinear
 //! samples per frame, scalar gathers from the 4 × 2.4 MB normalised images.
 //!
 //! **GPU.** Parity per stage on lavapipe (`tests/depth_parity.rs`): lookup

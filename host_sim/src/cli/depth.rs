@@ -48,6 +48,15 @@ pub struct SweepOptions {
     /// Softmax temperature of the regression.
     #[arg(long)]
     pub temperature: Option<f32>,
+    /// Radius of the local normalisation window (fisheye pixels; 0 = whole image).
+    #[arg(long)]
+    pub local_radius: Option<usize>,
+    /// Smallest local deviation the normalisation divides by (grey levels).
+    #[arg(long)]
+    pub local_min_std: Option<f32>,
+    /// Passes of the [1,2,1]/4 blur over the normalised images before warping.
+    #[arg(long)]
+    pub prefilter: Option<usize>,
 }
 
 impl SweepOptions {
@@ -88,6 +97,15 @@ impl SweepOptions {
         }
         if let Some(v) = self.temperature {
             p.regression.temperature = v;
+        }
+        if let Some(v) = self.local_radius {
+            p.normalize.local_radius = v;
+        }
+        if let Some(v) = self.local_min_std {
+            p.normalize.local_min_std = v;
+        }
+        if let Some(v) = self.prefilter {
+            p.normalize.prefilter = v;
         }
         p
     }

@@ -131,16 +131,24 @@ pub struct NormalizeParams {
 }
 
 impl Default for NormalizeParams {
-    /// Local `15 × 15` windows and two blur passes (measured in the depth
-    /// note, `omnislam_sim::depth`). Prefilter passes, mean E on
-    /// `omnislam sim --frames 3 --seed 1`, first two frames each, urban /
-    /// indoor / things: `0`: 0.47 / 4.17 / 2.57 %; `1`: 0.41 / 3.92 /
-    /// 2.44 %; **`2`: 0.42 / 3.70 / 2.44 %**; on `--seed 2` frame 0 of
-    /// each: `0` 0.29 / 3.98 / 2.63 %, `2` 0.27 / 3.84 / 2.38 %.
+    /// Local `27 × 27` windows (`r = 13`), a deviation floor of 1 grey
+    /// level and two blur passes (measured in the depth note,
+    /// `omnislam_sim::depth`). Mean E on `omnislam sim --frames 3 --seed 1`,
+    /// first two frames each, urban / indoor / things: the former
+    /// `r = 7`, floor 4: 0.42 / 3.70 / 2.44 %; floor 1: 0.34 / 2.76 /
+    /// 2.44 % (a floor of 0.5 changes nothing: camera noise keeps every
+    /// local deviation above 1); floor 1 with `r = 11`: 0.39 / 1.98 /
+    /// 2.38 %; **`r = 13`: 0.42 / 1.75 / 2.44 %**; `r = 15`: 0.44 / 1.63 /
+    /// 2.50 %; `r = 21`: — / 1.60 / 2.73 %. The weakly textured ceiling of
+    /// `indoor` needs its faint texture amplified over a window wide
+    /// enough to hold some of it; wider windows blur small objects' contrast
+    /// (things). Prefilter passes at the former `r = 7`, floor 4: `0`:
+    /// 0.47 / 4.17 / 2.57 %; `1`: 0.41 / 3.92 / 2.44 %; `2`: 0.42 / 3.70 /
+    /// 2.44 %; four passes with floor 1: — / 2.51 / 2.53 %.
     fn default() -> Self {
         Self {
-            local_radius: 7,
-            local_min_std: 4.0,
+            local_radius: 13,
+            local_min_std: 1.0,
             prefilter: 2,
         }
     }

@@ -23,8 +23,9 @@
 //! soft-argmin regression with an entropy confidence.
 //!
 //! **Cost.** Mean over camera pairs of `min(|Iₐ − I_b|, 1)` on images
-//! normalised over a local 15×15 mask-weighted window (`σ ≥ 4` grey
-//! levels), then a 5×5 box mean; rays seen by fewer than two cameras cost
+//! normalised over a local 27×27 mask-weighted window (`σ ≥ 1` grey
+//! level; it was 15×15 with `σ ≥ 4` until the indoor ceiling was
+//! measured, see **Normalisation window** below), then a 5×5 box mean; rays seen by fewer than two cameras cost
 //! 0.6 at that hypothesis. The local normalisation is what made AD work on
 //! the simulator's realistic cameras (±6 % gains, 20 % vignetting, noise
 //! σ = 1.5): on urban frame 1 mean E went 1.19 % → 0.53 %, indoor 9.4 →
@@ -47,10 +48,11 @@
 //! differently in each camera. Same frames: `0` passes 0.47 / 4.17 /
 //! 2.57 %, `1` 0.41 / 3.92 / 2.44 %, `2` **0.42 / 3.70 / 2.44 %**.
 //!
-//! **Why indoor and things fail** (error maps of `--seed 1` frame 0 at the
-//! old defaults): indoor — the top 40 rows (latitude > 34°, the ceiling)
-//! carry 3.2 of the 4.8 points of mean E: the ceiling is textureless (flat
-//! cost at the noise level, ~0.28 for every hypothesis), so SGM's
+//! **Why indoor and things failed** (error maps of `--seed 1` frame 0 at
+//! the old defaults): indoor — the top 40 rows (latitude > 34°, the ceiling)
+//! carry 3.2 of the 4.8 points of mean E: with the former 15×15 / `σ ≥ 4`
+//! normalisation the ceiling is textureless (flat cost at the noise level,
+//! ~0.28 for every hypothesis; fixed by the wider window, below), so SGM's
 //! fronto-parallel prior carries the wall tops' depth up into it (GT index
 //! ~60, estimate ~24). Its true inverse depth is constant along a row (a
 //! horizontal plane), but a row of ceiling has no boundary to take it from.
@@ -84,23 +86,34 @@
 //! pass `±6` gave 0.40 / 4.05 / 2.46 %: fewer rays above 1 % and 3 % but a
 //! higher indoor mean, default stays 0 = the whole range).
 //!
-//! **Accuracy** at the current defaults (prefilter 2; `omnislam sim
-//! --frames 3 --seed 1` at the default steps, realistic camera effects;
-//! the CPU reference at 640×160×192, evaluated as `omnislam eval depth`
-//! does), mean E and shares of rays with E > 1 / 3 / 5 %: urban **0.41 %**,
-//! 6.4 / 2.9 / 1.9 % (target ≤ 1.0 %, ≤ 10 % above 3 %: met); indoor
-//! **3.67 %**, 45.3 / 29.1 / 22.6 % (target 2.0 %: not met — the
-//! textureless ceiling, see above); things **2.34 %**, 13.1 / 11.8 / 10.0 %
-//! (target 1.5 %: not met — near objects lost to the background). Before
-//! the prefilter (same data): indoor 4.17 %, things 2.46 %. The Vulkan
-//! backend gave the same figures as the CPU before the prefilter (urban at
-//! `1/8`: 0.567 % on both); it has to port the prefilter.
+//! **Normalisation window** (`NormalizeParams::local_radius = 13`,
+//! `local_min_std = 1`; table at `omnislam_core::sweep::NormalizeParams`).
+//! The indoor ceiling is not textureless but faint (albedo contrast 0.04,
+//! a few grey levels): the former floor of 4 grey levels divided its
+//! texture down to the noise, and a 15×15 window held too little of it.
+//! With the floor at 1 (camera noise keeps every deviation above it) and a
+//! 27×27 window the ceiling's cost has a minimum again: indoor mean E on
+//! the first two `--seed 1` frames went 3.70 → 1.75 %, urban and things
+//! stayed within 0.01 %.
 //!
+//! **Accuracy** at the current defaults (`omnislam sim --frames 3 --seed
+//! 1` at the default steps and shading, realistic camera effects; the CPU
+//! reference at 640×160×192, `omnislam depth --backend cpu`, then
+//! `omnislam eval depth`), mean E and shares of rays with E > 1 / 3 / 5 %:
+//! urban **0.42 %**, 7.2 / 2.9 / 1.9 % (target ≤ 1.0 %, ≤ 10 % above 3 %:
+//! met); indoor **1.77 %**, 36.2 / 15.4 / 9.5 % (target ≤ 2.0 %: met; it
+//! was 3.67 % with the 15×15 window); things **2.39 %**, 14.4 / 12.3 /
+//! 10.2 % (target 1.5 %: not met — near objects lost to the background,
+//! see above; no cost, window, truncation, invalid-cost or SGM variant
+//! measured moved it by more than 0.1 %). The Vulkan backend computes the
+//! same maps (mean |Δ| 0.0006 index on indoor frame 1 at these defaults).
+
 //! **Plausibility on real data** (no ground truth): the photometric error
 //! of the cameras' views warped through the estimated map must be at least
 //! 10 % below that of every one of 24 constant-depth maps
 //! ([`photometric::consistency`], `tests/depth_real.rs`, 160×40×48):
-//! sunny_single 0.438 vs 0.557, itbt_sample 0.380 vs 0.463.
+//! sunny_single 0.280 vs 0.463, itbt_sample 0.337 vs 0.460 (at the 27×27
+//! normalisation window; 0.438 vs 0.557 and 0.380 vs 0.463 at 15×15).
 //!
 //! **Speed of the CPU reference** (`omnislam bench depth --repeat 2
 //! --backend cpu`: 640×160×192 from 4×800×768, 2 rayon threads, mean of

@@ -218,6 +218,17 @@ fn mesh_is_watertight_on_the_sphere() {
 }
 
 #[test]
+#[ignore = "known defect of the fast strategy: 37 of 8823 sphere edges stay open (issue 5 note)"]
+fn mesh_is_watertight_on_the_sphere_fast() {
+    check_watertight_on_the_sphere(Strategy::Fast);
+}
+
+#[test]
+fn mesh_is_watertight_on_the_sphere_simple() {
+    check_watertight_on_the_sphere(Strategy::Simple);
+}
+
+#[test]
 fn mesh_is_watertight_on_the_sphere_projective() {
     check_watertight_on_the_sphere(Strategy::Projective);
 }

@@ -218,7 +218,6 @@ fn mesh_is_watertight_on_the_sphere() {
 }
 
 #[test]
-#[ignore = "known defect of the fast strategy: 37 of 8823 sphere edges stay open (issue 5 note)"]
 fn mesh_is_watertight_on_the_sphere_fast() {
     check_watertight_on_the_sphere(Strategy::Fast);
 }

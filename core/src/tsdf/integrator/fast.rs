@@ -13,8 +13,14 @@ use crate::tsdf::error::TsdfError;
 use crate::tsdf::frame::{DepthFrame, RayTable};
 
 /// Consecutive collisions after which a fast ray stops when
-/// [`IntegratorConfig::carving_stop_after`] is 0.
-pub const FAST_STOP_AFTER: u16 = 1;
+/// [`IntegratorConfig::carving_stop_after`] is 0. At 1, voxels next to a
+/// grazing silhouette were never updated (rays stopped on their
+/// neighbours' carving) and the sphere of the watertight test had 37 of
+/// 8823 edges open (14 at 2, none at 3); 3 costs 1.3–1.6× of 1's time
+/// (`omnislam bench tsdf --frames 6 --voxels 0.15 --strategies fast
+/// --carving-stop-after N`: 313–325 ms at 1, 399–522 ms at 3, merged
+/// 635 ms, same run).
+pub const FAST_STOP_AFTER: u16 = 3;
 
 /// Casts a ray from the rig position to every valid pixel's point, like
 /// [`SimpleIntegrator`](super::SimpleIntegrator), with the same per-voxel

@@ -15,16 +15,7 @@ use omnislam_sim::depth::{frame_of, CpuSweep};
 fn render(w: u32, h: u32, seed: u32) -> Vec<GreyImage> {
     let rig = test_rig(w, h, 0.6);
     let world = World::demo(seed);
-    (0..4)
-        .map(|k| {
-            let (width, height, data) = world.render(&rig, k);
-            GreyImage {
-                width,
-                height,
-                data,
-            }
-        })
-        .collect()
+    world.render_images(&rig)
 }
 
 fn check(geometry: SweepGeometry, params: SweepParams, what: &str) {

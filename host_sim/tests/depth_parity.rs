@@ -49,16 +49,7 @@ fn gpu_sweep(rig_images: &[GreyImage], geometry: SweepGeometry) -> Option<Vulkan
 fn render(w: u32, h: u32) -> Vec<GreyImage> {
     let rig = test_rig(w, h, 0.6);
     let world = World::demo(3);
-    (0..4)
-        .map(|k| {
-            let (width, height, data) = world.render(&rig, k);
-            GreyImage {
-                width,
-                height,
-                data,
-            }
-        })
-        .collect()
+    world.render_images(&rig)
 }
 
 fn max_abs(a: &[f32], b: &[f32]) -> f32 {
@@ -326,16 +317,7 @@ fn every_stage_matches_at_full_size() {
     let config = default_rig();
     let rig = config.rig().unwrap();
     let world = World::demo(3);
-    let images: Vec<GreyImage> = (0..4)
-        .map(|k| {
-            let (width, height, data) = world.render(&rig, k);
-            GreyImage {
-                width,
-                height,
-                data,
-            }
-        })
-        .collect();
+    let images: Vec<GreyImage> = world.render_images(&rig);
     let geometry = SweepGeometry::full(config.min_depth);
     let mut gpu = VulkanSweep::new(&rig, geometry, SweepParams::default(), None).unwrap();
     check_stages(&rig, &images, geometry, &mut gpu, SweepParams::default());

@@ -104,6 +104,21 @@ impl World {
         (128.0 + 160.0 * v).clamp(0.0, 255.0)
     }
 
+    /// Renders every camera of `rig` ([`World::render`]) as grey images, in
+    /// camera order.
+    pub fn render_images(&self, rig: &Rig<CAMERAS>) -> Vec<crate::dataset::GreyImage> {
+        (0..CAMERAS)
+            .map(|k| {
+                let (width, height, data) = self.render(rig, k);
+                crate::dataset::GreyImage {
+                    width,
+                    height,
+                    data,
+                }
+            })
+            .collect()
+    }
+
     /// Renders camera `k` of `rig` (2×2 supersampled); pixels the camera
     /// cannot unproject are black.
     pub fn render(&self, rig: &Rig<CAMERAS>, k: usize) -> (usize, usize, Vec<u8>) {

@@ -132,16 +132,7 @@ pub fn run(args: &BenchDepthArgs) -> anyhow::Result<()> {
     let (images, gt) = if images.is_empty() {
         let t0 = Instant::now();
         let world = World::demo(7);
-        let images: Vec<GreyImage> = (0..4)
-            .map(|k| {
-                let (width, height, data) = world.render(&rig, k);
-                GreyImage {
-                    width,
-                    height,
-                    data,
-                }
-            })
-            .collect();
+        let images: Vec<GreyImage> = world.render_images(&rig);
         let gt_ok = (geometry.grid.max_latitude - std::f64::consts::FRAC_PI_4).abs() < 1e-12;
         let gt = gt_ok.then(|| world.inverse_depth(&geometry.grid));
         if !args.json {

@@ -8,8 +8,8 @@
 //! * [`frame`] — the input: an equirectangular inverse-depth (index) map and
 //!   its precomputed rays.
 //! * [`integrator`] — ray casting (or voxel projection) with carving; strategies
-//!   [`SimpleIntegrator`], [`MergedIntegrator`], [`FastIntegrator`] and
-//!   [`ProjectiveIntegrator`] behind [`Integrator`].
+//!   [`SimpleIntegrator`], [`MergedIntegrator`], [`FastIntegrator`],
+//!   [`ProjectiveIntegrator`] and [`HybridIntegrator`] behind [`Integrator`].
 //! * [`mesh`] — marching cubes with welded vertices into caller buffers.
 //!
 //! Frames: the map lives in the world frame; a depth map is in the rig frame
@@ -34,7 +34,7 @@ pub use config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
 pub use error::TsdfError;
 pub use frame::{DepthEncoding, DepthFrame, RayTable};
 pub use integrator::{
-    FastIntegrator, IntegrationStats, Integrator, MergeSlot, MergedIntegrator,
+    FastIntegrator, HybridIntegrator, IntegrationStats, Integrator, MergeSlot, MergedIntegrator,
     ProjectiveIntegrator, ProjectivePixel, SimpleIntegrator, FAST_STOP_AFTER,
 };
 pub use mesh::{extract_mesh, MeshBuffers, MeshConfig, MeshCounts, MeshVertex, WeldSlot};

@@ -5,10 +5,10 @@ use super::ply::Mesh;
 use omnislam_core::math::Se3;
 use omnislam_core::sweep::EquirectGrid;
 use omnislam_core::tsdf::{
-    extract_mesh, Block, BlockStore, DepthEncoding, DepthFrame, FastIntegrator, IntegrationStats,
-    Integrator, IntegratorConfig, MergeSlot, MergedIntegrator, MeshBuffers, MeshConfig, MeshVertex,
-    ProjectiveIntegrator, ProjectivePixel, RayTable, SimpleIntegrator, StoreState, TsdfError,
-    Voxel, WeldSlot, DEFAULT_BLOCK_SIDE,
+    extract_mesh, Block, BlockStore, DepthEncoding, DepthFrame, FastIntegrator, HybridIntegrator,
+    IntegrationStats, Integrator, IntegratorConfig, MergeSlot, MergedIntegrator, MeshBuffers,
+    MeshConfig, MeshVertex, ProjectiveIntegrator, ProjectivePixel, RayTable, SimpleIntegrator,
+    StoreState, TsdfError, Voxel, WeldSlot, DEFAULT_BLOCK_SIDE,
 };
 
 /// Block side of the host maps.
@@ -31,6 +31,9 @@ pub enum Strategy {
     /// hold it, free space is carved cube by cube (see
     /// `ProjectiveIntegrator`; slower than fast on the street canyon).
     Projective,
+    /// The projective strategy's bulk carving of whole cubes, then one
+    /// ray per pixel with fast carving for the rest (see `HybridIntegrator`).
+    Hybrid,
 }
 
 /// A TSDF map with its storage: a fixed block capacity chosen at creation.
@@ -65,14 +68,18 @@ impl HostTsdf {
         let state = BlockStore::new(&mut blocks, &mut table)?.state();
         let merge = match strategy {
             Strategy::Merged => vec![MergeSlot::EMPTY; (grid.len() * 2).next_power_of_two().max(8)],
-            Strategy::Simple | Strategy::Fast | Strategy::Projective => Vec::new(),
+            Strategy::Simple | Strategy::Fast | Strategy::Projective | Strategy::Hybrid => {
+                Vec::new()
+            }
         };
         let ranges = match strategy {
             Strategy::Fast => vec![0.0; FastIntegrator::scratch_len(grid.width, grid.height)],
-            Strategy::Simple | Strategy::Merged | Strategy::Projective => Vec::new(),
+            Strategy::Simple | Strategy::Merged | Strategy::Projective | Strategy::Hybrid => {
+                Vec::new()
+            }
         };
         let (pixels, pyramid) = match strategy {
-            Strategy::Projective => (
+            Strategy::Projective | Strategy::Hybrid => (
                 vec![
                     ProjectivePixel::EMPTY;
                     ProjectiveIntegrator::pixels_len(grid.width, grid.height)
@@ -145,6 +152,11 @@ impl HostTsdf {
             Strategy::Projective => {
                 let mut integ =
                     ProjectiveIntegrator::new(self.cfg, &mut self.pixels, &mut self.pyramid)?;
+                integ.integrate(&mut store, &frame, &rays, T_world_rig)
+            }
+            Strategy::Hybrid => {
+                let mut integ =
+                    HybridIntegrator::new(self.cfg, &mut self.pixels, &mut self.pyramid)?;
                 integ.integrate(&mut store, &frame, &rays, T_world_rig)
             }
         };

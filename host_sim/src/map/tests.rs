@@ -213,6 +213,11 @@ fn plane_and_sphere_mesh_within_half_voxel_projective() {
 }
 
 #[test]
+fn plane_and_sphere_mesh_within_half_voxel_hybrid() {
+    check_within_half_voxel(Strategy::Hybrid);
+}
+
+#[test]
 fn mesh_is_watertight_on_the_sphere() {
     check_watertight_on_the_sphere(Strategy::Merged);
 }
@@ -230,6 +235,11 @@ fn mesh_is_watertight_on_the_sphere_simple() {
 #[test]
 fn mesh_is_watertight_on_the_sphere_projective() {
     check_watertight_on_the_sphere(Strategy::Projective);
+}
+
+#[test]
+fn mesh_is_watertight_on_the_sphere_hybrid() {
+    check_watertight_on_the_sphere(Strategy::Hybrid);
 }
 
 fn check_watertight_on_the_sphere(strategy: Strategy) {
@@ -295,6 +305,11 @@ fn carving_removes_an_object_that_left_simple() {
 #[test]
 fn carving_removes_an_object_that_left_projective() {
     check_carving_removes_an_object_that_left(Strategy::Projective);
+}
+
+#[test]
+fn carving_removes_an_object_that_left_hybrid() {
+    check_carving_removes_an_object_that_left(Strategy::Hybrid);
 }
 
 fn check_carving_removes_an_object_that_left(strategy: Strategy) {
@@ -422,6 +437,22 @@ fn full_store_is_skipped_and_counted_or_an_error() {
     assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
     assert_eq!(proj.block_count(), 50);
     proj.mesh(&MeshConfig::default()).unwrap();
+    // The hybrid strategy: cubes carved whole count blocks, rays count rays.
+    cfg.full_policy = FullPolicy::SkipAndCount;
+    let mut hyb = HostTsdf::new(g, cfg, Strategy::Hybrid, 50).unwrap();
+    let st = hyb
+        .integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose)
+        .unwrap();
+    assert_eq!(hyb.block_count(), 50);
+    assert!(st.voxels_dropped > 0 && (st.blocks_hit_full > 0 || st.rays_hit_full > 0));
+    assert!(st.voxel_updates > 0);
+    hyb.mesh(&MeshConfig::default()).unwrap();
+    cfg.full_policy = FullPolicy::Error;
+    let mut hyb = HostTsdf::new(g, cfg, Strategy::Hybrid, 50).unwrap();
+    let r = hyb.integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose);
+    assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
+    assert_eq!(hyb.block_count(), 50);
+    hyb.mesh(&MeshConfig::default()).unwrap();
 }
 
 #[test]
@@ -461,6 +492,16 @@ fn same_input_gives_identical_ply() {
     let (e, f) = (projective(), projective());
     assert!(e.len() > 10_000);
     assert!(e == f);
+    let hybrid = || {
+        ply_bytes(
+            &fuse(&scene, &poses()[..3], cfg, Strategy::Hybrid)
+                .mesh(&MeshConfig::default())
+                .unwrap(),
+        )
+    };
+    let (g, h) = (hybrid(), hybrid());
+    assert!(g.len() > 10_000);
+    assert!(g == h);
 }
 
 #[test]
@@ -520,6 +561,11 @@ fn urban_with_ground_truth_is_complete_and_accurate_simple() {
 #[test]
 fn urban_with_ground_truth_is_complete_and_accurate_projective() {
     check_urban_with_ground_truth(Strategy::Projective);
+}
+
+#[test]
+fn urban_with_ground_truth_is_complete_and_accurate_hybrid() {
+    check_urban_with_ground_truth(Strategy::Hybrid);
 }
 
 fn check_urban_with_ground_truth(strategy: Strategy) {

@@ -9,8 +9,10 @@
 //! [`SimpleIntegrator`] (one ray per pixel), [`MergedIntegrator`] (one
 //! ray per end voxel, to the mean of its points, weighted by their number),
 //! [`FastIntegrator`] (one ray per pixel, carving de-duplicated within a
-//! frame) and [`ProjectiveIntegrator`] (no rays: every voxel within reach
-//! looks up its pixel, whole blocks of free space are carved at once).
+//! frame), [`ProjectiveIntegrator`] (no rays: every voxel within reach
+//! looks up its pixel, whole blocks of free space are carved at once) and
+//! [`HybridIntegrator`] (the projective bulk carving, then fast rays for
+//! the rest).
 
 mod fast;
 mod merged;
@@ -20,7 +22,7 @@ mod simple;
 
 pub use fast::{FastIntegrator, FAST_STOP_AFTER};
 pub use merged::{MergeSlot, MergedIntegrator};
-pub use projective::{ProjectiveIntegrator, ProjectivePixel};
+pub use projective::{HybridIntegrator, ProjectiveIntegrator, ProjectivePixel};
 pub use ray_caster::RayWalk;
 pub use simple::SimpleIntegrator;
 

@@ -3,7 +3,7 @@
 
 use super::{
     check_sizes, dot3, normal_from, pixel_spread, round_count, FrameGeometry, IntegrationStats,
-    Integrator, GUARD_RADIUS,
+    Integrator, RayCaster, FAST_STOP_AFTER, GUARD_RADIUS, STRIP_WIDTH,
 };
 use crate::math::Se3;
 use crate::tsdf::block::split_global;
@@ -25,6 +25,9 @@ pub struct ProjectivePixel {
     /// (the silhouette guard `guard − δ`, for clearing pixels also the
     /// maximum ray length).
     carve_limit: f32,
+    /// The silhouette guard (metres): the nearest range among the
+    /// neighbouring pixels, `∞` when none (the hybrid strategy's rays).
+    guard: f32,
     /// The tangent plane's distance is used while `range − t < band`
     /// (metres; `−∞`: never).
     band: f32,
@@ -41,6 +44,7 @@ impl ProjectivePixel {
     pub const EMPTY: ProjectivePixel = ProjectivePixel {
         range: f32::NEG_INFINITY,
         carve_limit: f32::NEG_INFINITY,
+        guard: f32::INFINITY,
         band: f32::NEG_INFINITY,
         q: 0.0,
         n: [0.0; 3],
@@ -114,6 +118,12 @@ const TOP_LEVEL: u32 = 3;
 /// Side (voxels) of the smallest cubes of the descent, which
 /// [`Fuser::project_cell`] updates voxel by voxel.
 const LEAF: usize = 4;
+
+/// Side (voxels) of the smallest cubes of the hybrid strategy's descent
+/// (mixed ones are left to the rays). 2 carves closer to the surfaces (25 %
+/// fewer ray steps on `bench tsdf`) but classifying the many more cubes
+/// cost more than it saved (~10 % slower in all).
+const HYBRID_LEAF: usize = LEAF;
 
 /// Most halvings from a top cube down to a leaf (blocks of up to 64 voxels a side).
 const MAX_DEPTH: usize = TOP_LEVEL as usize + 6;
@@ -643,6 +653,21 @@ impl<const S: usize> Integrator<S> for ProjectiveIntegrator<'_> {
         rays: &RayTable<'_>,
         T_world_rig: &Se3,
     ) -> Result<IntegrationStats, TsdfError> {
+        self.run(store, frame, rays, T_world_rig, false)
+    }
+}
+
+impl ProjectiveIntegrator<'_> {
+    /// One frame; `hybrid`: mixed leaf cubes are left to per-pixel rays
+    /// (see [`HybridIntegrator`]) instead of being projected.
+    fn run<const S: usize>(
+        &mut self,
+        store: &mut BlockStore<'_, S>,
+        frame: &DepthFrame<'_>,
+        rays: &RayTable<'_>,
+        T_world_rig: &Se3,
+        hybrid: bool,
+    ) -> Result<IntegrationStats, TsdfError> {
         check_sizes(frame, rays)?;
         let (w, h) = (rays.width(), rays.height());
         let n = w * h;
@@ -734,6 +759,7 @@ impl<const S: usize> Integrator<S> for ProjectiveIntegrator<'_> {
                         stats.clearing_rays += 1;
                         px.range = f32::INFINITY;
                         px.carve_limit = (guard - delta).min(cfg.max_ray_length);
+                        px.guard = guard;
                         px.rho = rho_of(cfg.max_ray_length);
                     } else {
                         stats.skipped_far += 1;
@@ -749,6 +775,7 @@ impl<const S: usize> Integrator<S> for ProjectiveIntegrator<'_> {
                 let ray = [cp * sl, sp, cp * cl];
                 px.range = range;
                 px.carve_limit = guard - delta;
+                px.guard = guard;
                 px.rho = rho_of(range);
                 if cfg.normal_correction {
                     let normal = normal_from(rays, (x, y), ray, range, |k| {
@@ -909,7 +936,8 @@ impl<const S: usize> Integrator<S> for ProjectiveIntegrator<'_> {
                         match class {
                             Class::Skip => {}
                             Class::Carve => fuser.carve_cell(g, size, &mut stats)?,
-                            Class::Mixed(lim, _) if size as usize <= LEAF => {
+                            Class::Mixed(_, _) if hybrid && size as usize <= HYBRID_LEAF => {}
+                            Class::Mixed(lim, _) if !hybrid && size as usize <= LEAF => {
                                 fuser.project_cell(g, size as usize, lim, &mut stats)?
                             }
                             Class::Mixed(lim, partial) => {
@@ -937,7 +965,112 @@ impl<const S: usize> Integrator<S> for ProjectiveIntegrator<'_> {
             }
             z += top;
         }
+        if hybrid {
+            // Pass 5: a ray per pixel (the fast strategy's update and fast
+            // carving) for what the descent left: the truncation bands and
+            // the mixed cubes. A ray stops after `carving_stop_after`
+            // carving updates in a row meeting voxels already updated in
+            // this frame, in particular soon after it enters a cube carved
+            // whole.
+            let mut rcfg = cfg;
+            if rcfg.carving_stop_after == 0 {
+                rcfg.carving_stop_after = FAST_STOP_AFTER;
+            }
+            let store = fuser.store;
+            let mut caster = RayCaster::new(store, &rcfg, stamp, spread);
+            for x0 in (0..w).step_by(STRIP_WIDTH) {
+                let x1 = (x0 + STRIP_WIDTH).min(w);
+                for (y, &[sp, cp]) in rays.rows().iter().enumerate() {
+                    for x in x0..x1 {
+                        let px = &self.pixels[y * w + x];
+                        if px.range == f32::NEG_INFINITY {
+                            continue;
+                        }
+                        let [sl, cl] = rays.columns()[x];
+                        let dir = geo.rotate([cp * sl, sp, cp * cl]);
+                        if px.range == f32::INFINITY {
+                            caster.cast(
+                                geo.origin,
+                                dir,
+                                cfg.max_ray_length,
+                                None,
+                                spread,
+                                px.guard,
+                                true,
+                                1,
+                                &mut stats,
+                            )?;
+                        } else {
+                            let normal = (px.band > f32::NEG_INFINITY).then(|| geo.rotate(px.n));
+                            caster.cast(
+                                geo.origin, dir, px.range, normal, spread, px.guard, false, 1,
+                                &mut stats,
+                            )?;
+                        }
+                    }
+                }
+            }
+        }
         Ok(stats)
+    }
+}
+
+/// The hybrid strategy: the projective strategy's bulk carving of whole
+/// cubes, then one ray per pixel for the rest (world frame, metres).
+///
+/// Per frame: passes 1–4 of [`ProjectiveIntegrator`] (pixel decoding, the
+/// min/max pyramid, the octree descent) carve every cube that every pixel
+/// covering it certainly carves (`+δ`, weight `max(π s²/α², v²/(α² t²))`
+/// per voxel, as there) and skip cubes no pixel reaches; the mixed leaf
+/// cubes are not projected. Then every valid pixel casts its ray as in
+/// [`FastIntegrator`](super::FastIntegrator) (from `r + δ` back to the rig,
+/// the same distance, drop-off, cones, silhouette guard, tangent plane;
+/// the truncation band is never skipped), with fast carving
+/// ([`IntegratorConfig::carving_stop_after`], [`FAST_STOP_AFTER`] when 0):
+/// a ray stops after that many carving updates in a row (voxels in its
+/// cone) that meet voxels already updated in this frame, so it ends soon
+/// after its cone meets a cube carved whole, and rays crowding near the rig
+/// stop early. No super-rays. (Counting the voxels outside the cone too
+/// stops rays sooner but left voxels uncarved: the watertight and carving
+/// tests failed.)
+///
+/// What differs from the fast strategy: voxels in bulk-carved cubes get the
+/// projective strategy's expected carving weight (not a single ray's), and
+/// voxels in the mixed cubes are carved by the first ray reaching them in
+/// the frame, as in the fast strategy. With
+/// [`Weighting::InverseSquare`] nothing is carved in bulk (every voxel is
+/// left to the rays). Deterministic (fixed cube, then pixel order). A full
+/// store is handled as by both parents (`blocks_hit_full` for the cubes,
+/// `rays_hit_full` for the rays, `voxels_dropped` for both).
+pub struct HybridIntegrator<'m>(ProjectiveIntegrator<'m>);
+
+impl<'m> HybridIntegrator<'m> {
+    /// A hybrid integrator with `cfg` (validated) over the same caller
+    /// storage as [`ProjectiveIntegrator::new`] (`pixels` of
+    /// [`ProjectiveIntegrator::pixels_len`], `pyramid` of
+    /// [`ProjectiveIntegrator::pyramid_len`] elements).
+    pub fn new(
+        cfg: IntegratorConfig,
+        pixels: &'m mut [ProjectivePixel],
+        pyramid: &'m mut [[f32; 2]],
+    ) -> Result<Self, TsdfError> {
+        ProjectiveIntegrator::new(cfg, pixels, pyramid).map(Self)
+    }
+}
+
+impl<const S: usize> Integrator<S> for HybridIntegrator<'_> {
+    fn config(&self) -> &IntegratorConfig {
+        &self.0.cfg
+    }
+
+    fn integrate(
+        &mut self,
+        store: &mut BlockStore<'_, S>,
+        frame: &DepthFrame<'_>,
+        rays: &RayTable<'_>,
+        T_world_rig: &Se3,
+    ) -> Result<IntegrationStats, TsdfError> {
+        self.0.run(store, frame, rays, T_world_rig, true)
     }
 }
 

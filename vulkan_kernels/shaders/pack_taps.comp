@@ -7,7 +7,7 @@
 #version 450
 layout(local_size_x = 64) in;
 
-layout(std430, binding = 0) readonly buffer Img { float img[]; };
+layout(binding = 0) uniform samplerBuffer img; // r32f texel view
 layout(std430, binding = 1) writeonly buffer Taps { vec4 taps[]; };
 
 layout(push_constant) uniform Push {
@@ -29,5 +29,6 @@ void main() {
     uint x1 = uint(clamp(fu + 1, 0, wm));
     uint r0 = uint(clamp(fv, 0, hm)) * pc.width;
     uint r1 = uint(clamp(fv + 1, 0, hm)) * pc.width;
-    taps[q] = vec4(img[r0 + x0], img[r0 + x1], img[r1 + x0], img[r1 + x1]);
+    taps[q] = vec4(texelFetch(img, int(r0 + x0)).x, texelFetch(img, int(r0 + x1)).x,
+                   texelFetch(img, int(r1 + x0)).x, texelFetch(img, int(r1 + x1)).x);
 }

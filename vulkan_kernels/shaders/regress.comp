@@ -1,7 +1,10 @@
 // Soft-argmin regression and entropy confidence per ray (twin of
 // core::sweep::regression::regress_rows, RegressionParams::window included) on the ray-major volume layout
 // `[ray][hypothesis]` (NC vec4 per ray; entries from `count` on are padding
-// and ignored).
+// and ignored). Two passes over the ray's hypotheses, each streaming its
+// vec4 through texel fetches (no per-ray array: lavapipe keeps arrays
+// indexed in loops in memory): the minimum and its index, then the sums in
+// the order of the CPU.
 #version 450
 #extension GL_EXT_control_flow_attributes : require
 layout(local_size_x = 64) in;
@@ -28,12 +31,11 @@ void main() {
     float m = uintBitsToFloat(0x7f800000u);
     float am = 0.0; // arg-min: the lowest index among equal minima
     bool bad = false;
-    vec4 a[NC];
-    [[unroll]] for (uint j = 0u; j < NC; ++j) {
-        a[j] = texelFetch(agg, int(base + j));
+    for (uint j = 0u; j < NC; ++j) {
+        vec4 a = texelFetch(agg, int(base + j));
         [[unroll]] for (uint c = 0u; c < 4u; ++c) {
             if (4u * j + c < pc.count) {
-                float v = a[j][c];
+                float v = a[c];
                 bad = bad || isnan(v);
                 if (v < m) {
                     m = v;
@@ -54,8 +56,8 @@ void main() {
     float ws = 0.0;
     float es = 0.0;
     float win = float(pc.window);
-    [[unroll]] for (uint j = 0u; j < NC; ++j) {
-        vec4 e4 = (a[j] - m) * pc.inv_t;
+    for (uint j = 0u; j < NC; ++j) {
+        vec4 e4 = (texelFetch(agg, int(base + j)) - m) * pc.inv_t;
         vec4 ex = exp(-e4);
         [[unroll]] for (uint c = 0u; c < 4u; ++c) {
             uint d = 4u * j + c;

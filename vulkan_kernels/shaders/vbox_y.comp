@@ -4,18 +4,25 @@
 // slides down a whole column of one vec4 of hypotheses, keeping the window
 // in registers: one load per output, and each output is the same in-order
 // sum over the rows that exist as on the CPU.
+// NORMALIZE = 1 (the local normalisation, NC = 1): instead of the means,
+// write the normalised image (twin of core::sweep::normalize::local_value)
+// from the means of (m·I, m·I², m) and the pixel's own (m, I) = planes.zw.
 #version 450
 #extension GL_EXT_control_flow_attributes : require
 layout(local_size_x = 64) in;
 layout(constant_id = 0) const uint NC = 48;
 layout(constant_id = 1) const uint R = 2;   // window radius
+layout(constant_id = 2) const uint NORMALIZE = 0;
 
 layout(binding = 0) uniform samplerBuffer inv; // texel view: a gather on lavapipe
 layout(std430, binding = 1) writeonly buffer Out { vec4 outv[]; };
+layout(binding = 2) uniform samplerBuffer planes; // NORMALIZE: (m·I, m·I², m, I) per pixel
+layout(std430, binding = 3) writeonly buffer Norm { float norm[]; };
 
 layout(push_constant) uniform Push {
     uint width;
     uint height;
+    float min_std;
 } pc;
 
 void main() {
@@ -47,6 +54,20 @@ void main() {
                 acc += win[d];
             }
         }
-        outv[y * w * NC + i] = acc * (1.0 / float(y1 - y0 + 1u));
+        vec4 b = acc * (1.0 / float(y1 - y0 + 1u));
+        uint o = y * w * NC + i;
+        if (NORMALIZE == 0u) {
+            outv[o] = b;
+        } else {
+            vec4 p = texelFetch(planes, int(o));
+            float bm = b.z;
+            float r = 0.0;
+            if (p.z != 0.0 && bm > 0.0) {
+                float mean = b.x / bm;
+                float var = max(b.y / bm - mean * mean, 0.0);
+                r = (p.w - mean) / max(sqrt(var), pc.min_std);
+            }
+            norm[o] = r;
+        }
     }
 }

@@ -42,128 +42,79 @@ layout(push_constant) uniform Push {
     float invalid_cost;
 } pc;
 
-float nan_value() { return uintBitsToFloat(0x7fc00000u); }
-
-bool inside(vec2 uv, uint w, uint h) {
-    return uv.x >= -0.5 && uv.y >= -0.5 && uv.x < float(w) - 0.5 && uv.y < float(h) - 0.5;
-}
-
-// Entry of the packed taps for pixel uv (0 when uv is outside: never used).
-uint tap_index(vec2 uv, uint w, uint h) {
-    if (!inside(uv, w, h)) {
-        return 0u;
+// Camera K's four samples of entry i: V = the bilinear values, OK = 1 where
+// the lookup pixel is inside the image (NaN lookups are outside). Outside
+// samples read tap 0 (finite) and never count. Same arithmetic as
+// core::sweep::warp::sample_bilinear. (Written out per camera: lavapipe
+// handles arrays of vectors indexed in loops through memory.)
+#define SAMPLE(LUT, TAPS, K, V, OK)                                              \
+    vec4 V = vec4(0.0);                                                          \
+    vec4 OK = vec4(0.0);                                                         \
+    if (CAMS > K) {                                                              \
+        vec4 la = texelFetch(LUT, int(2u * i));                                  \
+        vec4 lb = texelFetch(LUT, int(2u * i + 1u));                             \
+        vec4 u = vec4(la.x, la.z, lb.x, lb.z);                                   \
+        vec4 v = vec4(la.y, la.w, lb.y, lb.w);                                   \
+        vec2 lim = vec2(pc.size[K]) - 0.5;                                       \
+        uvec4 in4 = uvec4(greaterThanEqual(u, vec4(-0.5)))                       \
+            * uvec4(greaterThanEqual(v, vec4(-0.5)))                             \
+            * uvec4(lessThan(u, vec4(lim.x))) * uvec4(lessThan(v, vec4(lim.y))); \
+        OK = vec4(in4);                                                          \
+        vec4 fu = floor(u);                                                      \
+        vec4 fv = floor(v);                                                      \
+        vec4 au = u - fu;                                                        \
+        vec4 av = v - fv;                                                        \
+        ivec4 tap = ((ivec4(fv) + 1) * int(pc.size[K].x + 1u) + ivec4(fu) + 1)  \
+            * ivec4(in4);                                                        \
+        vec4 t0 = texelFetch(TAPS, tap.x);                                       \
+        vec4 t1 = texelFetch(TAPS, tap.y);                                       \
+        vec4 t2 = texelFetch(TAPS, tap.z);                                       \
+        vec4 t3 = texelFetch(TAPS, tap.w);                                       \
+        vec4 tx = vec4(t0.x, t1.x, t2.x, t3.x);                                  \
+        vec4 ty = vec4(t0.y, t1.y, t2.y, t3.y);                                  \
+        vec4 tz = vec4(t0.z, t1.z, t2.z, t3.z);                                  \
+        vec4 tw = vec4(t0.w, t1.w, t2.w, t3.w);                                  \
+        vec4 top = tx + (ty - tx) * au;                                          \
+        vec4 bottom = tz + (tw - tz) * au;                                       \
+        V = top + (bottom - top) * av;                                           \
     }
-    return uint(floor(uv.y) + 1.0) * (w + 1u) + uint(floor(uv.x) + 1.0);
-}
 
-float bilinear(vec4 t, vec2 uv, uint w, uint h) {
-    if (!inside(uv, w, h)) {
-        return nan_value();
+// Adds the truncated difference of cameras A < B where both see the entry
+// (adding an exact 0 elsewhere keeps the CPU's order of sums).
+#define PAIR(VA, OKA, VB, OKB, B)                                                \
+    if (CAMS > B) {                                                              \
+        vec4 both = OKA * OKB;                                                   \
+        sum += min(abs(VA - VB), vec4(pc.truncation)) * both;                    \
+        pairs += both;                                                           \
     }
-    float au = uv.x - floor(uv.x);
-    float av = uv.y - floor(uv.y);
-    float top = t.x + (t.y - t.x) * au;
-    float bottom = t.z + (t.w - t.z) * au;
-    return top + (bottom - top) * av;
-}
 
 void main() {
     uint i = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 64u + gl_GlobalInvocationID.x;
     if (i >= pc.entries) {
         return;
     }
-    vec4 v[8];
-    if (CAMS > 0u) {
-        vec4 a = texelFetch(lut0, int(2u * i));
-        vec4 b = texelFetch(lut0, int(2u * i + 1u));
-        uint w = pc.size[0].x;
-        uint h = pc.size[0].y;
-        v[0] = vec4(bilinear(texelFetch(taps0, int(tap_index(a.xy, w, h))), a.xy, w, h),
-                     bilinear(texelFetch(taps0, int(tap_index(a.zw, w, h))), a.zw, w, h),
-                     bilinear(texelFetch(taps0, int(tap_index(b.xy, w, h))), b.xy, w, h),
-                     bilinear(texelFetch(taps0, int(tap_index(b.zw, w, h))), b.zw, w, h));
-    }
-    if (CAMS > 1u) {
-        vec4 a = texelFetch(lut1, int(2u * i));
-        vec4 b = texelFetch(lut1, int(2u * i + 1u));
-        uint w = pc.size[1].x;
-        uint h = pc.size[1].y;
-        v[1] = vec4(bilinear(texelFetch(taps1, int(tap_index(a.xy, w, h))), a.xy, w, h),
-                     bilinear(texelFetch(taps1, int(tap_index(a.zw, w, h))), a.zw, w, h),
-                     bilinear(texelFetch(taps1, int(tap_index(b.xy, w, h))), b.xy, w, h),
-                     bilinear(texelFetch(taps1, int(tap_index(b.zw, w, h))), b.zw, w, h));
-    }
-    if (CAMS > 2u) {
-        vec4 a = texelFetch(lut2, int(2u * i));
-        vec4 b = texelFetch(lut2, int(2u * i + 1u));
-        uint w = pc.size[2].x;
-        uint h = pc.size[2].y;
-        v[2] = vec4(bilinear(texelFetch(taps2, int(tap_index(a.xy, w, h))), a.xy, w, h),
-                     bilinear(texelFetch(taps2, int(tap_index(a.zw, w, h))), a.zw, w, h),
-                     bilinear(texelFetch(taps2, int(tap_index(b.xy, w, h))), b.xy, w, h),
-                     bilinear(texelFetch(taps2, int(tap_index(b.zw, w, h))), b.zw, w, h));
-    }
-    if (CAMS > 3u) {
-        vec4 a = texelFetch(lut3, int(2u * i));
-        vec4 b = texelFetch(lut3, int(2u * i + 1u));
-        uint w = pc.size[3].x;
-        uint h = pc.size[3].y;
-        v[3] = vec4(bilinear(texelFetch(taps3, int(tap_index(a.xy, w, h))), a.xy, w, h),
-                     bilinear(texelFetch(taps3, int(tap_index(a.zw, w, h))), a.zw, w, h),
-                     bilinear(texelFetch(taps3, int(tap_index(b.xy, w, h))), b.xy, w, h),
-                     bilinear(texelFetch(taps3, int(tap_index(b.zw, w, h))), b.zw, w, h));
-    }
-    if (CAMS > 4u) {
-        vec4 a = texelFetch(lut4, int(2u * i));
-        vec4 b = texelFetch(lut4, int(2u * i + 1u));
-        uint w = pc.size[4].x;
-        uint h = pc.size[4].y;
-        v[4] = vec4(bilinear(texelFetch(taps4, int(tap_index(a.xy, w, h))), a.xy, w, h),
-                     bilinear(texelFetch(taps4, int(tap_index(a.zw, w, h))), a.zw, w, h),
-                     bilinear(texelFetch(taps4, int(tap_index(b.xy, w, h))), b.xy, w, h),
-                     bilinear(texelFetch(taps4, int(tap_index(b.zw, w, h))), b.zw, w, h));
-    }
-    if (CAMS > 5u) {
-        vec4 a = texelFetch(lut5, int(2u * i));
-        vec4 b = texelFetch(lut5, int(2u * i + 1u));
-        uint w = pc.size[5].x;
-        uint h = pc.size[5].y;
-        v[5] = vec4(bilinear(texelFetch(taps5, int(tap_index(a.xy, w, h))), a.xy, w, h),
-                     bilinear(texelFetch(taps5, int(tap_index(a.zw, w, h))), a.zw, w, h),
-                     bilinear(texelFetch(taps5, int(tap_index(b.xy, w, h))), b.xy, w, h),
-                     bilinear(texelFetch(taps5, int(tap_index(b.zw, w, h))), b.zw, w, h));
-    }
-    if (CAMS > 6u) {
-        vec4 a = texelFetch(lut6, int(2u * i));
-        vec4 b = texelFetch(lut6, int(2u * i + 1u));
-        uint w = pc.size[6].x;
-        uint h = pc.size[6].y;
-        v[6] = vec4(bilinear(texelFetch(taps6, int(tap_index(a.xy, w, h))), a.xy, w, h),
-                     bilinear(texelFetch(taps6, int(tap_index(a.zw, w, h))), a.zw, w, h),
-                     bilinear(texelFetch(taps6, int(tap_index(b.xy, w, h))), b.xy, w, h),
-                     bilinear(texelFetch(taps6, int(tap_index(b.zw, w, h))), b.zw, w, h));
-    }
-    if (CAMS > 7u) {
-        vec4 a = texelFetch(lut7, int(2u * i));
-        vec4 b = texelFetch(lut7, int(2u * i + 1u));
-        uint w = pc.size[7].x;
-        uint h = pc.size[7].y;
-        v[7] = vec4(bilinear(texelFetch(taps7, int(tap_index(a.xy, w, h))), a.xy, w, h),
-                     bilinear(texelFetch(taps7, int(tap_index(a.zw, w, h))), a.zw, w, h),
-                     bilinear(texelFetch(taps7, int(tap_index(b.xy, w, h))), b.xy, w, h),
-                     bilinear(texelFetch(taps7, int(tap_index(b.zw, w, h))), b.zw, w, h));
-    }
+    SAMPLE(lut0, taps0, 0u, v0, k0)
+    SAMPLE(lut1, taps1, 1u, v1, k1)
+    SAMPLE(lut2, taps2, 2u, v2, k2)
+    SAMPLE(lut3, taps3, 3u, v3, k3)
+    SAMPLE(lut4, taps4, 4u, v4, k4)
+    SAMPLE(lut5, taps5, 5u, v5, k5)
+    SAMPLE(lut6, taps6, 6u, v6, k6)
+    SAMPLE(lut7, taps7, 7u, v7, k7)
     vec4 sum = vec4(0.0);
     vec4 pairs = vec4(0.0);
-    [[unroll]] for (uint a = 0u; a < CAMS; ++a) {
-        [[unroll]] for (uint b = a + 1u; b < CAMS; ++b) {
-            bvec4 ok = not(bvec4(isnan(v[a]).x || isnan(v[b]).x, isnan(v[a]).y || isnan(v[b]).y,
-                                 isnan(v[a]).z || isnan(v[b]).z, isnan(v[a]).w || isnan(v[b]).w));
-            vec4 d = min(abs(v[a] - v[b]), vec4(pc.truncation));
-            sum += mix(vec4(0.0), d, ok);
-            pairs += mix(vec4(0.0), vec4(1.0), ok);
-        }
-    }
+    PAIR(v0, k0, v1, k1, 1u) PAIR(v0, k0, v2, k2, 2u) PAIR(v0, k0, v3, k3, 3u)
+    PAIR(v0, k0, v4, k4, 4u) PAIR(v0, k0, v5, k5, 5u) PAIR(v0, k0, v6, k6, 6u)
+    PAIR(v0, k0, v7, k7, 7u)
+    PAIR(v1, k1, v2, k2, 2u) PAIR(v1, k1, v3, k3, 3u) PAIR(v1, k1, v4, k4, 4u)
+    PAIR(v1, k1, v5, k5, 5u) PAIR(v1, k1, v6, k6, 6u) PAIR(v1, k1, v7, k7, 7u)
+    PAIR(v2, k2, v3, k3, 3u) PAIR(v2, k2, v4, k4, 4u) PAIR(v2, k2, v5, k5, 5u)
+    PAIR(v2, k2, v6, k6, 6u) PAIR(v2, k2, v7, k7, 7u)
+    PAIR(v3, k3, v4, k4, 4u) PAIR(v3, k3, v5, k5, 5u) PAIR(v3, k3, v6, k6, 6u)
+    PAIR(v3, k3, v7, k7, 7u)
+    PAIR(v4, k4, v5, k5, 5u) PAIR(v4, k4, v6, k6, 6u) PAIR(v4, k4, v7, k7, 7u)
+    PAIR(v5, k5, v6, k6, 6u) PAIR(v5, k5, v7, k7, 7u)
+    PAIR(v6, k6, v7, k7, 7u)
     vec4 c = mix(sum / pairs, vec4(pc.invalid_cost), equal(pairs, vec4(0.0)));
     uint d0 = 4u * (i % NC);
     float inf = uintBitsToFloat(0x7f800000u);

@@ -53,10 +53,11 @@ impl BufferView {
 
 /// A storage buffer of `len` 4-byte words with its own memory (and, when
 /// its length is a whole number of vec4 texels within the device's limit,
-/// a texel view).
+/// a vec4 texel view; within the limit, a scalar `r32f` texel view).
 pub struct Buffer {
     device: Arc<Device>,
     view: Option<BufferView>,
+    scalar_view: Option<BufferView>,
     raw: vk::Buffer,
     memory: Memory,
     words: usize,
@@ -68,8 +69,9 @@ unsafe impl Send for Buffer {}
 
 impl Drop for Buffer {
     fn drop(&mut self) {
-        // The view goes before its buffer.
+        // The views go before their buffer.
         drop(self.view.take());
+        drop(self.scalar_view.take());
         // SAFETY: the buffer belongs to `device` and no command uses it anymore
         // (every submission is waited for).
         unsafe { self.device.raw().destroy_buffer(self.raw, None) };
@@ -148,38 +150,50 @@ impl Buffer {
             }
         };
         let texels = words.max(1) / 4;
-        let view = if words.max(1) % 4 == 0
-            && texels <= device.limits().max_texel_buffer_elements as usize
-        {
+        let max_texels = device.limits().max_texel_buffer_elements as usize;
+        let make_view = |format: vk::Format| -> Result<BufferView, VkError> {
             let info = vk::BufferViewCreateInfo::default()
                 .buffer(raw)
-                .format(vk::Format::R32G32B32A32_SFLOAT)
+                .format(format)
                 .offset(0)
                 .range(vk::WHOLE_SIZE);
             // SAFETY: the buffer is bound to memory and allows texel use.
             match unsafe { d.create_buffer_view(&info, None) } {
-                Ok(v) => Some(BufferView {
+                Ok(v) => Ok(BufferView {
                     device: device.clone(),
                     raw: v,
                 }),
-                Err(result) => {
-                    // SAFETY: both handles are unused.
-                    unsafe {
-                        d.destroy_buffer(raw, None);
-                        d.free_memory(mem, None);
-                    }
-                    return Err(VkError::Call {
-                        what: "vkCreateBufferView",
-                        result,
-                    });
-                }
+                Err(result) => Err(VkError::Call {
+                    what: "vkCreateBufferView",
+                    result,
+                }),
             }
-        } else {
-            None
+        };
+        let views = (|| {
+            let view = (words.max(1) % 4 == 0 && texels <= max_texels)
+                .then(|| make_view(vk::Format::R32G32B32A32_SFLOAT))
+                .transpose()?;
+            let scalar_view = (words.max(1) <= max_texels)
+                .then(|| make_view(vk::Format::R32_SFLOAT))
+                .transpose()?;
+            Ok((view, scalar_view))
+        })();
+        let (view, scalar_view) = match views {
+            Ok(v) => v,
+            Err(e) => {
+                // SAFETY: both handles are unused (views made so far are
+                // dropped with the closure's result).
+                unsafe {
+                    d.destroy_buffer(raw, None);
+                    d.free_memory(mem, None);
+                }
+                return Err(e);
+            }
         };
         Ok(Self {
             device: device.clone(),
             view,
+            scalar_view,
             raw,
             memory: Memory {
                 device: device.clone(),
@@ -199,6 +213,11 @@ impl Buffer {
     /// The texel view (vec4 texels), if the buffer has one.
     pub fn view(&self) -> Option<&BufferView> {
         self.view.as_ref()
+    }
+
+    /// The scalar texel view (`r32f` texels), if the buffer has one.
+    pub fn scalar_view(&self) -> Option<&BufferView> {
+        self.scalar_view.as_ref()
     }
 
     /// Length in 4-byte words.

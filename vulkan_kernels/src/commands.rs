@@ -6,7 +6,7 @@
 use crate::buffer::Buffer;
 use crate::context::Device;
 use crate::error::{call, VkError};
-use crate::kernel::{binding_type, Kernel};
+use crate::kernel::{binding_type, scalar_texel_bit, Kernel};
 use ash::vk;
 use std::collections::BTreeMap;
 use std::sync::Arc;
@@ -295,16 +295,17 @@ impl Commands {
         let mut views = Vec::with_capacity(buffers.len());
         for (i, b) in buffers.iter().enumerate() {
             let ty = binding_type(texels, i as u32);
+            let scalar = texels & scalar_texel_bit(i as u32) != 0;
             views.push(if ty == vk::DescriptorType::UNIFORM_TEXEL_BUFFER {
-                b.view()
-                    .ok_or_else(|| {
-                        VkError::Unsupported(format!(
-                            "{}: binding {i} needs a texel view ({} words)",
-                            kernel.name(),
-                            b.words()
-                        ))
-                    })?
-                    .raw()
+                let view = if scalar { b.scalar_view() } else { b.view() };
+                view.ok_or_else(|| {
+                    VkError::Unsupported(format!(
+                        "{}: binding {i} needs a texel view ({} words)",
+                        kernel.name(),
+                        b.words()
+                    ))
+                })?
+                .raw()
             } else {
                 vk::BufferView::null()
             });
@@ -369,6 +370,28 @@ impl Commands {
             self.device
                 .raw()
                 .cmd_fill_buffer(self.cmd, buffer.raw(), 0, vk::WHOLE_SIZE, 0)
+        };
+        self.barrier();
+        Ok(())
+    }
+
+    /// Records copying the first `words` 4-byte words of `src` into `dst`.
+    pub fn copy_words(&mut self, src: &Buffer, dst: &Buffer, words: usize) -> Result<(), VkError> {
+        if words > src.words() || words > dst.words() {
+            return Err(VkError::BadInput("copy past the end of a buffer".into()));
+        }
+        self.begin()?;
+        let region = [vk::BufferCopy {
+            src_offset: 0,
+            dst_offset: 0,
+            size: (words * 4) as u64,
+        }];
+        // SAFETY: recording is active; both buffers allow transfers and hold
+        // `words` words.
+        unsafe {
+            self.device
+                .raw()
+                .cmd_copy_buffer(self.cmd, src.raw(), dst.raw(), &region)
         };
         self.barrier();
         Ok(())

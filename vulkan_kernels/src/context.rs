@@ -49,6 +49,18 @@ pub struct Device {
     name: String,
     limits: vk::PhysicalDeviceLimits,
     memory: vk::PhysicalDeviceMemoryProperties,
+    subgroup: Subgroups,
+}
+
+/// What the device's subgroups offer compute shaders (Vulkan 1.1
+/// `VkPhysicalDeviceSubgroupProperties`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Subgroups {
+    /// Invocations per subgroup (8 on lavapipe with 256-bit vectors).
+    pub size: u32,
+    /// Basic, arithmetic and relative-shuffle operations are supported in
+    /// the compute stage.
+    pub compute_ops: bool,
 }
 
 impl Drop for Device {
@@ -90,6 +102,11 @@ impl Device {
     /// Memory types of the physical device.
     pub fn memory_properties(&self) -> &vk::PhysicalDeviceMemoryProperties {
         &self.memory
+    }
+
+    /// The subgroups' size and the operations the kernels need.
+    pub fn subgroups(&self) -> Subgroups {
+        self.subgroup
     }
 
     /// The instance.
@@ -201,6 +218,22 @@ impl Context {
         let queue = unsafe { raw.get_device_queue(queue_family, 0) };
         // SAFETY: valid physical device.
         let memory = unsafe { instance.raw.get_physical_device_memory_properties(physical) };
+        let mut sg = vk::PhysicalDeviceSubgroupProperties::default();
+        let mut p2 = vk::PhysicalDeviceProperties2::default().push_next(&mut sg);
+        // SAFETY: valid physical device of a Vulkan 1.1 instance.
+        unsafe {
+            instance
+                .raw
+                .get_physical_device_properties2(physical, &mut p2)
+        };
+        let need = vk::SubgroupFeatureFlags::BASIC
+            | vk::SubgroupFeatureFlags::ARITHMETIC
+            | vk::SubgroupFeatureFlags::SHUFFLE_RELATIVE;
+        let subgroup = Subgroups {
+            size: sg.subgroup_size,
+            compute_ops: sg.supported_operations.contains(need)
+                && sg.supported_stages.contains(vk::ShaderStageFlags::COMPUTE),
+        };
         let device = Arc::new(Device {
             name: device_name(&props[index]),
             limits: props[index].limits,
@@ -210,6 +243,7 @@ impl Context {
             queue,
             queue_family,
             memory,
+            subgroup,
         });
         Ok(Self { device })
     }

@@ -62,9 +62,8 @@ impl DescriptorSetLayout {
         Self::with_texels(device, bindings, 0)
     }
 
-    /// `bindings` buffers for the compute stage: binding `i` is a uniform
-    /// texel buffer where bit `i` of `texels` is set, else a storage buffer.
-    pub fn with_texels(device: &Arc<Device>, bindings: u32, texels: u32) -> Result<Self, VkError> {
+    /// `bindings` buffers for the compute stage, typed by [`binding_type`].
+    pub fn with_texels(device: &Arc<Device>, bindings: u32, texels: u64) -> Result<Self, VkError> {
         let b: Vec<vk::DescriptorSetLayoutBinding> = (0..bindings)
             .map(|i| {
                 vk::DescriptorSetLayoutBinding::default()
@@ -91,9 +90,19 @@ impl DescriptorSetLayout {
     }
 }
 
-/// The descriptor type of binding `i` under the texel mask `texels`.
-pub fn binding_type(texels: u32, i: u32) -> vk::DescriptorType {
-    if i < 32 && texels & (1 << i) != 0 {
+/// Bit of a texel mask that makes binding `i` a uniform texel buffer read
+/// through the buffer's scalar `r32f` view (`samplerBuffer`, one float per
+/// texel): bit `32 + i`.
+pub const fn scalar_texel_bit(i: u32) -> u64 {
+    1 << (32 + i)
+}
+
+/// The descriptor type of binding `i` (`< 32`) under the texel mask
+/// `texels`: bit `i` (vec4 texels) or bit `32 + i` (scalar texels, see
+/// [`scalar_texel_bit`]) set, a uniform texel buffer (`samplerBuffer`);
+/// else a storage buffer.
+pub fn binding_type(texels: u64, i: u32) -> vk::DescriptorType {
+    if i < 32 && texels & ((1 << i) | scalar_texel_bit(i)) != 0 {
         vk::DescriptorType::UNIFORM_TEXEL_BUFFER
     } else {
         vk::DescriptorType::STORAGE_BUFFER
@@ -134,7 +143,7 @@ pub struct Kernel {
     set_layout: DescriptorSetLayout,
     _module: ShaderModule,
     bindings: u32,
-    texels: u32,
+    texels: u64,
     push_words: u32,
     /// Invocations per workgroup along x (the shader's `local_size_x`).
     pub local_size: u32,
@@ -166,8 +175,9 @@ impl Kernel {
 
     /// As [`Self::new`], with 32-bit specialization constants: `spec[i]` is
     /// `constant_id = i` (sizes the shader's compiler can unroll loops over),
-    /// and the bindings whose bit is set in `texels` read as uniform texel
-    /// buffers (`samplerBuffer`, vec4 texels) instead of storage buffers.
+    /// and the bindings are typed by the texel mask `texels` ([`binding_type`]:
+    /// uniform texel buffers, `samplerBuffer`, of vec4 or scalar texels,
+    /// instead of storage buffers).
     #[allow(clippy::too_many_arguments)]
     pub fn specialized(
         device: &Arc<Device>,
@@ -177,7 +187,7 @@ impl Kernel {
         push_words: u32,
         local_size: u32,
         spec: &[u32],
-        texels: u32,
+        texels: u64,
     ) -> Result<Self, VkError> {
         let module = ShaderModule::new(device, spirv)?;
         let set_layout = DescriptorSetLayout::with_texels(device, bindings, texels)?;
@@ -268,8 +278,8 @@ impl Kernel {
         self.bindings
     }
 
-    /// Bit `i` set: binding `i` is a uniform texel buffer.
-    pub fn texels(&self) -> u32 {
+    /// The bindings' texel mask (see [`binding_type`]).
+    pub fn texels(&self) -> u64 {
         self.texels
     }
 

@@ -13,7 +13,7 @@ pub const LOOKUP_OCAM: &[u8] = spirv!("lookup_ocam");
 pub const IMAGE_STATS: &[u8] = spirv!("image_stats");
 /// Per-camera normalisation.
 pub const NORMALIZE: &[u8] = spirv!("normalize");
-/// One direction of the `[1, 2, 1]/4` blur of a normalised image.
+/// One pass (rows, then columns) of the `[1, 2, 1]/4` blur of a normalised image.
 pub const BLUR121: &[u8] = spirv!("blur121");
 /// Bilinear taps of a normalised image, one vec4 per sample.
 pub const PACK_TAPS: &[u8] = spirv!("pack_taps");
@@ -22,7 +22,8 @@ pub const WARP_COST: &[u8] = spirv!("warp_cost");
 /// Horizontal (wrapping) sliding box mean of a ray-major volume or of
 /// interleaved image planes.
 pub const VBOX_X: &[u8] = spirv!("vbox_x");
-/// Vertical sliding box mean of a ray-major volume or of interleaved image planes.
+/// Vertical sliding box mean of a ray-major volume or of interleaved image
+/// planes (and the local normalisation from the planes' means).
 pub const VBOX_Y: &[u8] = spirv!("vbox_y");
 /// Guide image of edge-aware SGM.
 pub const EDGE_GUIDE: &[u8] = spirv!("edge_guide");
@@ -30,7 +31,3 @@ pub const EDGE_GUIDE: &[u8] = spirv!("edge_guide");
 pub const SGM_PATH: &[u8] = spirv!("sgm_path");
 /// Soft-argmin regression.
 pub const REGRESS: &[u8] = spirv!("regress");
-/// Planes m·I, m·I², m of the local normalisation.
-pub const LOCAL_PREMUL: &[u8] = spirv!("local_premul");
-/// Local normalisation from the window means.
-pub const LOCAL_NORMALIZE: &[u8] = spirv!("local_normalize");

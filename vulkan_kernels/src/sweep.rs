@@ -2,11 +2,12 @@
 //! every tensor kept in device buffers between stages.
 //!
 //! The GPU keeps its volumes **ray-major**, `[ray][hypothesis]` with
-//! `ray = y·W + x` and the hypotheses padded to a multiple of 4
-//! (`n4 = 4·⌈N/4⌉`; padding entries hold +inf cost): every kernel then reads
-//! and writes a ray's hypotheses as `vec4`s, which on lavapipe (whose
-//! storage-buffer accesses are per-lane loops) costs a quarter of scalar
-//! accesses, and SGM keeps a line's `L_r` in registers. The host-side
+//! `ray = y·W + x` and the hypotheses padded to a multiple of 32
+//! (`n4 = 32·⌈N/32⌉ ≤ 256`; padding entries hold +inf cost): every kernel
+//! then reads and writes a ray's hypotheses as `vec4`s, which on lavapipe
+//! (whose storage-buffer accesses are per-lane loops) costs a quarter of
+//! scalar accesses, and SGM keeps a line's `L_r` in the registers of one
+//! 8-lane subgroup (`n4/32` vec4 per lane). The host-side
 //! accessors ([`GpuSweep::read_cost`], [`GpuSweep::upload_cost`], …) convert
 //! from and to `core::sweep`'s hypothesis-major layout.
 //!
@@ -16,10 +17,11 @@
 //! * images and masks: per camera, bytes packed four per word;
 //! * normalised images: per camera, `w × h` floats, and their bilinear taps
 //!   (`(w+1) × (h+1)` vec4, `pack_taps.comp`); the local normalisation's
-//!   planes (interleaved vec4 m·I, m·I², m, 0) and their temporary: `4 × w × h` each (largest camera);
+//!   planes (interleaved vec4 m·I, m·I², m, I, written by the host), per
+//!   camera, and one temporary (`4 × w × h`, largest camera; also the blur's
+//!   scratch image);
 //! * cost and the filter's temporary, aggregated volume: `H × W × n4`;
-//! * SGM state between dispatches: `max(W, H) × (n4/4 + 1)` vec4;
-//!   index and confidence: `H × W`.
+//! * index and confidence: `H × W`.
 //!
 //! Warp and pointwise cost are one kernel (`warp_cost.comp`): the warped
 //! values never reach memory.
@@ -28,7 +30,7 @@ use crate::buffer::Buffer;
 use crate::commands::Commands;
 use crate::context::Context;
 use crate::error::VkError;
-use crate::kernel::Kernel;
+use crate::kernel::{scalar_texel_bit, Kernel};
 use crate::shaders;
 use omnislam_core::camera::{Camera, CameraModel, Rig};
 use omnislam_core::sweep::normalize::MIN_STD;
@@ -37,9 +39,12 @@ use omnislam_core::sweep::{
 };
 use std::time::Instant;
 
-/// Loop iterations one SGM invocation may run per dispatch (lavapipe's
-/// loop limiter stops at 65535); a step costs at most `n4/4 + 1` of them.
-const SGM_LOOP_BUDGET: usize = 32_768;
+/// Lanes of the SGM kernel's subgroup: one line per 8-invocation workgroup.
+const SGM_LANES: usize = 8;
+
+/// Most vec4 of hypotheses one SGM lane keeps (`sgm_path.comp`): at most
+/// `4 · 8 · 8 = 256` hypotheses.
+const SGM_MAX_K: usize = 8;
 
 /// Most cameras the warp-and-cost kernel handles.
 pub const MAX_CAMERAS: usize = 8;
@@ -54,10 +59,9 @@ pub struct GpuStageTimes {
     pub warp: f64,
     /// The cost's window filter.
     pub cost: f64,
-    /// SGM over all paths (and its edge guide, when edge-aware), the
-    /// regression fused into the last path.
+    /// SGM over all paths (and its edge guide, when edge-aware).
     pub sgm: f64,
-    /// Read-back of index and confidence.
+    /// Soft-argmin regression and the read-back of index and confidence.
     pub regression: f64,
 }
 
@@ -65,8 +69,6 @@ struct Kernels {
     lookup: Kernel,
     stats: Kernel,
     normalize: Kernel,
-    local_premul: Kernel,
-    local_normalize: Kernel,
     nbox_x: Kernel,
     nbox_y: Kernel,
     pack_taps: Kernel,
@@ -96,11 +98,18 @@ impl Kernels {
             lookup: Kernel::new(d, "lookup_ocam", shaders::LOOKUP_OCAM, 2, 11, 64)?,
             stats: Kernel::new(d, "image_stats", shaders::IMAGE_STATS, 3, 3, 256)?,
             normalize: Kernel::new(d, "normalize", shaders::NORMALIZE, 4, 2, 64)?,
-            local_premul: Kernel::new(d, "local_premul", shaders::LOCAL_PREMUL, 3, 1, 64)?,
-            local_normalize: Kernel::new(d, "local_normalize", shaders::LOCAL_NORMALIZE, 4, 2, 64)?,
             nbox_x: sp("nbox_x", shaders::VBOX_X, 2, 2, 64, &[1, rn], 1)?,
-            nbox_y: sp("nbox_y", shaders::VBOX_Y, 2, 2, 64, &[1, rn], 1)?,
-            pack_taps: Kernel::new(d, "pack_taps", shaders::PACK_TAPS, 2, 2, 64)?,
+            // The vertical pass writes the normalised image (NORMALIZE = 1).
+            nbox_y: sp("nbox_y", shaders::VBOX_Y, 4, 3, 64, &[1, rn, 1], 0b101)?,
+            pack_taps: sp(
+                "pack_taps",
+                shaders::PACK_TAPS,
+                2,
+                2,
+                64,
+                &[],
+                scalar_texel_bit(0),
+            )?,
             warp_cost: sp(
                 "warp_cost",
                 shaders::WARP_COST,
@@ -111,8 +120,16 @@ impl Kernels {
                 ((1 << bindings) - 1) & !1,
             )?,
             vbox_x: sp("vbox_x", shaders::VBOX_X, 2, 2, 64, &[nc, rc], 1)?,
-            vbox_y: sp("vbox_y", shaders::VBOX_Y, 2, 2, 64, &[nc, rc], 1)?,
-            sgm: sp("sgm_path", shaders::SGM_PATH, 7, 17, 8, &[nc], 0b1001)?,
+            vbox_y: sp("vbox_y", shaders::VBOX_Y, 4, 3, 64, &[nc, rc, 0], 0b101)?,
+            sgm: sp(
+                "sgm_path",
+                shaders::SGM_PATH,
+                4,
+                9,
+                SGM_LANES as u32,
+                &[nc / SGM_LANES as u32],
+                0b0101,
+            )?,
             edge_guide: sp(
                 "edge_guide",
                 shaders::EDGE_GUIDE,
@@ -123,7 +140,15 @@ impl Kernels {
                 ((1 << (bindings + 1)) - 1) & !1,
             )?,
             regress: sp("regress", shaders::REGRESS, 3, 5, 64, &[nc], 1)?,
-            blur: Kernel::new(d, "blur121", shaders::BLUR121, 2, 3, 64)?,
+            blur: sp(
+                "blur121",
+                shaders::BLUR121,
+                2,
+                2,
+                64,
+                &[],
+                scalar_texel_bit(0),
+            )?,
         })
     }
 }
@@ -135,16 +160,17 @@ pub struct GpuSweep {
     luts: Vec<Vec<Buffer>>,
     images: Vec<Buffer>,
     masks: Vec<Buffer>,
+    /// The masks as uploaded (the host writes the normalisation's planes).
+    host_masks: Vec<Vec<u8>>,
     norm: Vec<Buffer>,
     taps: Vec<Buffer>,
     dummy: Buffer,
     stats: Buffer,
-    planes: Buffer,
+    planes: Vec<Buffer>,
     planes_tmp: Buffer,
     cost: Buffer,
     tmp: Buffer,
     agg: Buffer,
-    state: Buffer,
     guide: Buffer,
     index: Buffer,
     conf: Buffer,
@@ -154,7 +180,7 @@ pub struct GpuSweep {
     dims: VolumeDims,
     params: SweepParams,
     sizes: Vec<(usize, usize)>,
-    /// Padded hypotheses per ray (a multiple of 4).
+    /// Padded hypotheses per ray (a multiple of 32).
     n4: usize,
     /// Rays per lookup-table chunk.
     chunk_rays: usize,
@@ -199,9 +225,30 @@ impl GpuSweep {
         }
         check_params(&params)?;
         let d = ctx.device();
+        let sg = d.subgroups();
+        if !sg.compute_ops || (sg.size as usize) < SGM_LANES {
+            return Err(VkError::Unsupported(format!(
+                "the SGM kernel needs subgroups of at least {SGM_LANES} invocations with \
+                 arithmetic and relative-shuffle operations in compute shaders \
+                 (the device has {} invocations{})",
+                sg.size,
+                if sg.compute_ops {
+                    ""
+                } else {
+                    ", without those operations"
+                }
+            )));
+        }
         let hw = dims.slice_len();
         let cams = sizes.len();
-        let n4 = dims.count.div_ceil(4) * 4;
+        let n4 = dims.count.div_ceil(4 * SGM_LANES) * 4 * SGM_LANES;
+        if n4 > 4 * SGM_LANES * SGM_MAX_K {
+            return Err(VkError::Unsupported(format!(
+                "{} hypotheses (the SGM kernel keeps at most {} per line)",
+                dims.count,
+                4 * SGM_LANES * SGM_MAX_K
+            )));
+        }
         let range_words = d.limits().max_storage_buffer_range as usize / 4;
         let max_rays = range_words / (2 * n4);
         if max_rays == 0 || hw * n4 > range_words {
@@ -224,11 +271,13 @@ impl GpuSweep {
         let max_pixels = sizes.iter().map(|&(w, h)| w * h).max().unwrap_or(1);
         let mut images = Vec::new();
         let mut masks = Vec::new();
+        let mut planes = Vec::new();
         let mut norm = Vec::new();
         let mut taps = Vec::new();
         for &(w, h) in sizes {
             images.push(Buffer::new(d, (w * h).div_ceil(4))?);
             masks.push(Buffer::new(d, (w * h).div_ceil(4))?);
+            planes.push(Buffer::new(d, 4 * w * h)?);
             norm.push(Buffer::new(d, w * h)?);
             taps.push(Buffer::new(d, 4 * (w + 1) * (h + 1))?);
         }
@@ -237,16 +286,16 @@ impl GpuSweep {
             luts,
             images,
             masks,
+            host_masks: sizes.iter().map(|&(w, h)| vec![0; w * h]).collect(),
             norm,
             taps,
             dummy: Buffer::new(d, 4)?,
             stats: Buffer::new(d, 4 * cams)?,
-            planes: Buffer::new(d, 4 * max_pixels)?,
+            planes,
             planes_tmp: Buffer::new(d, 4 * max_pixels)?,
             cost: Buffer::new(d, hw * n4)?,
             tmp: Buffer::new(d, hw * n4)?,
             agg: Buffer::new(d, hw * n4)?,
-            state: Buffer::new(d, 4 * (nc + 1) * dims.width.max(dims.height))?,
             guide: Buffer::new(d, hw)?,
             index: Buffer::new(d, hw)?,
             conf: Buffer::new(d, hw)?,
@@ -477,7 +526,8 @@ impl GpuSweep {
     /// Uploads the cameras' valid masks (`w·h` bytes each, non-zero = valid).
     pub fn upload_masks(&mut self, masks: &[&[u8]]) -> Result<(), VkError> {
         self.check_images(masks, "mask")?;
-        for (b, m) in self.masks.iter_mut().zip(masks) {
+        for ((hm, b), m) in self.host_masks.iter_mut().zip(&mut self.masks).zip(masks) {
+            hm.copy_from_slice(m);
             b.write_bytes(m)?;
         }
         Ok(())
@@ -511,11 +561,12 @@ impl GpuSweep {
             b.write_bytes(img)?;
         }
         let r = self.params.normalize.local_radius;
-        for k in 0..self.sizes.len() {
+        let passes = self.params.normalize.prefilter;
+        for (k, image) in images.iter().enumerate() {
             let (w, h) = self.sizes[k];
             let pixels = (w * h) as u32;
             if r > 0 {
-                self.local_normalize(k, r)?;
+                self.local_normalize(k, r, image)?;
             } else {
                 self.cmds.dispatch(
                     &self.kernels.stats,
@@ -530,18 +581,24 @@ impl GpuSweep {
                     u64::from(pixels),
                 )?;
             }
-            for _ in 0..self.params.normalize.prefilter {
-                for (vertical, src, dst) in [
-                    (0, &self.norm[k], &self.planes_tmp),
-                    (1, &self.planes_tmp, &self.norm[k]),
-                ] {
-                    self.cmds.dispatch(
-                        &self.kernels.blur,
-                        &[src, dst],
-                        &[w as u32, h as u32, vertical],
-                        u64::from(pixels),
-                    )?;
-                }
+            // The blur passes ping-pong between the image and the
+            // temporary; after an odd number the result is copied back.
+            for pass in 0..passes {
+                let (src, dst) = if pass % 2 == 0 {
+                    (&self.norm[k], &self.planes_tmp)
+                } else {
+                    (&self.planes_tmp, &self.norm[k])
+                };
+                self.cmds.dispatch(
+                    &self.kernels.blur,
+                    &[src, dst],
+                    &[w as u32, h as u32],
+                    u64::from(pixels),
+                )?;
+            }
+            if passes % 2 == 1 {
+                self.cmds
+                    .copy_words(&self.planes_tmp, &self.norm[k], w * h)?;
             }
             self.cmds.dispatch(
                 &self.kernels.pack_taps,
@@ -553,40 +610,46 @@ impl GpuSweep {
         self.cmds.submit()
     }
 
-    /// Records the local normalisation of camera `k` (window radius `r`):
-    /// planes m·I, m·I², m (one vec4 per pixel); their sliding box means; the
-    /// normalised image.
-    fn local_normalize(&mut self, k: usize, r: usize) -> Result<(), VkError> {
+    /// Records the local normalisation of camera `k` (window radius `r`)
+    /// into its normalised image: the planes (m·I, m·I², m, I) of `image`
+    /// (one vec4 per pixel, written here on the host, in the arithmetic of
+    /// `core::sweep::normalize::local_normalize`); their horizontal box
+    /// means; the vertical box means and from them the normalised image
+    /// (one kernel).
+    fn local_normalize(&mut self, k: usize, r: usize, image: &[u8]) -> Result<(), VkError> {
         let (w, h) = self.sizes[k];
         if 2 * r + 1 > w {
             return Err(VkError::BadInput(
                 "normalisation window wider than the image".into(),
             ));
         }
-        let pixels = (w * h) as u32;
-        self.cmds.dispatch(
-            &self.kernels.local_premul,
-            &[&self.images[k], &self.masks[k], &self.planes],
-            &[pixels],
-            u64::from(pixels),
-        )?;
+        let mask = &self.host_masks[k];
+        let planes: Vec<f32> = image
+            .iter()
+            .zip(mask)
+            .flat_map(|(&px, &m)| {
+                let m = if m != 0 { 1f32 } else { 0.0 };
+                let v = f32::from(px) * m;
+                [v, v * v, m, f32::from(px)]
+            })
+            .collect();
+        self.planes[k].write_f32(0, &planes)?;
         self.cmds.dispatch(
             &self.kernels.nbox_x,
-            &[&self.planes, &self.planes_tmp],
+            &[&self.planes[k], &self.planes_tmp],
             &[w as u32, h as u32],
             h as u64,
         )?;
         self.cmds.dispatch(
             &self.kernels.nbox_y,
-            &[&self.planes_tmp, &self.planes],
-            &[w as u32, h as u32],
+            &[
+                &self.planes_tmp,
+                &self.dummy,
+                &self.planes[k],
+                &self.norm[k],
+            ],
+            &[w as u32, h as u32, f(self.params.normalize.local_min_std)],
             w as u64,
-        )?;
-        self.cmds.dispatch(
-            &self.kernels.local_normalize,
-            &[&self.images[k], &self.masks[k], &self.planes, &self.norm[k]],
-            &[pixels, f(self.params.normalize.local_min_std)],
-            u64::from(pixels),
         )
     }
 
@@ -655,8 +718,8 @@ impl GpuSweep {
         )?;
         self.cmds.dispatch(
             &self.kernels.vbox_y,
-            &[&self.tmp, &self.cost],
-            &[w, h],
+            &[&self.tmp, &self.cost, &self.dummy, &self.dummy],
+            &[w, h, 0],
             u64::from(w) * nc,
         )?;
         self.cmds.submit()
@@ -728,73 +791,48 @@ impl GpuSweep {
     /// its `L_r`, the others add theirs. With `edge_alpha > 0` the guide
     /// image must be computed ([`Self::compute_guide`]) or uploaded first.
     pub fn aggregate_paths(&mut self, paths: &[SgmPath]) -> Result<(), VkError> {
-        self.record_sgm(paths, false)?;
+        self.record_sgm(paths)?;
         self.cmds.submit()
     }
 
-    /// Stages 4 and 5 fused: 8-path SGM whose last path regresses each ray
-    /// as soon as its aggregate is complete (the final aggregate is never
-    /// written); returns `(index, confidence)` as [`Self::regress`] does.
-    /// With `edge_alpha > 0` the guide image must be computed
+    /// Stages 4 and 5 in one submission: 8-path SGM into the aggregated
+    /// volume, then the regression ([`Self::regress`]); returns `(index,
+    /// confidence)`. With `edge_alpha > 0` the guide image must be computed
     /// ([`Self::compute_guide`]) or uploaded first.
     pub fn aggregate_and_regress(&mut self) -> Result<(Vec<f32>, Vec<f32>), VkError> {
         self.check_temperature()?;
-        self.record_sgm(&SGM_PATHS, true)?;
+        self.record_sgm(&SGM_PATHS)?;
+        self.record_regress()?;
         self.cmds.submit()?;
         self.read_maps()
     }
 
-    /// Records SGM along `paths`; with `regress`, the last path writes the
-    /// index and confidence maps instead of the aggregate.
-    fn record_sgm(&mut self, paths: &[SgmPath], regress: bool) -> Result<(), VkError> {
+    /// Records SGM along `paths`: one dispatch per path, one 8-lane
+    /// workgroup per line running all its steps (the dispatches add into
+    /// the same aggregate and are separated by barriers).
+    fn record_sgm(&mut self, paths: &[SgmPath]) -> Result<(), VkError> {
         let p = self.params.sgm;
         if paths.is_empty() {
             self.cmds.fill_zero(&self.agg)?;
         }
-        let t = self.params.regression.temperature;
-        // Steps per dispatch: lavapipe ends a loop after 65535 iterations
-        // of one invocation, and a step costs at most `n4/4 + 1` of them.
-        let per = (SGM_LOOP_BUDGET / (self.n4 / 4 + 1)).max(1);
         for (i, &path) in paths.iter().enumerate() {
-            let lines = path.lines(&self.dims) as u32;
-            let steps = path.steps(&self.dims, p.warmup);
-            let last = regress && i + 1 == paths.len();
-            for first in (0..steps).step_by(per) {
-                self.cmds.dispatch(
-                    &self.kernels.sgm,
-                    &[
-                        &self.cost,
-                        &self.agg,
-                        &self.state,
-                        &self.agg,
-                        &self.index,
-                        &self.conf,
-                        &self.guide,
-                    ],
-                    &[
-                        self.dims.width as u32,
-                        self.dims.height as u32,
-                        path.dx as u32,
-                        path.dy as u32,
-                        p.warmup as u32,
-                        f(p.p1),
-                        f(p.p2),
-                        lines,
-                        first as u32,
-                        (first + per).min(steps) as u32,
-                        u32::from(i == 0),
-                        u32::from(last),
-                        self.dims.count as u32,
-                        f(1.0 / t),
-                        f((self.dims.count as f32).ln()),
-                        self.params.regression.window as u32,
-                        f(p.edge_alpha),
-                    ],
-                    u64::from(lines),
-                )?;
-            }
-            // Dispatches share the state lines: each is followed by a
-            // barrier (recorded by `dispatch`).
+            let lines = path.lines(&self.dims) as u64;
+            self.cmds.dispatch(
+                &self.kernels.sgm,
+                &[&self.cost, &self.agg, &self.agg, &self.guide],
+                &[
+                    self.dims.width as u32,
+                    self.dims.height as u32,
+                    path.dx as u32,
+                    path.dy as u32,
+                    p.warmup as u32,
+                    f(p.p1),
+                    f(p.p2),
+                    u32::from(i == 0),
+                    f(p.edge_alpha),
+                ],
+                lines * SGM_LANES as u64,
+            )?;
         }
         Ok(())
     }
@@ -839,6 +877,13 @@ impl GpuSweep {
     /// NaN in the aggregated cost is an error.
     pub fn regress(&mut self) -> Result<(Vec<f32>, Vec<f32>), VkError> {
         self.check_temperature()?;
+        self.record_regress()?;
+        self.cmds.submit()?;
+        self.read_maps()
+    }
+
+    /// Records the regression of the aggregated volume into the maps.
+    fn record_regress(&mut self) -> Result<(), VkError> {
         let t = self.params.regression.temperature;
         let rays = self.dims.slice_len() as u32;
         self.cmds.dispatch(
@@ -852,14 +897,11 @@ impl GpuSweep {
                 self.params.regression.window as u32,
             ],
             u64::from(rays),
-        )?;
-        self.cmds.submit()?;
-        self.read_maps()
+        )
     }
 
-    /// The whole frame: normalise, warp + pointwise cost, filter, SGM with
-    /// the regression fused into its last path. Returns `(index,
-    /// confidence, times)`.
+    /// The whole frame: normalise, warp + pointwise cost, filter, SGM,
+    /// regression. Returns `(index, confidence, times)`.
     pub fn run(
         &mut self,
         images: &[&[u8]],
@@ -879,10 +921,12 @@ impl GpuSweep {
         if self.params.sgm.edge_alpha > 0.0 {
             self.compute_guide()?;
         }
-        self.record_sgm(&SGM_PATHS, true)?;
+        self.record_sgm(&SGM_PATHS)?;
         self.cmds.submit()?;
         t.sgm = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
+        self.record_regress()?;
+        self.cmds.submit()?;
         let (index, conf) = self.read_maps()?;
         t.regression = t0.elapsed().as_secs_f64();
         Ok((index, conf, t))

@@ -256,14 +256,13 @@ impl Grid {
         // operand order (`Vec4::min(a, b)` is `fmin(a, b)`), so each lane
         // computes what its ray's own walk would.
         let lane = |j: usize| &rays[if j < m { j } else { 0 }];
-        let gather =
-            |f: &dyn Fn(&Ray) -> f32| Vec4::new(f(lane(0)), f(lane(1)), f(lane(2)), f(lane(3)));
-        let inv_x = gather(&|r| r.inv_dir.x);
-        let inv_y = gather(&|r| r.inv_dir.y);
-        let inv_z = gather(&|r| r.inv_dir.z);
-        let dir_x = gather(&|r| r.dir.x);
-        let dir_y = gather(&|r| r.dir.y);
-        let dir_z = gather(&|r| r.dir.z);
+        let (r0, r1, r2, r3) = (lane(0), lane(1), lane(2), lane(3));
+        let inv_x = Vec4::new(r0.inv_dir.x, r1.inv_dir.x, r2.inv_dir.x, r3.inv_dir.x);
+        let inv_y = Vec4::new(r0.inv_dir.y, r1.inv_dir.y, r2.inv_dir.y, r3.inv_dir.y);
+        let inv_z = Vec4::new(r0.inv_dir.z, r1.inv_dir.z, r2.inv_dir.z, r3.inv_dir.z);
+        let dir_x = Vec4::new(r0.dir.x, r1.dir.x, r2.dir.x, r3.dir.x);
+        let dir_y = Vec4::new(r0.dir.y, r1.dir.y, r2.dir.y, r3.dir.y);
+        let dir_z = Vec4::new(r0.dir.z, r1.dir.z, r2.dir.z, r3.dir.z);
         let (sx, sz) = (rays[0].dir.x > 0.0, rays[0].dir.z > 0.0);
         let (step_x, step_z) = (if sx { 1 } else { -1 }, if sz { 1 } else { -1 });
         let edge = |i: i32, positive: bool, min: f32, o: f32| {

@@ -9,11 +9,34 @@
 use super::rng::hash3;
 
 /// A square, periodic noise image with values in about `[0, 1]` (mean 0.5).
+///
+/// The texels are stored in 4×4 tiles of one 64-byte cache line each
+/// (tiles row-major, texels row-major within a tile), so that a bilinear
+/// lookup's 2×2 footprint usually lies in one line (9 of 16 positions;
+/// two lines in 6, four in 1) instead of always two as in a row-major
+/// image: the renderer's noise lookups jump by several texels from pixel
+/// to pixel, and this halves their cache misses. The values are those of
+/// the row-major bake, so lookups are unchanged.
 #[derive(Clone, Debug)]
 pub struct NoiseTexture {
     size: usize,
     mask: usize,
-    data: Vec<f32>,
+    tiles: Vec<Tile>,
+}
+
+/// 4×4 texels in one cache line.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
+struct Tile([f32; 16]);
+
+impl NoiseTexture {
+    /// Offset of texel `(x, y)` (both in `0..size`) in the tiled storage:
+    /// tile `(x / 4, y / 4)` of `size / 4` per row, texel `(x % 4, y % 4)`
+    /// in it.
+    #[inline(always)]
+    fn offset(&self, x: usize, y: usize) -> usize {
+        (y & !3) * self.size + ((x & !3) + (y & 3)) * 4 + (x & 3)
+    }
 }
 
 /// `x.floor()` as an integer, without a libm call (x86-64's baseline has
@@ -52,7 +75,12 @@ impl NoiseTexture {
     /// coarsest has a lattice period of `size / base_cells` texels, each next
     /// octave doubles the frequency and multiplies the amplitude by `gain`.
     pub fn bake(seed: u64, size: usize, base_cells: usize, octaves: usize, gain: f32) -> Self {
-        assert!(size.is_power_of_two() && base_cells.is_power_of_two() && base_cells <= size);
+        assert!(
+            size.is_power_of_two()
+                && size >= 4
+                && base_cells.is_power_of_two()
+                && base_cells <= size
+        );
         let mut data = vec![0.0f32; size * size];
         let mut amp = 1.0f32;
         let mut total = 0.0f32;
@@ -91,14 +119,19 @@ impl NoiseTexture {
         let var = data.iter().map(|v| (v - mean) * (v - mean)).sum::<f32>() / n;
         let k = 0.18 / var.sqrt().max(1e-6);
         let _ = total;
-        for v in &mut data {
-            *v = ((*v - mean) * k + 0.5).clamp(0.0, 1.0);
-        }
-        Self {
+        let mut tex = Self {
             size,
             mask: size - 1,
-            data,
+            tiles: vec![Tile([0.0; 16]); size * size / 16],
+        };
+        for y in 0..size {
+            for x in 0..size {
+                let o = tex.offset(x, y);
+                tex.tiles[o / 16].0[o % 16] =
+                    ((data[y * size + x] - mean) * k + 0.5).clamp(0.0, 1.0);
+            }
         }
+        tex
     }
 
     /// Side length in texels.
@@ -114,17 +147,18 @@ impl NoiseTexture {
         let x0 = iu as usize & self.mask;
         let y0 = iv as usize & self.mask;
         let x1 = (x0 + 1) & self.mask;
-        let r0 = y0 * self.size;
-        let r1 = ((y0 + 1) & self.mask) * self.size;
-        debug_assert!(self.data.len() == self.size * self.size);
-        // SAFETY: x0, x1, y0, y0 + 1 are masked to `0..size` (a power of
-        // two), and `data` holds `size × size` texels.
+        let y1 = (y0 + 1) & self.mask;
+        let data = self.tiles.as_ptr().cast::<f32>();
+        debug_assert!(self.tiles.len() * 16 == self.size * self.size);
+        // SAFETY: x0, x1, y0, y1 are masked to `0..size` (a power of two),
+        // so their offsets lie in `0..size²`, and `tiles` holds `size²`
+        // texels (`Tile` is `repr(C)`: 16 contiguous `f32`, no padding).
         let (a, b, c, d) = unsafe {
             (
-                *self.data.get_unchecked(r0 + x0),
-                *self.data.get_unchecked(r0 + x1),
-                *self.data.get_unchecked(r1 + x0),
-                *self.data.get_unchecked(r1 + x1),
+                *data.add(self.offset(x0, y0)),
+                *data.add(self.offset(x1, y0)),
+                *data.add(self.offset(x0, y1)),
+                *data.add(self.offset(x1, y1)),
             )
         };
         let top = a + (b - a) * tx;

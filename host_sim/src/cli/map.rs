@@ -48,9 +48,9 @@ pub struct MapArgs {
     /// Shortest ray, metres.
     #[arg(long, default_value_t = 0.1)]
     pub min_range: f32,
-    /// Integration strategy (fast is the fastest at the same accuracy; see
+    /// Integration strategy (hybrid is the fastest at the same accuracy; see
     /// `omnislam bench tsdf` and the urban GT test of `map::tests`).
-    #[arg(long, value_enum, default_value_t = Strategy::Fast)]
+    #[arg(long, value_enum, default_value_t = Strategy::Hybrid)]
     pub strategy: Strategy,
     /// Per-ray weight ρ = 1/|P−O|² instead of 1.
     #[arg(long)]

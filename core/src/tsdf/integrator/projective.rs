@@ -489,6 +489,38 @@ impl<const S: usize> Fuser<'_, '_, S> {
                         continue;
                     };
                     let x0 = [0, 1, 2].map(|k| (g[k] as f32 + 0.5) * v - o[k]);
+                    // Far from the rig every voxel of the cube gets the floor
+                    // weight `f_min`: `fan/t2 ≤ fan/t2_lo ≤ f_min` for every
+                    // voxel (`t2_lo` a lower bound of their `t2`, division
+                    // monotonic), the same values as the general loop
+                    // without a division and a rounding per voxel.
+                    let t2_lo: f32 = (0..3)
+                        .map(|k| {
+                            let (a, b) = (x0[k], x0[k] + (m - 1) as f32 * v);
+                            if a <= 0.0 && b >= 0.0 {
+                                0.0
+                            } else {
+                                let c = a.abs().min(b.abs());
+                                c * c
+                            }
+                        })
+                        .sum::<f32>()
+                        .max(min_t2)
+                        // Below every voxel's own (differently rounded) t2.
+                        * (1.0 - 1e-5);
+                    if fan / t2_lo <= f_min {
+                        let obs = round_count(f_min);
+                        for plane in &mut block.voxels[l[2]..l[2] + m] {
+                            for row in &mut plane[l[1]..l[1] + m] {
+                                for voxel in &mut row[l[0]..l[0] + m] {
+                                    voxel.update(delta, f_min, cap, obs, stamp);
+                                }
+                            }
+                        }
+                        stats.voxel_updates += (m * m * m) as u64;
+                        stats.cells_carved += 1;
+                        continue;
+                    }
                     for (k, plane) in block.voxels[l[2]..l[2] + m].iter_mut().enumerate() {
                         let dz = x0[2] + k as f32 * v;
                         for (j, row) in plane[l[1]..l[1] + m].iter_mut().enumerate() {

@@ -32,12 +32,12 @@ pub struct BenchTsdfArgs {
         long,
         value_enum,
         value_delimiter = ',',
-        default_value = "fast,merged,simple"
+        default_value = "hybrid,fast,merged,simple"
     )]
     pub strategies: Vec<Strategy>,
     /// Fast carving: stop a ray after this many voxels in a row already
     /// updated in the frame (0: off for simple and merged, the default of
-    /// 1 for fast).
+    /// `FAST_STOP_AFTER` for fast and hybrid).
     #[arg(long, default_value_t = 0)]
     pub carving_stop_after: u16,
     /// Do not clear free space along rays beyond the maximum range (sky);
@@ -153,7 +153,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             strategy,
             voxel_size: v,
             carving_stop_after: match (strategy, args.carving_stop_after) {
-                (Strategy::Fast, 0) => FAST_STOP_AFTER,
+                (Strategy::Fast | Strategy::Hybrid, 0) => FAST_STOP_AFTER,
                 (_, n) => n,
             },
             frames: args.frames,

@@ -286,8 +286,8 @@ fn every_stage_matches_with_padded_hypotheses() {
 }
 
 /// The non-default algorithm options ported from the CPU reference: the
-/// `[1, 2, 1]` prefilter of the normalised images, edge-aware SGM and the
-/// windowed soft-argmin.
+/// `[1, 2, 1]` prefilter of the normalised images (an odd number of passes;
+/// the default is 2), edge-aware SGM and the windowed soft-argmin.
 #[test]
 fn every_stage_matches_with_prefilter_edge_sgm_and_regression_window() {
     let images = render(192, 180);
@@ -296,7 +296,8 @@ fn every_stage_matches_with_prefilter_edge_sgm_and_regression_window() {
         return;
     };
     let mut params = SweepParams::default();
-    params.normalize.prefilter = 2;
+    // Odd: the GPU's blur passes end in its temporary and copy back.
+    params.normalize.prefilter = 3;
     params.regression.window = 3;
     params.sgm.edge_alpha = 1.5;
     check_stages(

@@ -1,9 +1,10 @@
 // One pass of the [1, 2, 1]/4 blur of a normalised image (twin of one pass
 // of core::sweep::normalize::binomial_blur): along rows, then along
-// columns, the border pixel repeated, no wrap. Each output recomputes the
-// three row-blurred values it needs, (v[x−1] + 2·v[x] + v[x+1])·0.25 at
-// rows y−1, y, y+1, and sums them as (t[−1] + 2·t[0] + t[+1])·0.25: the
-// CPU's two steps and their order of sums, in one kernel.
+// columns, the border pixel repeated, no wrap. One invocation slides down
+// one column: the row-blurred values t(r) = (v[x−1] + 2·v[x] + v[x+1])·0.25
+// of rows y−1 and y stay in registers, so each output costs the three
+// loads of row y+1, and is (t(y−1) + 2·t(y) + t(y+1))·0.25: the CPU's two
+// steps and their order of sums.
 #version 450
 layout(local_size_x = 64) in;
 
@@ -21,19 +22,20 @@ float row_blur(uint r, uint a, uint x, uint b) {
 }
 
 void main() {
-    uint p = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 64u + gl_GlobalInvocationID.x;
+    uint x = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 64u + gl_GlobalInvocationID.x;
     uint w = pc.width;
-    if (p >= w * pc.height) {
+    uint h = pc.height;
+    if (x >= w) {
         return;
     }
-    uint x = p % w;
-    uint y = p / w;
     uint a = x > 0u ? x - 1u : 0u;
     uint b = min(x + 1u, w - 1u);
-    uint u = (y > 0u ? y - 1u : 0u) * w;
-    uint d = min(y + 1u, pc.height - 1u) * w;
-    float tu = row_blur(u, a, x, b);
-    float tc = row_blur(y * w, a, x, b);
-    float td = row_blur(d, a, x, b);
-    outv[p] = (tu + 2.0 * tc + td) * 0.25;
+    float tp = row_blur(0u, a, x, b); // t(y − 1), row 0 repeated above
+    float tc = tp;                    // t(y)
+    for (uint y = 0u; y < h; ++y) {
+        float tn = row_blur(min(y + 1u, h - 1u) * w, a, x, b);
+        outv[y * w + x] = (tp + 2.0 * tc + tn) * 0.25;
+        tp = tc;
+        tc = tn;
+    }
 }

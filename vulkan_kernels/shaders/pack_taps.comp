@@ -3,7 +3,9 @@
 // (fv + 1)·(w + 1) + (fu + 1), for fu ∈ [−1, w−1], fv ∈ [−1, h−1], holds
 // (I(x0, y0), I(x1, y0), I(x0, y1), I(x1, y1)) with x0 = clamp(fu),
 // x1 = clamp(fu + 1), y0 = clamp(fv), y1 = clamp(fv + 1), so that the warp
-// reads one vec4 per sample.
+// reads one vec4 per sample. One invocation slides along one row of cells
+// (fv): the x0 column of a cell is the x1 column of the previous one, so
+// each cell costs two loads.
 #version 450
 layout(local_size_x = 64) in;
 
@@ -16,19 +18,27 @@ layout(push_constant) uniform Push {
 } pc;
 
 void main() {
-    uint q = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 64u + gl_GlobalInvocationID.x;
-    uint w1 = pc.width + 1u;
-    if (q >= w1 * (pc.height + 1u)) {
+    uint row = gl_GlobalInvocationID.y * gl_NumWorkGroups.x * 64u + gl_GlobalInvocationID.x;
+    if (row > pc.height) {
         return;
     }
-    int fu = int(q % w1) - 1;
-    int fv = int(q / w1) - 1;
-    int wm = int(pc.width) - 1;
+    uint w = pc.width;
+    uint w1 = w + 1u;
+    int fv = int(row) - 1;
     int hm = int(pc.height) - 1;
-    uint x0 = uint(clamp(fu, 0, wm));
-    uint x1 = uint(clamp(fu + 1, 0, wm));
-    uint r0 = uint(clamp(fv, 0, hm)) * pc.width;
-    uint r1 = uint(clamp(fv + 1, 0, hm)) * pc.width;
-    taps[q] = vec4(texelFetch(img, int(r0 + x0)).x, texelFetch(img, int(r0 + x1)).x,
-                   texelFetch(img, int(r1 + x0)).x, texelFetch(img, int(r1 + x1)).x);
+    uint r0 = uint(clamp(fv, 0, hm)) * w;
+    uint r1 = uint(clamp(fv + 1, 0, hm)) * w;
+    // fu = −1: x0 = x1 = 0.
+    float a0 = texelFetch(img, int(r0)).x;
+    float a1 = texelFetch(img, int(r1)).x;
+    uint q = row * w1;
+    for (uint c = 0u; c < w1; ++c) {
+        // Cell fu = c − 1: x1 = min(c, w − 1).
+        uint x1 = min(c, w - 1u);
+        float b0 = texelFetch(img, int(r0 + x1)).x;
+        float b1 = texelFetch(img, int(r1 + x1)).x;
+        taps[q + c] = vec4(a0, b0, a1, b1);
+        a0 = b0;
+        a1 = b1;
+    }
 }

@@ -238,6 +238,13 @@ impl Buffer {
         unsafe { std::slice::from_raw_parts_mut(self.memory.ptr.cast::<u32>(), self.words) }
     }
 
+    /// The mapped contents as 4-byte words, for writing in place (only while
+    /// no submission runs: `&mut self` and the waiting submissions of
+    /// [`crate::commands::Commands`] make that so).
+    pub fn words_mut(&mut self) -> &mut [u32] {
+        self.slice_mut()
+    }
+
     /// Copies `data` into the buffer from word `offset`.
     pub fn write_f32(&mut self, offset: usize, data: &[f32]) -> Result<(), VkError> {
         let dst = self

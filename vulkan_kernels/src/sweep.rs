@@ -593,7 +593,7 @@ impl GpuSweep {
                     &self.kernels.blur,
                     &[src, dst],
                     &[w as u32, h as u32],
-                    u64::from(pixels),
+                    w as u64,
                 )?;
             }
             if passes % 2 == 1 {
@@ -604,7 +604,7 @@ impl GpuSweep {
                 &self.kernels.pack_taps,
                 &[&self.norm[k], &self.taps[k]],
                 &[w as u32, h as u32],
-                ((w + 1) * (h + 1)) as u64,
+                (h + 1) as u64,
             )?;
         }
         self.cmds.submit()
@@ -623,17 +623,17 @@ impl GpuSweep {
                 "normalisation window wider than the image".into(),
             ));
         }
+        // Straight into the mapped buffer (no temporary of 16 bytes a pixel).
         let mask = &self.host_masks[k];
-        let planes: Vec<f32> = image
-            .iter()
-            .zip(mask)
-            .flat_map(|(&px, &m)| {
-                let m = if m != 0 { 1f32 } else { 0.0 };
-                let v = f32::from(px) * m;
-                [v, v * v, m, f32::from(px)]
-            })
-            .collect();
-        self.planes[k].write_f32(0, &planes)?;
+        let dst = self.planes[k].words_mut();
+        for ((o, &px), &m) in dst.chunks_exact_mut(4).zip(image).zip(mask) {
+            let m = if m != 0 { 1f32 } else { 0.0 };
+            let v = f32::from(px) * m;
+            o[0] = v.to_bits();
+            o[1] = (v * v).to_bits();
+            o[2] = m.to_bits();
+            o[3] = f32::from(px).to_bits();
+        }
         self.cmds.dispatch(
             &self.kernels.nbox_x,
             &[&self.planes[k], &self.planes_tmp],

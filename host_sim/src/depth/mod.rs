@@ -107,6 +107,33 @@
 //! see above; no cost, window, truncation, invalid-cost or SGM variant
 //! measured moved it by more than 0.1 %). The Vulkan backend computes the
 //! same maps (mean |Δ| 0.0006 index on indoor frame 1 at these defaults).
+//!
+//! **Things, what limits it** (`--seed 1` frames 1–2 unless stated, CPU
+//! reference, experiments on a scratch build, not in the code). The error
+//! splits evenly between two failures (frame 1, rays with E > 10 %):
+//! background next to near objects taken as near (4.2 % of the rays, 1.07
+//! points of mean E) and small near objects taken as background (4.5 %,
+//! 1.04 points). Dumped cost curves show why. A fattened background ray is
+//! typically seen by two cameras, one of which sees the near object in
+//! front of it: its true hypothesis has no photometric support, and what
+//! fills it is SGM's prior from the object side. A lost object's ray has a
+//! distinct raw minimum at the true index (0.17 against ≥ 0.44
+//! elsewhere), but it is small and seen by two cameras, and P2 carries the
+//! surrounding background over it. Measured remedies, none adopted:
+//! robust pair selection per entry (mean of the best half of the camera
+//! pairs 2.71 %, the best pair only 3.69 %, against 2.44 %); per-pair 5×5
+//! windows, then the mean / the best pair / the best half over the pairs
+//! 2.44 / 2.82 / 2.50 %; SGM `0.5/3` 2.44 %, `0.4/4` 2.44 %, `0.4/2.5`
+//! 2.54 %, `0.3/2` 2.71 % (indoor 2.01 / 1.80 / 2.49 / 3.15, urban 0.43 /
+//! 0.38 / – / 0.43): a lower P2 frees no objects. An oracle visibility pass (drop
+//! camera k from a hypothesis whose pixel in k is covered, in a z-buffer
+//! of 4×4-pixel cells, by a ground-truth surface more than 8 indices
+//! nearer; then cost, SGM and regression again) gave 2.54 → 2.49 % on
+//! frame 1. So occlusion-aware costs are not the lever: with the occluded
+//! camera removed only one camera remains. What is missing is a prior
+//! that fills unobservable rays from the background side, and a data term
+//! strong enough to keep two-camera objects against P2 — what the learned
+//! networks of the paper bring.
 
 //! **Plausibility on real data** (no ground truth): the photometric error
 //! of the cameras' views warped through the estimated map must be at least

@@ -44,7 +44,9 @@ layout(push_constant) uniform Push {
 
 // Camera K's four samples of entry i: V = the bilinear values, OK = 1 where
 // the lookup pixel is inside the image (NaN lookups are outside). Outside
-// samples read tap 0 (finite) and never count. Same arithmetic as
+// samples read tap 0 (finite) and never count; an invocation whose four
+// samples are all outside skips the taps (lavapipe then skips the fetches
+// where a whole SIMD group is outside). Same arithmetic as
 // core::sweep::warp::sample_bilinear. (Written out per camera: lavapipe
 // handles arrays of vectors indexed in loops through memory.)
 #define SAMPLE(LUT, TAPS, K, V, OK)                                              \
@@ -60,6 +62,7 @@ layout(push_constant) uniform Push {
             * uvec4(greaterThanEqual(v, vec4(-0.5)))                             \
             * uvec4(lessThan(u, vec4(lim.x))) * uvec4(lessThan(v, vec4(lim.y))); \
         OK = vec4(in4);                                                          \
+        if (in4 != uvec4(0u)) {                                                  \
         vec4 fu = floor(u);                                                      \
         vec4 fv = floor(v);                                                      \
         vec4 au = u - fu;                                                        \
@@ -77,6 +80,7 @@ layout(push_constant) uniform Push {
         vec4 top = tx + (ty - tx) * au;                                          \
         vec4 bottom = tz + (tw - tz) * au;                                       \
         V = top + (bottom - top) * av;                                           \
+        }                                                                        \
     }
 
 // Adds the truncated difference of cameras A < B where both see the entry

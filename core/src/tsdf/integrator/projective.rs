@@ -1064,7 +1064,14 @@ impl ProjectiveIntegrator<'_> {
 /// after its cone meets a cube carved whole, and rays crowding near the rig
 /// stop early. No super-rays. (Counting the voxels outside the cone too
 /// stops rays sooner but left voxels uncarved: the watertight and carving
-/// tests failed.)
+/// tests failed. A stop count of 2 left 21 of 8853 sphere edges open.)
+///
+/// Cost (`omnislam bench tsdf --frames 6 --voxels 0.15`, street canyon,
+/// one core, CPU time, load 4.6–8): 190–240 ms per frame against the fast
+/// strategy's 290–340 ms in the same run (1.4–1.5×); ~3.2 M ray steps
+/// (1.2 M in a cone) and ~2.8 M voxels carved in bulk per frame. Far from
+/// the 25 ms: the rays still walk ~30 voxels each through the
+/// truncation band and the mixed cubes around it.
 ///
 /// What differs from the fast strategy: voxels in bulk-carved cubes get the
 /// projective strategy's expected carving weight (not a single ray's), and

@@ -55,6 +55,11 @@ pub struct SimArgs {
     /// geometry and pattern edges still anti-aliased).
     #[arg(long)]
     pub full_shading: bool,
+    /// Walk the acceleration grid for every pixel instead of casting
+    /// against per-tile candidate lists (the reference path: the same
+    /// images, slower).
+    #[arg(long)]
+    pub grid_walk: bool,
     /// Do not write the ground-truth surface sample `scene_gt.ply`.
     #[arg(long)]
     pub no_ply: bool,
@@ -116,6 +121,7 @@ pub fn spec_of(args: &SimArgs) -> anyhow::Result<SequenceSpec> {
     };
     spec.render.supersample = args.supersample;
     spec.render.shared_noise = !args.full_shading;
+    spec.render.candidates = !args.grid_walk;
     Ok(spec)
 }
 

@@ -8,6 +8,7 @@
 //! DESIGN.md); the ground plane of `urban`/`indoor` is `y = +h` with the
 //! rig's path at `y ≈ 0`; poses are `T_world_rig`.
 
+pub mod beam;
 pub mod grid;
 pub mod ground_truth;
 pub mod noise;

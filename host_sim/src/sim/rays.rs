@@ -5,6 +5,7 @@
 //! `f64`) and keeps the unit directions in the rig frame as `f32`. A frame
 //! then only rotates them into the world.
 
+use super::beam::TileCones;
 use glam::Vec3;
 use nalgebra::Vector2;
 use omnislam_core::camera::{CameraModel, Rig};
@@ -29,6 +30,8 @@ pub struct CameraRays {
     /// Angle of the pixel-centre ray from the optical axis over half the
     /// field of view (0 on the axis, 1 at the edge; for vignetting).
     pub radius: Vec<f32>,
+    /// The cones of the pixel tiles (see [`super::beam`]).
+    pub cones: TileCones,
 }
 
 /// The rays of every camera of a rig.
@@ -108,12 +111,14 @@ impl RigRays {
                     dirs: Vec::with_capacity(w * h * s * s),
                     valid: Vec::with_capacity(w * h),
                     radius: Vec::with_capacity(w * h),
+                    cones: TileCones::default(),
                 };
                 for (d, v, rr) in rows {
                     cr.dirs.extend(d);
                     cr.valid.extend(v);
                     cr.radius.extend(rr);
                 }
+                cr.cones = TileCones::new(w, h, s, &cr.dirs);
                 Some(cr)
             })
             .collect();

@@ -15,10 +15,20 @@
 //! loaded 2-core machine (1.27×; `omnislam bench sim`, both interleaved);
 //! `sim --full-shading` renders the former images byte for byte.
 //!
+//! By default ([`RenderOptions::candidates`]) the sub-samples are cast
+//! against per-tile candidate lists ([`super::beam`]) instead of walking
+//! the acceleration grid per pixel: the same hit distances (tested against
+//! the grid walk on every pixel of a small rig in three scenes), another
+//! object only at exact distance ties where two surfaces meet (1 ray in
+//! 1.26 M in that test, lowest object index wins). `sim --grid-walk`
+//! casts through the grid, and with `--full-shading` as well renders the
+//! images of before the shared noise lookups byte for byte.
+//!
 //! All effects are deterministic: gain and noise come from stateless hashes
 //! of `(seed, frame, camera, pixel)`, so output does not depend on how rayon
 //! schedules the rows.
 
+use super::beam::FrameCandidates;
 use super::grid::BUNDLE;
 use super::rays::{CameraRays, RigRays};
 use super::rng::{hash3, hash3_unit};
@@ -49,6 +59,11 @@ pub struct RenderOptions {
     /// [`World::shade_bundle`]: point-sampled noise, still anti-aliased
     /// geometry and pattern edges. `false` shades every sub-sample in full.
     pub shared_noise: bool,
+    /// Cast against per-tile candidate lists ([`super::beam`]) instead of
+    /// walking the grid per pixel: the same hits, faster. Not written to
+    /// `scene.json` (it does not change the images).
+    #[serde(skip)]
+    pub candidates: bool,
 }
 
 impl Default for RenderOptions {
@@ -62,6 +77,7 @@ impl Default for RenderOptions {
             noise_sigma: 0.0,
             seed: 0,
             shared_noise: true,
+            candidates: true,
         }
     }
 }
@@ -79,6 +95,7 @@ impl RenderOptions {
             noise_sigma: 1.5,
             seed,
             shared_noise: true,
+            candidates: true,
         }
     }
 
@@ -110,7 +127,10 @@ pub fn pose_f32(pose: &Se3) -> (Mat3, Vec3) {
 
 /// The unquantised intensity (`[0, 1]`, before camera effects) of pixel
 /// `index` of `cam`, averaged over its valid sub-samples; `None` outside
-/// the field of view.
+/// the field of view. With `candidates` (the pixel's tile list of
+/// [`FrameCandidates`]) the sub-samples are cast against that list
+/// ([`World::cast_candidates`]), otherwise through the grid
+/// ([`World::cast_bundle`]); the hits are the same.
 #[inline]
 pub fn pixel_radiance(
     world: &World,
@@ -119,6 +139,7 @@ pub fn pixel_radiance(
     origin: Vec3,
     index: usize,
     shared_noise: bool,
+    candidates: Option<&[(f32, u32)]>,
 ) -> Option<f32> {
     if cam.valid[index] == 0 {
         return None;
@@ -132,7 +153,10 @@ pub fn pixel_radiance(
     let mut hits = [None; BUNDLE];
     let mut m = 0;
     let mut flush = |rays: &[Ray], sum: &mut f32| {
-        world.cast_bundle(rays, &mut hits);
+        match candidates {
+            Some(list) => world.cast_candidates(rays, list, &mut hits),
+            None => world.cast_bundle(rays, &mut hits),
+        }
         *sum = world.shade_bundle(*sum, rays, &hits[..rays.len()], shared_noise);
     };
     for d in &cam.dirs[index * n..(index + 1) * n] {
@@ -169,12 +193,16 @@ pub fn render_camera(
     let gain = opts.gain(k) * 255.0;
     let stream = hash3(opts.seed, frame, k as u64);
     let row_fn = RowFn::detect();
+    let candidates = opts
+        .candidates
+        .then(|| FrameCandidates::build(world, &cam.cones, &r, origin));
     out.par_chunks_mut(cam.width)
         .enumerate()
         .for_each(|(row, line)| {
             let job = Row {
                 world,
                 cam,
+                candidates: candidates.as_ref(),
                 r: &r,
                 origin,
                 gain,
@@ -190,6 +218,7 @@ pub fn render_camera(
 struct Row<'a> {
     world: &'a World,
     cam: &'a CameraRays,
+    candidates: Option<&'a FrameCandidates>,
     r: &'a Mat3,
     origin: Vec3,
     gain: f32,
@@ -204,7 +233,16 @@ fn render_row(job: &Row<'_>, line: &mut [u8]) {
     let (cam, opts, row) = (job.cam, job.opts, job.row);
     for (col, px) in line.iter_mut().enumerate() {
         let index = row * cam.width + col;
-        *px = match pixel_radiance(job.world, cam, job.r, job.origin, index, opts.shared_noise) {
+        let list = job.candidates.map(|c| c.tile(cam.cones.tile_of(col, row)));
+        *px = match pixel_radiance(
+            job.world,
+            cam,
+            job.r,
+            job.origin,
+            index,
+            opts.shared_noise,
+            list,
+        ) {
             None => 0,
             Some(v) => {
                 let rr = cam.radius[index];

@@ -151,6 +151,20 @@ impl Material {
         self
     }
 
+    /// Whether [`Material::albedo_with`] reads the surface coordinates
+    /// `(u, v)` (the facade, brick, tile and stripe patterns); the others
+    /// depend on the point, the normal and the noise only.
+    #[inline]
+    pub fn uses_uv(&self) -> bool {
+        matches!(
+            self.pattern,
+            Pattern::Facade { .. }
+                | Pattern::Bricks { .. }
+                | Pattern::Tiles { .. }
+                | Pattern::Stripes { .. }
+        )
+    }
+
     /// The albedo at surface coordinates `(u, v)` (metres) of the point `p`
     /// (world, metres) with outward normal `n`.
     #[inline]

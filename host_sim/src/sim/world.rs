@@ -5,6 +5,7 @@
 //! is −y and the ground of the urban and indoor scenes is the plane
 //! `y = +ground_y` below the rig's path at `y = 0`.
 
+use super::beam::{CullSphere, CHUNK};
 use super::grid::{Grid, BUNDLE};
 use super::noise::NoiseTexture;
 use super::shape::{Ray, Shape};
@@ -62,6 +63,7 @@ pub struct World {
     sun: Vec3,
     globals: Vec<u32>,
     grid: Grid,
+    culls: Vec<CullSphere>,
 }
 
 impl World {
@@ -89,6 +91,7 @@ impl World {
             })
             .collect();
         let grid = Grid::build(&bounds, cell);
+        let culls = cull_spheres(&bounds);
         let s = lighting.sun;
         Self {
             objects,
@@ -98,7 +101,16 @@ impl World {
             sun: Vec3::new(s[0], s[1], s[2]).normalize(),
             globals,
             grid,
+            culls,
         }
+    }
+
+    /// The culling spheres of the bounded (non-global) objects, for
+    /// [`super::beam`]: each object's bounds split into sub-boxes of at most
+    /// [`CHUNK`] metres a side, one padded sphere around each sub-box on
+    /// the boundary (interior ones hold no surface).
+    pub fn culling_spheres(&self) -> &[CullSphere] {
+        &self.culls
     }
 
     /// The nearest hit along `ray` with `T_MIN < t < tmax`.
@@ -166,12 +178,10 @@ impl World {
         // repeat ray 0), for a 4-wide box pre-test when the rays share an
         // origin (they do in the renderer).
         let lane = |j: usize| &rays[if j < m { j } else { 0 }];
-        let inv = |f: fn(&Ray) -> f32| Vec4::new(f(lane(0)), f(lane(1)), f(lane(2)), f(lane(3)));
-        let (inv_x, inv_y, inv_z) = (
-            inv(|r| r.inv_dir.x),
-            inv(|r| r.inv_dir.y),
-            inv(|r| r.inv_dir.z),
-        );
+        let (r0, r1, r2, r3) = (lane(0), lane(1), lane(2), lane(3));
+        let inv_x = Vec4::new(r0.inv_dir.x, r1.inv_dir.x, r2.inv_dir.x, r3.inv_dir.x);
+        let inv_y = Vec4::new(r0.inv_dir.y, r1.inv_dir.y, r2.inv_dir.y, r3.inv_dir.y);
+        let inv_z = Vec4::new(r0.inv_dir.z, r1.inv_dir.z, r2.inv_dir.z, r3.inv_dir.z);
         let origin = rays[0].origin;
         let shared = rays[..m].iter().all(|r| r.origin == origin);
         self.grid
@@ -220,6 +230,86 @@ impl World {
             });
     }
 
+    /// [`World::cast_bundle`] against a tile's candidate list
+    /// (`(distance lower bound, object)` sorted by the bound, from
+    /// [`super::beam::FrameCandidates`]) instead of the grid: the global
+    /// objects, then the candidates in order while some ray's nearest hit
+    /// lies beyond the candidate's bound. The same hits when the list holds
+    /// every object the rays may hit with its bound (see [`super::beam`]).
+    #[inline]
+    pub fn cast_candidates(
+        &self,
+        rays: &[Ray],
+        list: &[(f32, u32)],
+        out: &mut [Option<Hit>; BUNDLE],
+    ) {
+        let m = rays.len().min(BUNDLE);
+        let mut best = [f32::INFINITY; BUNDLE];
+        *out = [None; BUNDLE];
+        for (j, ray) in rays.iter().enumerate().take(m) {
+            for &i in &self.globals {
+                if let Some((t, face)) = self.objects[i as usize]
+                    .shape
+                    .intersect(ray, T_MIN, best[j])
+                {
+                    best[j] = t;
+                    out[j] = Some(Hit { t, object: i, face });
+                }
+            }
+        }
+        // Whether each ray's nearest hit so far is a global object's.
+        let mut global_hit = out.map(|h| h.is_some());
+        let lane = |j: usize| &rays[if j < m { j } else { 0 }];
+        let (r0, r1, r2, r3) = (lane(0), lane(1), lane(2), lane(3));
+        let inv_x = Vec4::new(r0.inv_dir.x, r1.inv_dir.x, r2.inv_dir.x, r3.inv_dir.x);
+        let inv_y = Vec4::new(r0.inv_dir.y, r1.inv_dir.y, r2.inv_dir.y, r3.inv_dir.y);
+        let inv_z = Vec4::new(r0.inv_dir.z, r1.inv_dir.z, r2.inv_dir.z, r3.inv_dir.z);
+        let origin = rays[0].origin;
+        let shared = rays[..m].iter().all(|r| r.origin == origin);
+        let all = (1u32 << m) - 1;
+        for &(lb, i) in list {
+            let mut bits = Vec4::from_array(best).cmpgt(Vec4::splat(lb)).bitmask() & all;
+            if bits == 0 {
+                // Sorted by the bound: no later candidate can be nearer.
+                break;
+            }
+            let shape = &self.objects[i as usize].shape;
+            if let (true, Shape::Box { min, max }) = (shared, shape) {
+                // The box pre-test of `cast_bundle`.
+                let (lo, hi) = (*min - origin, *max - origin);
+                let slab = |a: f32, b: f32, inv: Vec4| {
+                    let (t0, t1) = (Vec4::splat(a) * inv, Vec4::splat(b) * inv);
+                    (t0.min(t1), t0.max(t1))
+                };
+                let (nx, fx) = slab(lo.x, hi.x, inv_x);
+                let (ny, fy) = slab(lo.y, hi.y, inv_y);
+                let (nz, fz) = slab(lo.z, hi.z, inv_z);
+                let near = nz.max(ny.max(nx));
+                let far = fz.min(fy.min(fx));
+                let b = Vec4::from_array(best);
+                // `near > best` (not `≥`): an exact tie may still win.
+                let miss = near.cmpgt(far) | near.cmpgt(b) | far.cmple(Vec4::splat(T_MIN));
+                bits &= !miss.bitmask();
+            }
+            while bits != 0 {
+                let j = bits.trailing_zeros() as usize;
+                bits &= bits - 1;
+                // Exact ties go to the lowest object index among the
+                // candidates (as in a grid cell, whose objects are in index
+                // order); the global objects, tested first, keep theirs.
+                if let Some((t, face)) = shape.intersect(&rays[j], T_MIN, next_up(best[j])) {
+                    let wins =
+                        t < best[j] || out[j].is_some_and(|h| h.object > i && !global_hit[j]);
+                    if wins {
+                        best[j] = t;
+                        out[j] = Some(Hit { t, object: i, face });
+                        global_hit[j] = false;
+                    }
+                }
+            }
+        }
+    }
+
     /// The intensity seen along a ray whose nearest hit is `hit` (from
     /// [`World::cast`]): [`World::radiance`] after its cast.
     #[inline]
@@ -261,11 +351,18 @@ impl World {
                     let centre = centre / rays.len() as f32;
                     let (cu, cv) = obj.shape.uv(centre, h0.face);
                     let (coarse, fine) = mat.grain_at(&self.noise, cu, cv);
+                    // Patterns without (u, v) skip their computation (an
+                    // atan2 on cylinders and spheres); the same albedo.
+                    let uses_uv = mat.uses_uv();
                     let mut sum = acc;
                     for (ray, h) in rays.iter().zip(hits) {
                         let p = ray.at(h.map_or(0.0, |h| h.t));
                         let n = obj.shape.normal(p, h0.face);
-                        let (u, v) = obj.shape.uv(p, h0.face);
+                        let (u, v) = if uses_uv {
+                            obj.shape.uv(p, h0.face)
+                        } else {
+                            (0.0, 0.0)
+                        };
                         let albedo = mat.albedo_with(coarse, fine, u, v, p, n);
                         sum += self.light(albedo, n, ray.dir);
                     }
@@ -416,6 +513,50 @@ impl World {
         }
         t
     }
+}
+
+/// The next `f32` above the positive `x` (`x` itself for ∞); the
+/// `f32::next_up` of Rust 1.86, above this crate's MSRV.
+#[inline]
+fn next_up(x: f32) -> f32 {
+    debug_assert!(x > 0.0);
+    if x.is_finite() {
+        f32::from_bits(x.to_bits() + 1)
+    } else {
+        x
+    }
+}
+
+/// The padded culling spheres of [`World::culling_spheres`].
+fn cull_spheres(bounds: &[Option<(Vec3, Vec3)>]) -> Vec<CullSphere> {
+    let mut out = Vec::new();
+    for (i, b) in bounds.iter().enumerate() {
+        let Some((lo, hi)) = b else { continue };
+        let ext = *hi - *lo;
+        let n = |e: f32| ((e / CHUNK).ceil() as usize).max(1);
+        let (nx, ny, nz) = (n(ext.x), n(ext.y), n(ext.z));
+        let step = ext / Vec3::new(nx as f32, ny as f32, nz as f32);
+        for iz in 0..nz {
+            for iy in 0..ny {
+                for ix in 0..nx {
+                    let interior =
+                        ix > 0 && ix + 1 < nx && iy > 0 && iy + 1 < ny && iz > 0 && iz + 1 < nz;
+                    if interior {
+                        continue;
+                    }
+                    let a = *lo + step * Vec3::new(ix as f32, iy as f32, iz as f32);
+                    let c = a + 0.5 * step;
+                    let r = 0.5 * step.length();
+                    out.push(CullSphere {
+                        center: c,
+                        radius: r * (1.0 + 1e-4) + 1e-3,
+                        object: i as u32,
+                    });
+                }
+            }
+        }
+    }
+    out
 }
 
 #[cfg(test)]

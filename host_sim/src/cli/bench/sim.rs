@@ -42,6 +42,10 @@ pub struct BenchSimArgs {
     /// --full-shading`).
     #[arg(long)]
     pub full_shading: bool,
+    /// Walk the acceleration grid for every pixel instead of casting
+    /// against per-tile candidate lists (the reference path; same images).
+    #[arg(long)]
+    pub grid_walk: bool,
     /// Also print the realism report against a real frame set.
     #[arg(long)]
     pub report: bool,
@@ -150,6 +154,7 @@ pub fn run(args: &BenchSimArgs) -> anyhow::Result<()> {
         ..RenderOptions::realistic(args.seed)
     };
     spec.render.shared_noise = !args.full_shading;
+    spec.render.candidates = !args.grid_walk;
     let poses = sequence_poses(&scene, &spec);
     // Warm-up set (page faults, thread pool start).
     let mut last = render_rig(&scene.world, &rays, &poses[0].1, &spec.render, 0);

@@ -26,8 +26,10 @@ use super::world::World;
 use glam::{Mat3, Vec3};
 use rayon::prelude::*;
 
-/// Tile side (pixels).
-pub const TILE: usize = 8;
+/// Tile side (pixels). 16 against 8 (and 32): about 10 % less render time
+/// on the urban bench (`bench sim`, interleaved, noisy machine), the
+/// smaller per-frame list building outweighing the longer lists.
+pub const TILE: usize = 16;
 /// Tiles per side of a coarse tile (the first culling level).
 const COARSE: usize = 4;
 /// Longest side (metres) of the sub-box of one culling sphere.
@@ -36,6 +38,8 @@ pub const CHUNK: f32 = 8.0;
 /// The cones of a camera's tiles (rig frame), row-major by tile.
 #[derive(Clone, Debug, Default)]
 pub struct TileCones {
+    /// Tile side (pixels).
+    pub tile: usize,
     /// Tiles per row.
     pub tiles_x: usize,
     /// Tile rows.
@@ -116,15 +120,16 @@ impl TileCones {
     /// view) are `dirs`.
     pub fn new(width: usize, height: usize, s: usize, dirs: &[Vec3]) -> Self {
         let n = s * s;
-        let tiles_x = width.div_ceil(TILE);
-        let tiles_y = height.div_ceil(TILE);
+        let tile = TILE;
+        let tiles_x = width.div_ceil(tile);
+        let tiles_y = height.div_ceil(tile);
         let tiles: Vec<Option<Cone>> = (0..tiles_x * tiles_y)
             .into_par_iter()
             .map(|t| {
                 let (tx, ty) = (t % tiles_x, t / tiles_x);
-                let mut ds = Vec::with_capacity(TILE * TILE * n);
-                for y in ty * TILE..((ty + 1) * TILE).min(height) {
-                    for x in tx * TILE..((tx + 1) * TILE).min(width) {
+                let mut ds = Vec::with_capacity(tile * tile * n);
+                for y in ty * tile..((ty + 1) * tile).min(height) {
+                    for x in tx * tile..((tx + 1) * tile).min(width) {
                         let i = y * width + x;
                         for d in &dirs[i * n..(i + 1) * n] {
                             if !d.x.is_nan() {
@@ -163,6 +168,7 @@ impl TileCones {
             })
             .collect();
         Self {
+            tile,
             tiles_x,
             tiles_y,
             tiles,
@@ -174,7 +180,7 @@ impl TileCones {
     /// The tile of pixel `(x, y)`.
     #[inline]
     pub fn tile_of(&self, x: usize, y: usize) -> usize {
-        (y / TILE) * self.tiles_x + x / TILE
+        (y / self.tile) * self.tiles_x + x / self.tile
     }
 }
 

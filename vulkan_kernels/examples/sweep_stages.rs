@@ -17,6 +17,8 @@ use omnislam_vulkan::{Context, GpuSweep};
 use std::path::PathBuf;
 use std::time::Instant;
 
+// The built-in rig's lens, copied from `omnislam_sim::calib::default_rig`
+// (this crate sits below host_sim and cannot use it).
 const POLY: [f64; 5] = [
     -190.5284418218816,
     0.0,

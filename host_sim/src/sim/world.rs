@@ -36,6 +36,54 @@ pub struct Hit {
     pub face: u8,
 }
 
+/// A bundle's rays as 4-wide lanes for the box pre-test of
+/// [`World::cast_bundle`] and [`World::cast_candidates`]: one lane per ray
+/// (lanes past the bundle's length repeat ray 0).
+struct BoxLanes {
+    inv_x: Vec4,
+    inv_y: Vec4,
+    inv_z: Vec4,
+    origin: Vec3,
+    /// Whether every ray starts at `origin` (the pre-test needs it; the
+    /// renderer's bundles always do).
+    shared: bool,
+}
+
+impl BoxLanes {
+    /// The lanes of `rays` (1 ..= [`BUNDLE`] rays).
+    #[inline]
+    fn new(rays: &[Ray]) -> Self {
+        let m = rays.len();
+        let lane = |j: usize| &rays[if j < m { j } else { 0 }];
+        let (r0, r1, r2, r3) = (lane(0), lane(1), lane(2), lane(3));
+        let origin = rays[0].origin;
+        Self {
+            inv_x: Vec4::new(r0.inv_dir.x, r1.inv_dir.x, r2.inv_dir.x, r3.inv_dir.x),
+            inv_y: Vec4::new(r0.inv_dir.y, r1.inv_dir.y, r2.inv_dir.y, r3.inv_dir.y),
+            inv_z: Vec4::new(r0.inv_dir.z, r1.inv_dir.z, r2.inv_dir.z, r3.inv_dir.z),
+            origin,
+            shared: rays.iter().all(|r| r.origin == origin),
+        }
+    }
+
+    /// The slab test of `Shape::intersect` for the box `min ..= max` on all
+    /// lanes (the same operations in the same operand order): each lane's
+    /// entry and exit distances `(near, far)`, metres; the ray misses the
+    /// box where `near > far`.
+    #[inline]
+    fn slab(&self, min: Vec3, max: Vec3) -> (Vec4, Vec4) {
+        let (lo, hi) = (min - self.origin, max - self.origin);
+        let slab = |a: f32, b: f32, inv: Vec4| {
+            let (t0, t1) = (Vec4::splat(a) * inv, Vec4::splat(b) * inv);
+            (t0.min(t1), t0.max(t1))
+        };
+        let (nx, fx) = slab(lo.x, hi.x, self.inv_x);
+        let (ny, fy) = slab(lo.y, hi.y, self.inv_y);
+        let (nz, fz) = slab(lo.z, hi.z, self.inv_z);
+        (nz.max(ny.max(nx)), fz.min(fy.min(fx)))
+    }
+}
+
 /// Directional sun plus ambient light (Lambertian shading, no shadows).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Lighting {
@@ -174,16 +222,9 @@ impl World {
         let mut seen = [u32::MAX; 8];
         let mut slot = 0usize;
         let mut ring_mask = 0u32;
-        // The bundle's inverse directions, one lane per ray (lanes past `m`
-        // repeat ray 0), for a 4-wide box pre-test when the rays share an
-        // origin (they do in the renderer).
-        let lane = |j: usize| &rays[if j < m { j } else { 0 }];
-        let (r0, r1, r2, r3) = (lane(0), lane(1), lane(2), lane(3));
-        let inv_x = Vec4::new(r0.inv_dir.x, r1.inv_dir.x, r2.inv_dir.x, r3.inv_dir.x);
-        let inv_y = Vec4::new(r0.inv_dir.y, r1.inv_dir.y, r2.inv_dir.y, r3.inv_dir.y);
-        let inv_z = Vec4::new(r0.inv_dir.z, r1.inv_dir.z, r2.inv_dir.z, r3.inv_dir.z);
-        let origin = rays[0].origin;
-        let shared = rays[..m].iter().all(|r| r.origin == origin);
+        // A 4-wide box pre-test when the rays share an origin (they do in
+        // the renderer).
+        let lanes = BoxLanes::new(&rays[..m]);
         self.grid
             .walk_bundle(&rays[..m], T_MIN, &mut best_t, |items, mask, best| {
                 if mask & !ring_mask != 0 {
@@ -200,20 +241,9 @@ impl World {
                     slot += 1;
                     let shape = &self.objects[i as usize].shape;
                     let mut bits = mask;
-                    if let (true, Shape::Box { min, max }) = (shared, shape) {
-                        // The slab test of `Shape::intersect` for all lanes
-                        // (same operations and operand order), keeping only
-                        // the rays it may hit.
-                        let (lo, hi) = (*min - origin, *max - origin);
-                        let slab = |a: f32, b: f32, inv: Vec4| {
-                            let (t0, t1) = (Vec4::splat(a) * inv, Vec4::splat(b) * inv);
-                            (t0.min(t1), t0.max(t1))
-                        };
-                        let (nx, fx) = slab(lo.x, hi.x, inv_x);
-                        let (ny, fy) = slab(lo.y, hi.y, inv_y);
-                        let (nz, fz) = slab(lo.z, hi.z, inv_z);
-                        let near = nz.max(ny.max(nx));
-                        let far = fz.min(fy.min(fx));
+                    if let (true, Shape::Box { min, max }) = (lanes.shared, shape) {
+                        // Keep only the rays the box may hit.
+                        let (near, far) = lanes.slab(*min, *max);
                         let b = Vec4::from_array(*best);
                         let miss = near.cmpgt(far) | near.cmpge(b) | far.cmple(Vec4::splat(T_MIN));
                         bits &= !miss.bitmask();
@@ -259,13 +289,7 @@ impl World {
         }
         // Whether each ray's nearest hit so far is a global object's.
         let mut global_hit = out.map(|h| h.is_some());
-        let lane = |j: usize| &rays[if j < m { j } else { 0 }];
-        let (r0, r1, r2, r3) = (lane(0), lane(1), lane(2), lane(3));
-        let inv_x = Vec4::new(r0.inv_dir.x, r1.inv_dir.x, r2.inv_dir.x, r3.inv_dir.x);
-        let inv_y = Vec4::new(r0.inv_dir.y, r1.inv_dir.y, r2.inv_dir.y, r3.inv_dir.y);
-        let inv_z = Vec4::new(r0.inv_dir.z, r1.inv_dir.z, r2.inv_dir.z, r3.inv_dir.z);
-        let origin = rays[0].origin;
-        let shared = rays[..m].iter().all(|r| r.origin == origin);
+        let lanes = BoxLanes::new(&rays[..m]);
         let all = (1u32 << m) - 1;
         for &(lb, i) in list {
             let mut bits = Vec4::from_array(best).cmpgt(Vec4::splat(lb)).bitmask() & all;
@@ -274,18 +298,9 @@ impl World {
                 break;
             }
             let shape = &self.objects[i as usize].shape;
-            if let (true, Shape::Box { min, max }) = (shared, shape) {
+            if let (true, Shape::Box { min, max }) = (lanes.shared, shape) {
                 // The box pre-test of `cast_bundle`.
-                let (lo, hi) = (*min - origin, *max - origin);
-                let slab = |a: f32, b: f32, inv: Vec4| {
-                    let (t0, t1) = (Vec4::splat(a) * inv, Vec4::splat(b) * inv);
-                    (t0.min(t1), t0.max(t1))
-                };
-                let (nx, fx) = slab(lo.x, hi.x, inv_x);
-                let (ny, fy) = slab(lo.y, hi.y, inv_y);
-                let (nz, fz) = slab(lo.z, hi.z, inv_z);
-                let near = nz.max(ny.max(nx));
-                let far = fz.min(fy.min(fx));
+                let (near, far) = lanes.slab(*min, *max);
                 let b = Vec4::from_array(best);
                 // `near > best` (not `≥`): an exact tie may still win.
                 let miss = near.cmpgt(far) | near.cmpgt(b) | far.cmple(Vec4::splat(T_MIN));

@@ -77,12 +77,21 @@ impl<'m> FastIntegrator<'m> {
     /// frames' size; checked by [`Integrator::integrate`]).
     pub fn new(cfg: IntegratorConfig, ranges: &'m mut [f32]) -> Result<Self, TsdfError> {
         cfg.validate()?;
-        let mut cfg = cfg;
-        if cfg.carving_stop_after == 0 {
-            cfg.carving_stop_after = FAST_STOP_AFTER;
-        }
-        Ok(Self { cfg, ranges })
+        Ok(Self {
+            cfg: with_fast_stop(cfg),
+            ranges,
+        })
     }
+}
+
+/// `cfg` with the fast strategy's stop count: [`FAST_STOP_AFTER`] where
+/// [`IntegratorConfig::carving_stop_after`] is 0 (also the rays of the
+/// hybrid strategy).
+pub(crate) fn with_fast_stop(mut cfg: IntegratorConfig) -> IntegratorConfig {
+    if cfg.carving_stop_after == 0 {
+        cfg.carving_stop_after = FAST_STOP_AFTER;
+    }
+    cfg
 }
 
 /// The simple strategy's normal estimate ([`super::normal_from`]) at pixel

@@ -1,9 +1,10 @@
 //! The projective strategy: voxels look up their pixel instead of rays
 //! walking through voxels (Voxblox's "projective" integrator idea).
 
+use super::fast::with_fast_stop;
 use super::{
     check_sizes, dot3, normal_from, pixel_spread, round_count, FrameGeometry, IntegrationStats,
-    Integrator, RayCaster, FAST_STOP_AFTER, GUARD_RADIUS, STRIP_WIDTH,
+    Integrator, RayCaster, GUARD_RADIUS, STRIP_WIDTH,
 };
 use crate::math::Se3;
 use crate::tsdf::block::split_global;
@@ -1004,10 +1005,7 @@ impl ProjectiveIntegrator<'_> {
             // carving updates in a row meeting voxels already updated in
             // this frame, in particular soon after it enters a cube carved
             // whole.
-            let mut rcfg = cfg;
-            if rcfg.carving_stop_after == 0 {
-                rcfg.carving_stop_after = FAST_STOP_AFTER;
-            }
+            let rcfg = with_fast_stop(cfg);
             let store = fuser.store;
             let mut caster = RayCaster::new(store, &rcfg, stamp, spread);
             for x0 in (0..w).step_by(STRIP_WIDTH) {
@@ -1058,7 +1056,7 @@ impl ProjectiveIntegrator<'_> {
 /// [`FastIntegrator`](super::FastIntegrator) (from `r + δ` back to the rig,
 /// the same distance, drop-off, cones, silhouette guard, tangent plane;
 /// the truncation band is never skipped), with fast carving
-/// ([`IntegratorConfig::carving_stop_after`], [`FAST_STOP_AFTER`] when 0):
+/// ([`IntegratorConfig::carving_stop_after`], [`FAST_STOP_AFTER`](super::FAST_STOP_AFTER) when 0):
 /// a ray stops after that many carving updates in a row (voxels in its
 /// cone) that meet voxels already updated in this frame, so it ends soon
 /// after its cone meets a cube carved whole, and rays crowding near the rig

@@ -9,13 +9,23 @@
 // texel fetches per lane) and adds L_r into the aggregate in place.
 // The recursion's arithmetic and order are those of the CPU.
 //
-// first_path: store L_r instead of adding it (the aggregate starts at 0).
+// MODE (specialization constant) 0: add L_r into the aggregate; 1: the
+// first path, store L_r (the aggregate is not read); 2: the last path with
+// the regression fused in (twin of core::sweep::regression::regress_rows,
+// as regress.comp): the aggregate plus L_r stays in registers, the
+// subgroup computes the ray's soft-argmin index and entropy confidence and
+// lane 0 writes them; the aggregate is not written. The sums over
+// hypotheses run per lane in order, then across the lanes
+// (subgroupAdd): the CPU's order up to float rounding.
 #version 450
 #extension GL_KHR_shader_subgroup_basic : require
 #extension GL_KHR_shader_subgroup_arithmetic : require
 #extension GL_KHR_shader_subgroup_shuffle_relative : require
+#extension GL_KHR_shader_subgroup_vote : require
+#extension GL_EXT_control_flow_attributes : require
 layout(local_size_x = 8) in;
 layout(constant_id = 0) const uint K = 6;  // vec4 of hypotheses per lane, 1 … 8
+layout(constant_id = 1) const uint MODE = 0; // 0 add, 1 first path, 2 last path + regression
 const uint NCP = 8u * K;                   // vec4 per ray
 
 // Reads go through texel views (on lavapipe a texel fetch is a plain gather;
@@ -25,6 +35,9 @@ layout(std430, binding = 1) writeonly buffer Agg { vec4 agg[]; };
 layout(binding = 2) uniform samplerBuffer agg_in; // the same buffer as Agg
 // Edge-aware SGM: the guide image (edge_guide.comp), read when edge_alpha > 0.
 layout(std430, binding = 3) readonly buffer Guide { float guide[]; };
+// MODE 2: the maps.
+layout(std430, binding = 4) writeonly buffer Index { float index_out[]; };
+layout(std430, binding = 5) writeonly buffer Conf { float conf_out[]; };
 
 layout(push_constant) uniform Push {
     uint width;
@@ -34,8 +47,12 @@ layout(push_constant) uniform Push {
     uint warmup;
     float p1;
     float p2;
-    uint first_path;
     float edge_alpha; // edge-aware jump penalty: max(p1, p2 / (1 + α|G(p) − G(q)|))
+    // MODE 2: the regression's parameters.
+    uint count;       // real hypotheses
+    float inv_t;      // 1 / temperature
+    float ln_n;       // ln(count)
+    uint window;      // half-width of the expectation window (0 = all)
 } pc;
 
 float hmin(vec4 v) { return min(min(v.x, v.y), min(v.z, v.w)); }
@@ -73,12 +90,90 @@ float hmin(vec4 v) { return min(min(v.x, v.y), min(v.z, v.w)); }
     vec4 A##k = vec4(0.0);                                    \
     if (K > uint(k)) {                                        \
         C##k = texelFetch(cost, int(base + uint(k)));         \
-        A##k = texelFetch(agg_in, int(base + uint(k)));       \
+        if (MODE != 1u) {                                     \
+            A##k = texelFetch(agg_in, int(base + uint(k)));   \
+        }                                                     \
     }
 
 #define STORE(k, kn)                                          \
     if (K > uint(k)) {                                        \
-        agg[base + uint(k)] = first ? L##k : A##k + L##k;     \
+        agg[base + uint(k)] = MODE == 1u ? L##k : A##k + L##k; \
+    }
+
+// MODE 2, regression pass 1: the lane's minimum over its real hypotheses
+// (first index among equal minima) and whether any is NaN.
+#define RMIN(k, kn)                                               \
+    if (K > uint(k)) {                                            \
+        vec4 s = A##k + L##k;                                     \
+        [[unroll]] for (uint c = 0u; c < 4u; ++c) {               \
+            uint d = d0 + 4u * uint(k) + c;                       \
+            if (d < pc.count) {                                   \
+                bad = bad || isnan(s[c]);                         \
+                if (s[c] < lm) {                                  \
+                    lm = s[c];                                    \
+                    lam = d;                                      \
+                }                                                 \
+            }                                                     \
+        }                                                         \
+    }
+
+// MODE 2, regression pass 2: the lane's partial sums, in hypothesis order.
+#define RSUM(k, kn)                                               \
+    if (K > uint(k)) {                                            \
+        vec4 e4 = (A##k + L##k - m) * pc.inv_t;                   \
+        vec4 ex = exp(-e4);                                       \
+        [[unroll]] for (uint c = 0u; c < 4u; ++c) {               \
+            uint d = d0 + 4u * uint(k) + c;                       \
+            if (d < pc.count) {                                   \
+                z += ex[c];                                       \
+                es += e4[c] * ex[c];                              \
+                if (pc.window == 0u || abs(float(d) - am) <= win) { \
+                    ws += float(d) * ex[c];                       \
+                    zw += ex[c];                                  \
+                }                                                 \
+            }                                                     \
+        }                                                         \
+    }
+
+// MODE 2: the ray's index and confidence from A + L (registers).
+#define REGRESS()                                                 \
+    {                                                             \
+        float lm = inf;                                           \
+        uint lam = 0xffffffffu;                                   \
+        bool bad = false;                                         \
+        EACH(RMIN)                                                \
+        float m = subgroupMin(lm);                                \
+        uint iam = subgroupMin(lm == m ? lam : 0xffffffffu);      \
+        bad = subgroupAny(bad);                                   \
+        float idx = uintBitsToFloat(0x7fc00000u);                 \
+        float cf = 0.0;                                           \
+        if (!(bad || isinf(m))) {                                 \
+            float am = float(iam);                                \
+            float win = float(pc.window);                         \
+            float z = 0.0;                                        \
+            float zw = 0.0;                                       \
+            float ws = 0.0;                                       \
+            float es = 0.0;                                       \
+            EACH(RSUM)                                            \
+            z = subgroupAdd(z);                                   \
+            zw = subgroupAdd(zw);                                 \
+            ws = subgroupAdd(ws);                                 \
+            es = subgroupAdd(es);                                 \
+            idx = ws / zw;                                        \
+            float entropy = log(z) + es * (1.0 / z);              \
+            cf = clamp(1.0 - entropy / pc.ln_n, 0.0, 1.0);        \
+        }                                                         \
+        if (lane == 0u) {                                         \
+            index_out[ray] = idx;                                 \
+            conf_out[ray] = cf;                                   \
+        }                                                         \
+    }
+
+#define OUTPUT()                                                  \
+    if (MODE == 2u) {                                             \
+        REGRESS()                                                 \
+    } else {                                                      \
+        EACH(STORE)                                               \
     }
 
 void main() {
@@ -92,7 +187,8 @@ void main() {
     if (line >= (horizontal ? pc.height : pc.width)) {
         return;
     }
-    bool first = pc.first_path != 0u;
+    // MODE 2: the hypothesis of this lane's first component.
+    uint d0 = 4u * K * lane;
     // Position of step 0 and the per-step moves, without divisions:
     // horizontal lines start `warm` columns before column 0 (or W − 1) of
     // row `line` and accumulate from step `warm` on; the others start at
@@ -121,7 +217,7 @@ void main() {
         EACH(FETCH)
         EACH(FIRST)
         if (warm == 0u) {
-            EACH(STORE)
+            OUTPUT()
         }
     }
     float minp = subgroupMin(nm);
@@ -151,7 +247,7 @@ void main() {
         EACH(STEP)
         minp = subgroupMin(nm);
         if (st >= warm) {
-            EACH(STORE)
+            OUTPUT()
         }
     }
 }

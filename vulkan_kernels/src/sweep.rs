@@ -46,6 +46,9 @@ const SGM_LANES: usize = 8;
 /// `4 · 8 · 8 = 256` hypotheses.
 const SGM_MAX_K: usize = 8;
 
+/// Push-constant words of `sgm_path.comp`.
+const SGM_PUSH: u32 = 12;
+
 /// Most cameras the warp-and-cost kernel handles.
 pub const MAX_CAMERAS: usize = 8;
 
@@ -59,9 +62,11 @@ pub struct GpuStageTimes {
     pub warp: f64,
     /// The cost's window filter.
     pub cost: f64,
-    /// SGM over all paths (and its edge guide, when edge-aware).
+    /// SGM over all paths (and its edge guide, when edge-aware), with the
+    /// soft-argmin regression fused into the last path.
     pub sgm: f64,
-    /// Soft-argmin regression and the read-back of index and confidence.
+    /// The read-back of index and confidence (the regression itself runs
+    /// inside the last SGM path).
     pub regression: f64,
 }
 
@@ -75,7 +80,11 @@ struct Kernels {
     warp_cost: Kernel,
     vbox_x: Kernel,
     vbox_y: Kernel,
+    /// SGM's first path (stores `L_r`), the others (add theirs), and the
+    /// last path with the regression fused in (`sgm_path.comp`'s `MODE`).
+    sgm_first: Kernel,
     sgm: Kernel,
+    sgm_last: Kernel,
     edge_guide: Kernel,
     regress: Kernel,
     blur: Kernel,
@@ -94,6 +103,11 @@ impl Kernels {
             Kernel::specialized(d, name, spv, b, w, l, spec, t)
         };
         let bindings = 1 + 2 * MAX_CAMERAS as u32;
+        let k = nc / SGM_LANES as u32;
+        let sgm = |name, mode: u32| {
+            let l = SGM_LANES as u32;
+            sp(name, shaders::SGM_PATH, 6, SGM_PUSH, l, &[k, mode], 0b0101)
+        };
         Ok(Self {
             lookup: Kernel::new(d, "lookup_ocam", shaders::LOOKUP_OCAM, 2, 11, 64)?,
             stats: Kernel::new(d, "image_stats", shaders::IMAGE_STATS, 3, 3, 256)?,
@@ -121,15 +135,9 @@ impl Kernels {
             )?,
             vbox_x: sp("vbox_x", shaders::VBOX_X, 2, 2, 64, &[nc, rc], 1)?,
             vbox_y: sp("vbox_y", shaders::VBOX_Y, 4, 3, 64, &[nc, rc, 0], 0b101)?,
-            sgm: sp(
-                "sgm_path",
-                shaders::SGM_PATH,
-                4,
-                9,
-                SGM_LANES as u32,
-                &[nc / SGM_LANES as u32],
-                0b0101,
-            )?,
+            sgm_first: sgm("sgm_path_first", 1)?,
+            sgm: sgm("sgm_path", 0)?,
+            sgm_last: sgm("sgm_path_regress", 2)?,
             edge_guide: sp(
                 "edge_guide",
                 shaders::EDGE_GUIDE,
@@ -791,46 +799,68 @@ impl GpuSweep {
     /// its `L_r`, the others add theirs. With `edge_alpha > 0` the guide
     /// image must be computed ([`Self::compute_guide`]) or uploaded first.
     pub fn aggregate_paths(&mut self, paths: &[SgmPath]) -> Result<(), VkError> {
-        self.record_sgm(paths)?;
+        self.record_sgm(paths, false)?;
         self.cmds.submit()
     }
 
-    /// Stages 4 and 5 in one submission: 8-path SGM into the aggregated
-    /// volume, then the regression ([`Self::regress`]); returns `(index,
-    /// confidence)`. With `edge_alpha > 0` the guide image must be computed
+    /// Stages 4 and 5 fused, as a frame runs them: 8-path SGM, the last
+    /// path computing the regression ([`Self::regress`]'s arithmetic) from
+    /// the aggregate in registers; returns `(index, confidence)`. The
+    /// aggregated volume then holds the sum of the first 7 paths only. With
+    /// `edge_alpha > 0` the guide image must be computed
     /// ([`Self::compute_guide`]) or uploaded first.
     pub fn aggregate_and_regress(&mut self) -> Result<(Vec<f32>, Vec<f32>), VkError> {
         self.check_temperature()?;
-        self.record_sgm(&SGM_PATHS)?;
-        self.record_regress()?;
+        self.record_sgm(&SGM_PATHS, true)?;
         self.cmds.submit()?;
         self.read_maps()
     }
 
     /// Records SGM along `paths`: one dispatch per path, one 8-lane
     /// workgroup per line running all its steps (the dispatches add into
-    /// the same aggregate and are separated by barriers).
-    fn record_sgm(&mut self, paths: &[SgmPath]) -> Result<(), VkError> {
+    /// the same aggregate and are separated by barriers). With `regress`
+    /// the last path (of two or more) computes the regression into the
+    /// index and confidence maps instead of writing the aggregate.
+    fn record_sgm(&mut self, paths: &[SgmPath], regress: bool) -> Result<(), VkError> {
         let p = self.params.sgm;
         if paths.is_empty() {
             self.cmds.fill_zero(&self.agg)?;
         }
+        let t = self.params.regression.temperature;
         for (i, &path) in paths.iter().enumerate() {
             let lines = path.lines(&self.dims) as u64;
+            let kernel = if i == 0 {
+                &self.kernels.sgm_first
+            } else if regress && i + 1 == paths.len() {
+                &self.kernels.sgm_last
+            } else {
+                &self.kernels.sgm
+            };
+            let push: [u32; SGM_PUSH as usize] = [
+                self.dims.width as u32,
+                self.dims.height as u32,
+                path.dx as u32,
+                path.dy as u32,
+                p.warmup as u32,
+                f(p.p1),
+                f(p.p2),
+                f(p.edge_alpha),
+                self.dims.count as u32,
+                f(1.0 / t),
+                f((self.dims.count as f32).ln()),
+                self.params.regression.window as u32,
+            ];
             self.cmds.dispatch(
-                &self.kernels.sgm,
-                &[&self.cost, &self.agg, &self.agg, &self.guide],
+                kernel,
                 &[
-                    self.dims.width as u32,
-                    self.dims.height as u32,
-                    path.dx as u32,
-                    path.dy as u32,
-                    p.warmup as u32,
-                    f(p.p1),
-                    f(p.p2),
-                    u32::from(i == 0),
-                    f(p.edge_alpha),
+                    &self.cost,
+                    &self.agg,
+                    &self.agg,
+                    &self.guide,
+                    &self.index,
+                    &self.conf,
                 ],
+                &push,
                 lines * SGM_LANES as u64,
             )?;
         }
@@ -900,8 +930,9 @@ impl GpuSweep {
         )
     }
 
-    /// The whole frame: normalise, warp + pointwise cost, filter, SGM,
-    /// regression. Returns `(index, confidence, times)`.
+    /// The whole frame: normalise, warp + pointwise cost, filter, SGM with
+    /// the regression fused into its last path. Returns `(index,
+    /// confidence, times)`.
     pub fn run(
         &mut self,
         images: &[&[u8]],
@@ -921,12 +952,10 @@ impl GpuSweep {
         if self.params.sgm.edge_alpha > 0.0 {
             self.compute_guide()?;
         }
-        self.record_sgm(&SGM_PATHS)?;
+        self.record_sgm(&SGM_PATHS, true)?;
         self.cmds.submit()?;
         t.sgm = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
-        self.record_regress()?;
-        self.cmds.submit()?;
         let (index, conf) = self.read_maps()?;
         t.regression = t0.elapsed().as_secs_f64();
         Ok((index, conf, t))

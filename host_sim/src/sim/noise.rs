@@ -139,6 +139,34 @@ impl NoiseTexture {
         self.size
     }
 
+    /// Hints the CPU to fetch the cache lines of [`NoiseTexture::sample`]'s
+    /// footprint at `(u, v)` (the texels `(⌊u⌋, ⌊v⌋)` and `(⌊u⌋+1, ⌊v⌋+1)`,
+    /// which lie in the one to four lines it reads, usually one): the
+    /// renderer asks for a pixel's lookups while it casts later pixels, so
+    /// the noise rarely waits for memory. No effect on any value.
+    #[inline(always)]
+    pub fn prefetch(&self, u: f32, v: f32) {
+        let (iu, iv) = (floor_i32(u), floor_i32(v));
+        let x0 = iu as usize & self.mask;
+        let y0 = iv as usize & self.mask;
+        let x1 = (x0 + 1) & self.mask;
+        let y1 = (y0 + 1) & self.mask;
+        let data = self.tiles.as_ptr().cast::<f32>();
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            // SAFETY: the offsets lie in `0..size²` (see `sample`); a
+            // prefetch never faults anyway. SSE is part of the x86-64
+            // baseline.
+            unsafe {
+                _mm_prefetch::<_MM_HINT_T0>(data.add(self.offset(x0, y0)).cast());
+                _mm_prefetch::<_MM_HINT_T0>(data.add(self.offset(x1, y1)).cast());
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (data, x1, y1);
+    }
+
     /// Bilinear, wrapping lookup at texel coordinates `(u, v)`.
     #[inline]
     pub fn sample(&self, u: f32, v: f32) -> f32 {

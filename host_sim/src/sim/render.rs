@@ -33,7 +33,7 @@ use super::grid::BUNDLE;
 use super::rays::{CameraRays, RigRays};
 use super::rng::{hash3, hash3_unit};
 use super::shape::Ray;
-use super::world::World;
+use super::world::{BundleShading, Hit, World};
 use glam::{Mat3, Vec3};
 use omnislam_core::math::Se3;
 use rayon::prelude::*;
@@ -227,14 +227,126 @@ struct Row<'a> {
     row: usize,
 }
 
-/// Renders `line` (row `job.row`).
+/// How many pixels [`render_row`] casts ahead of the one it shades: a
+/// pixel's noise texels are prefetched ([`World::prepare_bundle`]) when it
+/// is cast and read when it is shaded, `AHEAD` casts later.
+const AHEAD: usize = 8;
+
+/// A pixel cast but not yet shaded (see [`render_row`]).
+#[derive(Clone, Copy)]
+struct Cast {
+    /// The valid sub-sample rays (the first `m`).
+    rays: [Ray; BUNDLE],
+    /// Their nearest hits.
+    hits: [Option<Hit>; BUNDLE],
+    /// Valid sub-samples; 0 outside the field of view.
+    m: usize,
+    /// How the bundle is shaded.
+    how: BundleShading,
+}
+
+impl Cast {
+    const EMPTY: Self = Self {
+        rays: [Ray {
+            origin: Vec3::ZERO,
+            dir: Vec3::X,
+            inv_dir: Vec3::X,
+        }; BUNDLE],
+        hits: [None; BUNDLE],
+        m: 0,
+        how: BundleShading::Each,
+    };
+}
+
+/// Casts pixel `col` of the row into `slot` (`m = 0` outside the field of
+/// view): the casting half of [`pixel_radiance`], for `s² ≤ BUNDLE`.
+#[inline(always)]
+fn cast_pixel(job: &Row<'_>, col: usize, slot: &mut Cast) {
+    let cam = job.cam;
+    let index = job.row * cam.width + col;
+    slot.m = 0;
+    if cam.valid[index] == 0 {
+        return;
+    }
+    let n = cam.supersample * cam.supersample;
+    let mut m = 0;
+    for d in &cam.dirs[index * n..(index + 1) * n] {
+        if d.x.is_nan() {
+            continue;
+        }
+        slot.rays[m] = Ray::new(job.origin, *job.r * *d);
+        m += 1;
+    }
+    if m == 0 {
+        return;
+    }
+    let rays = &slot.rays[..m];
+    match job.candidates {
+        Some(c) => {
+            let list = c.tile(cam.cones.tile_of(col, job.row));
+            job.world.cast_candidates(rays, list, &mut slot.hits);
+        }
+        None => job.world.cast_bundle(rays, &mut slot.hits),
+    }
+    slot.how = job
+        .world
+        .prepare_bundle(rays, &slot.hits[..m], job.opts.shared_noise);
+    slot.m = m;
+}
+
+/// The 8-bit value of pixel `col` of the row whose unquantised intensity
+/// is `v` (`None` outside the field of view): gain, vignetting, noise.
+#[inline(always)]
+fn quantise(job: &Row<'_>, col: usize, v: Option<f32>) -> u8 {
+    let (cam, opts, row) = (job.cam, job.opts, job.row);
+    match v {
+        None => 0,
+        Some(v) => {
+            let rr = cam.radius[row * cam.width + col];
+            let mut dn = v * job.gain * (1.0 - opts.vignetting * rr * rr);
+            if opts.noise_sigma > 0.0 {
+                dn += opts.noise_sigma * gaussian(hash3(job.stream, row as u64, col as u64));
+            }
+            // Round half up and saturate (`as` clamps to 0…255,
+            // NaN to 0) without the libm `roundf` call.
+            (dn + 0.5) as u8
+        }
+    }
+}
+
+/// Renders `line` (row `job.row`). With at most [`BUNDLE`] sub-samples
+/// per pixel, pixels are cast [`AHEAD`] ahead of their shading so that
+/// their noise lookups find the texels in the cache; the values are those
+/// of [`pixel_radiance`].
 #[inline(always)]
 fn render_row(job: &Row<'_>, line: &mut [u8]) {
     let (cam, opts, row) = (job.cam, job.opts, job.row);
+    if cam.supersample * cam.supersample <= BUNDLE {
+        let mut ring = [Cast::EMPTY; AHEAD];
+        let w = line.len();
+        for col in 0..w + AHEAD {
+            let slot = &mut ring[col % AHEAD];
+            if col >= AHEAD {
+                let done = col - AHEAD;
+                let v = (slot.m > 0).then(|| {
+                    let m = slot.m;
+                    let sum =
+                        job.world
+                            .finish_bundle(0.0, &slot.rays[..m], &slot.hits[..m], slot.how);
+                    sum / m as f32
+                });
+                line[done] = quantise(job, done, v);
+            }
+            if col < w {
+                cast_pixel(job, col, slot);
+            }
+        }
+        return;
+    }
     for (col, px) in line.iter_mut().enumerate() {
         let index = row * cam.width + col;
         let list = job.candidates.map(|c| c.tile(cam.cones.tile_of(col, row)));
-        *px = match pixel_radiance(
+        let v = pixel_radiance(
             job.world,
             cam,
             job.r,
@@ -242,19 +354,8 @@ fn render_row(job: &Row<'_>, line: &mut [u8]) {
             index,
             opts.shared_noise,
             list,
-        ) {
-            None => 0,
-            Some(v) => {
-                let rr = cam.radius[index];
-                let mut dn = v * job.gain * (1.0 - opts.vignetting * rr * rr);
-                if opts.noise_sigma > 0.0 {
-                    dn += opts.noise_sigma * gaussian(hash3(job.stream, row as u64, col as u64));
-                }
-                // Round half up and saturate (`as` clamps to 0…255,
-                // NaN to 0) without the libm `roundf` call.
-                (dn + 0.5) as u8
-            }
-        };
+        );
+        *px = quantise(job, col, v);
     }
 }
 

@@ -184,6 +184,16 @@ impl Material {
         (coarse, fine)
     }
 
+    /// Prefetches the texels of [`Material::grain_at`] at `(u, v)` (see
+    /// [`NoiseTexture::prefetch`]; no effect on any value).
+    #[inline(always)]
+    pub fn prefetch_grain(&self, noise: &NoiseTexture, u: f32, v: f32) {
+        let size = noise.size() as f32;
+        let k = size / self.noise_period;
+        noise.prefetch(u * k + self.offset[0], v * k + self.offset[1]);
+        noise.prefetch(u * k * 4.0 + self.offset[1], v * k * 4.0 + self.offset[0]);
+    }
+
     /// [`Material::albedo`] with its noise lookups `(coarse, fine)` given
     /// (from [`Material::grain_at`], possibly at another point).
     #[inline]

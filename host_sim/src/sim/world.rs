@@ -84,6 +84,34 @@ impl BoxLanes {
     }
 }
 
+/// How [`World::finish_bundle`] shades a bundle of rays, as
+/// [`World::prepare_bundle`] decided.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BundleShading {
+    /// Every ray meets face `face` of object `object`: one noise lookup at
+    /// the surface coordinates `(cu, cv)` (metres) of the mean hit point.
+    Face {
+        /// Index into [`World::objects`].
+        object: u32,
+        /// The face (see [`Shape::intersect`]).
+        face: u8,
+        /// Surface coordinate u of the mean hit point (metres).
+        cu: f32,
+        /// Surface coordinate v of the mean hit point (metres).
+        cv: f32,
+    },
+    /// Every ray sees the sky above the clouds' horizon: one cloud lookup
+    /// at the noise texel coordinates `(su, sv)` of the mean direction.
+    Sky {
+        /// Texel coordinate u.
+        su: f32,
+        /// Texel coordinate v.
+        sv: f32,
+    },
+    /// Every ray shaded on its own ([`World::shade_hit`]).
+    Each,
+}
+
 /// Directional sun plus ambient light (Lambertian shading, no shadows).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct Lighting {
@@ -343,6 +371,8 @@ impl World {
     /// anti-aliased geometry and pattern edges); likewise the clouds once
     /// in the mean direction when every ray sees the sky. Otherwise (and
     /// without `shared_noise`) each is [`World::shade_hit`].
+    ///
+    /// The same as [`World::finish_bundle`] after [`World::prepare_bundle`].
     #[inline]
     pub fn shade_bundle(
         &self,
@@ -351,6 +381,21 @@ impl World {
         hits: &[Option<Hit>],
         shared_noise: bool,
     ) -> f32 {
+        let how = self.prepare_bundle(rays, hits, shared_noise);
+        self.finish_bundle(acc, rays, hits, how)
+    }
+
+    /// The first half of [`World::shade_bundle`]: decides how the bundle
+    /// is shaded and prefetches the noise texels of its shared lookup
+    /// (no effect on any value), so that the renderer can cast other
+    /// pixels while they arrive and then call [`World::finish_bundle`].
+    #[inline]
+    pub fn prepare_bundle(
+        &self,
+        rays: &[Ray],
+        hits: &[Option<Hit>],
+        shared_noise: bool,
+    ) -> BundleShading {
         if shared_noise && rays.len() > 1 {
             if let Some(h0) = hits[0] {
                 if hits[1..rays.len()]
@@ -365,46 +410,84 @@ impl World {
                     }
                     let centre = centre / rays.len() as f32;
                     let (cu, cv) = obj.shape.uv(centre, h0.face);
-                    let (coarse, fine) = mat.grain_at(&self.noise, cu, cv);
-                    // Patterns without (u, v) skip their computation (an
-                    // atan2 on cylinders and spheres); the same albedo.
-                    let uses_uv = mat.uses_uv();
-                    let mut sum = acc;
-                    for (ray, h) in rays.iter().zip(hits) {
-                        let p = ray.at(h.map_or(0.0, |h| h.t));
-                        let n = obj.shape.normal(p, h0.face);
-                        let (u, v) = if uses_uv {
-                            obj.shape.uv(p, h0.face)
-                        } else {
-                            (0.0, 0.0)
-                        };
-                        let albedo = mat.albedo_with(coarse, fine, u, v, p, n);
-                        sum += self.light(albedo, n, ray.dir);
-                    }
-                    return sum;
+                    mat.prefetch_grain(&self.noise, cu, cv);
+                    return BundleShading::Face {
+                        object: h0.object,
+                        face: h0.face,
+                        cu,
+                        cv,
+                    };
+                }
+            }
+            if self.lighting.sky && hits[..rays.len()].iter().all(Option::is_none) {
+                // All sky: one cloud lookup in the mean direction.
+                let mean = rays
+                    .iter()
+                    .fold(Vec3::ZERO, |a, r| a + r.dir)
+                    .normalize_or_zero();
+                if -mean.y > 0.02 {
+                    let (su, sv) = self.cloud_texel(mean);
+                    self.noise.prefetch(su, sv);
+                    return BundleShading::Sky { su, sv };
                 }
             }
         }
-        if shared_noise && rays.len() > 1 && self.lighting.sky && hits.iter().all(Option::is_none) {
-            // All sky: one cloud lookup in the mean direction.
-            let mean = rays
-                .iter()
-                .fold(Vec3::ZERO, |a, r| a + r.dir)
-                .normalize_or_zero();
-            if -mean.y > 0.02 {
-                let c = self.cloud_noise(mean);
+        BundleShading::Each
+    }
+
+    /// The second half of [`World::shade_bundle`], shading as `how` (from
+    /// [`World::prepare_bundle`] of the same rays and hits) says.
+    #[inline]
+    pub fn finish_bundle(
+        &self,
+        acc: f32,
+        rays: &[Ray],
+        hits: &[Option<Hit>],
+        how: BundleShading,
+    ) -> f32 {
+        match how {
+            BundleShading::Face {
+                object,
+                face,
+                cu,
+                cv,
+            } => {
+                let obj = &self.objects[object as usize];
+                let mat = &self.materials[usize::from(obj.material)];
+                let (coarse, fine) = mat.grain_at(&self.noise, cu, cv);
+                // Patterns without (u, v) skip their computation (an
+                // atan2 on cylinders and spheres); the same albedo.
+                let uses_uv = mat.uses_uv();
+                let mut sum = acc;
+                for (ray, h) in rays.iter().zip(hits) {
+                    let p = ray.at(h.map_or(0.0, |h| h.t));
+                    let n = obj.shape.normal(p, face);
+                    let (u, v) = if uses_uv {
+                        obj.shape.uv(p, face)
+                    } else {
+                        (0.0, 0.0)
+                    };
+                    let albedo = mat.albedo_with(coarse, fine, u, v, p, n);
+                    sum += self.light(albedo, n, ray.dir);
+                }
+                sum
+            }
+            BundleShading::Sky { su, sv } => {
+                let c = self.noise.sample(su, sv);
                 let mut sum = acc;
                 for ray in rays {
                     sum += self.sky_with(ray.dir, c);
                 }
-                return sum;
+                sum
+            }
+            BundleShading::Each => {
+                let mut sum = acc;
+                for (ray, hit) in rays.iter().zip(hits) {
+                    sum += self.shade_hit(ray, *hit);
+                }
+                sum
             }
         }
-        let mut sum = acc;
-        for (ray, hit) in rays.iter().zip(hits) {
-            sum += self.shade_hit(ray, *hit);
-        }
-        sum
     }
 
     /// Shaded intensity in `[0, 1]` (display space) of the surface point `p`
@@ -448,10 +531,18 @@ impl World {
     /// clouds lie on a plane 1000 m up.
     #[inline]
     fn cloud_noise(&self, dir: Vec3) -> f32 {
+        let (su, sv) = self.cloud_texel(dir);
+        self.noise.sample(su, sv)
+    }
+
+    /// The noise texel coordinates of [`World::cloud_noise`] in direction
+    /// `dir`.
+    #[inline]
+    fn cloud_texel(&self, dir: Vec3) -> (f32, f32) {
         let e = -dir.y;
         let s = self.noise.size() as f32 / 4000.0;
         let k = 1000.0 / e * s;
-        self.noise.sample(dir.x * k + 311.0, dir.z * k + 97.0)
+        (dir.x * k + 311.0, dir.z * k + 97.0)
     }
 
     /// [`World::sky`] (with a sky) given the cloud noise `c` (unused below

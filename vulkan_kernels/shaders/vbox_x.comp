@@ -32,11 +32,15 @@ void main() {
         win[d + 1u] = texelFetch(inv, int((row + (w + d - R) % w) * NC + j));
     }
     float inv_n = 1.0 / float(2u * R + 1u);
+    // Column entering the window, (x + R) mod w, kept without a division
+    // (lavapipe divides lane by lane).
+    uint xn = R % w;
     for (uint x = 0u; x < w; ++x) {
         [[unroll]] for (uint d = 0u; d < 2u * R; ++d) {
             win[d] = win[d + 1u];
         }
-        win[2u * R] = texelFetch(inv, int((row + (x + R) % w) * NC + j));
+        win[2u * R] = texelFetch(inv, int((row + xn) * NC + j));
+        xn = xn + 1u == w ? 0u : xn + 1u;
         vec4 s = vec4(0.0);
         [[unroll]] for (uint d = 0u; d <= 2u * R; ++d) {
             s += win[d];

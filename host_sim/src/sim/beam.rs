@@ -38,7 +38,7 @@ pub const CHUNK: f32 = 8.0;
 /// The cones of a camera's tiles (rig frame), row-major by tile.
 #[derive(Clone, Debug, Default)]
 pub struct TileCones {
-    /// Tile side (pixels).
+    /// Tile side (pixels): [`TILE`].
     pub tile: usize,
     /// Tiles per row.
     pub tiles_x: usize,
@@ -177,10 +177,12 @@ impl TileCones {
         }
     }
 
-    /// The tile of pixel `(x, y)`.
+    /// The tile of pixel `(x, y)` (tiles are always [`TILE`] pixels a
+    /// side: a shift, not the division by a run-time value it was).
     #[inline]
     pub fn tile_of(&self, x: usize, y: usize) -> usize {
-        (y / self.tile) * self.tiles_x + x / self.tile
+        debug_assert_eq!(self.tile, TILE);
+        (y / TILE) * self.tiles_x + x / TILE
     }
 }
 

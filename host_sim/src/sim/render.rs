@@ -31,7 +31,7 @@
 use super::beam::FrameCandidates;
 use super::grid::BUNDLE;
 use super::rays::{CameraRays, RigRays};
-use super::rng::{hash3, hash3_unit};
+use super::rng::{hash3, hash3_last, hash3_prefix, hash3_unit};
 use super::shape::Ray;
 use super::world::{BundleShading, Hit, World};
 use glam::{Mat3, Vec3};
@@ -206,7 +206,7 @@ pub fn render_camera(
                 r: &r,
                 origin,
                 gain,
-                stream,
+                row_hash: hash3_prefix(stream, row as u64),
                 opts,
                 row,
             };
@@ -222,7 +222,8 @@ struct Row<'a> {
     r: &'a Mat3,
     origin: Vec3,
     gain: f32,
-    stream: u64,
+    /// [`hash3_prefix`] of the camera's noise stream and the row.
+    row_hash: u64,
     opts: &'a RenderOptions,
     row: usize,
 }
@@ -305,7 +306,7 @@ fn quantise(job: &Row<'_>, col: usize, v: Option<f32>) -> u8 {
             let rr = cam.radius[row * cam.width + col];
             let mut dn = v * job.gain * (1.0 - opts.vignetting * rr * rr);
             if opts.noise_sigma > 0.0 {
-                dn += opts.noise_sigma * gaussian(hash3(job.stream, row as u64, col as u64));
+                dn += opts.noise_sigma * gaussian(hash3_last(job.row_hash, col as u64));
             }
             // Round half up and saturate (`as` clamps to 0…255,
             // NaN to 0) without the libm `roundf` call.

@@ -23,6 +23,20 @@ pub fn hash3(a: u64, b: u64, c: u64) -> u64 {
     mix64(mix64(mix64(a ^ 0x9e37_79b9_7f4a_7c15) ^ b) ^ c)
 }
 
+/// The part of [`hash3`]`(a, b, c)` that depends on `a` and `b` only:
+/// `hash3(a, b, c) == hash3_last(hash3_prefix(a, b), c)` (the renderer
+/// hashes a row's pixels from one prefix).
+#[inline]
+pub fn hash3_prefix(a: u64, b: u64) -> u64 {
+    mix64(mix64(a ^ 0x9e37_79b9_7f4a_7c15) ^ b)
+}
+
+/// [`hash3`] from its [`hash3_prefix`] and the last integer.
+#[inline]
+pub fn hash3_last(prefix: u64, c: u64) -> u64 {
+    mix64(prefix ^ c)
+}
+
 /// A stateless hash mapped to `[0, 1)`.
 pub fn hash3_unit(a: u64, b: u64, c: u64) -> f32 {
     (hash3(a, b, c) >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
@@ -74,6 +88,13 @@ impl SplitMix64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn hash3_splits_into_prefix_and_last() {
+        for (a, b, c) in [(0, 0, 0), (1, 2, 3), (u64::MAX, 77, 1 << 40)] {
+            assert_eq!(hash3(a, b, c), hash3_last(hash3_prefix(a, b), c));
+        }
+    }
 
     #[test]
     fn same_seed_same_stream() {

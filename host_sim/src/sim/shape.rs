@@ -258,6 +258,26 @@ impl Shape {
         }
     }
 
+    /// The outward unit normal of face `face` where it is the same at
+    /// every point (box faces, planes, cylinder caps): what
+    /// [`Shape::normal`] returns there; `None` on curved faces.
+    #[inline]
+    pub fn flat_normal(&self, face: u8) -> Option<Vec3> {
+        match *self {
+            Shape::Box { .. } => {
+                let axis = usize::from(face / 2);
+                Some(unit_axis(axis, if face % 2 == 1 { 1.0 } else { -1.0 }))
+            }
+            Shape::Plane { axis, .. } => Some(unit_axis(axis, -1.0)),
+            Shape::Cylinder { axis, .. } => match face {
+                1 => Some(unit_axis(axis, -1.0)),
+                2 => Some(unit_axis(axis, 1.0)),
+                _ => None,
+            },
+            Shape::Sphere { .. } => None,
+        }
+    }
+
     /// Outward unit normal at the surface point `p` of face `face`.
     #[inline]
     pub fn normal(&self, p: Vec3, face: u8) -> Vec3 {

@@ -9,7 +9,7 @@ use super::beam::{CullSphere, CHUNK};
 use super::grid::{Grid, BUNDLE};
 use super::noise::NoiseTexture;
 use super::shape::{Ray, Shape};
-use super::texture::Material;
+use super::texture::{Material, Pattern};
 use glam::{Vec3, Vec4};
 
 /// Rays start this far (metres) from their origin, to leave the surface
@@ -459,6 +459,33 @@ impl World {
                 // atan2 on cylinders and spheres); the same albedo.
                 let uses_uv = mat.uses_uv();
                 let mut sum = acc;
+                if let Some(n) = obj.shape.flat_normal(face) {
+                    // A flat face: one normal and the light factors of its
+                    // two sides once per pixel; for plain noise, whose
+                    // albedo depends on the shared lookups alone, one
+                    // albedo. The same operations as below, so the same
+                    // values.
+                    let (front, back) = (self.light_factor(n), self.light_factor(-n));
+                    let plain = matches!(mat.pattern, Pattern::Noise);
+                    let p0 = rays[0].at(hits[0].map_or(0.0, |h| h.t));
+                    let albedo0 = mat.albedo_with(coarse, fine, 0.0, 0.0, p0, n);
+                    for (ray, h) in rays.iter().zip(hits) {
+                        let albedo = if plain {
+                            albedo0
+                        } else {
+                            let p = ray.at(h.map_or(0.0, |h| h.t));
+                            let (u, v) = if uses_uv {
+                                obj.shape.uv(p, face)
+                            } else {
+                                (0.0, 0.0)
+                            };
+                            mat.albedo_with(coarse, fine, u, v, p, n)
+                        };
+                        let k = if n.dot(ray.dir) > 0.0 { back } else { front };
+                        sum += (albedo * k).clamp(0.0, 1.0);
+                    }
+                    return sum;
+                }
                 for (ray, h) in rays.iter().zip(hits) {
                     let p = ray.at(h.map_or(0.0, |h| h.t));
                     let n = obj.shape.normal(p, face);
@@ -507,11 +534,18 @@ impl World {
         if n.dot(view) > 0.0 {
             n = -n;
         }
+        (albedo * self.light_factor(n)).clamp(0.0, 1.0)
+    }
+
+    /// The light [`World::light`] multiplies the albedo by on a surface
+    /// whose normal, turned towards the viewer, is `n`.
+    #[inline(always)]
+    fn light_factor(&self, n: Vec3) -> f32 {
         let l = &self.lighting;
         let lambert = n.dot(self.sun).max(0.0);
         // Up-facing surfaces (−y) get more sky light than walls and undersides.
         let sky = 0.85 + 0.15 * (-n.y);
-        (albedo * (l.ambient * sky + l.diffuse * lambert)).clamp(0.0, 1.0)
+        l.ambient * sky + l.diffuse * lambert
     }
 
     /// Intensity of the sky (or black without one) in direction `dir`.

@@ -2,9 +2,9 @@
 //! pose into voxel updates.
 //!
 //! Shared by every strategy (this file): the per-pixel classification
-//! ([`RaySample`]), the per-ray voxel update with the paper's distance
+//! (`RaySample`), the per-ray voxel update with the paper's distance
 //! `d = |P−O| − ((P−O)/|P−O|)·(X−O)`, drop-off weight, running average,
-//! weight cap, carving and the full-store policy ([`RayCaster`]).
+//! weight cap, carving and the full-store policy (`RayCaster`).
 //! Strategies, one per file, all behind [`Integrator`]:
 //! [`SimpleIntegrator`] (one ray per pixel), [`MergedIntegrator`] (one
 //! ray per end voxel, to the mean of its points, weighted by their number),

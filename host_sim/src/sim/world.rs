@@ -82,6 +82,30 @@ impl BoxLanes {
         let (nz, fz) = slab(lo.z, hi.z, self.inv_z);
         (nz.max(ny.max(nx)), fz.min(fy.min(fx)))
     }
+
+    /// [`BoxLanes::slab`] with the axes of the entry and exit: the choices
+    /// of `Shape::intersect` (`maxps`/`minps` pick as its `>`/`<` do, also
+    /// for NaN), so lane `j` gives exactly its distances and face.
+    #[inline]
+    fn slab_hits(&self, min: Vec3, max: Vec3) -> BoxHits {
+        let (lo, hi) = (min - self.origin, max - self.origin);
+        let slab = |a: f32, b: f32, inv: Vec4| {
+            let (t0, t1) = (Vec4::splat(a) * inv, Vec4::splat(b) * inv);
+            (t0.min(t1), t0.max(t1))
+        };
+        let (nx, fx) = slab(lo.x, hi.x, self.inv_x);
+        let (ny, fy) = slab(lo.y, hi.y, self.inv_y);
+        let (nz, fz) = slab(lo.z, hi.z, self.inv_z);
+        let (nxy, fxy) = (ny.max(nx), fy.min(fx));
+        BoxHits {
+            near: nz.max(nxy),
+            far: fz.min(fxy),
+            near_y: ny.cmpgt(nx).bitmask(),
+            near_z: nz.cmpgt(nxy).bitmask(),
+            far_y: fy.cmplt(fx).bitmask(),
+            far_z: fz.cmplt(fxy).bitmask(),
+        }
+    }
 }
 
 /// How [`World::finish_bundle`] shades a bundle of rays, as
@@ -110,6 +134,55 @@ pub enum BundleShading {
     },
     /// Every ray shaded on its own ([`World::shade_hit`]).
     Each,
+}
+
+/// The slab distances of a box on the four lanes of a [`BoxLanes`], with
+/// the axes [`Shape::intersect`] picks for them.
+struct BoxHits {
+    /// Entry distance per lane (metres).
+    near: Vec4,
+    /// Exit distance per lane (metres).
+    far: Vec4,
+    /// Lanes whose entry is y's rather than x's (`ny > nx`).
+    near_y: u32,
+    /// Lanes whose entry is z's (`nz > max(nx, ny)`).
+    near_z: u32,
+    /// Lanes whose exit is y's rather than x's (`fy < fx`).
+    far_y: u32,
+    /// Lanes whose exit is z's (`fz < min(fx, fy)`).
+    far_z: u32,
+}
+
+impl BoxHits {
+    /// The axis (0, 1, 2) of lane `j`'s entry.
+    #[inline(always)]
+    fn near_axis(&self, j: usize) -> usize {
+        if self.near_z >> j & 1 == 1 {
+            2
+        } else {
+            (self.near_y >> j & 1) as usize
+        }
+    }
+
+    /// The axis of lane `j`'s exit.
+    #[inline(always)]
+    fn far_axis(&self, j: usize) -> usize {
+        if self.far_z >> j & 1 == 1 {
+            2
+        } else {
+            (self.far_y >> j & 1) as usize
+        }
+    }
+}
+
+/// Component `axis` (0, 1, 2) of `v`.
+#[inline(always)]
+fn axis_of(v: Vec3, axis: usize) -> f32 {
+    match axis {
+        0 => v.x,
+        1 => v.y,
+        _ => v.z,
+    }
 }
 
 /// Directional sun plus ambient light (Lambertian shading, no shadows).
@@ -304,21 +377,58 @@ impl World {
         let m = rays.len().min(BUNDLE);
         let mut best = [f32::INFINITY; BUNDLE];
         *out = [None; BUNDLE];
-        for (j, ray) in rays.iter().enumerate().take(m) {
+        let lanes = BoxLanes::new(&rays[..m]);
+        let all = (1u32 << m) - 1;
+        if lanes.shared {
+            // The global objects for all rays at once where they are planes
+            // (the same operations as `Shape::intersect`; per ray, the
+            // objects in the same order).
             for &i in &self.globals {
-                if let Some((t, face)) = self.objects[i as usize]
-                    .shape
-                    .intersect(ray, T_MIN, best[j])
-                {
-                    best[j] = t;
-                    out[j] = Some(Hit { t, object: i, face });
+                let shape = &self.objects[i as usize].shape;
+                if let Shape::Plane { axis, value } = *shape {
+                    let (o, inv) = match axis {
+                        0 => (lanes.origin.x, lanes.inv_x),
+                        1 => (lanes.origin.y, lanes.inv_y),
+                        _ => (lanes.origin.z, lanes.inv_z),
+                    };
+                    let t = Vec4::splat(value - o) * inv;
+                    let b = Vec4::from_array(best);
+                    let mut bits = (t.cmpgt(Vec4::splat(T_MIN)) & t.cmplt(b)).bitmask() & all;
+                    let t = t.to_array();
+                    while bits != 0 {
+                        let j = bits.trailing_zeros() as usize;
+                        bits &= bits - 1;
+                        best[j] = t[j];
+                        out[j] = Some(Hit {
+                            t: t[j],
+                            object: i,
+                            face: 0,
+                        });
+                    }
+                } else {
+                    for (j, ray) in rays.iter().enumerate().take(m) {
+                        if let Some((t, face)) = shape.intersect(ray, T_MIN, best[j]) {
+                            best[j] = t;
+                            out[j] = Some(Hit { t, object: i, face });
+                        }
+                    }
+                }
+            }
+        } else {
+            for (j, ray) in rays.iter().enumerate().take(m) {
+                for &i in &self.globals {
+                    if let Some((t, face)) = self.objects[i as usize]
+                        .shape
+                        .intersect(ray, T_MIN, best[j])
+                    {
+                        best[j] = t;
+                        out[j] = Some(Hit { t, object: i, face });
+                    }
                 }
             }
         }
         // Whether each ray's nearest hit so far is a global object's.
         let mut global_hit = out.map(|h| h.is_some());
-        let lanes = BoxLanes::new(&rays[..m]);
-        let all = (1u32 << m) - 1;
         for &(lb, i) in list {
             let mut bits = Vec4::from_array(best).cmpgt(Vec4::splat(lb)).bitmask() & all;
             if bits == 0 {
@@ -327,12 +437,43 @@ impl World {
             }
             let shape = &self.objects[i as usize].shape;
             if let (true, Shape::Box { min, max }) = (lanes.shared, shape) {
-                // The box pre-test of `cast_bundle`.
-                let (near, far) = lanes.slab(*min, *max);
+                // The box pre-test of `cast_bundle`, whose slab distances
+                // then give the hits: `Shape::intersect`'s values from the
+                // same operations, without its per-ray call.
+                let h = lanes.slab_hits(*min, *max);
                 let b = Vec4::from_array(best);
                 // `near > best` (not `≥`): an exact tie may still win.
-                let miss = near.cmpgt(far) | near.cmpgt(b) | far.cmple(Vec4::splat(T_MIN));
+                let miss = h.near.cmpgt(h.far) | h.near.cmpgt(b) | h.far.cmple(Vec4::splat(T_MIN));
                 bits &= !miss.bitmask();
+                let (near, far) = (h.near.to_array(), h.far.to_array());
+                while bits != 0 {
+                    let j = bits.trailing_zeros() as usize;
+                    bits &= bits - 1;
+                    let tmax = next_up(best[j]);
+                    let (tn, tf) = (near[j], far[j]);
+                    let inv = rays[j].inv_dir;
+                    let hit = if !(tn <= tf) {
+                        None
+                    } else if tn > T_MIN && tn < tmax {
+                        let na = h.near_axis(j);
+                        Some((tn, 2 * na as u8 + u8::from(axis_of(inv, na) < 0.0)))
+                    } else if tn <= T_MIN && tf > T_MIN && tf < tmax {
+                        let fa = h.far_axis(j);
+                        Some((tf, 2 * fa as u8 + u8::from(axis_of(inv, fa) >= 0.0)))
+                    } else {
+                        None
+                    };
+                    if let Some((t, face)) = hit {
+                        let wins =
+                            t < best[j] || out[j].is_some_and(|h| h.object > i && !global_hit[j]);
+                        if wins {
+                            best[j] = t;
+                            out[j] = Some(Hit { t, object: i, face });
+                            global_hit[j] = false;
+                        }
+                    }
+                }
+                continue;
             }
             while bits != 0 {
                 let j = bits.trailing_zeros() as usize;

@@ -52,6 +52,43 @@
 //! 1.96 s per frame (normalise 0.31, warp 0.66, window 0.27, SGM 0.67,
 //! regression 0.05), against 3.40 s before these changes; the CPU
 //! reference takes 1.76 s.
+//!
+//! Later measurements (process CPU seconds per kernel with
+//! [`commands::PROFILE_ENV`], `examples/sweep_stages.rs`, machine load
+//! 4–6 from other work, so ±15 % between runs; `examples/lvp_micro.rs`
+//! for the per-lane figures):
+//! - stores dominate: a `vec4` storage-buffer store costs ~12 ns per lane
+//!   in a flat kernel and ~20 ns inside SGM's step loop, an empty
+//!   64-invocation workgroup ~0.5–0.9 µs; SGM storing only at the last
+//!   step took 0.55 instead of 1.38 CPU-s per frame, so the 8 aggregate
+//!   read-modify-writes are ~60 % of SGM (its texel reads of the aggregate
+//!   cost little). Neither lane-interleaved addresses (128 contiguous bytes
+//!   per store) nor moving the stores out from under a branch (a separate
+//!   warm-up loop) changed that; `imageStore` on an `rgba32f` storage
+//!   texel buffer is 2–3× slower still. Hence the regression runs inside
+//!   the last SGM path (no 8th volume store, no `regress` pass) and the
+//!   first path reads no aggregate: SGM + regression 5–15 % less CPU;
+//! - in `warp_cost` the bilinear tap fetches are ~60 % (without them 1.55
+//!   instead of 3.6 CPU-s over 3 frames): ~17 ns per lane for these
+//!   scattered fetches against ~5 ns for sequential ones. It is not the
+//!   TLB: huge pages (`MADV_HUGEPAGE` on every mapping, 0.9 GB of them in
+//!   use) changed nothing measurable; nor the lookups: a per-(ray,
+//!   32 hypotheses) camera-visibility mask skipping them (2.15 of 4
+//!   cameras see such a group on average, 2.5 per ray) changed nothing
+//!   measurable either; local size 256 instead of 64 neither;
+//! - loops are not free: the horizontal window fused into the warp (one
+//!   invocation sliding along a row, the pointwise costs never stored) ran
+//!   slower than the two kernels (3.3–4.5 against 3.2 CPU-s over 3
+//!   frames), and a flat store kernel is 2–3× cheaper per element than
+//!   the same stores in a loop;
+//! - `LP_NATIVE_VECTOR_WIDTH=512` on this AVX-512 CPU changed nothing
+//!   (LLVM 15 lavapipe stays at 256 bits).
+//!
+//! At load 3–6, `omnislam bench depth --repeat 2 --backend vulkan` gave
+//! 2.9–5.7 s per frame for this code and 3.6–5.6 s for the code before
+//! the fused regression, interleaved (the 1.0 s goal is not met; the
+//! remaining floor is about 8 volume stores in SGM, 3 in the cost
+//! stages and the warp's scattered tap fetches).
 #![allow(non_snake_case)]
 
 pub mod buffer;

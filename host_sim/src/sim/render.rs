@@ -24,6 +24,15 @@
 //! casts through the grid, and with `--full-shading` as well renders the
 //! images of before the shared noise lookups byte for byte.
 //!
+//! Each row is rendered as a short pipeline ([`render_row`]): a pixel is
+//! cast, its shading decided and its noise texels prefetched
+//! ([`World::prepare_bundle`]) 8 pixels before it is shaded
+//! ([`World::finish_bundle`]), so the texture lookups rarely wait for
+//! memory; flat faces get one normal and light factor per pixel. Same
+//! images byte for byte; `bench sim` went from about 1.15 to 0.88
+//! core-seconds per frame set (medians of 4 interleaved runs on the loaded
+//! 2-core machine, load 2.5–4.5).
+//!
 //! All effects are deterministic: gain and noise come from stateless hashes
 //! of `(seed, frame, camera, pixel)`, so output does not depend on how rayon
 //! schedules the rows.

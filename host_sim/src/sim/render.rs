@@ -24,7 +24,7 @@
 //! casts through the grid, and with `--full-shading` as well renders the
 //! images of before the shared noise lookups byte for byte.
 //!
-//! Each row is rendered as a short pipeline ([`render_row`]): a pixel is
+//! Each row is rendered as a short pipeline (`render_row`): a pixel is
 //! cast, its shading decided and its noise texels prefetched
 //! ([`World::prepare_bundle`]) 8 pixels before it is shaded
 //! ([`World::finish_bundle`]), so the texture lookups rarely wait for

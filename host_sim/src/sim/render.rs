@@ -186,6 +186,58 @@ pub fn pixel_radiance(
     (count > 0).then(|| sum / count as f32)
 }
 
+/// The per-frame state of camera `k` (whose cached rays are `cam`) of the
+/// rig at `T_world_rig`: its pose in the world, gain, noise stream and
+/// candidate lists.
+struct CameraFrame<'a> {
+    cam: &'a CameraRays,
+    r: Mat3,
+    origin: Vec3,
+    gain: f32,
+    stream: u64,
+    candidates: Option<FrameCandidates>,
+}
+
+impl<'a> CameraFrame<'a> {
+    fn new(
+        world: &World,
+        cam: &'a CameraRays,
+        k: usize,
+        T_world_rig: &Se3,
+        opts: &RenderOptions,
+        frame: u64,
+    ) -> Self {
+        let (r, t) = pose_f32(T_world_rig);
+        let origin = r * cam.origin + t;
+        Self {
+            cam,
+            r,
+            origin,
+            gain: opts.gain(k) * 255.0,
+            stream: hash3(opts.seed, frame, k as u64),
+            candidates: opts
+                .candidates
+                .then(|| FrameCandidates::build(world, &cam.cones, &r, origin)),
+        }
+    }
+
+    /// Row `row` of this camera as a job.
+    #[inline]
+    fn row<'b>(&'b self, world: &'b World, opts: &'b RenderOptions, row: usize) -> Row<'b> {
+        Row {
+            world,
+            cam: self.cam,
+            candidates: self.candidates.as_ref(),
+            r: &self.r,
+            origin: self.origin,
+            gain: self.gain,
+            row_hash: hash3_prefix(self.stream, row as u64),
+            opts,
+            row,
+        }
+    }
+}
+
 /// Renders camera `k` (whose cached rays are `cam`) of the rig at
 /// `T_world_rig` into `out` (`width × height` 8-bit grey, row-major).
 pub fn render_camera(
@@ -197,30 +249,11 @@ pub fn render_camera(
     frame: u64,
     out: &mut [u8],
 ) {
-    let (r, t) = pose_f32(T_world_rig);
-    let origin = r * cam.origin + t;
-    let gain = opts.gain(k) * 255.0;
-    let stream = hash3(opts.seed, frame, k as u64);
+    let cf = CameraFrame::new(world, cam, k, T_world_rig, opts, frame);
     let row_fn = RowFn::detect();
-    let candidates = opts
-        .candidates
-        .then(|| FrameCandidates::build(world, &cam.cones, &r, origin));
     out.par_chunks_mut(cam.width)
         .enumerate()
-        .for_each(|(row, line)| {
-            let job = Row {
-                world,
-                cam,
-                candidates: candidates.as_ref(),
-                r: &r,
-                origin,
-                gain,
-                row_hash: hash3_prefix(stream, row as u64),
-                opts,
-                row,
-            };
-            row_fn.run(&job, line);
-        });
+        .for_each(|(row, line)| row_fn.run(&cf.row(world, opts, row), line));
 }
 
 /// One image row to render.
@@ -411,7 +444,9 @@ fn render_row_avx2(job: &Row<'_>, line: &mut [u8]) {
 }
 
 /// Renders every camera of the rig at `T_world_rig`: one 8-bit grey image
-/// per camera.
+/// per camera (the images of [`render_camera`] for each, byte for byte).
+/// The rows of all cameras form one parallel job, so the threads meet
+/// once per frame set instead of once per camera.
 pub fn render_rig(
     world: &World,
     rays: &RigRays,
@@ -419,13 +454,43 @@ pub fn render_rig(
     opts: &RenderOptions,
     frame: u64,
 ) -> Vec<Vec<u8>> {
-    rays.cameras
+    let mut images: Vec<Vec<u8>> = rays
+        .cameras
         .iter()
+        .map(|cam| vec![0u8; cam.width * cam.height])
+        .collect();
+    render_rig_into(world, rays, T_world_rig, opts, frame, &mut images);
+    images
+}
+
+/// [`render_rig`] into `images` (resized to one `width × height` image per
+/// camera; reusing them saves the page faults of fresh buffers).
+pub fn render_rig_into(
+    world: &World,
+    rays: &RigRays,
+    T_world_rig: &Se3,
+    opts: &RenderOptions,
+    frame: u64,
+    images: &mut Vec<Vec<u8>>,
+) {
+    images.resize_with(rays.cameras.len(), Vec::new);
+    let frames: Vec<CameraFrame<'_>> = rays
+        .cameras
+        .par_iter()
         .enumerate()
-        .map(|(k, cam)| {
-            let mut img = vec![0u8; cam.width * cam.height];
-            render_camera(world, cam, k, T_world_rig, opts, frame, &mut img);
-            img
-        })
-        .collect()
+        .map(|(k, cam)| CameraFrame::new(world, cam, k, T_world_rig, opts, frame))
+        .collect();
+    let mut jobs: Vec<(&CameraFrame<'_>, usize, &mut [u8])> = Vec::new();
+    for (cf, img) in frames.iter().zip(images.iter_mut()) {
+        img.resize(cf.cam.width * cf.cam.height, 0);
+        if cf.cam.width == 0 {
+            continue;
+        }
+        for (row, line) in img.chunks_mut(cf.cam.width).enumerate() {
+            jobs.push((cf, row, line));
+        }
+    }
+    let row_fn = RowFn::detect();
+    jobs.into_par_iter()
+        .for_each(|(cf, row, line)| row_fn.run(&cf.row(world, opts, row), line));
 }

@@ -5,7 +5,7 @@
 use super::ground_truth::omnidepth;
 use super::ply::write_points;
 use super::rays::RigRays;
-use super::render::{render_rig, RenderOptions};
+use super::render::{render_rig_into, RenderOptions};
 use super::scenes::{build, Scene, SceneParams};
 use crate::calib::RigConfig;
 use crate::dataset::{DatasetError, DatasetWriter, GT_DEPTH_DIR};
@@ -99,9 +99,11 @@ pub fn generate(
     let poses = sequence_poses(&scene, spec);
     let grid = spec.gt_grid();
     let mut samples: Vec<[f32; 3]> = Vec::new();
+    // Reused from frame to frame (no page faults of fresh buffers).
+    let mut images: Vec<Vec<u8>> = Vec::new();
     for (i, (_, pose)) in poses.iter().enumerate() {
         let number = i as u64 + 1;
-        let images = render_rig(&scene.world, &rays, pose, &spec.render, number);
+        render_rig_into(&scene.world, &rays, pose, &spec.render, number, &mut images);
         images.par_iter().enumerate().try_for_each(|(k, img)| {
             writer.write_image(
                 k,

@@ -7,7 +7,7 @@ use crate::dataset::Dataset;
 use crate::sim::ground_truth::omnidepth;
 use crate::sim::rays::RigRays;
 use crate::sim::realism::{measure, RealismStats};
-use crate::sim::render::{render_rig, RenderOptions};
+use crate::sim::render::{render_rig, render_rig_into, RenderOptions};
 use crate::sim::scenes::{build, SceneKind, SceneParams};
 use crate::sim::sequence::{sequence_poses, SequenceSpec};
 use anyhow::{bail, Context};
@@ -161,7 +161,7 @@ pub fn run(args: &BenchSimArgs) -> anyhow::Result<()> {
     let t = Instant::now();
     let cpu0 = cpu_seconds();
     for (i, (_, pose)) in poses.iter().enumerate().skip(1) {
-        last = render_rig(&scene.world, &rays, pose, &spec.render, i as u64);
+        render_rig_into(&scene.world, &rays, pose, &spec.render, i as u64, &mut last);
     }
     let secs = t.elapsed().as_secs_f64();
     let fps = args.frames as f64 / secs;

@@ -43,7 +43,7 @@ use super::rays::{CameraRays, RigRays};
 use super::rng::{hash3, hash3_last, hash3_prefix, hash3_unit};
 use super::shape::Ray;
 use super::world::{BundleShading, Hit, World};
-use glam::{Mat3, Vec3};
+use glam::{Mat3, Vec3, Vec4};
 use omnislam_core::math::Se3;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -312,13 +312,19 @@ fn cast_pixel(job: &Row<'_>, col: usize, slot: &mut Cast) {
         return;
     }
     let n = cam.supersample * cam.supersample;
+    let ds = &cam.dirs[index * n..(index + 1) * n];
     let mut m = 0;
-    for d in &cam.dirs[index * n..(index + 1) * n] {
-        if d.x.is_nan() {
-            continue;
+    if n == 4 && ds.iter().all(|d| !d.x.is_nan()) {
+        rotate4(job, ds, &mut slot.rays);
+        m = 4;
+    } else {
+        for d in ds {
+            if d.x.is_nan() {
+                continue;
+            }
+            slot.rays[m] = Ray::new(job.origin, *job.r * *d);
+            m += 1;
         }
-        slot.rays[m] = Ray::new(job.origin, *job.r * *d);
-        m += 1;
     }
     if m == 0 {
         return;
@@ -335,6 +341,38 @@ fn cast_pixel(job: &Row<'_>, col: usize, slot: &mut Cast) {
         .world
         .prepare_bundle(rays, &slot.hits[..m], job.opts.shared_noise);
     slot.m = m;
+}
+
+/// The rays of the 4 rig-frame directions `ds` (none NaN) rotated into the
+/// world, as 4-wide lanes: per lane the operations of
+/// `Ray::new(origin, r * d)` (glam's `Mat3 * Vec3`, then `1 / x` per
+/// component), so the same values.
+#[inline(always)]
+fn rotate4(job: &Row<'_>, ds: &[Vec3], rays: &mut [Ray; BUNDLE]) {
+    let (d0, d1, d2, d3) = (ds[0], ds[1], ds[2], ds[3]);
+    let dx = Vec4::new(d0.x, d1.x, d2.x, d3.x);
+    let dy = Vec4::new(d0.y, d1.y, d2.y, d3.y);
+    let dz = Vec4::new(d0.z, d1.z, d2.z, d3.z);
+    let r = job.r;
+    let row = |a: f32, b: f32, c: f32| {
+        let mut res = Vec4::splat(a) * dx;
+        res += Vec4::splat(b) * dy;
+        res += Vec4::splat(c) * dz;
+        res
+    };
+    let wx = row(r.x_axis.x, r.y_axis.x, r.z_axis.x);
+    let wy = row(r.x_axis.y, r.y_axis.y, r.z_axis.y);
+    let wz = row(r.x_axis.z, r.y_axis.z, r.z_axis.z);
+    let (ix, iy, iz) = (Vec4::ONE / wx, Vec4::ONE / wy, Vec4::ONE / wz);
+    let (wx, wy, wz) = (wx.to_array(), wy.to_array(), wz.to_array());
+    let (ix, iy, iz) = (ix.to_array(), iy.to_array(), iz.to_array());
+    for (j, ray) in rays.iter_mut().enumerate().take(4) {
+        *ray = Ray {
+            origin: job.origin,
+            dir: Vec3::new(wx[j], wy[j], wz[j]),
+            inv_dir: Vec3::new(ix[j], iy[j], iz[j]),
+        };
+    }
 }
 
 /// The 8-bit value of pixel `col` of the row whose unquantised intensity

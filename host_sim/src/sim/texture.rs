@@ -8,7 +8,7 @@
 //! (8-bit) space.
 
 use super::noise::{floor_fast, NoiseTexture};
-use glam::Vec3;
+use glam::{Vec3, Vec4};
 use serde::Serialize;
 
 /// A cheap 32-bit integer hash of a lattice cell to `[0, 1)` (per-window,
@@ -52,6 +52,17 @@ impl StreetLayout {
         let qz = z.abs() - (self.half_z - self.corner_radius);
         let outside = (qx.max(0.0) * qx.max(0.0) + qz.max(0.0) * qz.max(0.0)).sqrt();
         outside + qx.max(qz).min(0.0) - self.corner_radius
+    }
+
+    /// [`StreetLayout::centreline_distance`] of 4 points `(x, z)` at once
+    /// (the same operations per lane).
+    #[inline]
+    pub fn centreline_distance4(&self, x: Vec4, z: Vec4) -> Vec4 {
+        let qx = x.abs() - Vec4::splat(self.half_x - self.corner_radius);
+        let qz = z.abs() - Vec4::splat(self.half_z - self.corner_radius);
+        let (mx, mz) = (qx.max(Vec4::ZERO), qz.max(Vec4::ZERO));
+        let outside = sqrt4(mx * mx + mz * mz);
+        outside + qx.max(qz).min(Vec4::ZERO) - Vec4::splat(self.corner_radius)
     }
 
     /// Length of the centreline loop (metres).
@@ -271,28 +282,14 @@ impl Material {
                     surface * 0.45
                 }
             }
-            Pattern::StreetGround(layout) => {
-                let d = layout.centreline_distance(p.x, p.z);
-                let ad = d.abs();
-                let rw = layout.road_half_width;
-                if ad < rw {
-                    // Asphalt.
-                    let asphalt = 0.34 * (1.0 + 0.9 * grain) + 0.04 * (fine - 0.5);
-                    if (0.08..0.2).contains(&ad) {
-                        0.62 + 0.1 * grain // yellow lines, grey
-                    } else if ad > rw - 0.45 && ad < rw - 0.3 {
-                        0.8 + 0.1 * grain // white edge line
-                    } else {
-                        asphalt
-                    }
-                } else if ad < rw + 0.3 {
-                    0.72 + 0.2 * grain // kerb stones
-                } else if ad < rw + layout.sidewalk_width {
-                    tiles(0.62 * (1.0 + 0.8 * grain), p.x, p.z, 0.75, self.seed)
-                } else {
-                    surface
-                }
-            }
+            Pattern::StreetGround(layout) => self.street(
+                &layout,
+                grain,
+                fine,
+                surface,
+                layout.centreline_distance(p.x, p.z),
+                p,
+            ),
             Pattern::GarageFloor { bay, lane } => {
                 let line = {
                     let f = p.x / bay - floor_fast(p.x / bay);
@@ -306,6 +303,77 @@ impl Material {
             }
         };
         a.clamp(0.0, 1.0)
+    }
+}
+
+impl Material {
+    /// The street ground's albedo (before [`Material::albedo_with`]'s final
+    /// clamp) at `p`, whose signed centreline distance is `d` (metres).
+    #[inline(always)]
+    fn street(
+        &self,
+        layout: &StreetLayout,
+        grain: f32,
+        fine: f32,
+        surface: f32,
+        d: f32,
+        p: Vec3,
+    ) -> f32 {
+        let ad = d.abs();
+        let rw = layout.road_half_width;
+        if ad < rw {
+            // Asphalt.
+            let asphalt = 0.34 * (1.0 + 0.9 * grain) + 0.04 * (fine - 0.5);
+            if (0.08..0.2).contains(&ad) {
+                0.62 + 0.1 * grain // yellow lines, grey
+            } else if ad > rw - 0.45 && ad < rw - 0.3 {
+                0.8 + 0.1 * grain // white edge line
+            } else {
+                asphalt
+            }
+        } else if ad < rw + 0.3 {
+            0.72 + 0.2 * grain // kerb stones
+        } else if ad < rw + layout.sidewalk_width {
+            tiles(0.62 * (1.0 + 0.8 * grain), p.x, p.z, 0.75, self.seed)
+        } else {
+            surface
+        }
+    }
+
+    /// [`Material::albedo_with`] at the 4 points `ps` of a
+    /// [`Pattern::StreetGround`] material with the shared noise lookups
+    /// `(coarse, fine)`, the centreline distances taken 4-wide (the same
+    /// operations per lane, so the same values); `None` for other patterns.
+    #[inline]
+    pub fn street_albedo4(&self, coarse: f32, fine: f32, ps: &[Vec3; 4]) -> Option<[f32; 4]> {
+        let Pattern::StreetGround(layout) = self.pattern else {
+            return None;
+        };
+        let grain = 0.65 * coarse + 0.35 * fine - 0.5;
+        let surface = self.base * (1.0 + self.contrast * 2.0 * grain);
+        let x = Vec4::new(ps[0].x, ps[1].x, ps[2].x, ps[3].x);
+        let z = Vec4::new(ps[0].z, ps[1].z, ps[2].z, ps[3].z);
+        let d = layout.centreline_distance4(x, z).to_array();
+        Some(std::array::from_fn(|j| {
+            self.street(&layout, grain, fine, surface, d[j], ps[j])
+                .clamp(0.0, 1.0)
+        }))
+    }
+}
+
+/// The correctly rounded square root of each lane (`f32::sqrt` per lane).
+#[inline(always)]
+fn sqrt4(x: Vec4) -> Vec4 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{__m128, _mm_sqrt_ps};
+        // SAFETY: SSE is part of the x86-64 baseline.
+        Vec4::from(unsafe { _mm_sqrt_ps(__m128::from(x)) })
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let a = x.to_array();
+        Vec4::new(a[0].sqrt(), a[1].sqrt(), a[2].sqrt(), a[3].sqrt())
     }
 }
 
@@ -325,6 +393,43 @@ fn tiles(surface: f32, u: f32, v: f32, size: f32, seed: u32) -> f32 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn street_albedo4_gives_the_bits_of_albedo_with() {
+        let l = StreetLayout {
+            half_x: 50.0,
+            half_z: 30.0,
+            corner_radius: 10.0,
+            road_half_width: 5.0,
+            sidewalk_width: 3.0,
+        };
+        let m = Material::noise(0.5, 0.4, 3.0, 7).with(Pattern::StreetGround(l));
+        let mut h = 1u32;
+        let mut next = || {
+            h = h.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (h >> 8) as f32 / 16_777_216.0
+        };
+        let mut kinds = [0usize; 5];
+        for _ in 0..20_000 {
+            let (coarse, fine) = (next(), next());
+            let ps: [Vec3; 4] = std::array::from_fn(|_| {
+                Vec3::new(120.0 * next() - 60.0, 1.6, 80.0 * next() - 40.0)
+            });
+            let got = m.street_albedo4(coarse, fine, &ps).unwrap();
+            for (p, g) in ps.iter().zip(got) {
+                let want = m.albedo_with(coarse, fine, 0.0, 0.0, *p, Vec3::NEG_Y);
+                assert_eq!(g.to_bits(), want.to_bits(), "{p}");
+                let ad = l.centreline_distance(p.x, p.z).abs();
+                let kind = [0.2, 4.55, 5.0, 5.3, 8.0].iter().position(|&b| ad < b);
+                kinds[kind.unwrap_or(4)] += 1;
+            }
+        }
+        // Every zone of the pattern (lines, asphalt, kerb, sidewalk, beyond) was met.
+        assert!(kinds.iter().all(|&k| k > 0), "{kinds:?}");
+        assert!(Material::noise(0.5, 0.4, 3.0, 7)
+            .street_albedo4(0.5, 0.5, &[Vec3::ZERO; 4])
+            .is_none());
+    }
 
     #[test]
     fn loop_distance_is_zero_on_the_centreline() {

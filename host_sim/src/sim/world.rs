@@ -608,6 +608,18 @@ impl World {
                     // values.
                     let (front, back) = (self.light_factor(n), self.light_factor(-n));
                     let plain = matches!(mat.pattern, Pattern::Noise);
+                    if let (4, Pattern::StreetGround(_)) = (rays.len(), mat.pattern) {
+                        // The ground: its centreline distances 4-wide.
+                        let ps: [Vec3; 4] =
+                            std::array::from_fn(|j| rays[j].at(hits[j].map_or(0.0, |h| h.t)));
+                        if let Some(albedos) = mat.street_albedo4(coarse, fine, &ps) {
+                            for (ray, albedo) in rays.iter().zip(albedos) {
+                                let k = if n.dot(ray.dir) > 0.0 { back } else { front };
+                                sum += (albedo * k).clamp(0.0, 1.0);
+                            }
+                            return sum;
+                        }
+                    }
                     let p0 = rays[0].at(hits[0].map_or(0.0, |h| h.t));
                     let albedo0 = mat.albedo_with(coarse, fine, 0.0, 0.0, p0, n);
                     for (ray, h) in rays.iter().zip(hits) {

@@ -394,15 +394,20 @@ fn tiles(surface: f32, u: f32, v: f32, size: f32, seed: u32) -> f32 {
 mod tests {
     use super::*;
 
-    #[test]
-    fn street_albedo4_gives_the_bits_of_albedo_with() {
-        let l = StreetLayout {
+    /// A 100 m × 60 m loop with 10 m corner arcs.
+    fn test_layout() -> StreetLayout {
+        StreetLayout {
             half_x: 50.0,
             half_z: 30.0,
             corner_radius: 10.0,
             road_half_width: 5.0,
             sidewalk_width: 3.0,
-        };
+        }
+    }
+
+    #[test]
+    fn street_albedo4_gives_the_bits_of_albedo_with() {
+        let l = test_layout();
         let m = Material::noise(0.5, 0.4, 3.0, 7).with(Pattern::StreetGround(l));
         let mut h = 1u32;
         let mut next = || {
@@ -433,13 +438,7 @@ mod tests {
 
     #[test]
     fn loop_distance_is_zero_on_the_centreline() {
-        let l = StreetLayout {
-            half_x: 50.0,
-            half_z: 30.0,
-            corner_radius: 10.0,
-            road_half_width: 5.0,
-            sidewalk_width: 3.0,
-        };
+        let l = test_layout();
         assert!(l.centreline_distance(50.0, 0.0).abs() < 1e-5);
         assert!(l.centreline_distance(0.0, -30.0).abs() < 1e-5);
         assert!((l.centreline_distance(0.0, 0.0) + 30.0).abs() < 1e-5);

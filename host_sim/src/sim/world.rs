@@ -72,15 +72,24 @@ impl BoxLanes {
     /// box where `near > far`.
     #[inline]
     fn slab(&self, min: Vec3, max: Vec3) -> (Vec4, Vec4) {
+        let [(nx, fx), (ny, fy), (nz, fz)] = self.axis_slabs(min, max);
+        (nz.max(ny.max(nx)), fz.min(fy.min(fx)))
+    }
+
+    /// Per axis x, y, z: each lane's entry and exit distances of the slab
+    /// `min ..= max` along that axis (metres).
+    #[inline]
+    fn axis_slabs(&self, min: Vec3, max: Vec3) -> [(Vec4, Vec4); 3] {
         let (lo, hi) = (min - self.origin, max - self.origin);
         let slab = |a: f32, b: f32, inv: Vec4| {
             let (t0, t1) = (Vec4::splat(a) * inv, Vec4::splat(b) * inv);
             (t0.min(t1), t0.max(t1))
         };
-        let (nx, fx) = slab(lo.x, hi.x, self.inv_x);
-        let (ny, fy) = slab(lo.y, hi.y, self.inv_y);
-        let (nz, fz) = slab(lo.z, hi.z, self.inv_z);
-        (nz.max(ny.max(nx)), fz.min(fy.min(fx)))
+        [
+            slab(lo.x, hi.x, self.inv_x),
+            slab(lo.y, hi.y, self.inv_y),
+            slab(lo.z, hi.z, self.inv_z),
+        ]
     }
 
     /// [`BoxLanes::slab`] with the axes of the entry and exit: the choices
@@ -88,14 +97,7 @@ impl BoxLanes {
     /// for NaN), so lane `j` gives exactly its distances and face.
     #[inline]
     fn slab_hits(&self, min: Vec3, max: Vec3) -> BoxHits {
-        let (lo, hi) = (min - self.origin, max - self.origin);
-        let slab = |a: f32, b: f32, inv: Vec4| {
-            let (t0, t1) = (Vec4::splat(a) * inv, Vec4::splat(b) * inv);
-            (t0.min(t1), t0.max(t1))
-        };
-        let (nx, fx) = slab(lo.x, hi.x, self.inv_x);
-        let (ny, fy) = slab(lo.y, hi.y, self.inv_y);
-        let (nz, fz) = slab(lo.z, hi.z, self.inv_z);
+        let [(nx, fx), (ny, fy), (nz, fz)] = self.axis_slabs(min, max);
         let (nxy, fxy) = (ny.max(nx), fy.min(fx));
         BoxHits {
             near: nz.max(nxy),
@@ -105,6 +107,26 @@ impl BoxLanes {
             far_y: fy.cmplt(fx).bitmask(),
             far_z: fz.cmplt(fxy).bitmask(),
         }
+    }
+}
+
+/// A candidate's hit `hit` for ray `j` of [`World::cast_candidates`]: it
+/// becomes the ray's nearest when it is nearer, or an exact tie with a
+/// candidate of higher object index (ties go to the lowest index, as in a
+/// grid cell; a global object's hit, tested first, keeps its ties).
+#[inline]
+fn offer(
+    j: usize,
+    hit: Hit,
+    best: &mut [f32; BUNDLE],
+    out: &mut [Option<Hit>; BUNDLE],
+    global_hit: &mut [bool; BUNDLE],
+) {
+    let wins = hit.t < best[j] || out[j].is_some_and(|h| h.object > hit.object && !global_hit[j]);
+    if wins {
+        best[j] = hit.t;
+        out[j] = Some(hit);
+        global_hit[j] = false;
     }
 }
 
@@ -297,6 +319,29 @@ impl World {
         best
     }
 
+    /// Each ray `j` of `rays` (at most [`BUNDLE`]) against the global
+    /// objects (planes), one by one in order: `best[j]` and `out[j]` become
+    /// its nearest hit closer than `best[j]`.
+    #[inline]
+    fn cast_globals(
+        &self,
+        rays: &[Ray],
+        best: &mut [f32; BUNDLE],
+        out: &mut [Option<Hit>; BUNDLE],
+    ) {
+        for (j, ray) in rays.iter().enumerate() {
+            for &i in &self.globals {
+                if let Some((t, face)) = self.objects[i as usize]
+                    .shape
+                    .intersect(ray, T_MIN, best[j])
+                {
+                    best[j] = t;
+                    out[j] = Some(Hit { t, object: i, face });
+                }
+            }
+        }
+    }
+
     /// [`World::cast`] of up to [`BUNDLE`] rays from one origin at once
     /// (unbounded, `tmax = ∞`): `out[j]` is the nearest hit of `rays[j]`.
     /// The rays share their grid walk while they cross the same cells (a
@@ -307,17 +352,7 @@ impl World {
         let m = rays.len().min(BUNDLE);
         let mut best_t = [f32::INFINITY; BUNDLE];
         *out = [None; BUNDLE];
-        for (j, ray) in rays.iter().enumerate().take(m) {
-            for &i in &self.globals {
-                if let Some((t, face)) = self.objects[i as usize]
-                    .shape
-                    .intersect(ray, T_MIN, best_t[j])
-                {
-                    best_t[j] = t;
-                    out[j] = Some(Hit { t, object: i, face });
-                }
-            }
-        }
+        self.cast_globals(&rays[..m], &mut best_t, out);
         // The ring of `cast`, of objects tested for every ray in
         // `ring_mask`; a visit for rays outside it starts a new ring.
         let mut seen = [u32::MAX; 8];
@@ -415,17 +450,7 @@ impl World {
                 }
             }
         } else {
-            for (j, ray) in rays.iter().enumerate().take(m) {
-                for &i in &self.globals {
-                    if let Some((t, face)) = self.objects[i as usize]
-                        .shape
-                        .intersect(ray, T_MIN, best[j])
-                    {
-                        best[j] = t;
-                        out[j] = Some(Hit { t, object: i, face });
-                    }
-                }
-            }
+            self.cast_globals(&rays[..m], &mut best, out);
         }
         // Whether each ray's nearest hit so far is a global object's.
         let mut global_hit = out.map(|h| h.is_some());
@@ -464,13 +489,13 @@ impl World {
                         None
                     };
                     if let Some((t, face)) = hit {
-                        let wins =
-                            t < best[j] || out[j].is_some_and(|h| h.object > i && !global_hit[j]);
-                        if wins {
-                            best[j] = t;
-                            out[j] = Some(Hit { t, object: i, face });
-                            global_hit[j] = false;
-                        }
+                        offer(
+                            j,
+                            Hit { t, object: i, face },
+                            &mut best,
+                            out,
+                            &mut global_hit,
+                        );
                     }
                 }
                 continue;
@@ -482,13 +507,13 @@ impl World {
                 // candidates (as in a grid cell, whose objects are in index
                 // order); the global objects, tested first, keep theirs.
                 if let Some((t, face)) = shape.intersect(&rays[j], T_MIN, next_up(best[j])) {
-                    let wins =
-                        t < best[j] || out[j].is_some_and(|h| h.object > i && !global_hit[j]);
-                    if wins {
-                        best[j] = t;
-                        out[j] = Some(Hit { t, object: i, face });
-                        global_hit[j] = false;
-                    }
+                    offer(
+                        j,
+                        Hit { t, object: i, face },
+                        &mut best,
+                        out,
+                        &mut global_hit,
+                    );
                 }
             }
         }

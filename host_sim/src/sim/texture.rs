@@ -188,29 +188,36 @@ impl Material {
     /// coordinates `(u, v)` (metres).
     #[inline]
     pub fn grain_at(&self, noise: &NoiseTexture, u: f32, v: f32) -> (f32, f32) {
+        let [(cx, cy), (fx, fy)] = self.grain_texels(noise, u, v);
+        (noise.sample(cx, cy), noise.sample(fx, fy))
+    }
+
+    /// The texel coordinates of [`Material::grain_at`]'s coarse and fine
+    /// lookups at `(u, v)`.
+    #[inline(always)]
+    fn grain_texels(&self, noise: &NoiseTexture, u: f32, v: f32) -> [(f32, f32); 2] {
         let size = noise.size() as f32;
         let k = size / self.noise_period;
-        let coarse = noise.sample(u * k + self.offset[0], v * k + self.offset[1]);
-        let fine = noise.sample(u * k * 4.0 + self.offset[1], v * k * 4.0 + self.offset[0]);
-        (coarse, fine)
+        [
+            (u * k + self.offset[0], v * k + self.offset[1]),
+            (u * k * 4.0 + self.offset[1], v * k * 4.0 + self.offset[0]),
+        ]
     }
 
     /// Prefetches the texels of [`Material::grain_at`] at `(u, v)` (see
     /// [`NoiseTexture::prefetch`]; no effect on any value).
     #[inline(always)]
     pub fn prefetch_grain(&self, noise: &NoiseTexture, u: f32, v: f32) {
-        let size = noise.size() as f32;
-        let k = size / self.noise_period;
-        noise.prefetch(u * k + self.offset[0], v * k + self.offset[1]);
-        noise.prefetch(u * k * 4.0 + self.offset[1], v * k * 4.0 + self.offset[0]);
+        for (x, y) in self.grain_texels(noise, u, v) {
+            noise.prefetch(x, y);
+        }
     }
 
     /// [`Material::albedo`] with its noise lookups `(coarse, fine)` given
     /// (from [`Material::grain_at`], possibly at another point).
     #[inline]
     pub fn albedo_with(&self, coarse: f32, fine: f32, u: f32, v: f32, p: Vec3, n: Vec3) -> f32 {
-        let grain = 0.65 * coarse + 0.35 * fine - 0.5;
-        let surface = self.base * (1.0 + self.contrast * 2.0 * grain);
+        let (grain, surface) = self.grain_and_surface(coarse, fine);
         let a = match self.pattern {
             Pattern::Noise => surface,
             Pattern::Facade {
@@ -307,6 +314,14 @@ impl Material {
 }
 
 impl Material {
+    /// The combined grain (about `[−0.5, 0.5]`) of the noise lookups
+    /// `(coarse, fine)` and the plain surface albedo it gives.
+    #[inline(always)]
+    fn grain_and_surface(&self, coarse: f32, fine: f32) -> (f32, f32) {
+        let grain = 0.65 * coarse + 0.35 * fine - 0.5;
+        (grain, self.base * (1.0 + self.contrast * 2.0 * grain))
+    }
+
     /// The street ground's albedo (before [`Material::albedo_with`]'s final
     /// clamp) at `p`, whose signed centreline distance is `d` (metres).
     #[inline(always)]
@@ -349,8 +364,7 @@ impl Material {
         let Pattern::StreetGround(layout) = self.pattern else {
             return None;
         };
-        let grain = 0.65 * coarse + 0.35 * fine - 0.5;
-        let surface = self.base * (1.0 + self.contrast * 2.0 * grain);
+        let (grain, surface) = self.grain_and_surface(coarse, fine);
         let x = Vec4::new(ps[0].x, ps[1].x, ps[2].x, ps[3].x);
         let z = Vec4::new(ps[0].z, ps[1].z, ps[2].z, ps[3].z);
         let d = layout.centreline_distance4(x, z).to_array();

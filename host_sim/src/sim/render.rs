@@ -238,24 +238,6 @@ impl<'a> CameraFrame<'a> {
     }
 }
 
-/// Renders camera `k` (whose cached rays are `cam`) of the rig at
-/// `T_world_rig` into `out` (`width × height` 8-bit grey, row-major).
-pub fn render_camera(
-    world: &World,
-    cam: &CameraRays,
-    k: usize,
-    T_world_rig: &Se3,
-    opts: &RenderOptions,
-    frame: u64,
-    out: &mut [u8],
-) {
-    let cf = CameraFrame::new(world, cam, k, T_world_rig, opts, frame);
-    let row_fn = RowFn::detect();
-    out.par_chunks_mut(cam.width)
-        .enumerate()
-        .for_each(|(row, line)| row_fn.run(&cf.row(world, opts, row), line));
-}
-
 /// One image row to render.
 struct Row<'a> {
     world: &'a World,
@@ -482,8 +464,7 @@ fn render_row_avx2(job: &Row<'_>, line: &mut [u8]) {
 }
 
 /// Renders every camera of the rig at `T_world_rig`: one 8-bit grey image
-/// per camera (the images of [`render_camera`] for each, byte for byte).
-/// The rows of all cameras form one parallel job, so the threads meet
+/// per camera (`width × height`, row-major). The rows of all cameras form one parallel job, so the threads meet
 /// once per frame set instead of once per camera.
 pub fn render_rig(
     world: &World,

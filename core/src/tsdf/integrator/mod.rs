@@ -14,6 +14,7 @@
 //! [`HybridIntegrator`] (the projective bulk carving, then fast rays for
 //! the rest).
 
+mod cast;
 mod fast;
 mod merged;
 mod projective;
@@ -28,11 +29,10 @@ pub use simple::SimpleIntegrator;
 
 use super::block::{split_global, BlockIndex, GlobalVoxelIndex};
 use super::block_store::BlockStore;
-use super::config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
+use super::config::{FullPolicy, IntegratorConfig, MIN_INCIDENCE_COS};
 use super::error::TsdfError;
 use super::frame::{DepthFrame, RayTable};
 use super::voxel::Voxel;
-use super::weight::dropoff_weight;
 use crate::math::Se3;
 
 /// Counters of one integration call.
@@ -581,143 +581,6 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
                 round_count(f * count as f32),
                 stamp,
             );
-            stats.voxel_updates += 1;
-        }
-        Ok(())
-    }
-
-    /// Casts one ray from `origin` along the unit `dir`: to the surface at
-    /// `range` (then `clearing` is false) or, clearing, free space up to
-    /// `range`. The ray's weight ρ is multiplied by `count` and the voxels'
-    /// observation counts grow by `count` (the merged strategy's bundle size).
-    /// `normal` (unit, `normal·dir < 0`), when given, switches the distance
-    /// of voxels in the truncation band to the tangent-plane form (see
-    /// [`IntegratorConfig::normal_correction`]). `spread` (radians) is the
-    /// half-angle of the cone the ray stands for (its pixel, or its bundle's
-    /// end voxel): a voxel whose centre lies outside the cone is not
-    /// updated — the ray only crossed a corner of the voxel and says nothing
-    /// about its centre (it would carve voxels just inside a surface the ray
-    /// grazes). Since fewer rays then reach a near voxel than cross it, an
-    /// update at distance `t` counts for `F = max(1, v²/(π·spread²·t²))`
-    /// rays (weight `F·ρ·count`, observations `round(F·count)`): the voxel
-    /// receives about the weight of all the pixels in its solid angle, as
-    /// when every crossing ray updates it, for surface and carving alike.
-    /// Carving updates (`d ≥ δ`) always use the cone of one pixel (at most
-    /// `spread`): a bundle's wide cone would carve voxels next to surfaces
-    /// that none of its pixels saw free.
-    /// `guard` (metres) is the nearest range among the ray's neighbouring
-    /// pixels: where a neighbour sees a surface before this ray's end, this
-    /// ray grazes that surface's silhouette, and its voxels beyond `guard − δ`
-    /// are not carved (their centres may lie just inside the object the ray
-    /// passes by, which extends behind the neighbour's point); the ray's own
-    /// truncation band is updated as usual.
-    #[allow(clippy::too_many_arguments)]
-    #[inline]
-    pub(crate) fn cast(
-        &mut self,
-        origin: [f32; 3],
-        dir: [f32; 3],
-        range: f32,
-        normal: Option<[f32; 3]>,
-        spread: f32,
-        guard: f32,
-        clearing: bool,
-        count: u32,
-        stats: &mut IntegrationStats,
-    ) -> Result<(), TsdfError> {
-        let cfg = self.cfg;
-        let v = cfg.voxel_size;
-        let delta = cfg.truncation;
-        let rho = match cfg.weighting {
-            Weighting::Constant => 1.0,
-            Weighting::InverseSquare => 1.0 / (range * range),
-        } * count as f32;
-        let fan = |s: f32| v * v / (core::f32::consts::PI * s * s).max(f32::MIN_POSITIVE);
-        let carve_spread = spread.min(self.pixel_spread);
-        let (fan_band, fan_carve) = (fan(spread), fan(carve_spread));
-        let carve_spread2 = carve_spread * carve_spread;
-        let (far, near) = if clearing {
-            (range, self.near.min(range))
-        } else if cfg.carve {
-            (range + delta, self.near.min(range + delta))
-        } else {
-            (range + delta, (range - delta).max(0.0))
-        };
-        let at = |t: f32| {
-            [
-                (origin[0] + dir[0] * t) * self.inv_voxel,
-                (origin[1] + dir[1] * t) * self.inv_voxel,
-                (origin[2] + dir[2] * t) * self.inv_voxel,
-            ]
-        };
-        // From the surface back to the rig, so that fast carving can stop early.
-        let walk = RayWalk::new(at(far), at(near), self.max_voxels);
-        stats.rays_cast += 1;
-        // The tangent plane at P: normal, cosine with the ray (< 0) and how
-        // far in front of P (along the ray) its distance is used.
-        let plane = match normal {
-            Some(n) if !clearing => {
-                let nd = dot3(n, dir);
-                (nd <= -MIN_INCIDENCE_COS).then(|| (n, nd, (delta / -nd).min(4.0 * delta) + v))
-            }
-            _ => None,
-        };
-        let stop_after = cfg.carving_stop_after;
-        let mut collisions: u16 = 0;
-        let mut hit_full = false;
-        let stamp = self.stamp;
-        let spread2 = spread * spread;
-        for g in walk {
-            let c = [
-                (g[0] as f32 + 0.5) * v - origin[0],
-                (g[1] as f32 + 0.5) * v - origin[1],
-                (g[2] as f32 + 0.5) * v - origin[2],
-            ];
-            let t = dot3(dir, c);
-            let along = range - t;
-            let d = match plane {
-                // Only near P: far in front of it the tangent plane says
-                // nothing about the surface.
-                Some((n, nd, band)) if along < band => dot3(n, c) - range * nd,
-                _ if clearing => delta,
-                _ => along,
-            };
-            if d >= delta && t > guard - delta {
-                continue;
-            }
-            let t2 = t * t;
-            let carving = d >= delta;
-            let (cone2, fan) = if carving {
-                (carve_spread2, fan_carve)
-            } else {
-                (spread2, fan_band)
-            };
-            if !(t > 0.0) || dot3(c, c) - t2 > cone2 * t2 {
-                // Outside the cone: no update, and no say in fast carving's
-                // collision count.
-                continue;
-            }
-            let f = if fan > t2 { fan / t2 } else { 1.0 };
-            let w = dropoff_weight(d, rho * f, v, delta);
-            if w <= 0.0 {
-                continue;
-            }
-            let Some(voxel) = self.voxel_mut(g, stats, &mut hit_full)? else {
-                continue;
-            };
-            if stop_after > 0 && carving {
-                if voxel.stamp == stamp {
-                    collisions += 1;
-                    if collisions >= stop_after {
-                        break;
-                    }
-                    continue;
-                }
-                collisions = 0;
-            }
-            let dd = if d < delta { d } else { delta };
-            let obs = round_count(f * count as f32);
-            voxel.update(dd, w, cfg.max_weight, obs, stamp);
             stats.voxel_updates += 1;
         }
         Ok(())

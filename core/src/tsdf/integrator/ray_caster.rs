@@ -54,6 +54,23 @@ impl RayWalk {
             remaining,
         }
     }
+
+    /// The walk's state before its first voxel: the first voxel, the step
+    /// (±1 or 0) and the `t_max`, `t_delta` (fractions of the segment) per
+    /// axis, and how many voxels it emits. [`Iterator::next`] emits the
+    /// current voxel, then steps the axis of the smallest `t_max` (ties
+    /// broken as written there); the lean walk of `RayCaster::cast`
+    /// repeats it step for step.
+    #[inline]
+    pub(crate) fn parts(&self) -> ([i32; 3], [i32; 3], [f32; 3], [f32; 3], u32) {
+        (
+            self.cur,
+            self.step,
+            self.t_max,
+            self.t_delta,
+            self.remaining,
+        )
+    }
 }
 
 impl Iterator for RayWalk {

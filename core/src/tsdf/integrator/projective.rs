@@ -774,12 +774,23 @@ impl ProjectiveIntegrator<'_> {
                 let range = if inv > 0.0 { 1.0 / inv } else { f32::INFINITY };
                 let guard = if cfg.carve {
                     let mut best = f32::INFINITY;
+                    // Columns `x − R ..= x + R` (wrapping), in that order,
+                    // without a division per neighbour.
+                    let first = if x >= GUARD_RADIUS {
+                        x - GUARD_RADIUS
+                    } else {
+                        (x + w - GUARD_RADIUS) % w
+                    };
                     for yy in y.saturating_sub(GUARD_RADIUS)..(y + GUARD_RADIUS + 1).min(h) {
                         let row = &level0[yy * w..yy * w + w];
-                        for dx in (w - GUARD_RADIUS)..(w + GUARD_RADIUS + 1) {
-                            let xx = (x + dx) % w;
+                        let mut xx = first;
+                        for _ in 0..2 * GUARD_RADIUS + 1 {
                             if xx != x || yy != y {
                                 best = best.min(row[xx][0]);
+                            }
+                            xx += 1;
+                            if xx == w {
+                                xx = 0;
                             }
                         }
                     }

@@ -12,6 +12,7 @@ use crate::tsdf::block_store::BlockStore;
 use crate::tsdf::config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
 use crate::tsdf::error::TsdfError;
 use crate::tsdf::frame::{DepthFrame, RayTable};
+use crate::tsdf::voxel::Voxel;
 use crate::tsdf::weight::dropoff_weight;
 
 /// What one pixel tells the voxels that project into it (rig frame,
@@ -211,6 +212,53 @@ fn floor(x: f32) -> f32 {
         t - 1.0
     } else {
         t
+    }
+}
+
+/// The bulk-carving weights `max(fan / max(dx² + ryz, min_t2), f_min)` of
+/// four voxels of a row (`dx` their x offsets from the rig, metres), written
+/// lane by lane without branches so that they compile to packed arithmetic
+/// (the same operations per voxel as the scalar formula).
+#[inline(always)]
+fn carve_weights4(dx: [f32; 4], ryz: f32, min_t2: f32, fan: f32, f_min: f32) -> [f32; 4] {
+    let mut t2 = [0.0f32; 4];
+    for q in 0..4 {
+        let a = dx[q] * dx[q] + ryz;
+        t2[q] = if a > min_t2 { a } else { min_t2 };
+    }
+    let mut f = [0.0f32; 4];
+    for q in 0..4 {
+        let a = fan / t2[q];
+        f[q] = if a > f_min { a } else { f_min };
+    }
+    f
+}
+
+/// [`Voxel::update`]`(d, f[q], cap, round_count(f[q]), stamp)` of the four
+/// voxels of `quad` (length 4), the same operations per voxel (the
+/// compiler keeps this part scalar: the voxels are 12-byte records).
+#[inline(always)]
+fn update4(quad: &mut [Voxel], d: f32, f: [f32; 4], cap: f32, stamp: u16) {
+    let mut dist = [0.0f32; 4];
+    let mut wt = [0.0f32; 4];
+    for q in 0..4 {
+        dist[q] = quad[q].distance;
+        wt[q] = quad[q].weight;
+    }
+    let mut total = [0.0f32; 4];
+    let mut out = [0.0f32; 4];
+    let mut capped = [0.0f32; 4];
+    for q in 0..4 {
+        total[q] = wt[q] + f[q];
+        out[q] = (dist[q] * wt[q] + d * f[q]) / total[q];
+        capped[q] = if total[q] < cap { total[q] } else { cap };
+    }
+    for q in 0..4 {
+        let voxel = &mut quad[q];
+        voxel.distance = out[q];
+        voxel.weight = capped[q];
+        voxel.observations = voxel.observations.saturating_add(round_count(f[q]));
+        voxel.stamp = stamp;
     }
 }
 
@@ -527,8 +575,22 @@ impl<const S: usize> Fuser<'_, '_, S> {
                         for (j, row) in plane[l[1]..l[1] + m].iter_mut().enumerate() {
                             let dy = x0[1] + j as f32 * v;
                             let ryz = dy * dy + dz * dz;
-                            for (i, voxel) in row[l[0]..l[0] + m].iter_mut().enumerate() {
-                                let dx = x0[0] + i as f32 * v;
+                            let row = &mut row[l[0]..l[0] + m];
+                            let mut quads = row.chunks_exact_mut(4);
+                            let mut i0 = 0usize;
+                            for quad in &mut quads {
+                                let f = carve_weights4(
+                                    [0, 1, 2, 3].map(|q| x0[0] + (i0 + q) as f32 * v),
+                                    ryz,
+                                    min_t2,
+                                    fan,
+                                    f_min,
+                                );
+                                update4(quad, delta, f, cap, stamp);
+                                i0 += 4;
+                            }
+                            for (k, voxel) in quads.into_remainder().iter_mut().enumerate() {
+                                let dx = x0[0] + (i0 + k) as f32 * v;
                                 let t2 = (dx * dx + ryz).max(min_t2);
                                 let f = (fan / t2).max(f_min);
                                 voxel.update(delta, f, cap, round_count(f), stamp);

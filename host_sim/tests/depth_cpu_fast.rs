@@ -89,4 +89,13 @@ fn fast_path_equals_staged_path_with_options() {
     p.cost.radius = 3;
     p.sgm.warmup = 0;
     check(geometry, p, "7x7 window, no warm-up");
+    let mut p = SweepParams::default();
+    p.confidence = p.confidence.disabled();
+    check(geometry, p, "no confidence scaling");
+    p.confidence = omnislam_core::sweep::ConfidenceParams {
+        exclusion: 0,
+        floor: 0.3,
+        ..Default::default()
+    };
+    check(geometry, p, "confidence scaling, no exclusion, floor 0.3");
 }

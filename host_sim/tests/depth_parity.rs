@@ -172,6 +172,29 @@ fn check_stages(
     let d = max_abs(&g.read_cost().unwrap(), &cost);
     assert!(d <= 1e-3, "cost: {d}");
 
+    // Confidence scaling, on the same (CPU) filtered cost: the same f32
+    // operations in the same order, so equal to rounding.
+    let mut scaled = cost.clone();
+    cpu::scale_confidence(&mut scaled, &dims, &params.confidence).unwrap();
+    g.upload_cost(&cost).unwrap();
+    g.scale_confidence().unwrap();
+    let got = g.read_cost().unwrap();
+    let d = max_abs(&got, &scaled);
+    eprintln!("confidence scaling: max |Δ| {d:e}");
+    assert!(d <= 1e-6, "confidence scaling: {d}");
+    let changed = scaled.iter().zip(&cost).filter(|(a, b)| a != b).count();
+    if params.confidence.enabled {
+        assert!(
+            changed * 10 > cost.len(),
+            "only {changed} of {} costs scaled",
+            cost.len()
+        );
+    } else {
+        assert_eq!(changed, 0, "scaling disabled, yet costs changed");
+    }
+    drop(got);
+    let cost = scaled;
+
     // Edge-aware SGM's guide image (GPU from its own tables and taps, CPU
     // from its warped volumes), on the same cost; SGM then runs on the
     // CPU's guide. Arg-min near-ties of the two costs (within the cost's
@@ -287,7 +310,8 @@ fn every_stage_matches_with_padded_hypotheses() {
 
 /// The non-default algorithm options ported from the CPU reference: the
 /// `[1, 2, 1]` prefilter of the normalised images (an odd number of passes;
-/// the default is 2), edge-aware SGM and the windowed soft-argmin.
+/// the default is 2), edge-aware SGM and the windowed soft-argmin; then the
+/// same without the confidence scaling, and with it but without its boost.
 #[test]
 fn every_stage_matches_with_prefilter_edge_sgm_and_regression_window() {
     let images = render(192, 180);
@@ -300,6 +324,26 @@ fn every_stage_matches_with_prefilter_edge_sgm_and_regression_window() {
     params.normalize.prefilter = 3;
     params.regression.window = 3;
     params.sgm.edge_alpha = 1.5;
+    check_stages(
+        &test_rig(192, 180, 0.6),
+        &images,
+        geometry,
+        &mut gpu,
+        params,
+    );
+    // And with the confidence scaling switched off, or without its boost.
+    params.confidence = params.confidence.disabled();
+    check_stages(
+        &test_rig(192, 180, 0.6),
+        &images,
+        geometry,
+        &mut gpu,
+        params,
+    );
+    params.confidence = omnislam_core::sweep::ConfidenceParams {
+        peak_boost: 0.0,
+        ..Default::default()
+    };
     check_stages(
         &test_rig(192, 180, 0.6),
         &images,

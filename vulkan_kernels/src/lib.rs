@@ -4,7 +4,8 @@
 //! queue selection ([`Context`], environment variable
 //! [`context::DEVICE_ENV`]), buffers, compute kernels, and the
 //! spherical-sweep pipeline ([`GpuSweep`]: lookup tables, normalisation,
-//! fused warp and matching cost, window filter, 8-path SGM, soft-argmin regression).
+//! fused warp and matching cost, window filter, per-ray confidence
+//! scaling, 8-path SGM, soft-argmin regression).
 //!
 //! Every kernel is a GLSL compute shader in `shaders/` (compiled by `glslc`
 //! in `build.rs`, validated by `spirv-val`) and has a CPU twin in

@@ -25,6 +25,8 @@ pub const VBOX_X: &[u8] = spirv!("vbox_x");
 /// Vertical sliding box mean of a ray-major volume or of interleaved image
 /// planes (and the local normalisation from the planes' means).
 pub const VBOX_Y: &[u8] = spirv!("vbox_y");
+/// Per-ray confidence scaling of a ray-major cost volume.
+pub const CONFIDENCE: &[u8] = spirv!("confidence");
 /// Guide image of edge-aware SGM.
 pub const EDGE_GUIDE: &[u8] = spirv!("edge_guide");
 /// One SGM path.

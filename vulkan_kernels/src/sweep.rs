@@ -24,7 +24,8 @@
 //! * index and confidence: `H × W`.
 //!
 //! Warp and pointwise cost are one kernel (`warp_cost.comp`): the warped
-//! values never reach memory.
+//! values never reach memory. After the window filter, `confidence.comp`
+//! scales each ray of the cost in place (`core::sweep::confidence`).
 
 use crate::buffer::Buffer;
 use crate::commands::Commands;
@@ -60,7 +61,7 @@ pub struct GpuStageTimes {
     pub normalize: f64,
     /// Warp of all cameras and the pointwise cost: one fused kernel.
     pub warp: f64,
-    /// The cost's window filter.
+    /// The cost's window filter and the per-ray confidence scaling.
     pub cost: f64,
     /// SGM over all paths (and its edge guide, when edge-aware), with the
     /// soft-argmin regression fused into the last path.
@@ -80,6 +81,7 @@ struct Kernels {
     warp_cost: Kernel,
     vbox_x: Kernel,
     vbox_y: Kernel,
+    confidence: Kernel,
     /// SGM's first path (stores `L_r`), the others (add theirs), and the
     /// last path with the regression fused in (`sgm_path.comp`'s `MODE`).
     sgm_first: Kernel,
@@ -135,6 +137,9 @@ impl Kernels {
             )?,
             vbox_x: sp("vbox_x", shaders::VBOX_X, 2, 2, 64, &[nc, rc], 1)?,
             vbox_y: sp("vbox_y", shaders::VBOX_Y, 4, 3, 64, &[nc, rc, 0], 0b101)?,
+            // Reads the cost through a texel view, writes it back through
+            // a storage view.
+            confidence: sp("confidence", shaders::CONFIDENCE, 2, 7, 64, &[nc], 1)?,
             sgm_first: sgm("sgm_path_first", 1)?,
             sgm: sgm("sgm_path", 0)?,
             sgm_last: sgm("sgm_path_regress", 2)?,
@@ -203,9 +208,9 @@ fn f(v: f32) -> u32 {
 /// that callers fall back to the CPU reference instead of getting another
 /// cost.
 fn check_params(params: &SweepParams) -> Result<(), VkError> {
-    for p in [params.cost.check(), params.sgm.check()] {
-        p.map_err(|e| VkError::BadInput(e.to_string()))?;
-    }
+    params
+        .check()
+        .map_err(|e| VkError::BadInput(e.to_string()))?;
     if params.cost.census_radius != 0 {
         return Err(VkError::Unsupported(
             "the census cost (census_radius > 0) has no Vulkan kernel yet".into(),
@@ -733,6 +738,33 @@ impl GpuSweep {
         self.cmds.submit()
     }
 
+    /// Stage 3c: scales each ray of the (filtered) cost volume by its
+    /// confidence factor (`core::sweep::confidence`: `ConfidenceParams::factor`,
+    /// the same arithmetic; padding stays +inf). Nothing when
+    /// `params.confidence.enabled` is false.
+    pub fn scale_confidence(&mut self) -> Result<(), VkError> {
+        let p = self.params.confidence;
+        if !p.enabled {
+            return Ok(());
+        }
+        let rays = self.dims.slice_len() as u32;
+        self.cmds.dispatch(
+            &self.kernels.confidence,
+            &[&self.cost, &self.cost],
+            &[
+                rays,
+                self.dims.count as u32,
+                f(p.good),
+                f(p.poor),
+                f(p.floor),
+                f(p.peak_boost),
+                p.exclusion.min(u32::MAX as usize) as u32,
+            ],
+            u64::from(rays),
+        )?;
+        self.cmds.submit()
+    }
+
     /// Replaces the cost volume (`N × H × W`, hypothesis-major as in
     /// `core::sweep`), e.g. to test SGM alone.
     pub fn upload_cost(&mut self, cost: &[f32]) -> Result<(), VkError> {
@@ -930,7 +962,8 @@ impl GpuSweep {
         )
     }
 
-    /// The whole frame: normalise, warp + pointwise cost, filter, SGM with
+    /// The whole frame: normalise, warp + pointwise cost, filter,
+    /// confidence scaling, SGM with
     /// the regression fused into its last path. Returns `(index,
     /// confidence, times)`.
     pub fn run(
@@ -946,6 +979,7 @@ impl GpuSweep {
         t.warp = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
         self.filter_cost()?;
+        self.scale_confidence()?;
         t.cost = t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
         self.check_temperature()?;

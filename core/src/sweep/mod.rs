@@ -9,6 +9,7 @@
 //! | normalisation | [`normalize`] | grey image, mask → zero-mean unit-std `f32` image (whole image or local window) |
 //! | warp | [`warp`] | normalised image, table → `N×H×W` warped values (NaN = unseen) |
 //! | matching cost | [`cost`] | warped values of all cameras → `N×H×W` cost |
+//! | confidence scaling | [`confidence`] | cost → `N×H×W` cost, each ray scaled by its factor |
 //! | aggregation | [`sgm`] | cost → `N×H×W` 8-path SGM sum |
 //! | regression | [`regression`] | aggregated cost → `H×W` index and confidence |
 //!
@@ -17,6 +18,7 @@
 //! every buffer, and each stage takes a range of hypotheses, rows or lines so
 //! that a host can run disjoint parts in parallel.
 
+pub mod confidence;
 pub mod cost;
 mod equirect;
 mod hypotheses;
@@ -27,6 +29,7 @@ pub mod sgm;
 mod volume;
 pub mod warp;
 
+pub use confidence::ConfidenceParams;
 pub use cost::CostParams;
 pub use equirect::EquirectGrid;
 pub use hypotheses::InverseDepthHypotheses;
@@ -87,8 +90,21 @@ pub struct SweepParams {
     pub normalize: normalize::NormalizeParams,
     /// Matching cost.
     pub cost: CostParams,
+    /// Per-ray confidence scaling of the windowed cost, before SGM.
+    pub confidence: ConfidenceParams,
     /// SGM aggregation.
     pub sgm: SgmParams,
     /// Soft-argmin regression.
     pub regression: RegressionParams,
+}
+
+impl SweepParams {
+    /// `Err` unless the cost, confidence and SGM parameters are valid
+    /// ([`CostParams::check`], [`ConfidenceParams::check`],
+    /// [`SgmParams::check`]).
+    pub fn check(&self) -> Result<(), SweepError> {
+        self.cost.check()?;
+        self.confidence.check()?;
+        self.sgm.check()
+    }
 }

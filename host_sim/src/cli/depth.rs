@@ -39,6 +39,27 @@ pub struct SweepOptions {
     /// Radius of the cost window (rays; window (2r+1)²).
     #[arg(long)]
     pub radius: Option<usize>,
+    /// Turn off the per-ray confidence scaling of the cost before SGM.
+    #[arg(long)]
+    pub no_confidence: bool,
+    /// Confidence scaling: a ray's lowest cost at or below this keeps its
+    /// weight (cost units).
+    #[arg(long)]
+    pub confidence_good: Option<f32>,
+    /// Confidence scaling: a ray's lowest cost at or above this scales the
+    /// ray by `--confidence-floor` (cost units).
+    #[arg(long)]
+    pub confidence_poor: Option<f32>,
+    /// Confidence scaling: the smallest weight of a poor ray, (0, 1].
+    #[arg(long)]
+    pub confidence_floor: Option<f32>,
+    /// Confidence scaling: weight of the distinct-minimum boost (0 = none).
+    #[arg(long)]
+    pub confidence_boost: Option<f32>,
+    /// Confidence scaling: hypotheses around the minimum left out of the
+    /// second minimum.
+    #[arg(long)]
+    pub confidence_exclusion: Option<usize>,
     /// SGM penalty of a one-hypothesis step.
     #[arg(long)]
     pub p1: Option<f32>,
@@ -88,6 +109,23 @@ impl SweepOptions {
         }
         if let Some(v) = self.radius {
             p.cost.radius = v;
+        }
+        let c = &mut p.confidence;
+        c.enabled = !self.no_confidence;
+        if let Some(v) = self.confidence_good {
+            c.good = v;
+        }
+        if let Some(v) = self.confidence_poor {
+            c.poor = v;
+        }
+        if let Some(v) = self.confidence_floor {
+            c.floor = v;
+        }
+        if let Some(v) = self.confidence_boost {
+            c.peak_boost = v;
+        }
+        if let Some(v) = self.confidence_exclusion {
+            c.exclusion = v;
         }
         if let Some(v) = self.p1 {
             p.sgm.p1 = v;

@@ -2,19 +2,21 @@
 //!
 //! Lookup tables and field-of-view masks are computed once per rig
 //! ([`CpuSweep::new`]); each frame then runs normalisation, warp, cost, SGM
-//! and regression ([`CpuSweep::estimate`]).
+//! and regression ([`CpuSweep::estimate`]), with the per-ray confidence
+//! scaling of the cost between its window and SGM.
 //!
 //! Two compositions of the same arithmetic:
 //! * [`CpuSweep::estimate`] (what the CLI runs) keeps its volumes
 //!   **ray-major** (hypotheses contiguous per ray) in buffers it reuses
 //!   from frame to frame: warp, pointwise cost and window filter fused per
 //!   grid row ([`cost::cost_rows_ray_major`], rows over the threads, the
-//!   warped volumes never stored), SGM as two half sweeps over the rows
+//!   warped volumes never stored; each chunk's rays then scaled by their
+//!   confidence, [`confidence::scale_rays`]), SGM as two half sweeps over the rows
 //!   (left→right + the three downward paths, right→left + the three upward
 //!   ones, [`sgm::aggregate_half_ray_major`], one per thread), and the
 //!   regression of their sum per ray ([`regression::regress_rays`]).
 //! * the stage functions below ([`CpuSweep::warp_all`], [`cost_volume`],
-//!   [`aggregate_guided`], [`regress`], composed by
+//!   [`scale_confidence`], [`aggregate_guided`], [`regress`], composed by
 //!   [`CpuSweep::estimate_staged`]) keep the hypothesis-major tensors of
 //!   the Vulkan kernels, stage by stage, for the parity tests.
 //!
@@ -24,8 +26,8 @@
 use super::{DepthError, DepthMap, Frame, StageTimes, CAMERAS};
 use omnislam_core::camera::{CameraModel, Rig};
 use omnislam_core::sweep::{
-    cost, lookup, normalize, regression, sgm, warp, SweepGeometry, SweepParams, VolumeDims,
-    SGM_PATHS,
+    confidence, cost, lookup, normalize, regression, sgm, warp, SweepGeometry, SweepParams,
+    VolumeDims, SGM_PATHS,
 };
 use rayon::prelude::*;
 use std::sync::Mutex;
@@ -202,8 +204,7 @@ impl CpuSweep {
         params: SweepParams,
     ) -> Result<Self, DepthError> {
         geometry.dims().check()?;
-        params.cost.check()?;
-        params.sgm.check()?;
+        params.check()?;
         Ok(Self {
             geometry,
             params,
@@ -235,8 +236,7 @@ impl CpuSweep {
 
     /// Replaces the parameters (tables stay valid).
     pub fn set_params(&mut self, params: SweepParams) -> Result<(), DepthError> {
-        params.cost.check()?;
-        params.sgm.check()?;
+        params.check()?;
         self.params = params;
         Ok(())
     }
@@ -295,10 +295,12 @@ impl CpuSweep {
                     i * rows_per,
                     scratch,
                     out,
-                )
+                )?;
+                confidence::scale_rays(out, n, &self.params.confidence)
             })?;
-        // The split of the time between warp and cost is not measured
-        // (they are one kernel): all of it is reported as cost.
+        // The split of the time between warp, cost and confidence scaling
+        // is not measured (one pass per row chunk): all of it is reported
+        // as cost.
         t.warp = 0.0;
         t.cost = t0.elapsed().as_secs_f64();
 
@@ -370,7 +372,8 @@ impl CpuSweep {
         t.warp = t0.elapsed().as_secs_f64();
 
         let t0 = Instant::now();
-        let cost = cost_volume(&warped, &dims, &self.params.cost)?;
+        let mut cost = cost_volume(&warped, &dims, &self.params.cost)?;
+        scale_confidence(&mut cost, &dims, &self.params.confidence)?;
         t.cost = t0.elapsed().as_secs_f64();
 
         let t0 = Instant::now();
@@ -433,6 +436,32 @@ pub fn cost_volume(
         .zip(raw.par_chunks_mut(hw))
         .try_for_each(|(i, o)| cost::box_filter_y(i, dims.width, dims.height, params.radius, o))?;
     Ok(raw)
+}
+
+/// Scales each ray of the hypothesis-major cost volume by its confidence
+/// factor ([`confidence::factors_row`], rows in parallel; nothing when
+/// `params.enabled` is false): the same values as the fast path's
+/// [`confidence::scale_rays`].
+pub fn scale_confidence(
+    cost: &mut [f32],
+    dims: &VolumeDims,
+    params: &confidence::ConfidenceParams,
+) -> Result<(), DepthError> {
+    params.check()?;
+    if !params.enabled {
+        return Ok(());
+    }
+    let mut factors = vec![0f32; dims.slice_len()];
+    {
+        let cost = &*cost;
+        factors
+            .par_chunks_mut(dims.width)
+            .enumerate()
+            .try_for_each(|(y, f)| confidence::factors_row(cost, dims, params, y, f))?;
+    }
+    cost.par_chunks_mut(dims.slice_len())
+        .for_each(|s| s.iter_mut().zip(&factors).for_each(|(c, f)| *c *= f));
+    Ok(())
 }
 
 /// The `H × W` guide image of edge-aware SGM ([`sgm::edge_guide`]), rows in parallel.

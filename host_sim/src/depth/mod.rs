@@ -19,7 +19,8 @@
 //!
 //! **Stages** (each a `core::sweep` function and a Vulkan kernel with the
 //! same buffer layout): lookup tables → per-camera normalisation → warp →
-//! truncated-AD pair cost + box window → 8-path SGM wrapping in longitude →
+//! truncated-AD pair cost + box window → per-ray confidence scaling of the
+//! cost (`core::sweep::confidence`) → 8-path SGM wrapping in longitude →
 //! soft-argmin regression with an entropy confidence.
 //!
 //! **Cost.** Mean over camera pairs of `min(|Iₐ − I_b|, 1)` on images
@@ -96,51 +97,69 @@
 //! the first two `--seed 1` frames went 3.70 → 1.75 %, urban and things
 //! stayed within 0.01 %.
 //!
-//! **Accuracy** at the current defaults (`omnislam sim --frames 3 --seed
-//! 1` at the default steps and shading, realistic camera effects; the CPU
-//! reference at 640×160×192, `omnislam depth --backend cpu`, then
-//! `omnislam eval depth`), mean E and shares of rays with E > 1 / 3 / 5 %:
-//! urban **0.42 %**, 7.2 / 2.9 / 1.9 % (target ≤ 1.0 %, ≤ 10 % above 3 %:
-//! met); indoor **1.77 %**, 36.2 / 15.4 / 9.5 % (target ≤ 2.0 %: met; it
-//! was 3.67 % with the 15×15 window); things **2.39 %**, 14.4 / 12.3 /
-//! 10.2 % (target 1.5 %: not met — near objects lost to the background,
-//! see above; no cost, window, truncation, invalid-cost or SGM variant
-//! measured moved it by more than 0.1 %). The Vulkan backend computes the
-//! same maps (mean |Δ| 0.0006 index on indoor frame 1 at these defaults).
+//! **Accuracy** at the current defaults (`omnislam sim --frames 3` at the
+//! default steps and shading, realistic camera effects; 640×160×192,
+//! `omnislam depth`, then `omnislam eval depth`), mean E and shares of rays
+//! with E > 1 / 3 / 5 %, CPU reference (the Vulkan backend gives the same
+//! figures: things 2.145 / 1.714 %, indoor 1.808 %, ±0.0001):
+//!
+//! | `--seed` | urban | indoor | things |
+//! |---|---|---|---|
+//! | 1 | **0.384 %**, 6.2 / 2.7 / 1.9 | **1.808 %**, 35.9 / 14.1 / 8.6 | **2.145 %**, 12.8 / 10.8 / 9.1 |
+//! | 2 | **0.293 %**, 5.3 / 1.0 / 0.4 | **1.637 %**, 35.3 / 12.1 / 7.1 | **1.714 %**, 10.3 / 8.9 / 8.2 |
+//!
+//! Targets: urban ≤ 1.0 % with ≤ 10 % above 3 % (met), indoor ≤ 2.0 %
+//! (met; 3.67 % with the 15×15 normalisation window), things 1.5 % (not
+//! met — near objects lost to the background, see below). Without the
+//! confidence scaling (`--no-confidence`) seed 1 gave urban 0.416 %
+//! (2.9 % above 3 %), indoor 1.771, things 2.387; seed 2 0.324 (1.05),
+//! 1.603, 2.178: it gains 0.03 on urban and 0.24 / 0.46 on things for
+//! 0.04 on indoor.
 //!
 //! **Things, what limits it** (`--seed 1` frames 1–2 unless stated, CPU
-//! reference, experiments on a scratch build, not in the code). The error
+//! reference, experiments on a scratch build). The error
 //! splits evenly between two failures (frame 1, rays with E > 10 %):
 //! background next to near objects taken as near (4.2 % of the rays, 1.07
 //! points of mean E) and small near objects taken as background (4.5 %,
 //! 1.04 points). Dumped cost curves show why. A fattened background ray is
 //! typically seen by two cameras, one of which sees the near object in
-//! front of it: its true hypothesis has no photometric support, and what
-//! fills it is SGM's prior from the object side. A lost object's ray has a
-//! distinct raw minimum at the true index (0.17 against ≥ 0.44
-//! elsewhere), but it is small and seen by two cameras, and P2 carries the
-//! surrounding background over it. Measured remedies, none adopted:
-//! robust pair selection per entry (mean of the best half of the camera
-//! pairs 2.71 %, the best pair only 3.69 %, against 2.44 %); per-pair 5×5
-//! windows, then the mean / the best pair / the best half over the pairs
-//! 2.44 / 2.82 / 2.50 %; SGM `0.5/3` 2.44 %, `0.4/4` 2.44 %, `0.4/2.5`
-//! 2.54 %, `0.3/2` 2.71 % (indoor 2.01 / 1.80 / 2.49 / 3.15, urban 0.43 /
-//! 0.38 / – / 0.43): a lower P2 frees no objects. An oracle visibility pass (drop
-//! camera k from a hypothesis whose pixel in k is covered, in a z-buffer
-//! of 4×4-pixel cells, by a ground-truth surface more than 8 indices
-//! nearer; then cost, SGM and regression again) gave 2.54 → 2.49 % on
-//! frame 1. So occlusion-aware costs are not the lever: with the occluded
-//! camera removed only one camera remains. What is missing is a prior
-//! that fills unobservable rays from the background side, and a data term
-//! strong enough to keep two-camera objects against P2 — what the learned
-//! networks of the paper bring.
+//! front of it: its true hypothesis has no photometric support, its best
+//! match is poor, and what fills it is SGM's prior from the object side. A
+//! lost object's ray has a distinct raw minimum at the true index (0.17
+//! against ≥ 0.44 elsewhere), but it is small and seen by two cameras, and
+//! P2 carries the surrounding background over it. Remedies measured
+//! before the confidence scaling, none adopted: robust pair selection per
+//! entry (mean of the best half of the camera pairs 2.71 %, the best pair
+//! only 3.69 %, against 2.44 %); per-pair 5×5 windows, then the mean / the
+//! best pair / the best half over the pairs 2.44 / 2.82 / 2.50 %; SGM
+//! `0.5/3` 2.44 %, `0.4/4` 2.44 %, `0.4/2.5` 2.54 %, `0.3/2` 2.71 % (indoor
+//! 2.01 / 1.80 / 2.49 / 3.15, urban 0.43 / 0.38 / – / 0.43): a lower P2
+//! frees no objects. An oracle visibility pass (drop camera k from a
+//! hypothesis whose pixel in k is covered, in a z-buffer of 4×4-pixel
+//! cells, by a ground-truth surface more than 8 indices nearer) gave 2.54
+//! → 2.49 % on frame 1: with the occluded camera removed only one camera
+//! remains. Then, on all 3 frames (things 2.387 % before): adaptive
+//! support weights in the window (γ 0.1–0.5, r 2–4) 2.40–2.44 %, a 3×3
+//! window 2.42, a min-filter of the window 2.45, scaling by the curve's
+//! contrast 2.50–2.88, an added gradient term 2.60, filling unseen
+//! entries from the ray's mean 2.39 — none helps. What helps is to
+//! reweigh whole rays against SGM's penalties: weakening poor best
+//! matches alone 2.31 %; with a boost of low minima 2.13 % but indoor
+//! 1.77 → 3.46; with a boost by the margin to the second minimum 2.17–2.20
+//! (indoor 1.73–1.76); with the distinct-minimum boost `1 + 2·(1 − m/c₂)`
+//! 2.145 (indoor 1.81, urban 0.384) — adopted, `ConfidenceParams`
+//! (`good` 0.2, `poor` 0.35, `floor` 0.1, `peak_boost` 2; boost 1.5 / floor
+//! 0.15 gave 2.16 / 1.78, boost 2.5 2.14 / 1.86, `poor` 0.4 2.16 / 1.80).
+//! What is still missing is a prior that fills unobservable rays from the
+//! background side — what the learned networks of the paper bring.
 
 //! **Plausibility on real data** (no ground truth): the photometric error
 //! of the cameras' views warped through the estimated map must be at least
 //! 10 % below that of every one of 24 constant-depth maps
 //! ([`photometric::consistency`], `tests/depth_real.rs`, 160×40×48):
-//! sunny_single 0.280 vs 0.463, itbt_sample 0.337 vs 0.460 (at the 27×27
-//! normalisation window; 0.438 vs 0.557 and 0.380 vs 0.463 at 15×15).
+//! sunny_single 0.301 vs 0.463, itbt_sample 0.355 vs 0.460 (0.280 and
+//! 0.337 before the confidence scaling; at the 27×27 normalisation
+//! window; 0.438 vs 0.557 and 0.380 vs 0.463 at 15×15).
 //!
 //! **Speed of the CPU reference** (`omnislam bench depth --repeat 2
 //! --backend cpu`: 640×160×192 from 4×800×768, 2 rayon threads, mean of
@@ -167,11 +186,20 @@
 //! 0.16–0.23, regression 0.17–0.21 (old: 0.64 / 1.55 + 1.09 / 3.76 /
 //! 0.34). The fused warp is what is left: ~80 M bilinear
 //! samples per frame, scalar gathers from the 4 × 2.4 MB normalised images.
+//! The confidence scaling runs in the same row chunks after the window
+//! (in `cost`): ~8 instructions per cost entry (cachegrind, `bench depth
+//! --backend cpu` at 320×80×96, with and without `--no-confidence`:
+//! +40 M of 27.4 G instructions for two frames), a few per cent of a
+//! frame; on lavapipe one more pass over the volume (`confidence.comp`,
+//! within `cost`).
 //!
 //! **GPU.** Parity per stage on lavapipe (`tests/depth_parity.rs`): lookup
-//! ≤ 6.7e-4 px (OCam rig), normalisation/warp/cost ≤ 1e-3, SGM ≤ 1e-5
+//! ≤ 6.7e-4 px (OCam rig), normalisation/warp/cost ≤ 1e-3, confidence
+//! scaling ≤ 1e-6 (0: the same operations in the same order), SGM ≤ 1e-5
 //! relative, regression ≤ 1e-3, final index mean |Δ| ≤ 0.05 (0.0000 at
-//! 96×24×24; the `--ignored` full-size run passes too). lavapipe stops an
+//! 96×24×24; 0.0006 in the `--ignored` full-size run, 0.0005 at the full
+//! size in `omnislam bench depth`, 0.0003 there without the confidence
+//! scaling). lavapipe stops an
 //! invocation's loops after 65535 iterations, so the SGM kernel splits a
 //! line over dispatches of `32768 / (N + 1)` steps.
 

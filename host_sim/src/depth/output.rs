@@ -37,7 +37,8 @@ pub struct DepthMeta {
     pub data: PathBuf,
     /// Frame numbers written, in order.
     pub frames: Vec<u64>,
-    /// The sweep parameters (cost, SGM, regression) as `name = value`.
+    /// The sweep parameters (cost, confidence scaling, SGM, regression) as
+    /// `name = value`.
     pub params: serde_json::Value,
 }
 
@@ -105,6 +106,12 @@ pub fn params_json(p: &SweepParams) -> serde_json::Value {
         "truncation": p.cost.truncation,
         "invalid_cost": p.cost.invalid_cost,
         "window_radius": p.cost.radius,
+        "confidence_scaling": p.confidence.enabled,
+        "confidence_good": p.confidence.good,
+        "confidence_poor": p.confidence.poor,
+        "confidence_floor": p.confidence.floor,
+        "confidence_peak_boost": p.confidence.peak_boost,
+        "confidence_exclusion": p.confidence.exclusion,
         "sgm_paths": 8,
         "sgm_p1": p.sgm.p1,
         "sgm_p2": p.sgm.p2,

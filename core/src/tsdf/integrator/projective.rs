@@ -339,13 +339,18 @@ impl Pyramid<'_> {
             l += 1;
         }
         let (off, w) = (self.offsets[l], self.widths[l]);
+        let (x0, x1) = (c0 >> l, c1 >> l);
+        let (mut lo, mut hi) = (acc[0], acc[1]);
         for cy in (r0 >> l)..=(r1 >> l) {
-            let row = &self.cells[off + cy * w..off + cy * w + w];
-            for cell in &row[(c0 >> l)..=(c1 >> l)] {
-                acc[0] = acc[0].min(cell[0]);
-                acc[1] = acc[1].max(cell[1]);
+            let start = off + cy * w;
+            // The cells are never NaN (see `run`'s pass 3): comparisons
+            // give `min`/`max` without their NaN handling.
+            for cell in &self.cells[start + x0..=start + x1] {
+                lo = if cell[0] < lo { cell[0] } else { lo };
+                hi = if cell[1] > hi { cell[1] } else { hi };
             }
         }
+        *acc = [lo, hi];
     }
 
     /// The top cell: `[min, max]` over the whole frame.

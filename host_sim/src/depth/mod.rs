@@ -150,8 +150,21 @@
 //! 2.145 (indoor 1.81, urban 0.384) — adopted, `ConfidenceParams`
 //! (`good` 0.2, `poor` 0.35, `floor` 0.1, `peak_boost` 2; boost 1.5 / floor
 //! 0.15 gave 2.16 / 1.78, boost 2.5 2.14 / 1.86, `poor` 0.4 2.16 / 1.80).
-//! What is still missing is a prior that fills unobservable rays from the
-//! background side — what the learned networks of the paper bring.
+//! On the regulariser side (all 3 frames, before the confidence scaling)
+//! nothing helped: edge-aware P2 at the current normalisation (`α` 0.5 /
+//! 1 / 2: things 2.46 / 2.69 / 3.18 %, indoor 1.78 / 2.23 / 3.27), a
+//! per-ray P2 lowered on distinct curves (things 2.55–2.90, though indoor
+//! 1.56–1.65), `p2` 5 (2.53), softmax temperature 0.2 (2.40), a ±8
+//! regression window (2.39), overriding the SGM index by the raw arg-min
+//! where the raw cost disagrees (2.35–2.37), eroding the index map across
+//! jumps (2.33–2.48). A weaker P2 only trades fattened background for lost
+//! objects (frame 0, points of mean E lost / fattened: baseline 1.04 /
+//! 1.08, P2 × 0.3 on distinct rays 0.51 / 2.18); on the fattened rays the
+//! data term itself prefers the near object (cost 0.62 at the truth, 0.39
+//! at the estimate; the arg-min is right on 3 % of them), so no smoothing
+//! can fix them. What is still missing is a prior that fills unobservable
+//! rays from the background side — what the learned networks of the paper
+//! bring.
 
 //! **Plausibility on real data** (no ground truth): the photometric error
 //! of the cameras' views warped through the estimated map must be at least
@@ -192,6 +205,16 @@
 //! +40 M of 27.4 G instructions for two frames), a few per cent of a
 //! frame; on lavapipe one more pass over the volume (`confidence.comp`,
 //! within `cost`).
+//!
+//! **Speed now** (`omnislam bench depth --repeat 2`, both backends in one
+//! run, HEAD of 2026-12-21 on that session's machine — an AMD EPYC Zen 4
+//! VM, 2 cores, 2.1–2.8× faster than the earlier sessions' VM — load
+//! 1.9–2.0): CPU frame **0.694 s** (normalise 0.054, warp + cost +
+//! confidence 0.486, SGM 0.087, regression 0.068); lavapipe **0.751 s**
+//! (normalise 0.082, warp 0.226, cost + confidence 0.150, SGM + regression
+//! 0.292); without the confidence scaling that morning 0.720 / 0.713 s
+//! (lavapipe cost 0.125). Targets ≤ 2.0 / ≤ 1.0 s: met on that machine
+//! (on the earlier VM lavapipe took 2.04–2.25 s).
 //!
 //! **GPU.** Parity per stage on lavapipe (`tests/depth_parity.rs`): lookup
 //! ≤ 6.7e-4 px (OCam rig), normalisation/warp/cost ≤ 1e-3, confidence

@@ -162,9 +162,25 @@
 //! 1.08, P2 × 0.3 on distinct rays 0.51 / 2.18); on the fattened rays the
 //! data term itself prefers the near object (cost 0.62 at the truth, 0.39
 //! at the estimate; the arg-min is right on 3 % of them), so no smoothing
-//! can fix them. What is still missing is a prior that fills unobservable
-//! rays from the background side — what the learned networks of the paper
-//! bring.
+//! can fix them. **Oracle visibility, again** (with the confidence
+//! scaling; ground-truth z-buffer per camera in 4×4-pixel cells; an entry
+//! occluded when its inverse distance from camera k is more than `m`
+//! hypothesis steps below the buffer's): dropping occluded cameras per
+//! (ray, hypothesis, camera) entry, as before, gains little whatever
+//! neutral cost replaces entries left with < 2 cameras (things 2.04–2.31 %
+//! at `m` 2–12; a low neutral cost, the ray's minimum, 5.5 %), because
+//! the misleading near hypotheses stay visible. Dropping camera k from
+//! *every* hypothesis of a ray whose ground-truth point k does not see
+//! (16 % of things' rays at `m` 12) gives things **1.78 %**, seed 2
+//! **1.59 %** (median of the ray as the neutral cost; a fixed 0.6 the
+//! same), indoor 1.80, urban 0.35: the rays whose only other camera is
+//! occluded become flat and SGM fills them from their neighbours. Even
+//! perfect visibility thus stops short of 1.5 %, and the naive two-pass
+//! version (visibility from the first pass's own, fattened map) is worse
+//! (things 2.38 %, seed 2 1.88): a real scheme would need conservative
+//! visibility from confident, non-edge first-pass depth. What is still
+//! missing is a prior that fills unobservable rays from the background
+//! side — what the learned networks of the paper bring.
 
 //! **Plausibility on real data** (no ground truth): the photometric error
 //! of the cameras' views warped through the estimated map must be at least

@@ -12,7 +12,6 @@ use crate::tsdf::block_store::BlockStore;
 use crate::tsdf::config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
 use crate::tsdf::error::TsdfError;
 use crate::tsdf::frame::{DepthFrame, RayTable};
-use crate::tsdf::voxel::Voxel;
 use crate::tsdf::weight::dropoff_weight;
 
 /// What one pixel tells the voxels that project into it (rig frame,
@@ -232,34 +231,6 @@ fn carve_weights4(dx: [f32; 4], ryz: f32, min_t2: f32, fan: f32, f_min: f32) -> 
         f[q] = if a > f_min { a } else { f_min };
     }
     f
-}
-
-/// [`Voxel::update`]`(d, f[q], cap, round_count(f[q]), stamp)` of the four
-/// voxels of `quad` (length 4), the same operations per voxel (the
-/// compiler keeps this part scalar: the voxels are 12-byte records).
-#[inline(always)]
-fn update4(quad: &mut [Voxel], d: f32, f: [f32; 4], cap: f32, stamp: u16) {
-    let mut dist = [0.0f32; 4];
-    let mut wt = [0.0f32; 4];
-    for q in 0..4 {
-        dist[q] = quad[q].distance;
-        wt[q] = quad[q].weight;
-    }
-    let mut total = [0.0f32; 4];
-    let mut out = [0.0f32; 4];
-    let mut capped = [0.0f32; 4];
-    for q in 0..4 {
-        total[q] = wt[q] + f[q];
-        out[q] = (dist[q] * wt[q] + d * f[q]) / total[q];
-        capped[q] = if total[q] < cap { total[q] } else { cap };
-    }
-    for q in 0..4 {
-        let voxel = &mut quad[q];
-        voxel.distance = out[q];
-        voxel.weight = capped[q];
-        voxel.observations = voxel.observations.saturating_add(round_count(f[q]));
-        voxel.stamp = stamp;
-    }
 }
 
 /// What the octree descent decides for a cube of voxels.
@@ -591,7 +562,9 @@ impl<const S: usize> Fuser<'_, '_, S> {
                                     fan,
                                     f_min,
                                 );
-                                update4(quad, delta, f, cap, stamp);
+                                for (voxel, f) in quad.iter_mut().zip(f) {
+                                    voxel.update(delta, f, cap, round_count(f), stamp);
+                                }
                                 i0 += 4;
                             }
                             for (k, voxel) in quads.into_remainder().iter_mut().enumerate() {

@@ -187,6 +187,7 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
         let stop_after = cfg.carving_stop_after;
         let full_is_error = cfg.full_policy == FullPolicy::Error;
         let stamp = self.stamp;
+        let split2 = self.split2;
         let (o, dir, n) = (ray.origin, ray.dir, ray.normal);
         let [mut gx, mut gy, mut gz] = g0;
         let [mut mx, mut my, mut mz] = t_max;
@@ -210,6 +211,9 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
         let mut block: Option<&mut Block<S>> = None;
         let result = 'walk: loop {
             'voxel: {
+                if qx + qy + qz < split2 {
+                    break 'voxel;
+                }
                 let t = px + py + pz;
                 let along = ray.range - t;
                 let d = if CLEARING {

@@ -438,6 +438,9 @@ pub(crate) struct RayCaster<'c, 's, 'a, const S: usize> {
     /// Distance from the rig (metres) where [`RayCaster::cast`] stops
     /// carving (0: all the way; the fast strategy's super-rays carve nearer).
     near: f32,
+    /// Squared distance from the rig (metres²) below which [`RayCaster::cast`]
+    /// leaves voxels alone: another pass updates them (0: none).
+    split2: f32,
 }
 
 impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
@@ -460,6 +463,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
             max_voxels: (libm::ceilf(len * 1.7321) as u32).saturating_add(4),
             pixel_spread,
             near: 0.0,
+            split2: 0.0,
         }
     }
 
@@ -517,6 +521,15 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
     #[inline]
     pub(crate) fn set_near(&mut self, near: f32) {
         self.near = near;
+    }
+
+    /// Leaves the voxels whose centres lie nearer than `split` metres to
+    /// the rig to another pass: the next [`RayCaster::cast`]s update only
+    /// voxels at `|X−O| ≥ split` (and walk no nearer than needed for them).
+    #[inline]
+    pub(crate) fn leave_near(&mut self, split: f32) {
+        self.split2 = split * split;
+        self.near = self.near.max(split - 2.0 * self.cfg.voxel_size);
     }
 
     /// Carves free space along the unit `dir` from `origin` between `t_hi`

@@ -126,6 +126,17 @@ const LEAF: usize = 4;
 /// cost more than it saved (~10 % slower in all).
 const HYBRID_LEAF: usize = LEAF;
 
+/// Pixel pitches a voxel spans at the hybrid strategy's split distance
+/// `v/(HYBRID_SPLIT_PITCHES·α)`: nearer, the voxels of the mixed cubes are
+/// projected (one projection per voxel is cheaper than walking the
+/// `HYBRID_SPLIT_PITCHES²` or more rays that cross it, most of which miss
+/// its centre by more than their cone); farther, they are left to the rays.
+/// On `bench tsdf` (v = 0.15 m, split at 7.6 m) this halves the ray steps
+/// and the instructions of the rays; against it (cachegrind, `--frames 3`,
+/// the whole process) 1.7 (9.2 m) and 2.5 (6.1 m) take 0.2–0.7 % more
+/// instructions, 1.4 (10.7 m) and 2.9 (5.3 m) 1.3–1.7 % more.
+const HYBRID_SPLIT_PITCHES: f32 = 2.0;
+
 /// Most halvings from a top cube down to a leaf (blocks of up to 64 voxels a side).
 const MAX_DEPTH: usize = TOP_LEVEL as usize + 6;
 
@@ -362,6 +373,9 @@ struct Fuser<'f, 'a, const S: usize> {
     stamp: u16,
     /// The last block looked up: its index and position (`None`: full).
     cache: Option<([i32; 3], Option<usize>)>,
+    /// Squared distance from the rig (metres²) from which
+    /// [`Fuser::project_cell`] leaves voxels to the rays (∞: none).
+    split2: f32,
 }
 
 impl<const S: usize> Fuser<'_, '_, S> {
@@ -630,7 +644,7 @@ impl<const S: usize> Fuser<'_, '_, S> {
                     let cw = [0, 1, 2].map(|a| (g[a] as f32 + 0.5) * v - o[a]);
                     let c = p.to_rig(cw);
                     let t2 = dot3(c, c);
-                    if t2 > touch2 {
+                    if t2 > touch2 || t2 >= self.split2 {
                         continue;
                     }
                     let hz2 = c[0] * c[0] + c[2] * c[2];
@@ -960,6 +974,11 @@ impl ProjectiveIntegrator<'_> {
         };
         let alpha = rays.pixel_angle();
         let spread = pixel_spread(rays);
+        let split = if hybrid {
+            v / (HYBRID_SPLIT_PITCHES * alpha)
+        } else {
+            0.0
+        };
         let mut fuser = Fuser::<S> {
             store,
             cfg,
@@ -984,6 +1003,7 @@ impl ProjectiveIntegrator<'_> {
             bulk: cfg.carve && cfg.weighting == Weighting::Constant,
             stamp,
             cache: None,
+            split2: if hybrid { split * split } else { f32::INFINITY },
         };
         let frame_max = fuser.pyramid.all()[1];
         if !(frame_max >= 0.0) {
@@ -1020,7 +1040,12 @@ impl ProjectiveIntegrator<'_> {
                         match class {
                             Class::Skip => {}
                             Class::Carve => fuser.carve_cell(g, size, &mut stats)?,
-                            Class::Mixed(_, _) if hybrid && size as usize <= HYBRID_LEAF => {}
+                            Class::Mixed(lim, _) if hybrid && size as usize <= HYBRID_LEAF => {
+                                let d = [0, 1, 2].map(|k| centre[k] - o[k]);
+                                if libm::sqrtf(dot3(d, d)) - radius < split {
+                                    fuser.project_cell(g, size as usize, lim, &mut stats)?
+                                }
+                            }
                             Class::Mixed(lim, _) if !hybrid && size as usize <= LEAF => {
                                 fuser.project_cell(g, size as usize, lim, &mut stats)?
                             }
@@ -1051,14 +1076,16 @@ impl ProjectiveIntegrator<'_> {
         }
         if hybrid {
             // Pass 5: a ray per pixel (the fast strategy's update and fast
-            // carving) for what the descent left: the truncation bands and
-            // the mixed cubes. A ray stops after `carving_stop_after`
+            // carving) for what the descent left: the voxels of the
+            // truncation bands and the mixed cubes from the split distance
+            // on. A ray stops after `carving_stop_after`
             // carving updates in a row meeting voxels already updated in
             // this frame, in particular soon after it enters a cube carved
             // whole.
             let rcfg = with_fast_stop(cfg);
             let store = fuser.store;
             let mut caster = RayCaster::new(store, &rcfg, stamp, spread);
+            caster.leave_near(split);
             for x0 in (0..w).step_by(STRIP_WIDTH) {
                 let x1 = (x0 + STRIP_WIDTH).min(w);
                 for (y, &[sp, cp]) in rays.rows().iter().enumerate() {
@@ -1102,32 +1129,39 @@ impl ProjectiveIntegrator<'_> {
 /// Per frame: passes 1–4 of [`ProjectiveIntegrator`] (pixel decoding, the
 /// min/max pyramid, the octree descent) carve every cube that every pixel
 /// covering it certainly carves (`+δ`, weight `max(π s²/α², v²/(α² t²))`
-/// per voxel, as there) and skip cubes no pixel reaches; the mixed leaf
-/// cubes are not projected. Then every valid pixel casts its ray as in
-/// [`FastIntegrator`](super::FastIntegrator) (from `r + δ` back to the rig,
-/// the same distance, drop-off, cones, silhouette guard, tangent plane;
-/// the truncation band is never skipped), with fast carving
-/// ([`IntegratorConfig::carving_stop_after`], [`FAST_STOP_AFTER`](super::FAST_STOP_AFTER) when 0):
-/// a ray stops after that many carving updates in a row (voxels in its
-/// cone) that meet voxels already updated in this frame, so it ends soon
-/// after its cone meets a cube carved whole, and rays crowding near the rig
-/// stop early. No super-rays. (Counting the voxels outside the cone too
-/// stops rays sooner but left voxels uncarved: the watertight and carving
-/// tests failed. A stop count of 2 left 21 of 8853 sphere edges open.)
+/// per voxel, as there) and skip cubes no pixel reaches. The mixed leaf
+/// cubes are split at the distance `T = v/(2α)` from the rig, where a
+/// voxel spans two pixel pitches: their voxels nearer than `T` are
+/// projected as in the projective strategy (cheaper than the four or more
+/// rays that cross each of them there, most missing its centre by more
+/// than their cone), the rest are left to the rays. Then every valid pixel
+/// casts its ray as in [`FastIntegrator`](super::FastIntegrator) (from
+/// `r + δ` back towards the rig, the same distance, drop-off, cones,
+/// silhouette guard, tangent plane; the truncation band is never skipped),
+/// updating only voxels at `|X−O| ≥ T` and walking no nearer than `T − 2v`,
+/// with fast carving ([`IntegratorConfig::carving_stop_after`],
+/// [`FAST_STOP_AFTER`](super::FAST_STOP_AFTER) when 0): a ray stops after
+/// that many carving updates in a row (voxels in its cone) that meet voxels
+/// already updated in this frame, so it ends soon after its cone meets a
+/// cube carved whole. No super-rays. (Counting the voxels outside the cone
+/// too stops rays sooner but left voxels uncarved: the watertight and
+/// carving tests failed. A stop count of 2 left 21 of 8853 sphere edges
+/// open.)
 ///
 /// Cost (`omnislam bench tsdf --frames 6 --voxels 0.15`, street canyon,
-/// one core, CPU time, load 4.6–8): 190–240 ms per frame against the fast
-/// strategy's 290–340 ms in the same run (1.4–1.5×); ~3.2 M ray steps
-/// (1.2 M in a cone) and ~2.8 M voxels carved in bulk per frame. Far from
-/// the 25 ms: the rays still walk ~30 voxels each through the
-/// truncation band and the mixed cubes around it.
+/// one core): about 80–100 ms per frame on a 2-core Zen 4 VM, against
+/// 110–130 ms without the split and 190–200 ms for the fast strategy;
+/// ~2.2 M ray steps (4.5 M without the split, half of them carving steps
+/// near the rig whose cone held no voxel centre) and ~2.8 M voxels carved
+/// in bulk per frame. Still far from the 25 ms.
 ///
 /// What differs from the fast strategy: voxels in bulk-carved cubes get the
-/// projective strategy's expected carving weight (not a single ray's), and
-/// voxels in the mixed cubes are carved by the first ray reaching them in
-/// the frame, as in the fast strategy. With
-/// [`Weighting::InverseSquare`] nothing is carved in bulk (every voxel is
-/// left to the rays). Deterministic (fixed cube, then pixel order). A full
+/// projective strategy's expected carving weight (not a single ray's),
+/// voxels of the mixed cubes nearer than `T` the projective strategy's
+/// combined update of their pixels, and farther ones in the mixed cubes are
+/// carved by the first ray reaching them in the frame, as in the fast
+/// strategy. With [`Weighting::InverseSquare`] nothing is carved in bulk
+/// (every voxel from `T` on is left to the rays). Deterministic (fixed cube, then pixel order). A full
 /// store is handled as by both parents (`blocks_hit_full` for the cubes,
 /// `rays_hit_full` for the rays, `voxels_dropped` for both).
 pub struct HybridIntegrator<'m>(ProjectiveIntegrator<'m>);

@@ -6,8 +6,30 @@ use super::error::TsdfError;
 use super::hash::hash_index;
 use super::voxel::Voxel;
 
-/// Marks an empty slot of the hash table.
-const EMPTY_SLOT: u32 = u32::MAX;
+/// One slot of a [`BlockStore`]'s hash table (caller storage, any
+/// contents: [`BlockStore::new`] resets it): a block index and the position
+/// of its block. The index is kept in the slot so that a probe reads only
+/// the table, not the header of a block several KiB away.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TableSlot {
+    index: BlockIndex,
+    /// Position in the block slice; `u32::MAX` marks an empty slot.
+    pos: u32,
+}
+
+impl TableSlot {
+    /// An empty slot.
+    pub const EMPTY: TableSlot = TableSlot {
+        index: [0; 3],
+        pos: u32::MAX,
+    };
+
+    /// Whether no block is stored in this slot.
+    #[inline]
+    fn is_empty(&self) -> bool {
+        self.pos == u32::MAX
+    }
+}
 
 /// A hash map from [`BlockIndex`] to blocks, with fixed capacity.
 ///
@@ -18,7 +40,7 @@ const EMPTY_SLOT: u32 = u32::MAX;
 /// ever overwritten. Blocks are never removed (except by [`BlockStore::clear`]).
 pub struct BlockStore<'a, const S: usize> {
     blocks: &'a mut [Block<S>],
-    table: &'a mut [u32],
+    table: &'a mut [TableSlot],
     len: usize,
     stamp: u16,
 }
@@ -37,14 +59,14 @@ impl<'a, const S: usize> BlockStore<'a, S> {
     /// An empty store over `blocks` (its length is the capacity) and `table`
     /// (length a power of two, greater than `blocks.len()`; twice is good).
     /// Both slices are reset.
-    pub fn new(blocks: &'a mut [Block<S>], table: &'a mut [u32]) -> Result<Self, TsdfError> {
+    pub fn new(blocks: &'a mut [Block<S>], table: &'a mut [TableSlot]) -> Result<Self, TsdfError> {
         if !table.len().is_power_of_two()
             || table.len() <= blocks.len()
             || table.len() > u32::MAX as usize
         {
             return Err(TsdfError::BadHashTable);
         }
-        table.fill(EMPTY_SLOT);
+        table.fill(TableSlot::EMPTY);
         Ok(Self {
             blocks,
             table,
@@ -59,7 +81,7 @@ impl<'a, const S: usize> BlockStore<'a, S> {
     /// exactly `state.len` entries): [`TsdfError::BadHashTable`] otherwise.
     pub fn resume(
         blocks: &'a mut [Block<S>],
-        table: &'a mut [u32],
+        table: &'a mut [TableSlot],
         state: StoreState,
     ) -> Result<Self, TsdfError> {
         if !table.len().is_power_of_two() || table.len() <= blocks.len() || state.len > blocks.len()
@@ -67,9 +89,9 @@ impl<'a, const S: usize> BlockStore<'a, S> {
             return Err(TsdfError::BadHashTable);
         }
         let mut used = 0usize;
-        for &e in table.iter() {
-            if e != EMPTY_SLOT {
-                if e as usize >= state.len {
+        for e in table.iter() {
+            if !e.is_empty() {
+                if e.pos as usize >= state.len {
                     return Err(TsdfError::BadHashTable);
                 }
                 used += 1;
@@ -106,7 +128,7 @@ impl<'a, const S: usize> BlockStore<'a, S> {
 
     /// Removes every block.
     pub fn clear(&mut self) {
-        self.table.fill(EMPTY_SLOT);
+        self.table.fill(TableSlot::EMPTY);
         self.len = 0;
     }
 
@@ -147,12 +169,11 @@ impl<'a, const S: usize> BlockStore<'a, S> {
         let mut slot = hash_index(b) as usize & mask;
         loop {
             let entry = self.table[slot];
-            if entry == EMPTY_SLOT {
+            if entry.is_empty() {
                 return None;
             }
-            let pos = entry as usize;
-            if self.blocks[pos].index == b {
-                return Some(pos);
+            if entry.index == b {
+                return Some(entry.pos as usize);
             }
             slot = (slot + 1) & mask;
         }
@@ -166,12 +187,11 @@ impl<'a, const S: usize> BlockStore<'a, S> {
         let mut slot = hash_index(b) as usize & mask;
         loop {
             let entry = self.table[slot];
-            if entry == EMPTY_SLOT {
+            if entry.is_empty() {
                 break;
             }
-            let pos = entry as usize;
-            if self.blocks[pos].index == b {
-                return Ok(pos);
+            if entry.index == b {
+                return Ok(entry.pos as usize);
             }
             slot = (slot + 1) & mask;
         }
@@ -182,7 +202,10 @@ impl<'a, const S: usize> BlockStore<'a, S> {
         }
         let pos = self.len;
         self.blocks[pos].reset(b);
-        self.table[slot] = pos as u32;
+        self.table[slot] = TableSlot {
+            index: b,
+            pos: pos as u32,
+        };
         self.len += 1;
         Ok(pos)
     }
@@ -220,7 +243,7 @@ mod tests {
     #[test]
     fn insert_find_and_full_is_an_error() {
         let mut blocks = [Block::<8>::EMPTY; 5];
-        let mut table = [0u32; 8];
+        let mut table = [TableSlot::EMPTY; 8];
         let mut store = BlockStore::new(&mut blocks, &mut table).unwrap();
         let idx = [[0, 0, 0], [-1, 2, 3], [7, -7, 0], [100, 0, -100], [1, 1, 1]];
         for (k, &b) in idx.iter().enumerate() {
@@ -243,7 +266,7 @@ mod tests {
     #[test]
     fn resume_keeps_blocks_and_checks_the_table() {
         let mut blocks = [Block::<8>::EMPTY; 4];
-        let mut table = [0u32; 8];
+        let mut table = [TableSlot::EMPTY; 8];
         let state = {
             let mut store = BlockStore::new(&mut blocks, &mut table).unwrap();
             store.find_or_insert([1, 2, 3]).unwrap();
@@ -263,9 +286,9 @@ mod tests {
     #[test]
     fn table_must_be_power_of_two_and_larger() {
         let mut blocks = [Block::<8>::EMPTY; 4];
-        let mut t4 = [0u32; 4];
+        let mut t4 = [TableSlot::EMPTY; 4];
         assert!(BlockStore::new(&mut blocks, &mut t4).is_err());
-        let mut t6 = [0u32; 6];
+        let mut t6 = [TableSlot::EMPTY; 6];
         assert!(BlockStore::new(&mut blocks, &mut t6).is_err());
     }
 }

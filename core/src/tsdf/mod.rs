@@ -29,7 +29,7 @@ pub mod voxel;
 pub mod weight;
 
 pub use block::{Block, BlockIndex, GlobalVoxelIndex};
-pub use block_store::{BlockStore, StoreState};
+pub use block_store::{BlockStore, StoreState, TableSlot};
 pub use config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
 pub use error::TsdfError;
 pub use frame::{DepthEncoding, DepthFrame, RayTable};

@@ -8,7 +8,7 @@ use omnislam_core::tsdf::{
     extract_mesh, Block, BlockStore, DepthEncoding, DepthFrame, FastIntegrator, HybridIntegrator,
     IntegrationStats, Integrator, IntegratorConfig, MergeSlot, MergedIntegrator, MeshBuffers,
     MeshConfig, MeshVertex, ProjectiveIntegrator, ProjectivePixel, RayTable, SimpleIntegrator,
-    StoreState, TsdfError, Voxel, WeldSlot, DEFAULT_BLOCK_SIDE,
+    StoreState, TableSlot, TsdfError, Voxel, WeldSlot, DEFAULT_BLOCK_SIDE,
 };
 
 /// Block side of the host maps.
@@ -42,7 +42,7 @@ pub struct HostTsdf {
     cfg: IntegratorConfig,
     strategy: Strategy,
     blocks: Vec<HostBlock>,
-    table: Vec<u32>,
+    table: Vec<TableSlot>,
     state: StoreState,
     merge: Vec<MergeSlot>,
     ranges: Vec<f32>,
@@ -64,7 +64,7 @@ impl HostTsdf {
     ) -> Result<Self, TsdfError> {
         cfg.validate()?;
         let mut blocks = vec![HostBlock::EMPTY; max_blocks];
-        let mut table = vec![0u32; (max_blocks + 1).next_power_of_two() * 2];
+        let mut table = vec![TableSlot::EMPTY; (max_blocks + 1).next_power_of_two() * 2];
         let state = BlockStore::new(&mut blocks, &mut table)?.state();
         let merge = match strategy {
             Strategy::Merged => vec![MergeSlot::EMPTY; (grid.len() * 2).next_power_of_two().max(8)],

@@ -514,9 +514,9 @@ mod tests {
             }
             cfg.max_ray_length = 6.0;
             let mut blocks_a = [B::EMPTY; 400];
-            let mut table_a = [0u32; 1024];
+            let mut table_a = [crate::tsdf::TableSlot::EMPTY; 1024];
             let mut blocks_b = [B::EMPTY; 400];
-            let mut table_b = [0u32; 1024];
+            let mut table_b = [crate::tsdf::TableSlot::EMPTY; 1024];
             let mut store_a = BlockStore::new(&mut blocks_a, &mut table_a).unwrap();
             let mut store_b = BlockStore::new(&mut blocks_b, &mut table_b).unwrap();
             // The last origin is a voxel corner: with the lattice directions

@@ -263,7 +263,9 @@ pub(crate) fn normal_from(
         Some(([d[0] * rn, d[1] * rn, d[2] * rn], rn))
     };
     let p = [ray[0] * r, ray[1] * r, ray[2] * r];
-    let tx = tangent(p, r, point((x + w - 1) % w, y), point((x + 1) % w, y))?;
+    let left = wrap_column(x + w - 1, w);
+    let right = wrap_column(x + 1, w);
+    let tx = tangent(p, r, point(left, y), point(right, y))?;
     let ty = tangent(
         p,
         r,
@@ -285,6 +287,20 @@ pub(crate) fn normal_from(
         n = n.map(|v| -v);
     }
     (c.abs() >= MIN_INCIDENCE_COS).then_some(n)
+}
+
+/// `i mod w` by comparisons for the usual `i < 2w` (the columns next to a
+/// pixel, the grid spanning 360° of longitude): hot loops paid an integer
+/// division for each `%`.
+#[inline(always)]
+pub(crate) fn wrap_column(i: usize, w: usize) -> usize {
+    if i < w {
+        i
+    } else if i - w < w {
+        i - w
+    } else {
+        i % w
+    }
 }
 
 /// Half-size of the pixel neighbourhood of the silhouette guard.

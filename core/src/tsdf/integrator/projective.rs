@@ -3,8 +3,8 @@
 
 use super::fast::with_fast_stop;
 use super::{
-    check_sizes, dot3, normal_from, pixel_spread, round_count, FrameGeometry, IntegrationStats,
-    Integrator, RayCaster, GUARD_RADIUS, STRIP_WIDTH,
+    check_sizes, dot3, normal_from, pixel_spread, round_count, wrap_column, FrameGeometry,
+    IntegrationStats, Integrator, RayCaster, GUARD_RADIUS, STRIP_WIDTH,
 };
 use crate::math::Se3;
 use crate::tsdf::block::split_global;
@@ -656,7 +656,7 @@ impl<const S: usize> Fuser<'_, '_, S> {
                     }
                     let (col, row) = p.pixel_coords(c, libm::sqrtf(hz2));
                     let (cf, rf) = (col as usize, floor(row));
-                    let cols = [cf % w, (cf + 1) % w];
+                    let cols = [wrap_column(cf, w), wrap_column(cf + 1, w)];
                     let (mut sw, mut swd, mut so) = (0.0f32, 0.0f32, 0u32);
                     for dr in 0..2 {
                         let rr = rf + dr as f32;

@@ -23,7 +23,7 @@
 //!   once per ray.
 
 use super::ray_caster::RayWalk;
-use super::{dot3, round_count, IntegrationStats, RayCaster};
+use super::{dot3, fan_out, round_count, IntegrationStats, RayCaster};
 use crate::tsdf::block::{split_global, Block, BlockIndex};
 use crate::tsdf::config::{FullPolicy, Weighting, MIN_INCIDENCE_COS};
 use crate::tsdf::error::TsdfError;
@@ -111,7 +111,7 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
             Weighting::Constant => 1.0,
             Weighting::InverseSquare => 1.0 / (range * range),
         } * count as f32;
-        let fan = |s: f32| v * v / (core::f32::consts::PI * s * s).max(f32::MIN_POSITIVE);
+        let fan = |s: f32| fan_out(v, s);
         let carve_spread = spread.min(self.pixel_spread);
         let (far, near) = if clearing {
             (range, self.near.min(range))

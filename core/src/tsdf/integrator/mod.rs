@@ -289,6 +289,15 @@ pub(crate) fn normal_from(
     (c.abs() >= MIN_INCIDENCE_COS).then_some(n)
 }
 
+/// The fan-out constant `v²/(π·s²)` (m²) of a ray cone of half-angle
+/// `spread` (radians) through voxels of edge `v` (metres): an update at
+/// distance `t` counts for `max(1, fan/t²)` rays, the pixels in the voxel's
+/// solid angle (see [`RayCaster::cast`]).
+#[inline]
+pub(crate) fn fan_out(v: f32, spread: f32) -> f32 {
+    v * v / (core::f32::consts::PI * spread * spread).max(f32::MIN_POSITIVE)
+}
+
 /// `i mod w` by comparisons for the usual `i < 2w` (the columns next to a
 /// pixel, the grid spanning 360° of longitude): hot loops paid an integer
 /// division for each `%`.
@@ -571,7 +580,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         let cfg = self.cfg;
         let v = cfg.voxel_size;
         let delta = cfg.truncation;
-        let fan = v * v / (core::f32::consts::PI * spread * spread).max(f32::MIN_POSITIVE);
+        let fan = fan_out(v, spread);
         let cone2 = spread * spread;
         let at = |t: f32| {
             [

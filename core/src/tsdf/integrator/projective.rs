@@ -3,7 +3,7 @@
 
 use super::fast::with_fast_stop;
 use super::{
-    check_sizes, dot3, normal_from, pixel_spread, round_count, wrap_column, FrameGeometry,
+    check_sizes, dot3, fan_out, normal_from, pixel_spread, round_count, wrap_column, FrameGeometry,
     IntegrationStats, Integrator, RayCaster, GUARD_RADIUS, STRIP_WIDTH,
 };
 use crate::math::Se3;
@@ -225,23 +225,26 @@ fn floor(x: f32) -> f32 {
     }
 }
 
-/// The bulk-carving weights `max(fan / max(dx² + ryz, min_t2), f_min)` of
-/// four voxels of a row (`dx` their x offsets from the rig, metres), written
-/// lane by lane without branches so that they compile to packed arithmetic
-/// (the same operations per voxel as the scalar formula).
+/// The bulk-carving weight `max(fan / max(dx² + ryz, min_t2), f_min)` of a
+/// voxel at x offset `dx` from the rig (metres; `ryz` the squared y and z
+/// offsets), by comparisons (no NaN can occur: the same values as
+/// `f32::max`) so that [`carve_weights4`] compiles to packed arithmetic.
+#[inline(always)]
+fn carve_weight(dx: f32, ryz: f32, min_t2: f32, fan: f32, f_min: f32) -> f32 {
+    let a = dx * dx + ryz;
+    let t2 = if a > min_t2 { a } else { min_t2 };
+    let f = fan / t2;
+    if f > f_min {
+        f
+    } else {
+        f_min
+    }
+}
+
+/// [`carve_weight`] of four voxels of a row, lane by lane without branches.
 #[inline(always)]
 fn carve_weights4(dx: [f32; 4], ryz: f32, min_t2: f32, fan: f32, f_min: f32) -> [f32; 4] {
-    let mut t2 = [0.0f32; 4];
-    for q in 0..4 {
-        let a = dx[q] * dx[q] + ryz;
-        t2[q] = if a > min_t2 { a } else { min_t2 };
-    }
-    let mut f = [0.0f32; 4];
-    for q in 0..4 {
-        let a = fan / t2[q];
-        f[q] = if a > f_min { a } else { f_min };
-    }
-    f
+    dx.map(|d| carve_weight(d, ryz, min_t2, fan, f_min))
 }
 
 /// What the octree descent decides for a cube of voxels.
@@ -583,8 +586,7 @@ impl<const S: usize> Fuser<'_, '_, S> {
                             }
                             for (k, voxel) in quads.into_remainder().iter_mut().enumerate() {
                                 let dx = x0[0] + (i0 + k) as f32 * v;
-                                let t2 = (dx * dx + ryz).max(min_t2);
-                                let f = (fan / t2).max(f_min);
+                                let f = carve_weight(dx, ryz, min_t2, fan, f_min);
                                 voxel.update(delta, f, cap, round_count(f), stamp);
                             }
                         }
@@ -993,7 +995,7 @@ impl ProjectiveIntegrator<'_> {
                 levels,
             },
             cone2: spread * spread,
-            fan: v * v / (core::f32::consts::PI * spread * spread).max(f32::MIN_POSITIVE),
+            fan: fan_out(v, spread),
             bulk_fan: v * v / (alpha * alpha).max(f32::MIN_POSITIVE),
             bulk_min: core::f32::consts::PI * spread * spread
                 / (alpha * alpha).max(f32::MIN_POSITIVE),

@@ -121,9 +121,10 @@ const TOP_LEVEL: u32 = 3;
 const LEAF: usize = 4;
 
 /// Side (voxels) of the smallest cubes of the hybrid strategy's descent
-/// (mixed ones are left to the rays). 2 carves closer to the surfaces (25 %
-/// fewer ray steps on `bench tsdf`) but classifying the many more cubes
-/// cost more than it saved (~10 % slower in all).
+/// (mixed ones are projected or left to the rays). 2 carves closer to the
+/// surfaces (25 % fewer ray steps on `bench tsdf`) but classifying the many
+/// more cubes costs more than it saves (with the split: 18 % more
+/// instructions in all, cachegrind `--frames 3`; before it ~10 % slower).
 const HYBRID_LEAF: usize = LEAF;
 
 /// Pixel pitches a voxel spans at the hybrid strategy's split distance
@@ -644,9 +645,15 @@ impl<const S: usize> Fuser<'_, '_, S> {
                     u.1 = 0.0;
                     let g = [g0[0] + i as i32, g0[1] + j as i32, g0[2] + k as i32];
                     let cw = [0, 1, 2].map(|a| (g[a] as f32 + 0.5) * v - o[a]);
+                    // The split by the world-frame distance, in the rays'
+                    // operations (`(x² + y²) + z²`): each voxel goes to
+                    // exactly one side.
+                    if dot3(cw, cw) >= self.split2 {
+                        continue;
+                    }
                     let c = p.to_rig(cw);
                     let t2 = dot3(c, c);
-                    if t2 > touch2 || t2 >= self.split2 {
+                    if t2 > touch2 {
                         continue;
                     }
                     let hz2 = c[0] * c[0] + c[2] * c[2];
@@ -1043,8 +1050,11 @@ impl ProjectiveIntegrator<'_> {
                             Class::Skip => {}
                             Class::Carve => fuser.carve_cell(g, size, &mut stats)?,
                             Class::Mixed(lim, _) if hybrid && size as usize <= HYBRID_LEAF => {
+                                // A voxel of it may lie nearer than the split
+                                // (a voxel's margin for the roundings; the
+                                // voxels themselves are split exactly).
                                 let d = [0, 1, 2].map(|k| centre[k] - o[k]);
-                                if libm::sqrtf(dot3(d, d)) - radius < split {
+                                if libm::sqrtf(dot3(d, d)) - radius < split + v {
                                     fuser.project_cell(g, size as usize, lim, &mut stats)?
                                 }
                             }
@@ -1163,9 +1173,10 @@ impl ProjectiveIntegrator<'_> {
 /// combined update of their pixels, and farther ones in the mixed cubes are
 /// carved by the first ray reaching them in the frame, as in the fast
 /// strategy. With [`Weighting::InverseSquare`] nothing is carved in bulk
-/// (every voxel from `T` on is left to the rays). Deterministic (fixed cube, then pixel order). A full
-/// store is handled as by both parents (`blocks_hit_full` for the cubes,
-/// `rays_hit_full` for the rays, `voxels_dropped` for both).
+/// (every voxel from `T` on is left to the rays). Deterministic (fixed
+/// cube, then pixel order). A full store is handled as by both parents
+/// (`blocks_hit_full` for the cubes, `rays_hit_full` for the rays,
+/// `voxels_dropped` for both).
 pub struct HybridIntegrator<'m>(ProjectiveIntegrator<'m>);
 
 impl<'m> HybridIntegrator<'m> {

@@ -630,3 +630,75 @@ fn check_urban_with_ground_truth(strategy: Strategy) {
     assert!(e.scores[3].completeness >= 0.95, "{e:?}");
     assert!(accurate >= 0.95, "accuracy {accurate}");
 }
+
+#[test]
+fn hybrid_split_leaves_no_crack_in_the_floor() {
+    // The hybrid strategy projects the voxels of the mixed cubes nearer than
+    // `v/(2α)` (5.1 m at v = 0.1 m on the default grid) and leaves the rest
+    // to the rays: the floor 1.6 m below the rig crosses that distance on a
+    // ring 4.8 m out. There the mesh must be closed (every edge shared by
+    // two triangles), on the floor, and as complete as the projective
+    // strategy's, which projects everything.
+    let scene = Scene {
+        shapes: vec![Shape::Rect {
+            centre: Vector3::new(0.0, 1.6, 0.0),
+            u: Vector3::new(50.0, 0.0, 0.0),
+            v: Vector3::new(0.0, 0.0, 50.0),
+        }],
+    };
+    let v = 0.1f32;
+    let mut cfg = IntegratorConfig::new(v);
+    cfg.max_ray_length = 8.0;
+    let poses = [
+        at(0.0, 0.0, 0.0, 0.0),
+        at(0.05, 0.0, 0.03, 0.1),
+        at(-0.04, 0.0, 0.06, -0.2),
+        at(0.02, 0.0, -0.05, 0.3),
+        at(0.0, 0.0, 0.08, 0.5),
+    ];
+    let on_ring = |p: [f32; 3]| (4.3..5.3).contains(&(p[0] as f64).hypot(p[2] as f64));
+    let ring_of = |strategy: Strategy| {
+        let mut map = fuse(&scene, &poses, cfg, strategy);
+        let mesh = map.mesh(&MeshConfig::default()).unwrap();
+        let ring: Vec<usize> = (0..mesh.vertices.len())
+            .filter(|&i| on_ring(mesh.vertices[i]))
+            .collect();
+        (mesh, ring)
+    };
+    let (mesh, ring) = ring_of(Strategy::Hybrid);
+    let (_, ring_projective) = ring_of(Strategy::Projective);
+    assert!(ring.len() > 1000, "{} ring vertices", ring.len());
+    assert!(
+        ring.len() as f64 >= 0.97 * ring_projective.len() as f64,
+        "hybrid {} ring vertices, projective {}",
+        ring.len(),
+        ring_projective.len()
+    );
+    for &i in &ring {
+        let p = mesh.vertices[i];
+        let e = (p[1] as f64 - 1.6).abs();
+        assert!(e <= v as f64 / 2.0, "vertex {p:?} {e} m off the floor");
+    }
+    let mut uses = std::collections::HashMap::new();
+    for t in &mesh.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            *uses.entry((a.min(b), a.max(b))).or_insert(0u32) += 1;
+        }
+    }
+    let ring_triangles = mesh
+        .triangles
+        .iter()
+        .filter(|t| t.iter().all(|&i| on_ring(mesh.vertices[i as usize])));
+    for t in ring_triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let n = uses[&(a.min(b), a.max(b))];
+            assert_eq!(
+                n, 2,
+                "edge at {:?} used {n} times",
+                mesh.vertices[a as usize]
+            );
+        }
+    }
+}

@@ -550,11 +550,14 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
 
     /// Leaves the voxels whose centres lie nearer than `split` metres to
     /// the rig to another pass: the next [`RayCaster::cast`]s update only
-    /// voxels at `|X−O| ≥ split` (and walk no nearer than needed for them).
+    /// voxels at `|X−O| ≥ split`, and walk no nearer than the returned
+    /// distance (metres, `split − 2v`): a ray ending before it updates
+    /// nothing (its last voxel's centre lies within `√3·v/2` of its end).
     #[inline]
-    pub(crate) fn leave_near(&mut self, split: f32) {
+    pub(crate) fn leave_near(&mut self, split: f32) -> f32 {
         self.split2 = split * split;
         self.near = self.near.max(split - 2.0 * self.cfg.voxel_size);
+        self.near
     }
 
     /// Carves free space along the unit `dir` from `origin` between `t_hi`

@@ -1097,13 +1097,16 @@ impl ProjectiveIntegrator<'_> {
             let rcfg = with_fast_stop(cfg);
             let store = fuser.store;
             let mut caster = RayCaster::new(store, &rcfg, stamp, spread);
-            caster.leave_near(split);
+            let ray_floor = caster.leave_near(split);
             for x0 in (0..w).step_by(STRIP_WIDTH) {
                 let x1 = (x0 + STRIP_WIDTH).min(w);
                 for (y, &[sp, cp]) in rays.rows().iter().enumerate() {
                     for x in x0..x1 {
                         let px = &self.pixels[y * w + x];
-                        if px.range == f32::NEG_INFINITY {
+                        // No ray for a pixel that updates nothing, or whose
+                        // walk (to `range + δ`) would end before the rays'
+                        // floor: its voxels were all projected.
+                        if px.range == f32::NEG_INFINITY || px.range + delta < ray_floor {
                             continue;
                         }
                         let [sl, cl] = rays.columns()[x];

@@ -6,11 +6,13 @@
 //! Tangent vectors of SE(3) are ordered `[υ; ω]`: translation part first,
 //! rotation (axis-angle, radians) second, as in Sophus; see [`Se3::exp`].
 
+mod floor;
 mod ldlt;
 mod least_squares;
 mod se3;
 mod so3;
 
+pub use floor::floor_f32;
 pub use ldlt::{solve_ldlt, Ldlt};
 pub use least_squares::{NormalEquations, SolverError};
 pub use se3::Se3;

@@ -5,7 +5,7 @@ use super::{
     check_sizes, dot3, for_each_sample, pixel_spread, FrameGeometry, IntegrationStats, Integrator,
     RayCaster, RaySample,
 };
-use crate::math::Se3;
+use crate::math::{floor_f32, Se3};
 use crate::tsdf::block_store::BlockStore;
 use crate::tsdf::config::IntegratorConfig;
 use crate::tsdf::error::TsdfError;
@@ -121,7 +121,7 @@ impl<const S: usize> Integrator<S> for MergedIntegrator<'_> {
             let first = seq;
             seq = seq.wrapping_add(1);
             let vec = [dir[0] * range, dir[1] * range, dir[2] * range];
-            let key = [0, 1, 2].map(|k| libm::floorf((o[k] + vec[k]) * inv_v) as i32);
+            let key = [0, 1, 2].map(|k| floor_f32((o[k] + vec[k]) * inv_v) as i32);
             let mut slot =
                 (hash_index(key) ^ (clearing as u32).wrapping_mul(0x27D4_EB2F)) as usize & mask;
             loop {

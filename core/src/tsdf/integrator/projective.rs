@@ -6,7 +6,7 @@ use super::{
     check_sizes, dot3, fan_out, normal_from, pixel_spread, round_count, wrap_column, FrameGeometry,
     IntegrationStats, Integrator, RayCaster, GUARD_RADIUS, STRIP_WIDTH,
 };
-use crate::math::Se3;
+use crate::math::{floor_f32, Se3};
 use crate::tsdf::block::split_global;
 use crate::tsdf::block_store::BlockStore;
 use crate::tsdf::config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
@@ -215,17 +215,6 @@ fn fast_atan2(y: f32, x: f32) -> f32 {
     }
 }
 
-/// `⌊x⌋` for `|x| < 2³¹` (inlined; libm's is a call).
-#[inline(always)]
-fn floor(x: f32) -> f32 {
-    let t = x as i32 as f32;
-    if t > x {
-        t - 1.0
-    } else {
-        t
-    }
-}
-
 /// The bulk-carving weight `max(fan / max(dx² + ryz, min_t2), f_min)` of a
 /// voxel at x offset `dx` from the rig (metres; `ryz` the squared y and z
 /// offsets), by comparisons (no NaN can occur: the same values as
@@ -409,8 +398,8 @@ impl<const S: usize> Fuser<'_, '_, S> {
         // The pixels a voxel looks at: floor and floor + 1 of its row and column.
         let hs_row = alpha * p.ky + RECT_MARGIN;
         let last_row = (p.height - 1) as f32;
-        let r_lo = floor(row - hs_row);
-        let r_hi = floor(row + hs_row) + 1.0;
+        let r_lo = floor_f32(row - hs_row);
+        let r_hi = floor_f32(row + hs_row) + 1.0;
         if r_hi < 0.0 || r_lo > last_row {
             return Class::Skip;
         }
@@ -427,8 +416,8 @@ impl<const S: usize> Fuser<'_, '_, S> {
             if 2.0 * hs_col + 3.0 >= w as f32 {
                 true
             } else {
-                let c_lo = floor(col - hs_col) as i64;
-                let c_hi = floor(col + hs_col) as i64 + 1;
+                let c_lo = floor_f32(col - hs_col) as i64;
+                let c_hi = floor_f32(col + hs_col) as i64 + 1;
                 let wi = w as i64;
                 let a = c_lo.rem_euclid(wi) as usize;
                 let b = c_hi.rem_euclid(wi) as usize;
@@ -664,7 +653,7 @@ impl<const S: usize> Fuser<'_, '_, S> {
                         continue;
                     }
                     let (col, row) = p.pixel_coords(c, libm::sqrtf(hz2));
-                    let (cf, rf) = (col as usize, floor(row));
+                    let (cf, rf) = (col as usize, floor_f32(row));
                     let cols = [wrap_column(cf, w), wrap_column(cf + 1, w)];
                     let (mut sw, mut swd, mut so) = (0.0f32, 0.0f32, 0u32);
                     for dr in 0..2 {

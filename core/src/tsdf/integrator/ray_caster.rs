@@ -1,6 +1,8 @@
 //! 3D digital differential analyser (Amanatides & Woo, 1987): the voxels a
 //! segment passes through, in order.
 
+use crate::math::floor_f32;
+
 /// Iterator over the global voxel indices that the segment from `start` to
 /// `end` crosses (coordinates in voxel units, i.e. metres divided by the
 /// voxel size; voxel `g` is the unit cube at `g`), from the voxel of
@@ -25,8 +27,8 @@ impl RayWalk {
         let mut t_delta = [f32::INFINITY; 3];
         let mut manhattan: u64 = 0;
         for k in 0..3 {
-            let s = libm::floorf(start[k]);
-            let e = libm::floorf(end[k]);
+            let s = floor_f32(start[k]);
+            let e = floor_f32(end[k]);
             cur[k] = s as i32;
             let end_k = e as i32;
             manhattan += (end_k as i64 - cur[k] as i64).unsigned_abs();

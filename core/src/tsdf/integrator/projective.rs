@@ -133,9 +133,10 @@ const HYBRID_LEAF: usize = LEAF;
 /// `HYBRID_SPLIT_PITCHES²` or more rays that cross it, most of which miss
 /// its centre by more than their cone); farther, they are left to the rays.
 /// On `bench tsdf` (v = 0.15 m, split at 7.6 m) this halves the ray steps
-/// and the instructions of the rays; against it (cachegrind, `--frames 3`,
-/// the whole process) 1.7 (9.2 m) and 2.5 (6.1 m) take 0.2–0.7 % more
-/// instructions, 1.4 (10.7 m) and 2.9 (5.3 m) 1.3–1.7 % more.
+/// and the instructions of the rays, and a third of the pixels need no ray
+/// at all. Against it (cachegrind, `--frames 3`, the whole process) 1.6
+/// (9.5 m) takes 0.1 % fewer instructions, 2.5 (6.1 m) 1.0 % more; the
+/// `things` scene, with objects near the rig, prefers a nearer split.
 const HYBRID_SPLIT_PITCHES: f32 = 2.0;
 
 /// Most halvings from a top cube down to a leaf (blocks of up to 64 voxels a side).

@@ -1154,11 +1154,13 @@ impl ProjectiveIntegrator<'_> {
 /// open.)
 ///
 /// Cost (`omnislam bench tsdf --frames 6 --voxels 0.15`, street canyon,
-/// one core): about 80–100 ms per frame on a 2-core Zen 4 VM, against
-/// 110–130 ms without the split and 190–200 ms for the fast strategy;
-/// ~2.2 M ray steps (4.5 M without the split, half of them carving steps
-/// near the rig whose cone held no voxel centre) and ~2.8 M voxels carved
-/// in bulk per frame. Still far from the 25 ms.
+/// one core, a noisy 2-core Zen 4 VM, interleaved runs): 87–122 ms per
+/// frame (median ~98) against 105–159 ms (median ~124) before the split,
+/// and about 200 ms for the fast strategy; ~2.0 M ray steps from the ~65 k
+/// pixels whose walk reaches the split (4.5 M steps from all 102 k pixels
+/// before it, half of them carving steps near the rig whose cone held no
+/// voxel centre) and ~2.8 M voxels carved in bulk per frame. Still far from
+/// the 25 ms.
 ///
 /// What differs from the fast strategy: voxels in bulk-carved cubes get the
 /// projective strategy's expected carving weight (not a single ray's),

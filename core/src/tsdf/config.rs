@@ -13,6 +13,17 @@ pub enum Weighting {
     InverseSquare,
 }
 
+impl Weighting {
+    /// The weight ρ of a ray to a point `range` metres from the rig.
+    #[inline]
+    pub fn rho(self, range: f32) -> f32 {
+        match self {
+            Weighting::Constant => 1.0,
+            Weighting::InverseSquare => 1.0 / (range * range),
+        }
+    }
+}
+
 /// What the integrator does when a ray needs a block the full store cannot give.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]

@@ -25,7 +25,7 @@
 use super::ray_caster::RayWalk;
 use super::{dot3, fan_out, round_count, IntegrationStats, RayCaster};
 use crate::tsdf::block::{split_global, Block, BlockIndex};
-use crate::tsdf::config::{FullPolicy, Weighting, MIN_INCIDENCE_COS};
+use crate::tsdf::config::{FullPolicy, MIN_INCIDENCE_COS};
 use crate::tsdf::error::TsdfError;
 use crate::tsdf::weight::dropoff_weight;
 
@@ -107,10 +107,7 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
         let cfg = self.cfg;
         let v = cfg.voxel_size;
         let delta = cfg.truncation;
-        let rho = match cfg.weighting {
-            Weighting::Constant => 1.0,
-            Weighting::InverseSquare => 1.0 / (range * range),
-        } * count as f32;
+        let rho = cfg.weighting.rho(range) * count as f32;
         let fan = |s: f32| fan_out(v, s);
         let carve_spread = spread.min(self.pixel_spread);
         let (far, near) = if clearing {
@@ -120,13 +117,7 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
         } else {
             (range + delta, (range - delta).max(0.0))
         };
-        let at = |t: f32| {
-            [
-                (origin[0] + dir[0] * t) * self.inv_voxel,
-                (origin[1] + dir[1] * t) * self.inv_voxel,
-                (origin[2] + dir[2] * t) * self.inv_voxel,
-            ]
-        };
+        let at = |t: f32| self.voxel_point(origin, dir, t);
         let walk = RayWalk::new(at(far), at(near), self.max_voxels);
         stats.rays_cast += 1;
         let mut ray = RayConsts {
@@ -331,7 +322,7 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
 mod tests {
     use super::*;
     use crate::tsdf::block_store::BlockStore;
-    use crate::tsdf::config::IntegratorConfig;
+    use crate::tsdf::config::{IntegratorConfig, Weighting};
 
     /// The plain formulation of [`RayCaster::cast`] before the lean walk
     /// (a [`RayWalk`] iterator, every value recomputed per voxel): the

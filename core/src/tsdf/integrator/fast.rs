@@ -8,7 +8,7 @@ use super::{
 };
 use crate::math::Se3;
 use crate::tsdf::block_store::BlockStore;
-use crate::tsdf::config::{IntegratorConfig, Weighting};
+use crate::tsdf::config::IntegratorConfig;
 use crate::tsdf::error::TsdfError;
 use crate::tsdf::frame::{DepthFrame, RayTable};
 
@@ -213,10 +213,6 @@ impl<const S: usize> Integrator<S> for FastIntegrator<'_> {
         let top = |j: usize| t0 / (1u32 << (j - 1)) as f32;
         // Per pixel: how far from the rig it carves with `+δ` for certain
         // (`limits`, metres; 0 when it casts nothing) and its weight ρ.
-        let rho_of = |range: f32| match cfg.weighting {
-            Weighting::Constant => 1.0,
-            Weighting::InverseSquare => 1.0 / (range * range),
-        };
         if levels > 0 {
             for y in 0..h {
                 for x in 0..w {
@@ -251,7 +247,7 @@ impl<const S: usize> Integrator<S> for FastIntegrator<'_> {
                             let (px, py) = (2 * bx + cx, 2 * by + cy);
                             let (l, r) = if j == 1 {
                                 let i = py * w + px;
-                                let r = classify(i).map_or(0.0, |(r, _)| rho_of(r));
+                                let r = classify(i).map_or(0.0, |(r, _)| cfg.weighting.rho(r));
                                 (limits[i], r)
                             } else {
                                 let pw = w >> (j - 1);

@@ -541,6 +541,17 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         Ok(self.store.block_mut(pos).and_then(|blk| blk.voxel_mut(l)))
     }
 
+    /// The point `origin + t·dir` (world frame, metres) in voxel units, as
+    /// [`RayWalk`] takes its ends.
+    #[inline]
+    fn voxel_point(&self, origin: [f32; 3], dir: [f32; 3], t: f32) -> [f32; 3] {
+        [
+            (origin[0] + dir[0] * t) * self.inv_voxel,
+            (origin[1] + dir[1] * t) * self.inv_voxel,
+            (origin[2] + dir[2] * t) * self.inv_voxel,
+        ]
+    }
+
     /// Sets where the next [`RayCaster::cast`]s stop carving (metres from
     /// the rig, ≥ 0).
     #[inline]
@@ -585,13 +596,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         let delta = cfg.truncation;
         let fan = fan_out(v, spread);
         let cone2 = spread * spread;
-        let at = |t: f32| {
-            [
-                (origin[0] + dir[0] * t) * self.inv_voxel,
-                (origin[1] + dir[1] * t) * self.inv_voxel,
-                (origin[2] + dir[2] * t) * self.inv_voxel,
-            ]
-        };
+        let at = |t: f32| self.voxel_point(origin, dir, t);
         let walk = RayWalk::new(at(t_hi), at(t_lo.min(t_hi)), self.max_voxels);
         stats.rays_cast += 1;
         let mut hit_full = false;

@@ -777,10 +777,6 @@ impl ProjectiveIntegrator<'_> {
         let cfg = self.cfg;
         let geo = FrameGeometry::new(T_world_rig, frame);
         let (v, delta) = (cfg.voxel_size, cfg.truncation);
-        let rho_of = |range: f32| match cfg.weighting {
-            Weighting::Constant => 1.0,
-            Weighting::InverseSquare => 1.0 / (range * range),
-        };
         let clearing = cfg.carve && cfg.clear_beyond_max;
         // Pass 1: every pixel's range if it is a valid surface point (the
         // neighbours of the normal estimate and of the silhouette guard), ∞
@@ -857,7 +853,7 @@ impl ProjectiveIntegrator<'_> {
                         px.range = f32::INFINITY;
                         px.carve_limit = (guard - delta).min(cfg.max_ray_length);
                         px.guard = guard;
-                        px.rho = rho_of(cfg.max_ray_length);
+                        px.rho = cfg.weighting.rho(cfg.max_ray_length);
                     } else {
                         stats.skipped_far += 1;
                     }
@@ -873,7 +869,7 @@ impl ProjectiveIntegrator<'_> {
                 px.range = range;
                 px.carve_limit = guard - delta;
                 px.guard = guard;
-                px.rho = rho_of(range);
+                px.rho = cfg.weighting.rho(range);
                 if cfg.normal_correction {
                     let normal = normal_from(rays, (x, y), ray, range, |k| {
                         level0.get(k).map(|c| c[0]).filter(|r| r.is_finite())

@@ -324,33 +324,20 @@ fn every_stage_matches_with_prefilter_edge_sgm_and_regression_window() {
     params.normalize.prefilter = 3;
     params.regression.window = 3;
     params.sgm.edge_alpha = 1.5;
-    check_stages(
-        &test_rig(192, 180, 0.6),
-        &images,
-        geometry,
-        &mut gpu,
-        params,
-    );
-    // And with the confidence scaling switched off, or without its boost.
-    params.confidence = params.confidence.disabled();
-    check_stages(
-        &test_rig(192, 180, 0.6),
-        &images,
-        geometry,
-        &mut gpu,
-        params,
-    );
-    params.confidence = omnislam_core::sweep::ConfidenceParams {
-        peak_boost: 0.0,
-        ..Default::default()
-    };
-    check_stages(
-        &test_rig(192, 180, 0.6),
-        &images,
-        geometry,
-        &mut gpu,
-        params,
-    );
+    // As is, then with the confidence scaling switched off, or without its boost.
+    let confidences = [
+        params.confidence,
+        params.confidence.disabled(),
+        omnislam_core::sweep::ConfidenceParams {
+            peak_boost: 0.0,
+            ..Default::default()
+        },
+    ];
+    let rig = test_rig(192, 180, 0.6);
+    for confidence in confidences {
+        params.confidence = confidence;
+        check_stages(&rig, &images, geometry, &mut gpu, params);
+    }
 }
 
 /// The same at the full default size on the built-in OCam rig (several

@@ -291,23 +291,15 @@ mod tests {
             "{f}"
         );
         // Without the boost the factor is the floor itself.
-        let out = scaled(
-            ray,
-            &ConfidenceParams {
-                peak_boost: 0.0,
-                ..p
-            },
-        );
+        let no_boost = ConfidenceParams {
+            peak_boost: 0.0,
+            ..p
+        };
+        let out = scaled(ray, &no_boost);
         assert!((factor_of(&ray, &out) - 0.1).abs() < 1e-7);
         // Half-way between good and poor: 0.5.
         let mid = [0.275; N];
-        let out = scaled(
-            mid,
-            &ConfidenceParams {
-                peak_boost: 0.0,
-                ..p
-            },
-        );
+        let out = scaled(mid, &no_boost);
         assert!((factor_of(&mid, &out) - 0.5).abs() < 1e-5);
     }
 

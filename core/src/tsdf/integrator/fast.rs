@@ -3,7 +3,7 @@
 //! and a per-frame range buffer for the neighbourhood tests.
 
 use super::{
-    check_sizes, pixel_spread, FrameGeometry, IntegrationStats, Integrator, RayCaster,
+    check_sizes, pixel_spread, wrap_column, FrameGeometry, IntegrationStats, Integrator, RayCaster,
     GUARD_RADIUS, STRIP_WIDTH,
 };
 use crate::math::Se3;
@@ -166,7 +166,7 @@ impl<const S: usize> Integrator<S> for FastIntegrator<'_> {
             for yy in y0..y1 {
                 let row = &ranges[yy * w..yy * w + w];
                 for dx in (w - GUARD_RADIUS)..(w + GUARD_RADIUS + 1) {
-                    let xx = (x + dx) % w;
+                    let xx = wrap_column(x + dx, w);
                     if xx == x && yy == y {
                         continue;
                     }

@@ -331,7 +331,7 @@ fn nearest_neighbour_range(
     let mut best = f32::INFINITY;
     for yy in y.saturating_sub(GUARD_RADIUS)..(y + GUARD_RADIUS + 1).min(h) {
         for dx in (w - GUARD_RADIUS)..(w + GUARD_RADIUS + 1) {
-            let xx = (x + dx) % w;
+            let xx = wrap_column(x + dx, w);
             if xx == x && yy == y {
                 continue;
             }

@@ -825,11 +825,7 @@ impl ProjectiveIntegrator<'_> {
                     let mut best = f32::INFINITY;
                     // Columns `x − R ..= x + R` (wrapping), in that order,
                     // without a division per neighbour.
-                    let first = if x >= GUARD_RADIUS {
-                        x - GUARD_RADIUS
-                    } else {
-                        (x + w - GUARD_RADIUS) % w
-                    };
+                    let first = wrap_column(x + w - GUARD_RADIUS, w);
                     for yy in y.saturating_sub(GUARD_RADIUS)..(y + GUARD_RADIUS + 1).min(h) {
                         let row = &level0[yy * w..yy * w + w];
                         let mut xx = first;

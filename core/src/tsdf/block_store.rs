@@ -77,35 +77,51 @@ impl<'a, const S: usize> BlockStore<'a, S> {
 
     /// Re-opens a store over the slices of an earlier one that was left in
     /// `state` (from [`BlockStore::state`]), keeping its blocks. The hash
-    /// table is checked (every entry empty or a position below `state.len`,
-    /// exactly `state.len` entries): [`TsdfError::BadHashTable`] otherwise.
+    /// table is checked against the blocks, so that slices which do not
+    /// belong together (another store's table, a stale `state`, memory
+    /// corrupted across a restart) are refused instead of silently writing
+    /// voxels into the wrong block: every entry is empty or names a
+    /// position below `state.len` whose block has the entry's index, a look-up
+    /// of that index from its hash reaches that very entry (so no index is
+    /// stored twice and none is unreachable), and exactly `state.len`
+    /// entries are used. [`TsdfError::BadHashTable`] otherwise. Cost: one
+    /// probe per block and one read of each block's index.
     pub fn resume(
         blocks: &'a mut [Block<S>],
         table: &'a mut [TableSlot],
         state: StoreState,
     ) -> Result<Self, TsdfError> {
-        if !table.len().is_power_of_two() || table.len() <= blocks.len() || state.len > blocks.len()
+        if !table.len().is_power_of_two()
+            || table.len() <= blocks.len()
+            || table.len() > u32::MAX as usize
+            || state.len > blocks.len()
         {
             return Err(TsdfError::BadHashTable);
         }
-        let mut used = 0usize;
-        for e in table.iter() {
-            if !e.is_empty() {
-                if e.pos as usize >= state.len {
-                    return Err(TsdfError::BadHashTable);
-                }
-                used += 1;
-            }
-        }
-        if used != state.len {
-            return Err(TsdfError::BadHashTable);
-        }
-        Ok(Self {
+        let store = Self {
             blocks,
             table,
             len: state.len,
             stamp: state.stamp,
-        })
+        };
+        let mut used = 0usize;
+        for (slot, e) in store.table.iter().enumerate() {
+            if e.is_empty() {
+                continue;
+            }
+            let pos = e.pos as usize;
+            if pos >= state.len
+                || store.blocks[pos].index != e.index
+                || store.probe(e.index) != Ok(slot)
+            {
+                return Err(TsdfError::BadHashTable);
+            }
+            used += 1;
+        }
+        if used != state.len {
+            return Err(TsdfError::BadHashTable);
+        }
+        Ok(store)
     }
 
     /// The length and frame stamp, for [`BlockStore::resume`].
@@ -162,39 +178,38 @@ impl<'a, const S: usize> BlockStore<'a, S> {
         &mut self.blocks[..self.len]
     }
 
-    /// Position in [`BlockStore::blocks`] of the block with index `b`, if allocated.
+    /// The table slot holding index `b` (`Ok`), or the empty slot where a
+    /// linear probe from its hash stops (`Err`).
     #[inline]
-    pub fn find(&self, b: BlockIndex) -> Option<usize> {
+    fn probe(&self, b: BlockIndex) -> Result<usize, usize> {
         let mask = self.table.len() - 1;
         let mut slot = hash_index(b) as usize & mask;
         loop {
             let entry = self.table[slot];
             if entry.is_empty() {
-                return None;
+                return Err(slot);
             }
             if entry.index == b {
-                return Some(entry.pos as usize);
+                return Ok(slot);
             }
             slot = (slot + 1) & mask;
         }
+    }
+
+    /// Position in [`BlockStore::blocks`] of the block with index `b`, if allocated.
+    #[inline]
+    pub fn find(&self, b: BlockIndex) -> Option<usize> {
+        self.probe(b).ok().map(|slot| self.table[slot].pos as usize)
     }
 
     /// Position of the block with index `b`, allocating an empty one when
     /// absent; [`TsdfError::StoreFull`] when it is absent and no block is free.
     #[inline]
     pub fn find_or_insert(&mut self, b: BlockIndex) -> Result<usize, TsdfError> {
-        let mask = self.table.len() - 1;
-        let mut slot = hash_index(b) as usize & mask;
-        loop {
-            let entry = self.table[slot];
-            if entry.is_empty() {
-                break;
-            }
-            if entry.index == b {
-                return Ok(entry.pos as usize);
-            }
-            slot = (slot + 1) & mask;
-        }
+        let slot = match self.probe(b) {
+            Ok(slot) => return Ok(self.table[slot].pos as usize),
+            Err(slot) => slot,
+        };
         if self.len == self.blocks.len() {
             return Err(TsdfError::StoreFull {
                 capacity: self.blocks.len(),
@@ -281,6 +296,69 @@ mod tests {
         }
         let bad = StoreState { len: 1, stamp: 1 };
         assert!(BlockStore::resume(&mut blocks, &mut table, bad).is_err());
+    }
+
+    /// Tables that do not belong to the blocks are refused on resume, each
+    /// way a table can be wrong with the right number of used entries.
+    #[test]
+    fn resume_refuses_a_table_that_does_not_match_the_blocks() {
+        let mut blocks = [Block::<8>::EMPTY; 4];
+        let mut table = [TableSlot::EMPTY; 8];
+        let idx = [[1, 2, 3], [-1, 2, 3], [0, 0, 7]];
+        let state = {
+            let mut store = BlockStore::new(&mut blocks, &mut table).unwrap();
+            for b in idx {
+                store.find_or_insert(b).unwrap();
+            }
+            store.state()
+        };
+        let good = table;
+        let used: [usize; 3] = {
+            let mut u = [0; 3];
+            let mut k = 0;
+            for (i, e) in good.iter().enumerate() {
+                if !e.is_empty() {
+                    u[k] = i;
+                    k += 1;
+                }
+            }
+            u
+        };
+        let resumes = |blocks: &mut [Block<8>], table: &mut [TableSlot]| {
+            BlockStore::resume(blocks, table, state).is_ok()
+        };
+        assert!(resumes(&mut blocks, &mut table.clone()));
+        // An entry naming another block's position: two indices, one block.
+        let mut t = good;
+        t[used[0]].pos = t[used[1]].pos;
+        assert!(!resumes(&mut blocks, &mut t));
+        // An entry whose index is not its block's.
+        let mut t = good;
+        t[used[2]].index = [5, 5, 5];
+        assert!(!resumes(&mut blocks, &mut t));
+        // The same index stored twice (the second copy never found).
+        let mut t = good;
+        let free = (0..8).find(|i| t[*i].is_empty()).unwrap();
+        t[free] = t[used[0]];
+        t[used[0]] = TableSlot::EMPTY;
+        t[used[1]] = t[free];
+        assert!(!resumes(&mut blocks, &mut t));
+        // An entry moved behind an empty slot of its probe sequence
+        // (unreachable, so a later insert would allocate the index again).
+        let mut t = good;
+        let e = t[used[1]];
+        t[used[1]] = TableSlot::EMPTY;
+        let mut stop = hash_index(e.index) as usize & 7;
+        while !t[stop].is_empty() {
+            stop = (stop + 1) & 7;
+        }
+        let away = (0..8).find(|&i| t[i].is_empty() && i != stop).unwrap();
+        t[away] = e;
+        assert!(!resumes(&mut blocks, &mut t));
+        // The blocks of another store under this table.
+        let mut other = blocks;
+        other[0].index = [9, 9, 9];
+        assert!(!resumes(&mut other, &mut table.clone()));
     }
 
     #[test]

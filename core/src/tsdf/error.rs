@@ -11,7 +11,8 @@ pub enum TsdfError {
         capacity: usize,
     },
     /// The hash table handed to the block store is not a power of two or is
-    /// not larger than the block slice.
+    /// not larger than the block slice, or (on resume) does not match the
+    /// blocks and the state it is resumed with.
     BadHashTable,
     /// A depth map, confidence map or ray table does not match the grid.
     SizeMismatch {
@@ -54,7 +55,8 @@ impl core::fmt::Display for TsdfError {
             }
             TsdfError::BadHashTable => write!(
                 f,
-                "block hash table must be a power of two longer than the block slice"
+                "block hash table must be a power of two longer than the block slice \
+                 and, on resume, match the blocks and the stored state"
             ),
             TsdfError::SizeMismatch { expected, found } => {
                 write!(

@@ -34,7 +34,7 @@ use crate::error::VkError;
 use crate::kernel::{scalar_texel_bit, Kernel};
 use crate::shaders;
 use omnislam_core::camera::{Camera, CameraModel, Rig};
-use omnislam_core::sweep::normalize::MIN_STD;
+use omnislam_core::sweep::normalize::{self, MIN_STD};
 use omnislam_core::sweep::{
     EquirectGrid, InverseDepthHypotheses, SgmPath, SweepParams, VolumeDims, SGM_PATHS,
 };
@@ -640,10 +640,9 @@ impl GpuSweep {
         let mask = &self.host_masks[k];
         let dst = self.planes[k].words_mut();
         for ((o, &px), &m) in dst.chunks_exact_mut(4).zip(image).zip(mask) {
-            let m = if m != 0 { 1f32 } else { 0.0 };
-            let v = f32::from(px) * m;
+            let [v, v2, m] = normalize::local_planes(px, m != 0);
             o[0] = v.to_bits();
-            o[1] = (v * v).to_bits();
+            o[1] = v2.to_bits();
             o[2] = m.to_bits();
             o[3] = f32::from(px).to_bits();
         }

@@ -197,11 +197,7 @@ pub fn local_normalize(
             .ok_or(SweepError::Range { what: "image rows" })?;
         for (x, &px) in row.iter().enumerate().take(w) {
             let i = y * w + x;
-            let m = if mask[i] != 0 { 1.0 } else { 0.0 };
-            let v = f32::from(px) * m;
-            s1[i] = v;
-            s2[i] = v * v;
-            sm[i] = m;
+            [s1[i], s2[i], sm[i]] = local_planes(px, mask[i] != 0);
         }
     }
     for buf in [&mut *s1, &mut *s2, &mut *sm] {
@@ -219,6 +215,16 @@ pub fn local_normalize(
         }
     }
     Ok(())
+}
+
+/// What one pixel contributes to the window sums of [`local_normalize`]:
+/// `[m·I, (m·I)², m]` with `m` 1 inside the mask, 0 outside (the planes
+/// the GPU kernel box-filters, in the same arithmetic).
+#[inline]
+pub fn local_planes(px: u8, valid: bool) -> [f32; 3] {
+    let m = if valid { 1.0 } else { 0.0 };
+    let v = f32::from(px) * m;
+    [v, v * v, m]
 }
 
 /// One pixel of [`local_normalize`] from the window means of `m·I`, `m·I²`

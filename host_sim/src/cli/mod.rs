@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 mod bench;
 mod calib;
 mod capture;
+mod demo;
 mod depth;
 mod eval;
 mod map;
@@ -22,6 +23,9 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run the whole pipeline on built-in defaults: simulate, estimate
+    /// depth, fuse a map, evaluate both against ground truth.
+    Demo(demo::DemoArgs),
     /// Inspect a rig calibration; project and unproject points through it.
     Calib(calib::CalibArgs),
     /// Render a synthetic rig sequence with ground truth (OmniMVS layout).
@@ -42,6 +46,7 @@ enum Command {
 pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match &cli.command {
+        Command::Demo(args) => demo::run(args),
         Command::Calib(args) => calib::run(args),
         Command::Sim(args) => sim::run(args),
         Command::Depth(args) => depth::run(args),

@@ -37,8 +37,15 @@ pub struct EvalDepthArgs {
     pub per_frame: bool,
 }
 
-/// Runs `omnislam eval depth`.
+/// Runs `omnislam eval depth`: prints [`evaluate`]'s JSON.
 pub fn run(args: &EvalDepthArgs) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string_pretty(&evaluate(args)?)?);
+    Ok(())
+}
+
+/// The metrics `omnislam eval depth` prints, as JSON (`metrics` holds the
+/// mean E, RMS and shares of rays over all frames).
+pub fn evaluate(args: &EvalDepthArgs) -> anyhow::Result<serde_json::Value> {
     let ds = Dataset::open(&args.data)
         .with_context(|| format!("opening the dataset {}", args.data.display()))?;
     if !args.pred.is_dir() {
@@ -107,6 +114,5 @@ pub fn run(args: &EvalDepthArgs) -> anyhow::Result<()> {
     if args.per_frame {
         out["per_frame"] = serde_json::Value::Array(frames);
     }
-    println!("{}", serde_json::to_string_pretty(&out)?);
-    Ok(())
+    Ok(out)
 }

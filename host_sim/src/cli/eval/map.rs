@@ -21,8 +21,14 @@ pub struct EvalMapArgs {
     pub thresholds: Vec<f64>,
 }
 
-/// Runs `omnislam eval map`.
+/// Runs `omnislam eval map`: prints [`evaluate`]'s JSON.
 pub fn run(args: &EvalMapArgs) -> anyhow::Result<()> {
+    println!("{}", serde_json::to_string_pretty(&evaluate(args)?)?);
+    Ok(())
+}
+
+/// The completeness and accuracy `omnislam eval map` prints, as JSON.
+pub fn evaluate(args: &EvalMapArgs) -> anyhow::Result<serde_json::Value> {
     if args.thresholds.is_empty() {
         bail!("--thresholds needs at least one value");
     }
@@ -42,8 +48,7 @@ pub fn run(args: &EvalMapArgs) -> anyhow::Result<()> {
         bail!("{}: no vertices", args.gt.display());
     }
     let e = evaluate_map(&pred.vertices, &gt.vertices, &args.thresholds);
-    println!("{}", serde_json::to_string_pretty(&e)?);
-    Ok(())
+    Ok(serde_json::to_value(e)?)
 }
 
 #[cfg(test)]

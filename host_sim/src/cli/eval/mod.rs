@@ -2,8 +2,8 @@
 
 use clap::{Args, Subcommand};
 
-mod depth;
-mod map;
+pub mod depth;
+pub mod map;
 
 /// Arguments of `omnislam eval`.
 #[derive(Debug, Args)]

@@ -1,0 +1,270 @@
+//! `omnislam demo`: the pipeline as far as it is built, on the built-in
+//! defaults and nothing else: a simulated sequence of the default rig, its
+//! 360° depth by spherical sweeping, a TSDF map fused from that depth (at
+//! the ground-truth poses, until visual odometry exists) and both measured
+//! against the simulator's ground truth.
+//!
+//! Every step is the subcommand of the same name run with its own defaults
+//! (the options below are passed on, nothing else), so the demo shows what
+//! `omnislam sim`, `depth`, `map` and `eval` do by themselves. `OUT/`
+//! receives `data/` (the sequence, OmniMVS layout, with `scene_gt.ply`),
+//! `depth/` (index TIFFs, colourised PNGs, `depth.json`), `map/`
+//! (`mesh.ply`, `map.json`: from the estimated depth), `map_gt/` (the same
+//! from the ground-truth depth: the paper's reference map) and
+//! `metrics.json`: `eval depth`, and `eval map` of `map/` against `map_gt/`
+//! (the paper's protocol for the map; `data/scene_gt.ply`, the simulator's
+//! surface sample, is there for `omnislam eval map` too, but it holds every
+//! 4th ground-truth ray, also those beyond the maps' 30 m range, so its
+//! accuracy figures measure its own sparsity more than the map).
+
+use super::depth::DepthArgs;
+use super::eval::depth::{evaluate as evaluate_depth, EvalDepthArgs};
+use super::eval::map::{evaluate as evaluate_map, EvalMapArgs};
+use super::map::MapArgs;
+use super::sim::SimArgs;
+use crate::depth::Backend;
+use crate::sim::scenes::SceneKind;
+use anyhow::Context;
+use clap::{Args, Parser};
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Arguments of `omnislam demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Output folder: absent, empty or a former demo's (replaced); any
+    /// other contents need `--force`.
+    #[arg(long, default_value = "omnislam-demo")]
+    pub out: PathBuf,
+    /// Scene to simulate: urban, indoor or things.
+    #[arg(long, default_value = "urban")]
+    pub scene: SceneKind,
+    /// Number of frame sets.
+    #[arg(long, default_value_t = 3)]
+    pub frames: usize,
+    /// Random seed of the scene and the camera noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Depth backend (`vulkan` falls back to the CPU with a warning when no
+    /// Vulkan driver exists).
+    #[arg(long, value_enum, default_value_t = Backend::Vulkan)]
+    pub backend: Backend,
+    /// Distance thresholds of the map evaluation (metres, comma-separated).
+    #[arg(long, value_delimiter = ',', default_value = "0.1,0.2,0.3")]
+    pub thresholds: Vec<f64>,
+    /// Also write into a folder that holds files other than a former
+    /// demo's (those stay; a former demo's own entries, `data/`, `depth/`,
+    /// `map/`, `map_gt/` and `metrics.json`, are always replaced).
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// A subcommand's arguments parsed as its command line would be, so that
+/// the demo's steps take exactly the defaults the subcommands document.
+fn parse<A: Args>(command: &str, argv: &[OsString]) -> anyhow::Result<A> {
+    #[derive(Parser)]
+    struct One<A: Args> {
+        #[command(flatten)]
+        args: A,
+    }
+    let argv = std::iter::once(OsString::from(command)).chain(argv.iter().cloned());
+    Ok(One::<A>::try_parse_from(argv)
+        .with_context(|| format!("the demo's `{command}` step"))?
+        .args)
+}
+
+/// What a demo writes into its folder.
+const OWN_ENTRIES: [&str; 5] = ["data", "depth", "map", "map_gt", "metrics.json"];
+
+/// Removes a former demo's entries from `out` (their files would mix with
+/// this run's: more depth maps than poses, frames of another scene). A
+/// folder that holds anything else is refused unless `force` (and then
+/// only the demo's entries go).
+fn clear_former_run(out: &Path, force: bool) -> anyhow::Result<()> {
+    if !out.exists() {
+        return Ok(());
+    }
+    if !out.is_dir() {
+        anyhow::bail!("--out {} exists and is not a folder", out.display());
+    }
+    let listing = std::fs::read_dir(out).with_context(|| format!("reading {}", out.display()))?;
+    for entry in listing {
+        let name = entry?.file_name();
+        if !force && !OWN_ENTRIES.iter().any(|own| name == *own) {
+            anyhow::bail!(
+                "--out {} holds `{}`, which is not a demo's (pass --force to write there anyway)",
+                out.display(),
+                name.to_string_lossy()
+            );
+        }
+    }
+    for own in OWN_ENTRIES {
+        let path = out.join(own);
+        let removed = if path.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else if path.exists() {
+            std::fs::remove_file(&path)
+        } else {
+            continue;
+        };
+        removed.with_context(|| format!("removing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// `--flag value` pairs as command-line words.
+fn words(pairs: &[(&str, &dyn AsRef<std::ffi::OsStr>)]) -> Vec<OsString> {
+    pairs
+        .iter()
+        .flat_map(|(flag, value)| [OsString::from(flag), value.as_ref().to_os_string()])
+        .collect()
+}
+
+/// One step's banner on stderr (the steps print their own progress).
+fn banner(step: usize, what: &str) {
+    eprintln!("\n== demo step {step}/4: {what}");
+}
+
+/// `metrics[key]` as a number, for the summary.
+fn number(v: &serde_json::Value, path: &[&str]) -> Option<f64> {
+    path.iter().try_fold(v, |v, k| v.get(k))?.as_f64()
+}
+
+/// Runs `omnislam demo`.
+pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
+    let out = |sub: &str| -> PathBuf { args.out.join(sub) };
+    let (data, depth) = (out("data"), out("depth"));
+    let (map, map_gt) = (out("map"), out("map_gt"));
+    let metrics_path = out("metrics.json");
+    // Every step's arguments first, and what can be checked before any
+    // work (nothing of a former run is removed for a typo).
+    let (frames, seed, scene) = (
+        args.frames.to_string(),
+        args.seed.to_string(),
+        args.scene.to_string(),
+    );
+    let sim_args = parse::<SimArgs>(
+        "sim",
+        &words(&[
+            ("--scene", &scene),
+            ("--frames", &frames),
+            ("--seed", &seed),
+            ("--out", &data),
+        ]),
+    )?;
+    super::sim::spec_of(&sim_args)?;
+    let backend = match args.backend {
+        Backend::Vulkan => "vulkan",
+        Backend::Cpu => "cpu",
+    };
+    let depth_args = parse::<DepthArgs>(
+        "depth",
+        &words(&[
+            ("--data", &data),
+            ("--out", &depth),
+            ("--backend", &backend),
+        ]),
+    )?;
+    let map_args = [(depth.as_os_str(), &map), ("gt".as_ref(), &map_gt)]
+        .into_iter()
+        .map(|(source, dir)| {
+            parse::<MapArgs>(
+                "map",
+                &words(&[("--data", &data), ("--depth", &source), ("--out", dir)]),
+            )
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let eval_depth_args = parse::<EvalDepthArgs>(
+        "eval depth",
+        &words(&[("--data", &data), ("--pred", &depth)]),
+    )?;
+    if let Some(t) = args
+        .thresholds
+        .iter()
+        .find(|t| !(t.is_finite() && **t > 0.0))
+    {
+        anyhow::bail!("--thresholds must be positive metres, got {t}");
+    }
+    let thresholds = args
+        .thresholds
+        .iter()
+        .map(f64::to_string)
+        .collect::<Vec<_>>()
+        .join(",");
+    let eval_map_args = parse::<EvalMapArgs>(
+        "eval map",
+        &words(&[
+            ("--pred", &map.join("mesh.ply")),
+            ("--gt", &map_gt.join("mesh.ply")),
+            ("--thresholds", &thresholds),
+        ]),
+    )?;
+    clear_former_run(&args.out, args.force)?;
+    let start = Instant::now();
+
+    banner(1, "simulate a sequence of the built-in rig");
+    super::sim::run(&sim_args)?;
+    banner(2, "360° depth by spherical sweeping");
+    super::depth::run(&depth_args)?;
+    banner(
+        3,
+        "TSDF maps of the estimated and the ground-truth depth, at the ground-truth poses",
+    );
+    for map_args in &map_args {
+        super::map::run(map_args)?;
+    }
+    banner(4, "evaluate against the simulator's ground truth");
+    let metrics = serde_json::json!({
+        "depth": evaluate_depth(&eval_depth_args)?,
+        "map": evaluate_map(&eval_map_args)?,
+    });
+    std::fs::write(&metrics_path, serde_json::to_string_pretty(&metrics)?)
+        .with_context(|| format!("writing {}", metrics_path.display()))?;
+    print_summary(args, &metrics, &args.out, start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// The demo's result in a few lines on stdout.
+fn print_summary(args: &DemoArgs, metrics: &serde_json::Value, out: &Path, secs: f64) {
+    let pct = |path: &[&str]| {
+        number(metrics, path).map_or_else(|| "–".to_string(), |x| format!("{x:.3} %"))
+    };
+    println!(
+        "\ndemo: `{}`, {} frame sets (seed {}) in {:.1} s, written to {}",
+        args.scene,
+        args.frames,
+        args.seed,
+        secs,
+        out.display()
+    );
+    println!(
+        "  depth: mean E {}, RMS {}, rays with E > 3 %: {}",
+        pct(&["depth", "metrics", "mean_e"]),
+        pct(&["depth", "metrics", "rms_e"]),
+        pct(&["depth", "metrics", "share_e_gt_3"])
+    );
+    let scores = metrics["map"]["scores"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    let scores: Vec<String> = scores
+        .iter()
+        .map(|s| {
+            let f = |k: &str| s.get(k).and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
+            format!(
+                "{} m: completeness {:.3}, accuracy {:.3}",
+                f("threshold"),
+                f("completeness"),
+                f("accuracy")
+            )
+        })
+        .collect();
+    println!(
+        "  map against the ground-truth-depth map: {}",
+        scores.join("; ")
+    );
+    println!(
+        "  files: data/ (sequence), depth/ (index maps), map/ and map_gt/ (meshes), metrics.json"
+    );
+}

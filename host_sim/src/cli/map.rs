@@ -61,6 +61,14 @@ pub struct MapArgs {
     /// Number of inverse-depth hypotheses of predicted index maps.
     #[arg(long, default_value_t = 192)]
     pub ndepth: usize,
+    /// Skip rays whose confidence is below this (`[0, 1]`, from the
+    /// `NNNNN_conf.png` that `omnislam depth` writes beside each predicted
+    /// map; ignored with `--depth gt`). It trades completeness for
+    /// accuracy: on the demo's urban frames (against the map of the true
+    /// depth, at 0.3 m) none 0.775 / 0.918, 0.7 0.761 / 0.924, 0.8 0.709 /
+    /// 0.939, 0.85 0.599 / 0.952, so by default every ray is fused.
+    #[arg(long)]
+    pub min_confidence: Option<f32>,
     /// Block capacity of the map (8³ voxels, 6 KiB each, allocated up front:
     /// 100 000 blocks take 600 MiB).
     #[arg(long, default_value_t = 100_000)]
@@ -101,6 +109,14 @@ pub fn run(args: &MapArgs) -> anyhow::Result<()> {
     cfg.max_ray_length = args.max_range;
     cfg.min_ray_length = args.min_range;
     cfg.carve = !args.no_carving;
+    if let Some(c) = args.min_confidence {
+        if !(0.0..=1.0).contains(&c) {
+            bail!("--min-confidence must be in [0, 1], got {c}");
+        }
+        if args.depth != "gt" {
+            cfg.min_confidence = c;
+        }
+    }
     if args.inverse_square_weight {
         cfg.weighting = Weighting::InverseSquare;
     }
@@ -154,9 +170,20 @@ pub fn run(args: &MapArgs) -> anyhow::Result<()> {
                 grid.height
             );
         }
+        // Read only when rays are filtered by it (predicted depth).
+        let confidence = if cfg.min_confidence > f32::NEG_INFINITY {
+            Some(input.read_confidence(i, depth.width, depth.height)?)
+        } else {
+            None
+        };
         let t0 = Instant::now();
         let st = map
-            .integrate(&depth.data, input.encoding, None, &f.T_world_rig)
+            .integrate(
+                &depth.data,
+                input.encoding,
+                confidence.as_deref(),
+                &f.T_world_rig,
+            )
             .with_context(|| format!("integrating {}", f.depth.display()))?;
         integrate_s += t0.elapsed().as_secs_f64();
         rays += st.rays_cast as u64;
@@ -215,9 +242,10 @@ pub fn run(args: &MapArgs) -> anyhow::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::{write_tiff_f32, write_tum, TumPose};
+    use crate::io::{write_tiff_f32, write_tum, MapF32, TumPose};
     use crate::map::{read_ply, Scene, Shape};
     use omnislam_core::math::{Se3, Vector3};
+    use omnislam_core::sweep::InverseDepthHypotheses;
 
     fn args(data: PathBuf, out: PathBuf) -> MapArgs {
         MapArgs {
@@ -235,12 +263,16 @@ mod tests {
             no_carving: false,
             ndepth: 192,
             max_blocks: 20_000,
+            min_confidence: None,
         }
     }
 
-    #[test]
-    fn map_then_eval_on_a_small_gt_dataset_and_bad_input() {
-        let root = std::env::temp_dir().join(format!("omnislam-map-cli-{}", std::process::id()));
+    /// A fresh folder `root` with `root/data`: three ground-truth frames
+    /// of a floor and a sphere, their poses and a `config.yaml` holding the
+    /// sweep's minimum depth (0.5 m).
+    fn gt_dataset(name: &str) -> (PathBuf, PathBuf) {
+        let root =
+            std::env::temp_dir().join(format!("omnislam-map-cli-{}-{name}", std::process::id()));
         let _ = std::fs::remove_dir_all(&root);
         let data = root.join("data");
         std::fs::create_dir_all(data.join("omnidepth_gt_640")).unwrap();
@@ -273,6 +305,13 @@ mod tests {
             });
         }
         write_tum(&data.join("trajectory_gt.tum"), &poses).unwrap();
+        std::fs::write(data.join("config.yaml"), "omnimvs_sweep_min_depth: 0.5\n").unwrap();
+        (root, data)
+    }
+
+    #[test]
+    fn map_then_eval_on_a_small_gt_dataset_and_bad_input() {
+        let (root, data) = gt_dataset("gt");
         let out = root.join("out");
         run(&args(data.clone(), out.clone())).unwrap();
         let mesh = read_ply(&out.join("mesh.ply")).unwrap();
@@ -291,6 +330,79 @@ mod tests {
         let mut pred = args(data.clone(), root.join("bad"));
         pred.depth = root.join("no_depth_dir").display().to_string();
         assert!(run(&pred).is_err());
+        let _ = std::fs::remove_dir_all(&root);
+    }
+
+    /// Predicted index maps with confidence maps beside them: a sure
+    /// frame fuses as without the filter, an unsure one not at all, and a
+    /// missing map or a threshold outside `[0, 1]` is a clear error.
+    #[test]
+    fn min_confidence_reads_the_confidence_maps_beside_predicted_depth() {
+        let (root, data) = gt_dataset("conf");
+        let pred = root.join("pred");
+        std::fs::create_dir_all(&pred).unwrap();
+        let hyps = InverseDepthHypotheses::from_min_depth(192, 0.5);
+        let grid = EquirectGrid::default();
+        for i in 1..=3 {
+            let gt = crate::io::read_tiff_f32(&data.join(format!("omnidepth_gt_640/{i:05}.tiff")))
+                .unwrap();
+            let index = MapF32 {
+                data: gt
+                    .data
+                    .iter()
+                    .map(|&v| hyps.index(v as f64) as f32)
+                    .collect(),
+                ..gt
+            };
+            write_tiff_f32(&pred.join(format!("{i:05}.tiff")), &index).unwrap();
+        }
+        let conf = |i: usize, value: u8| {
+            image::save_buffer(
+                pred.join(format!("{i:05}_conf.png")),
+                &vec![value; grid.width * grid.height],
+                grid.width as u32,
+                grid.height as u32,
+                image::ExtendedColorType::L8,
+            )
+            .unwrap()
+        };
+        let with = |name: &str, min_confidence: Option<f32>| {
+            let mut a = args(data.clone(), root.join(name));
+            a.depth = pred.display().to_string();
+            a.min_confidence = min_confidence;
+            a
+        };
+        let vertices = |name: &str| {
+            read_ply(&root.join(name).join("mesh.ply"))
+                .unwrap()
+                .vertices
+        };
+        // No confidence map yet: without the filter fine, with it an error.
+        run(&with("plain", None)).unwrap();
+        let e = run(&with("missing", Some(0.5))).unwrap_err();
+        assert!(format!("{e:#}").contains("confidence"), "{e:#}");
+        for i in 1..=3 {
+            conf(i, 255);
+        }
+        run(&with("sure", Some(0.5))).unwrap();
+        assert!(!vertices("plain").is_empty());
+        assert_eq!(vertices("sure"), vertices("plain"));
+        for i in 1..=3 {
+            conf(i, 100);
+        }
+        run(&with("unsure", Some(0.5))).unwrap();
+        assert!(vertices("unsure").is_empty());
+        assert!(run(&with("bad", Some(1.5))).is_err());
+        image::save_buffer(
+            pred.join("00002_conf.png"),
+            &[255u8; 100],
+            10,
+            10,
+            image::ExtendedColorType::L8,
+        )
+        .unwrap();
+        let e = run(&with("small", Some(0.5))).unwrap_err();
+        assert!(format!("{e:#}").contains("10×10 confidence map"), "{e:#}");
         let _ = std::fs::remove_dir_all(&root);
     }
 }

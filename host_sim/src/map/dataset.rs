@@ -4,7 +4,9 @@
 //! `DIR/config.yaml` (only `omnimvs_sweep_min_depth` is read here),
 //! `DIR/omnidepth_gt_640/NNNNN.tiff` (float32 inverse depth, 1/m),
 //! `DIR/trajectory_gt.tum` (rig→world, one line per frame in frame order).
-//! Predicted depth directories hold `NNNNN.tiff` inverse-depth **index** maps.
+//! Predicted depth directories hold `NNNNN.tiff` inverse-depth **index** maps
+//! and, from `omnislam depth`, `NNNNN_conf.png` confidence maps (8-bit grey,
+//! confidence `value/255` in `[0, 1]`).
 
 use crate::io::{read_tiff_f32, read_tum, MapF32};
 use anyhow::{bail, Context};
@@ -63,6 +65,9 @@ impl PoseSource {
 pub struct MappingFrame {
     /// The depth map file.
     pub depth: PathBuf,
+    /// Its confidence map (`NNNNN_conf.png` beside a predicted depth map),
+    /// when there is one.
+    pub confidence: Option<PathBuf>,
     /// Its pose `T_world_rig`.
     pub T_world_rig: Se3,
 }
@@ -81,6 +86,40 @@ impl MappingInput {
     pub fn read_depth(&self, i: usize) -> anyhow::Result<MapF32> {
         let f = self.frames.get(i).context("frame index out of range")?;
         Ok(read_tiff_f32(&f.depth)?)
+    }
+
+    /// Reads the confidence map of frame `i` (`[0, 1]`, row-major, of
+    /// `width × height` like its depth map); an error when it has none or
+    /// its size differs.
+    pub fn read_confidence(
+        &self,
+        i: usize,
+        width: usize,
+        height: usize,
+    ) -> anyhow::Result<Vec<f32>> {
+        let f = self.frames.get(i).context("frame index out of range")?;
+        let path = f.confidence.as_ref().with_context(|| {
+            format!(
+                "{}: no confidence map beside it (NNNNN_conf.png, written by `omnislam depth`)",
+                f.depth.display()
+            )
+        })?;
+        let img = image::open(path)
+            .with_context(|| format!("reading {}", path.display()))?
+            .into_luma8();
+        if (img.width() as usize, img.height() as usize) != (width, height) {
+            bail!(
+                "{}: {}×{} confidence map for a {width}×{height} depth map",
+                path.display(),
+                img.width(),
+                img.height()
+            );
+        }
+        Ok(img
+            .into_raw()
+            .into_iter()
+            .map(|c| f32::from(c) / 255.0)
+            .collect())
     }
 }
 
@@ -205,8 +244,16 @@ pub fn load_mapping_input(
         let pose = poses
             .get(idx)
             .with_context(|| format!("no pose for frame {idx} in {}", tum.display()))?;
+        let confidence = match depth {
+            DepthSource::GroundTruth => None,
+            DepthSource::Predicted(_) => f
+                .file_stem()
+                .map(|stem| f.with_file_name(format!("{}_conf.png", stem.to_string_lossy())))
+                .filter(|c| c.is_file()),
+        };
         frames.push(MappingFrame {
             depth: f.clone(),
+            confidence,
             T_world_rig: pose.T_world_rig,
         });
     }

@@ -3,7 +3,8 @@
 //! Reads `--data DIR` (OmniMVS layout), fuses the ground-truth inverse depth
 //! (`--depth gt`, `DIR/omnidepth_gt_640/NNNNN.tiff`, 1/m) or a folder of
 //! `omnislam depth` outputs (inverse-depth index maps, decoded with the
-//! config's `omnimvs_sweep_min_depth` and `--ndepth`) at the poses of
+//! hypotheses of the folder's `depth.json`, else with the config's
+//! `omnimvs_sweep_min_depth` and `--ndepth`) at the poses of
 //! `--poses gt` (`DIR/trajectory_gt.tum`) or a TUM file (rig→world), and
 //! writes `OUT/mesh.ply` (binary, metres, world frame) and `OUT/map.json`.
 
@@ -58,7 +59,8 @@ pub struct MapArgs {
     /// Turn voxel carving off (only the ±δ band is updated).
     #[arg(long)]
     pub no_carving: bool,
-    /// Number of inverse-depth hypotheses of predicted index maps.
+    /// Number of inverse-depth hypotheses of predicted index maps when their
+    /// folder has no `depth.json`.
     #[arg(long, default_value_t = 192)]
     pub ndepth: usize,
     /// Skip rays whose confidence is below this (`[0, 1]`, from the
@@ -246,6 +248,7 @@ mod tests {
     use crate::map::{read_ply, Scene, Shape};
     use omnislam_core::math::{Se3, Vector3};
     use omnislam_core::sweep::InverseDepthHypotheses;
+    use std::path::Path;
 
     fn args(data: PathBuf, out: PathBuf) -> MapArgs {
         MapArgs {
@@ -309,6 +312,24 @@ mod tests {
         (root, data)
     }
 
+    /// The ground-truth frames of `data` as index maps of `hyps` in `pred`
+    /// (what `omnislam depth` would write were it exact).
+    fn write_index_maps(data: &Path, pred: &Path, hyps: &InverseDepthHypotheses) {
+        for i in 1..=3 {
+            let gt = crate::io::read_tiff_f32(&data.join(format!("omnidepth_gt_640/{i:05}.tiff")))
+                .unwrap();
+            let index = MapF32 {
+                data: gt
+                    .data
+                    .iter()
+                    .map(|&v| hyps.index(v as f64) as f32)
+                    .collect(),
+                ..gt
+            };
+            write_tiff_f32(&pred.join(format!("{i:05}.tiff")), &index).unwrap();
+        }
+    }
+
     #[test]
     fn map_then_eval_on_a_small_gt_dataset_and_bad_input() {
         let (root, data) = gt_dataset("gt");
@@ -333,6 +354,44 @@ mod tests {
         let _ = std::fs::remove_dir_all(&root);
     }
 
+    /// Predicted index maps of 96 hypotheses from 0.8 m, described by the
+    /// `depth.json` beside them, fuse to the map of the true depth although
+    /// `--ndepth` says 192 and the config 0.5 m; without the description
+    /// they would be decoded with those and land elsewhere.
+    #[test]
+    fn predicted_maps_decode_with_the_hypotheses_of_their_depth_json() {
+        let (root, data) = gt_dataset("meta");
+        let pred = root.join("pred");
+        std::fs::create_dir_all(&pred).unwrap();
+        let geometry = omnislam_core::sweep::SweepGeometry::new(640, 160, 96, 0.8);
+        let hyps = geometry.hypotheses;
+        write_index_maps(&data, &pred, &hyps);
+        let meta = crate::depth::output::DepthMeta::new(
+            &geometry,
+            &omnislam_core::sweep::SweepParams::default(),
+            "test".into(),
+            &data,
+        );
+        meta.write(&pred).unwrap();
+        run(&args(data.clone(), root.join("truth"))).unwrap();
+        let mut from_pred = args(data.clone(), root.join("pred_map"));
+        from_pred.depth = pred.display().to_string();
+        run(&from_pred).unwrap();
+        let score = |name: &str| {
+            let mesh = |n: &str| read_ply(&root.join(n).join("mesh.ply")).unwrap().vertices;
+            let e = crate::map::evaluate_map(&mesh(name), &mesh("truth"), &[0.1]);
+            (e.scores[0].completeness, e.scores[0].accuracy)
+        };
+        let (c, a) = score("pred_map");
+        assert!(c > 0.95 && a > 0.95, "with depth.json: {c} / {a}");
+        std::fs::remove_file(pred.join("depth.json")).unwrap();
+        from_pred.out = root.join("undescribed");
+        run(&from_pred).unwrap();
+        let (c, a) = score("undescribed");
+        assert!(c < 0.5 && a < 0.5, "without depth.json: {c} / {a}");
+        let _ = std::fs::remove_dir_all(&root);
+    }
+
     /// Predicted index maps with confidence maps beside them: a sure
     /// frame fuses as without the filter, an unsure one not at all, and a
     /// missing map or a threshold outside `[0, 1]` is a clear error.
@@ -343,19 +402,7 @@ mod tests {
         std::fs::create_dir_all(&pred).unwrap();
         let hyps = InverseDepthHypotheses::from_min_depth(192, 0.5);
         let grid = EquirectGrid::default();
-        for i in 1..=3 {
-            let gt = crate::io::read_tiff_f32(&data.join(format!("omnidepth_gt_640/{i:05}.tiff")))
-                .unwrap();
-            let index = MapF32 {
-                data: gt
-                    .data
-                    .iter()
-                    .map(|&v| hyps.index(v as f64) as f32)
-                    .collect(),
-                ..gt
-            };
-            write_tiff_f32(&pred.join(format!("{i:05}.tiff")), &index).unwrap();
-        }
+        write_index_maps(&data, &pred, &hyps);
         let conf = |i: usize, value: u8| {
             image::save_buffer(
                 pred.join(format!("{i:05}_conf.png")),

@@ -8,6 +8,7 @@
 //! and, from `omnislam depth`, `NNNNN_conf.png` confidence maps (8-bit grey,
 //! confidence `value/255` in `[0, 1]`).
 
+use crate::depth::output::DepthMeta;
 use crate::io::{read_tiff_f32, read_tum, MapF32};
 use anyhow::{bail, Context};
 use omnislam_core::math::Se3;
@@ -177,8 +178,9 @@ pub fn list_tiffs(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
 /// `k`-th frame of the dataset (the sorted ground-truth depth files). Depth
 /// files are matched to frames by file name when the dataset's ground-truth
 /// folder lists them, otherwise by order (then the counts must agree).
-/// `num_hypotheses` sets the decoding of predicted index maps (with the
-/// config's minimum depth).
+/// Predicted index maps are decoded with the hypotheses of the folder's
+/// `depth.json` (written by `omnislam depth`), else with `num_hypotheses`
+/// and the config's minimum depth.
 pub fn load_mapping_input(
     dir: &Path,
     depth: &DepthSource,
@@ -199,17 +201,17 @@ pub fn load_mapping_input(
     let (files, encoding) = match depth {
         DepthSource::GroundTruth => (gt_files.clone(), DepthEncoding::InverseDepth),
         DepthSource::Predicted(p) => {
-            let min_depth = read_sweep_min_depth(dir)?;
-            if num_hypotheses < 2 {
-                bail!("need at least 2 inverse-depth hypotheses");
-            }
-            (
-                list_tiffs(p)?,
-                DepthEncoding::InverseDepthIndex(InverseDepthHypotheses::from_min_depth(
-                    num_hypotheses,
-                    min_depth,
-                )),
-            )
+            let hyps = match DepthMeta::read(p)? {
+                Some(meta) => meta.hypotheses(),
+                None => {
+                    let min_depth = read_sweep_min_depth(dir)?;
+                    if num_hypotheses < 2 {
+                        bail!("need at least 2 inverse-depth hypotheses");
+                    }
+                    InverseDepthHypotheses::from_min_depth(num_hypotheses, min_depth)
+                }
+            };
+            (list_tiffs(p)?, DepthEncoding::InverseDepthIndex(hyps))
         }
     };
     if files.is_empty() {

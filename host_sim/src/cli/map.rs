@@ -111,11 +111,12 @@ pub fn run(args: &MapArgs) -> anyhow::Result<()> {
     cfg.max_ray_length = args.max_range;
     cfg.min_ray_length = args.min_range;
     cfg.carve = !args.no_carving;
+    let source = DepthSource::parse(&args.depth);
     if let Some(c) = args.min_confidence {
         if !(0.0..=1.0).contains(&c) {
             bail!("--min-confidence must be in [0, 1], got {c}");
         }
-        if args.depth != "gt" {
+        if source != DepthSource::GroundTruth {
             cfg.min_confidence = c;
         }
     }
@@ -129,7 +130,7 @@ pub fn run(args: &MapArgs) -> anyhow::Result<()> {
     }
     let input = load_mapping_input(
         &args.data,
-        &DepthSource::parse(&args.depth),
+        &source,
         &PoseSource::parse(&args.poses),
         args.ndepth,
     )?;

@@ -1,8 +1,8 @@
 //! `omnislam demo` through the binary: one frame set of the default urban
 //! scene on the CPU backend, end to end (simulate, depth, both maps,
-//! evaluation), into a folder a former run left behind, and the folder
-//! rules: a former demo's files are replaced, anyone else's kept and, without
-//! `--force`, refused.
+//! evaluation), and the folder rules: a former demo's entries are replaced,
+//! other files kept, a folder that is not a demo's but holds an entry of a
+//! demo's name refused.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -32,16 +32,20 @@ fn tmp(name: &str) -> PathBuf {
 #[test]
 fn demo_runs_the_pipeline_and_replaces_only_its_own_files() {
     let out = tmp("run");
-    // What a former run with more frames left, and a file of the user's.
+    // Somebody's folder that happens to hold a `depth/`: refused.
     std::fs::create_dir_all(out.join("depth")).unwrap();
-    std::fs::write(out.join("depth/00009.tiff"), b"stale").unwrap();
-    std::fs::write(out.join("keep.txt"), b"mine").unwrap();
-
+    std::fs::write(out.join("depth/00009.tiff"), b"not the demo's").unwrap();
     let refused = demo(&out, &[]);
     assert!(!refused.status.success());
-    assert!(String::from_utf8_lossy(&refused.stderr).contains("keep.txt"));
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(stderr.contains("not a demo's folder"), "{stderr}");
+    assert!(out.join("depth/00009.tiff").is_file());
 
-    let run = demo(&out, &["--force"]);
+    // A former demo's folder (marked) with a stale depth map from a run with
+    // more frames, and a file of the user's: the stale map goes, the file stays.
+    std::fs::write(out.join(".omnislam-demo"), b"").unwrap();
+    std::fs::write(out.join("keep.txt"), b"mine").unwrap();
+    let run = demo(&out, &[]);
     let stdout = String::from_utf8_lossy(&run.stdout);
     assert!(
         run.status.success(),
@@ -80,14 +84,14 @@ fn demo_runs_the_pipeline_and_replaces_only_its_own_files() {
         let v = at_03[key].as_f64().unwrap();
         assert!(v >= 0.9, "{key} at 0.3 m: {v}");
     }
-    // Without the user's file, a second run replaces the first without
-    // being told to (the README's main command can be run again).
-    std::fs::remove_file(out.join("keep.txt")).unwrap();
+    // The demo's own folder is replaced on the next run without a word
+    // (the README's main command can be run again).
     let again = demo(&out, &["--seed", "2"]);
     assert!(
         again.status.success(),
         "{}",
         String::from_utf8_lossy(&again.stderr)
     );
+    assert_eq!(std::fs::read(out.join("keep.txt")).unwrap(), b"mine");
     let _ = std::fs::remove_dir_all(&out);
 }

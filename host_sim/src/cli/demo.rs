@@ -33,8 +33,10 @@ use std::time::Instant;
 /// Arguments of `omnislam demo`.
 #[derive(Debug, Args)]
 pub struct DemoArgs {
-    /// Output folder: absent, empty or a former demo's (replaced); any
-    /// other contents need `--force`.
+    /// Output folder. Other files in it stay; the entries a demo writes
+    /// (`data/`, `depth/`, `map/`, `map_gt/`, `metrics.json`) are replaced
+    /// when the folder is a former demo's (it holds `.omnislam-demo`),
+    /// and refused otherwise.
     #[arg(long, default_value = "omnislam-demo")]
     pub out: PathBuf,
     /// Scene to simulate: urban, indoor or things.
@@ -53,11 +55,6 @@ pub struct DemoArgs {
     /// Distance thresholds of the map evaluation (metres, comma-separated).
     #[arg(long, value_delimiter = ',', default_value = "0.1,0.2,0.3")]
     pub thresholds: Vec<f64>,
-    /// Also write into a folder that holds files other than a former
-    /// demo's (those stay; a former demo's own entries, `data/`, `depth/`,
-    /// `map/`, `map_gt/` and `metrics.json`, are always replaced).
-    #[arg(long)]
-    pub force: bool,
 }
 
 /// A subcommand's arguments parsed as its command line would be, so that
@@ -77,39 +74,44 @@ fn parse<A: Args>(command: &str, argv: &[OsString]) -> anyhow::Result<A> {
 /// What a demo writes into its folder.
 const OWN_ENTRIES: [&str; 5] = ["data", "depth", "map", "map_gt", "metrics.json"];
 
-/// Removes a former demo's entries from `out` (their files would mix with
-/// this run's: more depth maps than poses, frames of another scene). A
-/// folder that holds anything else is refused unless `force` (and then
-/// only the demo's entries go).
-fn clear_former_run(out: &Path, force: bool) -> anyhow::Result<()> {
-    if !out.exists() {
-        return Ok(());
-    }
-    if !out.is_dir() {
+/// The file that marks a folder as a demo's.
+const MARKER: &str = ".omnislam-demo";
+
+/// Makes `out` ready for a run: a former demo's entries are removed (their
+/// files would mix with this run's: more depth maps than poses, frames of
+/// another scene), other files are left alone, and a folder that is not a
+/// demo's but holds an entry of the same name as one is refused (it is
+/// somebody's). Then `out` is marked as a demo's.
+fn prepare_out(out: &Path) -> anyhow::Result<()> {
+    if out.exists() && !out.is_dir() {
         anyhow::bail!("--out {} exists and is not a folder", out.display());
     }
-    let listing = std::fs::read_dir(out).with_context(|| format!("reading {}", out.display()))?;
-    for entry in listing {
-        let name = entry?.file_name();
-        if !force && !OWN_ENTRIES.iter().any(|own| name == *own) {
-            anyhow::bail!(
-                "--out {} holds `{}`, which is not a demo's (pass --force to write there anyway)",
-                out.display(),
-                name.to_string_lossy()
-            );
-        }
-    }
+    let former = out.join(MARKER).is_file();
     for own in OWN_ENTRIES {
         let path = out.join(own);
+        if !path.exists() {
+            continue;
+        }
+        if !former {
+            anyhow::bail!(
+                "--out {} holds `{own}` but is not a demo's folder (no {MARKER}): \
+                 choose another --out",
+                out.display()
+            );
+        }
         let removed = if path.is_dir() {
             std::fs::remove_dir_all(&path)
-        } else if path.exists() {
-            std::fs::remove_file(&path)
         } else {
-            continue;
+            std::fs::remove_file(&path)
         };
         removed.with_context(|| format!("removing {}", path.display()))?;
     }
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(
+        out.join(MARKER),
+        "written by `omnislam demo`, which replaces its own entries here on its next run\n",
+    )
+    .with_context(|| format!("marking {}", out.display()))?;
     Ok(())
 }
 
@@ -200,7 +202,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
             ("--thresholds", &thresholds),
         ]),
     )?;
-    clear_former_run(&args.out, args.force)?;
+    prepare_out(&args.out)?;
     let start = Instant::now();
 
     banner(1, "simulate a sequence of the built-in rig");

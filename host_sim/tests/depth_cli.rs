@@ -58,6 +58,27 @@ fn run_ok(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// `omnislam depth` of `data` into `out` with the sweep options `sweep`.
+fn depth_cmd(data: &Path, out: &Path, sweep: &[&str]) -> Command {
+    let mut c = bin();
+    c.args(["depth", "--data"])
+        .arg(data)
+        .arg("--out")
+        .arg(out)
+        .args(sweep);
+    c
+}
+
+/// `omnislam eval depth` of the predictions in `pred` against `data`.
+fn eval_cmd(data: &Path, pred: &Path) -> Command {
+    let mut c = bin();
+    c.args(["eval", "depth", "--data"])
+        .arg(data)
+        .arg("--pred")
+        .arg(pred);
+    c
+}
+
 fn run_err(cmd: &mut Command) -> String {
     let out = cmd.output().unwrap();
     assert!(!out.status.success(), "should have failed");
@@ -81,24 +102,11 @@ fn depth_then_eval_through_the_binary_and_its_errors() {
         "--backend",
         "cpu",
     ];
-    run_ok(
-        bin()
-            .args(["depth", "--data"])
-            .arg(&data)
-            .arg("--out")
-            .arg(&out)
-            .args(sweep),
-    );
+    run_ok(&mut depth_cmd(&data, &out, &sweep));
     for f in ["00001.tiff", "00001.png", "00001_conf.png", "depth.json"] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
-    let json = run_ok(
-        bin()
-            .args(["eval", "depth", "--data"])
-            .arg(&data)
-            .arg("--pred")
-            .arg(&out),
-    );
+    let json = run_ok(&mut eval_cmd(&data, &out));
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     let m = &v["metrics"];
     assert_eq!(m["frames"], 1);
@@ -108,6 +116,39 @@ fn depth_then_eval_through_the_binary_and_its_errors() {
     for k in ["share_e_gt_1", "share_e_gt_3", "share_e_gt_5", "rms_e"] {
         assert!(m[k].as_f64().is_some(), "{k}");
     }
+
+    // The folder holds one sweep: the same one again replaces frame 1, and
+    // depth.json lists it once; another sweep is refused and changes nothing.
+    run_ok(&mut depth_cmd(&data, &out, &sweep));
+    let listed = |dir: &Path| {
+        let meta: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("depth.json")).unwrap()).unwrap();
+        meta["frames"].clone()
+    };
+    assert_eq!(listed(&out), serde_json::json!([1]));
+    let before = std::fs::read(out.join("00001.tiff")).unwrap();
+    let mut other = sweep;
+    other[5] = "8";
+    let err = run_err(&mut depth_cmd(&data, &out, &other));
+    assert!(err.contains("another sweep"), "{err}");
+    assert_eq!(std::fs::read(out.join("00001.tiff")).unwrap(), before);
+    assert_eq!(listed(&out), serde_json::json!([1]));
+    // Index maps without a description are not mixed with a run's.
+    let stray = tmp("stray");
+    std::fs::create_dir_all(&stray).unwrap();
+    std::fs::copy(out.join("00001.tiff"), stray.join("00001.tiff")).unwrap();
+    let err = run_err(&mut depth_cmd(&data, &stray, &sweep));
+    assert!(err.contains("no depth.json"), "{err}");
+    // An index map the description does not list is not evaluated: with
+    // frame 1 unlisted there is no prediction left.
+    let meta_path = out.join("depth.json");
+    let meta = std::fs::read_to_string(&meta_path).unwrap();
+    let mut unlisted: serde_json::Value = serde_json::from_str(&meta).unwrap();
+    unlisted["frames"] = serde_json::json!([]);
+    std::fs::write(&meta_path, unlisted.to_string()).unwrap();
+    let err = run_err(&mut eval_cmd(&data, &out));
+    assert!(err.contains("no frame has both"), "{err}");
+    std::fs::write(&meta_path, meta).unwrap();
 
     // Frame selection outside the dataset.
     let err = run_err(
@@ -122,23 +163,11 @@ fn depth_then_eval_through_the_binary_and_its_errors() {
 
     // NaN in a predicted map.
     write_tiff_f32(&out.join("00001.tiff"), &MapF32::filled(64, 16, f32::NAN)).unwrap();
-    let err = run_err(
-        bin()
-            .args(["eval", "depth", "--data"])
-            .arg(&data)
-            .arg("--pred")
-            .arg(&out),
-    );
+    let err = run_err(&mut eval_cmd(&data, &out));
     assert!(err.contains("NaN"), "{err}");
     // A prediction of another size than the ground truth.
     write_tiff_f32(&out.join("00001.tiff"), &MapF32::filled(32, 16, 1.0)).unwrap();
-    let err = run_err(
-        bin()
-            .args(["eval", "depth", "--data"])
-            .arg(&data)
-            .arg("--pred")
-            .arg(&out),
-    );
+    let err = run_err(&mut eval_cmd(&data, &out));
     assert!(err.contains("32x16"), "{err}");
 
     // An image of the wrong size: the config does not match the images.
@@ -149,27 +178,13 @@ fn depth_then_eval_through_the_binary_and_its_errors() {
         .unwrap()
         .write_image(2, 1, &small, 400, 384)
         .unwrap();
-    let err = run_err(
-        bin()
-            .args(["depth", "--data"])
-            .arg(&data)
-            .arg("--out")
-            .arg(&out)
-            .args(sweep),
-    );
+    let err = run_err(&mut depth_cmd(&data, &out, &sweep));
     assert!(err.contains("400") && err.contains("800"), "{err}");
 
     // A missing camera image.
     std::fs::write(&cam3, kept).unwrap();
     std::fs::remove_file(data.join("cam4").join("00001.png")).unwrap();
-    let err = run_err(
-        bin()
-            .args(["depth", "--data"])
-            .arg(&data)
-            .arg("--out")
-            .arg(&out)
-            .args(sweep),
-    );
+    let err = run_err(&mut depth_cmd(&data, &out, &sweep));
     assert!(err.contains("cam4"), "{err}");
     let _ = std::fs::remove_dir_all(&data);
     let _ = std::fs::remove_dir_all(&out);

@@ -159,7 +159,9 @@ pub struct DepthArgs {
     /// inclusive: `A..B`, `A..`, `..B` or `A` (default: all).
     #[arg(long)]
     pub frames: Option<String>,
-    /// Output folder (created).
+    /// Output folder (created). It may hold the maps of an earlier run of
+    /// the same sweep (frames are added, or replaced when computed again),
+    /// not of another sweep, dataset or parameters (refused).
     #[arg(long)]
     pub out: PathBuf,
     /// Implementation: `vulkan` (falls back to `cpu` with a warning when no
@@ -179,8 +181,10 @@ pub fn run(args: &DepthArgs) -> anyhow::Result<()> {
     let selected = select_frames(args.frames.as_deref(), &ds.frames)?;
     let geometry = args.sweep.geometry(ds.config.min_depth)?;
     let params = args.sweep.params();
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    // The folder is checked (and described) before the lookup tables are
+    // built: a folder of another sweep is refused before any work.
+    let mut meta = DepthMeta::new(&geometry, &params, String::new(), &args.data);
+    meta.continue_in(&args.out)?;
     eprintln!(
         "preparing the sweep ({}x{}x{}, min depth {} m) for {}",
         geometry.grid.width,
@@ -190,7 +194,7 @@ pub fn run(args: &DepthArgs) -> anyhow::Result<()> {
         ds.config.name()
     );
     let mut est = DepthEstimator::new(&rig, geometry, params, args.backend)?;
-    let mut meta = DepthMeta::new(&geometry, &params, est.backend_name(), &args.data);
+    meta.backend = est.backend_name();
     eprintln!("backend: {}", meta.backend);
 
     let bar = ProgressBar::new(selected.len() as u64);
@@ -211,7 +215,7 @@ pub fn run(args: &DepthArgs) -> anyhow::Result<()> {
             .estimate(&frame)
             .with_context(|| format!("depth of frame {number}"))?;
         write_frame(&args.out, number, &map, geometry.hypotheses.count)?;
-        meta.frames.push(number);
+        meta.add_frame(&args.out, number)?;
         total.normalize += t.normalize;
         total.warp += t.warp;
         total.cost += t.cost;
@@ -221,7 +225,6 @@ pub fn run(args: &DepthArgs) -> anyhow::Result<()> {
         bar.inc(1);
     }
     bar.finish();
-    meta.write(&args.out)?;
     let n = selected.len().max(1) as f64;
     eprintln!(
         "wrote {} depth maps to {} ({:.2} s/frame: normalise {:.3}, warp {:.3}, cost {:.3}, sgm {:.3}, regression {:.3})",

@@ -367,13 +367,16 @@ mod tests {
         let geometry = omnislam_core::sweep::SweepGeometry::new(640, 160, 96, 0.8);
         let hyps = geometry.hypotheses;
         write_index_maps(&data, &pred, &hyps);
-        let meta = crate::depth::output::DepthMeta::new(
+        let mut meta = crate::depth::output::DepthMeta::new(
             &geometry,
             &omnislam_core::sweep::SweepParams::default(),
             "test".into(),
             &data,
         );
+        meta.frames = vec![1, 2, 3];
         meta.write(&pred).unwrap();
+        // A map the description does not list (an aborted run's) is not fused.
+        std::fs::copy(pred.join("00001.tiff"), pred.join("00009.tiff")).unwrap();
         run(&args(data.clone(), root.join("truth"))).unwrap();
         let mut from_pred = args(data.clone(), root.join("pred_map"));
         from_pred.depth = pred.display().to_string();
@@ -386,6 +389,7 @@ mod tests {
         let (c, a) = score("pred_map");
         assert!(c > 0.95 && a > 0.95, "with depth.json: {c} / {a}");
         std::fs::remove_file(pred.join("depth.json")).unwrap();
+        std::fs::remove_file(pred.join("00009.tiff")).unwrap();
         from_pred.out = root.join("undescribed");
         run(&from_pred).unwrap();
         let (c, a) = score("undescribed");

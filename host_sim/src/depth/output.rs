@@ -3,7 +3,14 @@
 //! layout of the datasets' ground truth), `OUT/NNNNN.png` (colourised index,
 //! turbo, near = red), `OUT/NNNNN_conf.png` (confidence, white = sure) and
 //! `OUT/depth.json` (the sweep that produced them, so that indices can be
-//! turned back into inverse depth).
+//! turned back into inverse depth, and the frames it wrote).
+//!
+//! A folder holds the maps of one sweep of one dataset: `depth.json` is
+//! written before the first map and after each one, listing exactly the
+//! frames whose files are complete, and a run into a folder that holds maps
+//! of another sweep, another dataset or other parameters (or index maps
+//! without a `depth.json`) is refused ([`DepthMeta::continue_in`]). Readers
+//! take the listed frames only ([`DepthMeta::listed_index_paths`]).
 
 use super::colour::{write_confidence_png, write_index_png};
 use super::DepthMap;
@@ -33,8 +40,9 @@ pub struct DepthMeta {
     pub max_latitude_deg: f64,
     /// Backend that ran (`cpu` or `vulkan (<device>)`).
     pub backend: String,
-    /// The dataset the maps were computed from.
-    pub data: PathBuf,
+    /// The dataset the maps were computed from (its path as given, shown
+    /// lossily where it is not UTF-8).
+    pub data: String,
     /// Frame numbers written, in order.
     pub frames: Vec<u64>,
     /// The sweep parameters (cost, confidence scaling, SGM, regression) as
@@ -58,7 +66,7 @@ impl DepthMeta {
             inv_max: geometry.hypotheses.inv_max,
             max_latitude_deg: geometry.grid.max_latitude.to_degrees(),
             backend,
-            data: data.to_owned(),
+            data: data.display().to_string(),
             frames: Vec::new(),
             params: params_json(params),
         }
@@ -91,12 +99,125 @@ impl DepthMeta {
         Ok(Some(meta))
     }
 
-    /// Writes `dir/depth.json`.
+    /// Writes `dir/depth.json` (through a temporary file, so that an
+    /// interrupted write leaves the former description).
     pub fn write(&self, dir: &Path) -> anyhow::Result<()> {
         let path = dir.join(META_FILE);
-        std::fs::write(&path, serde_json::to_string_pretty(self)? + "\n")
-            .with_context(|| format!("{}", path.display()))
+        let tmp = dir.join(format!("{META_FILE}.tmp"));
+        std::fs::write(&tmp, serde_json::to_string_pretty(self)? + "\n")
+            .with_context(|| format!("{}", tmp.display()))?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("{}", path.display()))
     }
+
+    /// Whether `self` and `other` describe the same sweep of the same data
+    /// (grid, hypotheses, parameters, dataset; the backend may differ).
+    fn same_sweep(&self, other: &DepthMeta) -> bool {
+        (self.width, self.height, self.ndepth) == (other.width, other.height, other.ndepth)
+            && (self.inv_min, self.inv_max, self.max_latitude_deg)
+                == (other.inv_min, other.inv_max, other.max_latitude_deg)
+            && self.data == other.data
+            && self.params == other.params
+    }
+
+    /// Prepares `dir` for a run described by `self` (its `frames` empty):
+    /// a folder without depth maps is fine; one whose `depth.json` is the
+    /// same sweep keeps the frames it lists that are still on disk (they
+    /// go into `self.frames`, and a frame computed again replaces its
+    /// files); one with maps of another sweep, or index maps without a
+    /// `depth.json`, is refused, since mixed maps would be decoded with one
+    /// set of hypotheses. Writes `self` to `dir` before any map.
+    pub fn continue_in(&mut self, dir: &Path) -> anyhow::Result<()> {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        match DepthMeta::read(dir)? {
+            Some(old) if !old.same_sweep(self) => anyhow::bail!(
+                "--out {} holds the depth maps of another sweep ({}×{}×{} from {:.3} m of {}, \
+                 other parameters or another dataset) than this one ({}×{}×{} from {:.3} m of {}): \
+                 choose another --out",
+                dir.display(),
+                old.width,
+                old.height,
+                old.ndepth,
+                1.0 / old.inv_max,
+                old.data,
+                self.width,
+                self.height,
+                self.ndepth,
+                1.0 / self.inv_max,
+                self.data
+            ),
+            Some(old) => {
+                self.frames = old
+                    .frames
+                    .into_iter()
+                    .filter(|&n| index_path(dir, n).is_file())
+                    .collect();
+            }
+            None => {
+                let stray = list_index_maps(dir)?;
+                if let Some(first) = stray.first() {
+                    anyhow::bail!(
+                        "--out {} holds {} index maps (first {}) but no {META_FILE}: \
+                         they cannot be told from this run's, choose another --out",
+                        dir.display(),
+                        stray.len(),
+                        first.display()
+                    );
+                }
+            }
+        }
+        self.write(dir)
+    }
+
+    /// Records frame `number` as written (once, in order) and rewrites
+    /// `dir/depth.json`.
+    pub fn add_frame(&mut self, dir: &Path, number: u64) -> anyhow::Result<()> {
+        if let Err(at) = self.frames.binary_search(&number) {
+            self.frames.insert(at, number);
+        }
+        self.write(dir)
+    }
+
+    /// The index maps of the listed frames, in frame order (an error when a
+    /// listed one is missing), and how many other `NNNNN.tiff` lie in `dir`
+    /// unlisted (left over from an aborted or older run; readers ignore them).
+    pub fn listed_index_paths(&self, dir: &Path) -> anyhow::Result<(Vec<PathBuf>, usize)> {
+        let mut listed = Vec::with_capacity(self.frames.len());
+        for &n in &self.frames {
+            let path = index_path(dir, n);
+            if !path.is_file() {
+                anyhow::bail!(
+                    "{} lists frame {n} but {} is missing",
+                    dir.join(META_FILE).display(),
+                    path.display()
+                );
+            }
+            listed.push(path);
+        }
+        let unlisted = list_index_maps(dir)?
+            .iter()
+            .filter(|p| !listed.contains(p))
+            .count();
+        Ok((listed, unlisted))
+    }
+}
+
+/// The `NNNNN.tiff` files in `dir` (five or more digits, as
+/// [`index_path`] names them), sorted.
+fn list_index_maps(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let mut v = Vec::new();
+    for entry in std::fs::read_dir(dir).with_context(|| format!("listing {}", dir.display()))? {
+        let path = entry?.path();
+        let is_index = path.extension().is_some_and(|e| e == "tiff")
+            && path
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .is_some_and(|s| s.len() >= 5 && s.bytes().all(|b| b.is_ascii_digit()));
+        if is_index {
+            v.push(path);
+        }
+    }
+    v.sort();
+    Ok(v)
 }
 
 /// The sweep parameters as a JSON object.

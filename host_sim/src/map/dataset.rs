@@ -178,9 +178,10 @@ pub fn list_tiffs(dir: &Path) -> anyhow::Result<Vec<PathBuf>> {
 /// `k`-th frame of the dataset (the sorted ground-truth depth files). Depth
 /// files are matched to frames by file name when the dataset's ground-truth
 /// folder lists them, otherwise by order (then the counts must agree).
-/// Predicted index maps are decoded with the hypotheses of the folder's
-/// `depth.json` (written by `omnislam depth`), else with `num_hypotheses`
-/// and the config's minimum depth.
+/// Predicted index maps are the frames the folder's `depth.json` (written
+/// by `omnislam depth`) lists, decoded with its hypotheses; without one,
+/// every `*.tiff` of the folder, decoded with `num_hypotheses` and the
+/// config's minimum depth.
 pub fn load_mapping_input(
     dir: &Path,
     depth: &DepthSource,
@@ -200,19 +201,31 @@ pub fn load_mapping_input(
     };
     let (files, encoding) = match depth {
         DepthSource::GroundTruth => (gt_files.clone(), DepthEncoding::InverseDepth),
-        DepthSource::Predicted(p) => {
-            let hyps = match DepthMeta::read(p)? {
-                Some(meta) => meta.hypotheses(),
-                None => {
-                    let min_depth = read_sweep_min_depth(dir)?;
-                    if num_hypotheses < 2 {
-                        bail!("need at least 2 inverse-depth hypotheses");
-                    }
-                    InverseDepthHypotheses::from_min_depth(num_hypotheses, min_depth)
+        DepthSource::Predicted(p) => match DepthMeta::read(p)? {
+            Some(meta) => {
+                let (listed, unlisted) = meta.listed_index_paths(p)?;
+                if unlisted > 0 {
+                    eprintln!(
+                        "warning: {} holds {unlisted} index maps that its depth.json does not list (left by an aborted run?); they are not fused",
+                        p.display()
+                    );
                 }
-            };
-            (list_tiffs(p)?, DepthEncoding::InverseDepthIndex(hyps))
-        }
+                (listed, DepthEncoding::InverseDepthIndex(meta.hypotheses()))
+            }
+            None => {
+                let min_depth = read_sweep_min_depth(dir)?;
+                if num_hypotheses < 2 {
+                    bail!("need at least 2 inverse-depth hypotheses");
+                }
+                (
+                    list_tiffs(p)?,
+                    DepthEncoding::InverseDepthIndex(InverseDepthHypotheses::from_min_depth(
+                        num_hypotheses,
+                        min_depth,
+                    )),
+                )
+            }
+        },
     };
     if files.is_empty() {
         bail!("no depth maps found");

@@ -51,7 +51,22 @@ pub fn evaluate(args: &EvalDepthArgs) -> anyhow::Result<serde_json::Value> {
     if !args.pred.is_dir() {
         anyhow::bail!("--pred {}: no such folder", args.pred.display());
     }
-    let hyps = match DepthMeta::read(&args.pred)? {
+    let meta = DepthMeta::read(&args.pred)?;
+    // With a description, only the frames it lists are predictions.
+    let listed = match &meta {
+        Some(m) => {
+            let (_, unlisted) = m.listed_index_paths(&args.pred)?;
+            if unlisted > 0 {
+                eprintln!(
+                    "warning: {} holds {unlisted} index maps that its depth.json does not list (left by an aborted run?); they are not evaluated",
+                    args.pred.display()
+                );
+            }
+            Some(m.frames.clone())
+        }
+        None => None,
+    };
+    let hyps = match &meta {
         Some(m) => m.hypotheses(),
         None => {
             let min_depth = args.min_depth.unwrap_or(ds.config.min_depth);
@@ -65,7 +80,11 @@ pub fn evaluate(args: &EvalDepthArgs) -> anyhow::Result<serde_json::Value> {
     let mut frames = Vec::new();
     let (mut no_pred, mut no_gt) = (0usize, 0usize);
     for (i, &number) in ds.frames.iter().enumerate() {
-        let Some(pred) = read_index(&args.pred, number)? else {
+        let pred = match &listed {
+            Some(l) if !l.contains(&number) => None,
+            _ => read_index(&args.pred, number)?,
+        };
+        let Some(pred) = pred else {
             no_pred += 1;
             continue;
         };
@@ -102,8 +121,8 @@ pub fn evaluate(args: &EvalDepthArgs) -> anyhow::Result<serde_json::Value> {
         );
     }
     let mut out = serde_json::json!({
-        "data": args.data,
-        "pred": args.pred,
+        "data": args.data.display().to_string(),
+        "pred": args.pred.display().to_string(),
         "ndepth": hyps.count,
         "min_depth_m": 1.0 / hyps.inv_max,
         "error": "E = 100/N * |n - n*| (percent of the index range), over valid ground-truth rays",

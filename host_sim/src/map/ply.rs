@@ -146,10 +146,65 @@ struct Element {
     props: Vec<Property>,
 }
 
+/// Refuses element counts the data cannot hold: in a binary body every item
+/// takes at least the bytes of its scalars and list counts, in an ASCII body
+/// at least one token per property. A `vertex` element needs `x y z`.
+fn check_counts(elements: &[Element], body: &[u8], binary: bool) -> Result<(), String> {
+    let available = if binary {
+        body.len()
+    } else {
+        body.split(|b| b.is_ascii_whitespace())
+            .filter(|t| !t.is_empty())
+            .count()
+    };
+    let mut needed = 0usize;
+    for el in elements {
+        if el.name == "vertex" && el.count > 0 {
+            for axis in ["x", "y", "z"] {
+                if !el
+                    .props
+                    .iter()
+                    .any(|p| matches!(p, Property::Scalar(n, _) if n == axis))
+                {
+                    return Err(format!(
+                        "element vertex ({} items) has no property {axis}",
+                        el.count
+                    ));
+                }
+            }
+        }
+        let per_item: usize = el
+            .props
+            .iter()
+            .map(|p| match (p, binary) {
+                (Property::Scalar(_, t) | Property::List(_, t, _), true) => t.size(),
+                (_, false) => 1,
+            })
+            .sum();
+        let unit = if binary { "bytes" } else { "values" };
+        needed = el
+            .count
+            .checked_mul(per_item)
+            .and_then(|n| n.checked_add(needed))
+            .filter(|&n| n <= available)
+            .ok_or_else(|| {
+                format!(
+                    "element {} claims {} items of at least {per_item} {unit} each, \
+                     but the data holds only {available} {unit}",
+                    el.name, el.count
+                )
+            })?;
+    }
+    Ok(())
+}
+
 /// Reads a PLY file (ASCII or binary little-endian): positions `x y z`,
 /// normals `nx ny nz` when present, and faces from the `face` element's
 /// list (`vertex_indices` or `vertex_index`; polygons are fanned into
-/// triangles). Other elements and properties are skipped.
+/// triangles). Other elements and properties are skipped. Errors: a count
+/// the data cannot hold (see the element checks), a `vertex` element
+/// without `x y z`, a vertex coordinate that is NaN or infinite as float32,
+/// a face index out of range.
 pub fn read_ply(path: &Path) -> Result<Mesh, PlyError> {
     let p = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|source| PlyError::Io {
@@ -251,7 +306,13 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
             Ok(t.read_le(b))
         }
     };
+    check_counts(&elements, body, binary)?;
     for el in &elements {
+        if el.props.is_empty() {
+            // Nothing to read: the items take no bytes (and a huge count
+            // must not be looped over).
+            continue;
+        }
         let idx = |n: &str| {
             el.props
                 .iter()
@@ -285,8 +346,14 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
             }
             if el.name == "vertex" {
                 if let [Some(x), Some(y), Some(z)] = xyz {
-                    mesh.vertices
-                        .push([vals[x] as f32, vals[y] as f32, vals[z] as f32]);
+                    let v = [vals[x] as f32, vals[y] as f32, vals[z] as f32];
+                    if !v.iter().all(|c| c.is_finite()) {
+                        return Err(format!(
+                            "vertex {} has a non-finite coordinate {v:?} (as float32)",
+                            mesh.vertices.len()
+                        ));
+                    }
+                    mesh.vertices.push(v);
                 }
                 if let [Some(x), Some(y), Some(z)] = nxyz {
                     mesh.normals
@@ -342,5 +409,50 @@ mod tests {
         )
         .is_err());
         assert!(parse_ply(b"obj\n").is_err());
+    }
+
+    #[test]
+    fn property_less_elements_are_not_looped_over() {
+        // A vertex element without x y z (the count fits no data) is an error.
+        let err =
+            parse_ply(b"ply\nformat ascii 1.0\nelement vertex 18446744073709551615\nend_header\n")
+                .unwrap_err();
+        assert!(err.contains("no property x"), "{err}");
+        // Another property-less element takes no bytes and is skipped.
+        let text = "ply\nformat ascii 1.0\nelement junk 18446744073709551615\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\nend_header\n1 2 3\n";
+        let m = parse_ply(text.as_bytes()).unwrap();
+        assert_eq!(m.vertices, vec![[1.0, 2.0, 3.0]]);
+    }
+
+    #[test]
+    fn counts_beyond_the_data_are_refused() {
+        let mut bytes = ply_bytes(&sample());
+        let header_end = bytes
+            .windows(11)
+            .position(|w| w == b"end_header\n")
+            .unwrap();
+        let text = String::from_utf8(bytes[..header_end].to_vec()).unwrap();
+        let huge = text.replace("element face 2", "element face 4611686018427387904");
+        let mut crafted = huge.into_bytes();
+        crafted.extend_from_slice(&bytes.split_off(header_end));
+        let err = parse_ply(&crafted).unwrap_err();
+        assert!(err.contains("claims 4611686018427387904 items"), "{err}");
+        let err = parse_ply(b"ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0 1 1\n").unwrap_err();
+        assert!(err.contains("claims 2 items"), "{err}");
+    }
+
+    #[test]
+    fn non_finite_vertices_are_errors() {
+        for bad in ["nan", "inf", "-inf", "1e39"] {
+            let text = format!("ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\nend_header\n0 0 0\n1 {bad} 0\n");
+            let err = parse_ply(text.as_bytes()).unwrap_err();
+            assert!(
+                err.contains("vertex 1 has a non-finite coordinate"),
+                "{bad}: {err}"
+            );
+        }
+        let mut m = sample();
+        m.vertices[2][0] = f32::NAN;
+        assert!(parse_ply(&ply_bytes(&m)).is_err());
     }
 }

@@ -25,7 +25,7 @@ pub enum TumError {
         /// The OS error.
         source: std::io::Error,
     },
-    /// A line is not 8 numbers or has a zero quaternion.
+    /// A line is not 8 finite numbers or has a zero quaternion.
     #[error("{path}:{line}: {what}")]
     Parse {
         /// The file.
@@ -36,6 +36,9 @@ pub enum TumError {
         what: String,
     },
 }
+
+/// The fields of a line, in order.
+const FIELDS: [&str; 8] = ["t", "x", "y", "z", "qx", "qy", "qz", "qw"];
 
 /// Rotation matrix of the quaternion `(x, y, z, w)` (normalised here).
 fn rotation_of(qx: f64, qy: f64, qz: f64, qw: f64) -> Option<So3> {
@@ -58,7 +61,9 @@ fn rotation_of(qx: f64, qy: f64, qz: f64, qw: f64) -> Option<So3> {
     Some(So3::from_matrix(&m))
 }
 
-/// Parses TUM text (see the module doc); `origin` names it in errors.
+/// Parses TUM text (see the module doc); `origin` names it in errors,
+/// with the line and, for a value that is not a finite number (NaN and
+/// infinities are refused), the field.
 pub fn parse_tum(text: &str, origin: &str) -> Result<Vec<TumPose>, TumError> {
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate() {
@@ -71,13 +76,18 @@ pub fn parse_tum(text: &str, origin: &str) -> Result<Vec<TumPose>, TumError> {
             line: i + 1,
             what,
         };
-        let v: Vec<f64> = line
-            .split_whitespace()
-            .map(|s| s.parse::<f64>())
-            .collect::<Result<_, _>>()
-            .map_err(|e| err(format!("{e}")))?;
-        if v.len() != 8 {
-            return Err(err(format!("expected 8 numbers, found {}", v.len())));
+        let tokens: Vec<&str> = line.split_whitespace().collect();
+        if tokens.len() != 8 {
+            return Err(err(format!("expected 8 numbers, found {}", tokens.len())));
+        }
+        let mut v = [0.0f64; 8];
+        for ((slot, tok), name) in v.iter_mut().zip(&tokens).zip(FIELDS) {
+            *slot = tok
+                .parse::<f64>()
+                .map_err(|e| err(format!("field {name} `{tok}`: {e}")))?;
+            if !slot.is_finite() {
+                return Err(err(format!("field {name} is `{tok}`, not a finite number")));
+            }
         }
         let rot =
             rotation_of(v[4], v[5], v[6], v[7]).ok_or_else(|| err("zero quaternion".into()))?;
@@ -152,5 +162,24 @@ mod tests {
         assert!(parse_tum("0 1 2 3 0 0 0\n", "x").is_err());
         assert!(parse_tum("0 1 2 3 0 0 0 0\n", "x").is_err());
         assert!(parse_tum("0 1 2 a 0 0 0 1\n", "x").is_err());
+    }
+
+    #[test]
+    fn every_field_must_be_finite() {
+        let good = ["1", "0", "0", "0", "0", "0", "0", "1"];
+        for (k, name) in FIELDS.iter().enumerate() {
+            for bad in ["nan", "NaN", "inf", "-infinity", "1e400"] {
+                let mut f = good;
+                f[k] = bad;
+                let text = format!("# header\n0 0 0 0 0 0 0 1\n{}\n", f.join(" "));
+                let e = parse_tum(&text, "traj.tum").unwrap_err().to_string();
+                assert!(
+                    e.starts_with("traj.tum:3: ") && e.contains(&format!("field {name} ")),
+                    "{name} = {bad}: {e}"
+                );
+            }
+        }
+        let e = parse_tum("0 1 2 a 0 0 0 1\n", "x").unwrap_err().to_string();
+        assert!(e.contains("field z `a`"), "{e}");
     }
 }

@@ -3,7 +3,7 @@
 
 use crate::sim::render::RenderOptions;
 use crate::sim::scenes::{SceneKind, SceneParams};
-use crate::sim::sequence::{generate, SequenceSpec};
+use crate::sim::sequence::{generate, remove_written_entries, SequenceSpec};
 use anyhow::{bail, Context};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -63,7 +63,12 @@ pub struct SimArgs {
     /// Do not write the ground-truth surface sample `scene_gt.ply`.
     #[arg(long)]
     pub no_ply: bool,
-    /// Write into an existing, non-empty folder.
+    /// Write into an existing, non-empty folder: first remove the entries
+    /// sim writes itself (config.yaml, cam1..cam4/, mask1..mask4.png, the
+    /// cam<id>/ and mask<id>.png of this rig's camera ids and of a former
+    /// run's when its config.yaml is sim's, omnidepth_gt_640/,
+    /// trajectory_gt.tum, scene.json, scene_gt.ply) so that nothing of a
+    /// former run stays; everything else in the folder is kept.
     #[arg(long)]
     pub force: bool,
 }
@@ -132,6 +137,17 @@ pub fn run(args: &SimArgs) -> anyhow::Result<()> {
     let rig = super::calib::load_rig(args.config.as_deref())?;
     // Fail on a rig that does not make four cameras before writing anything.
     rig.rig().with_context(|| format!("rig {}", rig.name()))?;
+    if args.force && args.out.is_dir() {
+        let removed = remove_written_entries(&args.out, &rig)
+            .with_context(|| format!("clearing {}", args.out.display()))?;
+        if !removed.is_empty() {
+            log::info!(
+                "--force: removed {} entries of a former run from {}",
+                removed.len(),
+                args.out.display()
+            );
+        }
+    }
     let bar = ProgressBar::new(spec.frames as u64);
     bar.set_style(
         ProgressStyle::with_template(

@@ -7,17 +7,94 @@ use super::ply::write_points;
 use super::rays::RigRays;
 use super::render::{render_rig_into, RenderOptions};
 use super::scenes::{build, Scene, SceneParams};
-use crate::calib::RigConfig;
-use crate::dataset::{DatasetError, DatasetWriter, GT_DEPTH_DIR};
+use crate::calib::{omnimvs, RigConfig};
+use crate::dataset::{
+    DatasetError, DatasetWriter, GT_DEPTH_DIR, GT_TRAJECTORY, SCENE_JSON, WRITER_IMG_FMT,
+};
 use crate::io::{MapF32, TumPose};
 use omnislam_core::math::Se3;
 use omnislam_core::sweep::EquirectGrid;
 use rayon::prelude::*;
 use serde::Serialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// File of the ground-truth surface sample.
 pub const SCENE_GT_PLY: &str = "scene_gt.ply";
+
+/// The entries of an output folder that [`generate`] writes, relative to
+/// it: the rig config, the frames of the (default) four cameras, their
+/// masks, the ground-truth depth folder and trajectory, `scene.json` and
+/// [`SCENE_GT_PLY`]. A rig whose cameras have other ids adds `cam<id>/`
+/// and `mask<id>.png` for them (see [`written_entries`]).
+pub const SEQUENCE_ENTRIES: &[&str] = &[
+    "config.yaml",
+    "cam1",
+    "cam2",
+    "cam3",
+    "cam4",
+    "mask1.png",
+    "mask2.png",
+    "mask3.png",
+    "mask4.png",
+    GT_DEPTH_DIR,
+    GT_TRAJECTORY,
+    SCENE_JSON,
+    SCENE_GT_PLY,
+];
+
+/// [`SEQUENCE_ENTRIES`] and the camera folders and masks of `rig`'s camera
+/// ids (the writer's `cam%d/%05d.png` and `mask<id>.png`).
+pub fn written_entries(rig: &RigConfig) -> Vec<String> {
+    let mut v: Vec<String> = SEQUENCE_ENTRIES.iter().map(|s| s.to_string()).collect();
+    for cam in &rig.cameras {
+        for name in [
+            format!("cam{}", cam.cam_id),
+            format!("mask{}.png", cam.cam_id),
+        ] {
+            if !v.contains(&name) {
+                v.push(name);
+            }
+        }
+    }
+    v
+}
+
+/// Removes from `out` the [`written_entries`] of `rig` that exist (folders
+/// with their contents; a link is removed, not followed), and those of a
+/// former run's rig when `out/config.yaml` is one the simulator wrote (its
+/// `img_fmt` is the writer's), so that a new run leaves no frames, maps or
+/// files of a former one. Nothing else in `out` is touched. Returns the
+/// entries removed.
+pub fn remove_written_entries(out: &Path, rig: &RigConfig) -> Result<Vec<PathBuf>, DatasetError> {
+    let mut names = written_entries(rig);
+    if let Ok(former) = omnimvs::read_config(&out.join("config.yaml")) {
+        if former.img_fmt == WRITER_IMG_FMT {
+            for name in written_entries(&former) {
+                if !names.contains(&name) {
+                    names.push(name);
+                }
+            }
+        }
+    }
+    let mut removed = Vec::new();
+    for name in names {
+        let path = out.join(&name);
+        let Ok(meta) = std::fs::symlink_metadata(&path) else {
+            continue;
+        };
+        let result = if meta.is_dir() {
+            std::fs::remove_dir_all(&path)
+        } else {
+            std::fs::remove_file(&path)
+        };
+        result.map_err(|source| DatasetError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        removed.push(path);
+    }
+    Ok(removed)
+}
 
 /// What to generate.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]

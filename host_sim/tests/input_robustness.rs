@@ -1,10 +1,15 @@
-//! Inputs that once hung or left stale files: a PLY whose vertex element
-//! claims 2^64 − 1 items and has no properties (`eval map` looped forever),
-//! and `sim --force` over a former run (its frames, maps and files stayed).
+//! Inputs that once hung, were accepted silently or left stale files:
+//! a PLY whose vertex element claims 2^64 − 1 items and has no properties
+//! (`eval map` looped forever), `sim --force` over a former run (its frames,
+//! maps and files stayed), and a dataset without `dataset.end` with a gap in
+//! its frames (every frame after the gap was dropped).
 
 use omnislam_sim::calib::{self, omnimvs, RigConfig};
 use omnislam_sim::dataset::{Dataset, GT_DEPTH_DIR};
+use omnislam_sim::sim::render::RenderOptions;
 use omnislam_sim::sim::rigs::scaled;
+use omnislam_sim::sim::scenes::{SceneKind, SceneParams};
+use omnislam_sim::sim::sequence::{generate, SequenceSpec};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -168,4 +173,43 @@ fn sim_force_removes_the_cameras_of_a_former_rig() {
             "trajectory_gt.tum",
         ]
     );
+}
+
+#[test]
+fn a_scanned_dataset_keeps_the_frames_after_a_gap() {
+    let dir = tmp("gap");
+    let spec = SequenceSpec {
+        render: RenderOptions {
+            supersample: 1,
+            ..RenderOptions::default()
+        },
+        write_ply: false,
+        ..SequenceSpec::new(SceneParams::new(SceneKind::Urban, 1), 5)
+    };
+    generate(&spec, &small_rig(1), &dir, &|_| {}).unwrap();
+    assert_eq!(Dataset::open(&dir).unwrap().frames, [1, 2, 3, 4, 5]);
+
+    // No dataset.end: the frames are found by scanning.
+    let cfg = dir.join("config.yaml");
+    let text = std::fs::read_to_string(&cfg).unwrap();
+    let without_end: String = text
+        .lines()
+        .filter(|l| !l.trim_start().starts_with("end:"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert_ne!(text, without_end);
+    std::fs::write(&cfg, without_end).unwrap();
+    // Frame 2 deleted, frame 3 incomplete (camera 3 missing), noise files.
+    for cam in 1..=4 {
+        std::fs::remove_file(dir.join(format!("cam{cam}/00002.png"))).unwrap();
+    }
+    std::fs::remove_file(dir.join("cam3/00003.png")).unwrap();
+    std::fs::write(dir.join("cam1/notes.txt"), b"x").unwrap();
+    std::fs::copy(dir.join("cam1/00004.png"), dir.join("cam1/0007.png")).unwrap();
+
+    let ds = Dataset::open(&dir).unwrap();
+    assert_eq!(ds.frames, [1, 4, 5]);
+    assert_eq!(ds.range, None);
+    assert_eq!(ds.load_frame_set(1).unwrap().len(), 4);
+    assert!(ds.load_gt_inverse_depth(2).unwrap().is_some());
 }

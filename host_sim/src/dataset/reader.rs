@@ -8,6 +8,7 @@ use super::{GT_DEPTH_DIR, GT_TRAJECTORY, SCENE_JSON};
 use crate::calib::{omnimvs, RigConfig};
 use crate::io::{read_tiff_f32, read_tum, MapF32, TumPose};
 use omnislam_core::camera::CameraModel;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// The frame numbers of a dataset: `start, start + step, …, ≤ end`
@@ -67,8 +68,10 @@ fn read_range(path: &Path) -> Result<RangeFields, DatasetError> {
 
 impl Dataset {
     /// Opens `dir`: reads `config.yaml` and determines the frames — from
-    /// `dataset.start/step/end` when the config has them, else by counting
-    /// the first camera's files from `start` (default 1) on.
+    /// `dataset.start/step/end` when the config has them, else every frame
+    /// number `start + k·step` (start default 1, step 1) that has an image
+    /// for every camera, gaps skipped and incomplete frame sets dropped with
+    /// a warning (see `scan_frames` in the source for why).
     pub fn open(dir: &Path) -> Result<Self, DatasetError> {
         let cfg_path = dir.join("config.yaml");
         let config = omnimvs::read_config(&cfg_path)?;
@@ -86,15 +89,125 @@ impl Dataset {
                 ds.range = Some(DatasetRange { start, step, end });
                 ds.frames = (start..=end).step_by(step as usize).collect();
             }
-            None => {
-                let mut n = start;
-                while ds.image_path(0, n)?.is_file() {
-                    ds.frames.push(n);
-                    n += step;
+            None => ds.frames = ds.scan_frames(start, step)?,
+        }
+        Ok(ds)
+    }
+
+    /// The frame numbers `start + k·step` whose images exist for every
+    /// camera, found by listing the cameras' folders (a config without
+    /// `dataset.end`).
+    ///
+    /// Gaps are skipped, not the end of the scan: OmniMVS frame numbers are
+    /// file names, and what is read or written per frame (ground-truth
+    /// depth `NNNNN.tiff`, `omnidepth`'s outputs) is keyed by that number,
+    /// so every frame after a gap keeps its identity. A user who deleted a
+    /// few bad frames, or copied a subset of a public set, expects the rest
+    /// to be processed rather than silently cut at the first hole. A frame
+    /// set with some but not all cameras' images cannot be used and is
+    /// dropped with a warning naming it and the missing cameras, so a broken
+    /// copy does not go unnoticed. To require an exact set of frames, give
+    /// `dataset.end` in the config: then a missing image is an error when
+    /// the frame is loaded.
+    fn scan_frames(&self, start: u64, step: u64) -> Result<Vec<u64>, DatasetError> {
+        let cams = self.config.cameras.len();
+        // frame number -> which cameras have an image
+        let mut found: BTreeMap<u64, Vec<bool>> = BTreeMap::new();
+        for cam in 0..cams {
+            let first = self.image_path(cam, start)?;
+            let folder = first.parent().map(Path::to_path_buf).unwrap_or_default();
+            if self.image_path(cam, start.saturating_add(step))?.parent() != Some(&*folder) {
+                // The number is in a folder name: walk the numbers instead,
+                // up to the first frame set no camera has.
+                return self.walk_frames(start, step);
+            }
+            let Ok(entries) = std::fs::read_dir(&folder) else {
+                continue;
+            };
+            for entry in entries {
+                let entry = entry.map_err(io_err(&folder))?;
+                let name = entry.file_name();
+                let Some(name) = name.to_str() else {
+                    continue;
+                };
+                for number in digit_runs(name) {
+                    if number < start || (number - start) % step != 0 {
+                        continue;
+                    }
+                    let path = folder.join(name);
+                    if self.image_path(cam, number)? == path && path.is_file() {
+                        found.entry(number).or_insert_with(|| vec![false; cams])[cam] = true;
+                    }
                 }
             }
         }
-        Ok(ds)
+        let mut frames = Vec::with_capacity(found.len());
+        let mut incomplete = Vec::new();
+        for (number, have) in found {
+            if have.iter().all(|&h| h) {
+                frames.push(number);
+            } else {
+                let missing: Vec<String> = have
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, &h)| !h)
+                    .map(|(k, _)| {
+                        self.image_path(k, number)
+                            .map(|p| p.display().to_string())
+                            .unwrap_or_default()
+                    })
+                    .collect();
+                incomplete.push(format!("{number} (missing {})", missing.join(", ")));
+            }
+        }
+        if !incomplete.is_empty() {
+            const SHOWN: usize = 10;
+            let more = incomplete.len().saturating_sub(SHOWN);
+            log::warn!(
+                "{}: skipping {} incomplete frame set(s) (not every camera has an image): {}{}",
+                self.dir.display(),
+                incomplete.len(),
+                incomplete[..incomplete.len().min(SHOWN)].join("; "),
+                if more > 0 {
+                    format!("; and {more} more")
+                } else {
+                    String::new()
+                }
+            );
+        }
+        Ok(frames)
+    }
+
+    /// Frame numbers from `start` by `step` while any camera has an image,
+    /// keeping the complete ones (for an `img_fmt` with the number in a
+    /// folder name, where no single folder can be listed).
+    fn walk_frames(&self, start: u64, step: u64) -> Result<Vec<u64>, DatasetError> {
+        let mut frames = Vec::new();
+        let mut n = start;
+        loop {
+            let mut have = 0;
+            for cam in 0..self.config.cameras.len() {
+                if self.image_path(cam, n)?.is_file() {
+                    have += 1;
+                }
+            }
+            if have == 0 {
+                return Ok(frames);
+            }
+            if have == self.config.cameras.len() {
+                frames.push(n);
+            } else {
+                log::warn!(
+                    "{}: skipping incomplete frame set {n} ({have} of {} cameras)",
+                    self.dir.display(),
+                    self.config.cameras.len()
+                );
+            }
+            n = match n.checked_add(step) {
+                Some(n) => n,
+                None => return Ok(frames),
+            };
+        }
     }
 
     /// Number of frame sets.
@@ -207,6 +320,15 @@ impl Dataset {
                 message: e.to_string(),
             })
     }
+}
+
+/// The numbers written as maximal runs of ASCII digits in `name` (those
+/// that fit a `u64`).
+fn digit_runs(name: &str) -> Vec<u64> {
+    name.split(|c: char| !c.is_ascii_digit())
+        .filter(|r| !r.is_empty())
+        .filter_map(|r| r.parse().ok())
+        .collect()
 }
 
 /// Loads any PNG as 8-bit grey (RGB by the usual luma weights).

@@ -150,6 +150,16 @@ fn depth_then_eval_through_the_binary_and_its_errors() {
     assert!(err.contains("no frame has both"), "{err}");
     std::fs::write(&meta_path, meta).unwrap();
 
+    // A sweep too large to allocate: refused up front, no folder made.
+    let huge = tmp("huge");
+    let err = run_err(&mut depth_cmd(
+        &data,
+        &huge,
+        &["--ndepth", "100000000000", "--backend", "cpu"],
+    ));
+    assert!(err.contains("<= 1024"), "{err}");
+    assert!(!huge.exists());
+
     // Frame selection outside the dataset.
     let err = run_err(
         bin()

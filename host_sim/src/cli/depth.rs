@@ -90,6 +90,25 @@ impl SweepOptions {
         if self.width < 8 || self.height < 2 || self.ndepth < 2 {
             anyhow::bail!("--width must be >= 8, --height >= 2 and --ndepth >= 2");
         }
+        // The cost volume holds W·H·N floats and the lookup tables eight
+        // times as many (2.5 GiB at this limit): a clear error instead of a
+        // failed allocation.
+        const MAX_VOLUME: usize = 4 * 640 * 160 * 192;
+        let volume = self
+            .width
+            .checked_mul(self.height)
+            .and_then(|v| v.checked_mul(self.ndepth));
+        if self.width > 4096 || self.height > 2048 || self.ndepth > 1024 {
+            anyhow::bail!("--width must be <= 4096, --height <= 2048 and --ndepth <= 1024");
+        }
+        if volume.is_none_or(|v| v > MAX_VOLUME) {
+            anyhow::bail!(
+                "--width × --height × --ndepth must be <= {MAX_VOLUME} (4 × 640 × 160 × 192), got {} × {} × {}",
+                self.width,
+                self.height,
+                self.ndepth
+            );
+        }
         Ok(SweepGeometry::new(
             self.width,
             self.height,

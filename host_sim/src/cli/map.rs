@@ -14,7 +14,7 @@ use anyhow::{bail, Context};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use omnislam_core::sweep::EquirectGrid;
-use omnislam_core::tsdf::{IntegratorConfig, MeshConfig, Weighting};
+use omnislam_core::tsdf::{DepthEncoding, IntegratorConfig, MeshConfig, Weighting};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -173,6 +173,25 @@ pub fn run(args: &MapArgs) -> anyhow::Result<()> {
                 grid.height
             );
         }
+        if let DepthEncoding::InverseDepthIndex(h) = input.encoding {
+            // A predicted map holds soft-argmin indices in [0, N−1]; anything
+            // else is not a map of these hypotheses (the integrator would
+            // skip or misplace such rays without a word).
+            let max = (h.count - 1) as f32 + 1e-3;
+            if let Some((ray, v)) = depth
+                .data
+                .iter()
+                .enumerate()
+                .find(|(_, &v)| !(v >= -1e-3 && v <= max))
+            {
+                bail!(
+                    "{}: ray {ray} holds {v}, not an index of {} hypotheses (0 … {})",
+                    f.depth.display(),
+                    h.count,
+                    h.count - 1
+                );
+            }
+        }
         // Read only when rays are filtered by it (predicted depth).
         let confidence = if cfg.min_confidence > f32::NEG_INFINITY {
             Some(input.read_confidence(i, depth.width, depth.height)?)
@@ -210,6 +229,12 @@ pub fn run(args: &MapArgs) -> anyhow::Result<()> {
     let meshing_ms = t0.elapsed().as_secs_f64() * 1e3;
     let path = args.out.join("mesh.ply");
     write_ply(&path, &mesh)?;
+    if mesh.vertices.is_empty() {
+        eprintln!(
+            "warning: the mesh is empty: no surface was observed {} times or more (--min-obs) with weight",
+            args.min_obs
+        );
+    }
     let report = MapReport {
         frames: input.frames.len(),
         voxel_size: cfg.voxel_size,
@@ -455,6 +480,16 @@ mod tests {
         .unwrap();
         let e = run(&with("small", Some(0.5))).unwrap_err();
         assert!(format!("{e:#}").contains("10×10 confidence map"), "{e:#}");
+        // Values that are no index of the hypotheses: a clear error.
+        for bad in [f32::NAN, -5.0, 1e30] {
+            write_tiff_f32(
+                &pred.join("00003.tiff"),
+                &MapF32::filled(grid.width, grid.height, bad),
+            )
+            .unwrap();
+            let e = run(&with("bad_index", None)).unwrap_err();
+            assert!(format!("{e:#}").contains("not an index of 192"), "{e:#}");
+        }
         let _ = std::fs::remove_dir_all(&root);
     }
 }

@@ -55,6 +55,19 @@ pub enum EvalError {
     /// The prediction holds NaN or infinity.
     #[error("prediction holds NaN or infinity at ray {0}")]
     NonFinite(usize),
+    /// The prediction holds a value outside the index range `0 … N−1`: it
+    /// is not an index map of these hypotheses.
+    #[error("prediction holds {value} at ray {ray}, outside the index range 0 … {max} (not an index map of {count} hypotheses?)")]
+    OutOfRange {
+        /// The ray.
+        ray: usize,
+        /// Its value.
+        value: f32,
+        /// The largest index, `N − 1`.
+        max: usize,
+        /// Hypotheses `N`.
+        count: usize,
+    },
 }
 
 impl MetricsAccumulator {
@@ -83,6 +96,19 @@ impl MetricsAccumulator {
             return Err(EvalError::NonFinite(i));
         }
         let max = (hyps.count - 1) as f64;
+        // A soft-argmin lies within [0, N−1]; a little rounding is allowed.
+        let slack = 1e-3;
+        if let Some(i) = pred
+            .iter()
+            .position(|&v| f64::from(v) < -slack || f64::from(v) > max + slack)
+        {
+            return Err(EvalError::OutOfRange {
+                ray: i,
+                value: pred[i],
+                max: hyps.count - 1,
+                count: hyps.count,
+            });
+        }
         let scale = 100.0 / hyps.count as f64;
         for (&p, &g) in pred.iter().zip(gt_inv) {
             if !(g.is_finite() && g >= 0.0) {
@@ -122,6 +148,19 @@ impl MetricsAccumulator {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_index_outside_the_hypotheses_is_an_error() {
+        let hyps = InverseDepthHypotheses::from_min_depth(16, 0.5);
+        let mut acc = MetricsAccumulator::new(16);
+        let gt = [0.5f32; 3];
+        assert!(acc.add(&[0.0, 7.5, 15.0], &gt, &hyps).is_ok());
+        for bad in [-0.5f32, 15.5, 1e30] {
+            let e = acc.add(&[1.0, bad, 2.0], &gt, &hyps).unwrap_err();
+            assert!(matches!(e, EvalError::OutOfRange { ray: 1, .. }), "{e}");
+        }
+        assert_eq!(acc.metrics().frames, 1);
+    }
 
     #[test]
     fn eq1_and_shares() {

@@ -80,16 +80,17 @@ pub fn evaluate(args: &EvalDepthArgs) -> anyhow::Result<serde_json::Value> {
     let mut frames = Vec::new();
     let (mut no_pred, mut no_gt) = (0usize, 0usize);
     for (i, &number) in ds.frames.iter().enumerate() {
+        // A frame without ground truth counts as such, predicted or not.
+        let Some(gt) = ds.load_gt_inverse_depth(i)? else {
+            no_gt += 1;
+            continue;
+        };
         let pred = match &listed {
             Some(l) if !l.contains(&number) => None,
             _ => read_index(&args.pred, number)?,
         };
         let Some(pred) = pred else {
             no_pred += 1;
-            continue;
-        };
-        let Some(gt) = ds.load_gt_inverse_depth(i)? else {
-            no_gt += 1;
             continue;
         };
         if (pred.width, pred.height) != (gt.width, gt.height) {

@@ -421,3 +421,60 @@ fn gpu_rejects_bad_input() {
     let err = gpu.gpu().set_params(census).unwrap_err();
     assert!(err.to_string().contains("census"), "{err}");
 }
+
+/// With invalid masks (a third of each camera's image, as a rig body
+/// would be), both backends use the same masked tables and masks: their
+/// index maps agree as without masks, and the masks change the maps.
+#[test]
+fn invalid_masks_give_the_same_maps_on_both_backends() {
+    let images = render(192, 180);
+    let geometry = SweepGeometry::new(96, 24, 24, 0.5);
+    let Some(_) = vulkan() else { return };
+    let rig = test_rig(192, 180, 0.6);
+    let invalid: Vec<Option<GreyImage>> = images
+        .iter()
+        .map(|img| {
+            Some(GreyImage {
+                width: img.width,
+                height: img.height,
+                data: (0..img.width * img.height)
+                    .map(|i| u8::from(i % img.width < img.width / 3) * 255)
+                    .collect(),
+            })
+        })
+        .collect();
+    let params = SweepParams::default();
+    let mut gpu = match VulkanSweep::with_invalid_masks(&rig, geometry, params, None, &invalid) {
+        Ok(v) => v,
+        Err(DepthError::Vulkan(VkError::NoVulkan(m))) => {
+            eprintln!("SKIPPED: {m}");
+            return;
+        }
+        Err(e) => panic!("VulkanSweep::with_invalid_masks: {e}"),
+    };
+    let cpu = CpuSweep::with_invalid_masks(&rig, geometry, params, &invalid).unwrap();
+    let plain = CpuSweep::new(&rig, geometry, params).unwrap();
+    let frame = frame_of(&images).unwrap();
+    let (gmap, _) = gpu.estimate(&frame).unwrap();
+    let (cmap, _) = cpu.estimate(&frame).unwrap();
+    let (pmap, _) = plain.estimate(&frame).unwrap();
+    let mean = |a: &[f32], b: &[f32]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| f64::from((x - y).abs()))
+            .sum::<f64>()
+            / a.len() as f64
+    };
+    let parity = mean(&gmap.index, &cmap.index);
+    let effect = mean(&cmap.index, &pmap.index);
+    eprintln!("masked: GPU–CPU mean |Δ| {parity:.4}, masked vs unmasked {effect:.3}");
+    assert!(parity <= 0.05, "masked maps differ by {parity} on average");
+    assert!(effect > 0.05, "the masks changed nothing ({effect})");
+    // The masked pixels left the normalisation masks too.
+    for (k, (w, _, m)) in cpu.masks().iter().enumerate() {
+        assert!(
+            m.iter().enumerate().all(|(i, &v)| i % w >= w / 3 || v == 0),
+            "camera {k}"
+        );
+    }
+}

@@ -4,6 +4,10 @@
 //! back to the CPU reference with a warning, or the CPU reference) on the
 //! selected frame sets and writes `OUT/NNNNN.tiff` (float32 inverse-depth
 //! index), `OUT/NNNNN.png`, `OUT/NNNNN_conf.png` and `OUT/depth.json`.
+//! The config's `invalid_mask` images (non-zero = invalid: the rig body,
+//! the other cameras), where present, are taken out of every camera's
+//! view ([`crate::depth::masks`]); a named mask that is missing is warned
+//! about.
 
 use crate::dataset::Dataset;
 use crate::depth::output::{select_frames, write_frame, DepthMeta};
@@ -212,7 +216,26 @@ pub fn run(args: &DepthArgs) -> anyhow::Result<()> {
         1.0 / geometry.hypotheses.inv_max,
         ds.config.name()
     );
-    let mut est = DepthEstimator::new(&rig, geometry, params, args.backend)?;
+    // The dataset's invalid masks (rig body, other cameras), where its
+    // config names them and the files exist.
+    let invalid = (0..ds.config.cameras.len())
+        .map(|k| ds.load_mask(k))
+        .collect::<Result<Vec<_>, _>>()
+        .context("reading the invalid masks")?;
+    let named = ds
+        .config
+        .cameras
+        .iter()
+        .filter(|c| c.invalid_mask.is_some())
+        .count();
+    let found = invalid.iter().filter(|m| m.is_some()).count();
+    if found < named {
+        eprintln!(
+            "warning: the config names {named} invalid masks, {found} of them are there; the others' cameras are used unmasked"
+        );
+    }
+    let mut est =
+        DepthEstimator::with_invalid_masks(&rig, geometry, params, args.backend, &invalid)?;
     meta.backend = est.backend_name();
     eprintln!("backend: {}", meta.backend);
 

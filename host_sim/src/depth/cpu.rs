@@ -23,7 +23,8 @@
 //! Both give the same bits (`tests/depth_cpu_fast.rs`); the census cost
 //! has no fused kernel and always runs staged.
 
-use super::{DepthError, DepthMap, Frame, StageTimes, CAMERAS};
+use super::{masks, DepthError, DepthMap, Frame, StageTimes, CAMERAS};
+use crate::dataset::GreyImage;
 use omnislam_core::camera::{CameraModel, Rig};
 use omnislam_core::sweep::{
     confidence, cost, lookup, normalize, regression, sgm, warp, SweepGeometry, SweepParams,
@@ -203,13 +204,30 @@ impl CpuSweep {
         geometry: SweepGeometry,
         params: SweepParams,
     ) -> Result<Self, DepthError> {
+        Self::with_invalid_masks(rig, geometry, params, &[])
+    }
+
+    /// [`CpuSweep::new`] with the dataset's invalid masks (one per camera,
+    /// `None` for none, or an empty slice): their pixels leave the
+    /// normalisation and the lookup tables ([`super::masks`]).
+    pub fn with_invalid_masks(
+        rig: &Rig<CAMERAS>,
+        geometry: SweepGeometry,
+        params: SweepParams,
+        invalid: &[Option<GreyImage>],
+    ) -> Result<Self, DepthError> {
         geometry.dims().check()?;
         params.check()?;
+        let mut masks = fov_masks(rig)?;
+        let mut luts = lookup_tables(rig, &geometry)?;
+        if masks::remove_invalid(&mut masks, invalid)? {
+            masks::mask_lookup_tables(&mut luts, &masks);
+        }
         Ok(Self {
             geometry,
             params,
-            luts: lookup_tables(rig, &geometry)?,
-            masks: fov_masks(rig)?,
+            luts,
+            masks,
             buffers: Mutex::new(FrameBuffers::default()),
         })
     }
@@ -224,7 +242,8 @@ impl CpuSweep {
         &self.luts
     }
 
-    /// The field-of-view masks `(width, height, mask)` per camera.
+    /// The masks `(width, height, mask)` per camera: field of view less the
+    /// invalid masks.
     pub fn masks(&self) -> &[(usize, usize, Vec<u8>)] {
         &self.masks
     }

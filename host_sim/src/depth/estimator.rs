@@ -3,6 +3,7 @@
 
 use super::gpu::VulkanSweep;
 use super::{CpuSweep, DepthError, DepthMap, Frame, StageTimes, CAMERAS};
+use crate::dataset::GreyImage;
 use omnislam_core::camera::Rig;
 use omnislam_core::sweep::{SweepGeometry, SweepParams};
 
@@ -33,8 +34,20 @@ impl DepthEstimator {
         params: SweepParams,
         backend: Backend,
     ) -> Result<Self, DepthError> {
+        Self::with_invalid_masks(rig, geometry, params, backend, &[])
+    }
+
+    /// [`DepthEstimator::new`] with the dataset's invalid masks (one per
+    /// camera, `None` for none, or an empty slice; see [`super::masks`]).
+    pub fn with_invalid_masks(
+        rig: &Rig<CAMERAS>,
+        geometry: SweepGeometry,
+        params: SweepParams,
+        backend: Backend,
+        invalid: &[Option<GreyImage>],
+    ) -> Result<Self, DepthError> {
         if backend == Backend::Vulkan {
-            match VulkanSweep::new(rig, geometry, params, None) {
+            match VulkanSweep::with_invalid_masks(rig, geometry, params, None, invalid) {
                 Ok(v) => {
                     log::info!("depth on Vulkan device `{}`", v.device_name());
                     return Ok(Self::Vulkan(Box::new(v)));
@@ -47,7 +60,9 @@ impl DepthEstimator {
                 }
             }
         }
-        Ok(Self::Cpu(Box::new(CpuSweep::new(rig, geometry, params)?)))
+        Ok(Self::Cpu(Box::new(CpuSweep::with_invalid_masks(
+            rig, geometry, params, invalid,
+        )?)))
     }
 
     /// A short name of the backend in use (`cpu` or the device's name).

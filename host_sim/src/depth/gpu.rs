@@ -3,6 +3,7 @@
 
 use super::cpu::{check_frame, fov_masks, lookup_tables};
 use super::{DepthError, DepthMap, Frame, StageTimes, CAMERAS};
+use crate::dataset::GreyImage;
 use omnislam_core::camera::{Camera, Rig};
 use omnislam_core::sweep::{SweepGeometry, SweepParams};
 use omnislam_vulkan::{Context, GpuSweep};
@@ -23,14 +24,32 @@ impl VulkanSweep {
         params: SweepParams,
         device: Option<&str>,
     ) -> Result<Self, DepthError> {
+        Self::with_invalid_masks(rig, geometry, params, device, &[])
+    }
+
+    /// [`VulkanSweep::new`] with the dataset's invalid masks, as
+    /// [`CpuSweep::with_invalid_masks`](super::CpuSweep::with_invalid_masks):
+    /// with any, the lookup tables are computed and masked on the host
+    /// (the same tables as the CPU's) instead of by the kernel.
+    pub fn with_invalid_masks(
+        rig: &Rig<CAMERAS>,
+        geometry: SweepGeometry,
+        params: SweepParams,
+        device: Option<&str>,
+        invalid: &[Option<GreyImage>],
+    ) -> Result<Self, DepthError> {
         let ctx = Context::new(device)?;
-        let masks = fov_masks(rig)?;
+        let mut masks = fov_masks(rig)?;
+        let masked = super::masks::remove_invalid(&mut masks, invalid)?;
         let sizes: Vec<(usize, usize)> = masks.iter().map(|(w, h, _)| (*w, *h)).collect();
         let mut sweep = GpuSweep::new(&ctx, geometry.dims(), &sizes, params)?;
-        if rig.cameras().iter().all(|c| matches!(c, Camera::Ocam(_))) {
+        if !masked && rig.cameras().iter().all(|c| matches!(c, Camera::Ocam(_))) {
             sweep.compute_luts(rig, &geometry.grid, &geometry.hypotheses)?;
         } else {
-            let luts = lookup_tables(rig, &geometry)?;
+            let mut luts = lookup_tables(rig, &geometry)?;
+            if masked {
+                super::masks::mask_lookup_tables(&mut luts, &masks);
+            }
             let refs: Vec<&[f32]> = luts.iter().map(Vec::as_slice).collect();
             sweep.upload_luts(&refs)?;
         }

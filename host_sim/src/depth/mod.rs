@@ -247,6 +247,7 @@ pub mod cpu;
 pub mod estimator;
 pub mod eval;
 pub mod gpu;
+pub mod masks;
 pub mod output;
 pub mod photometric;
 pub mod synthetic;
@@ -337,6 +338,30 @@ pub enum DepthError {
     #[error("{got} images given, the rig has {want} cameras")]
     ImageCount {
         /// Images given.
+        got: usize,
+        /// Cameras of the rig.
+        want: usize,
+    },
+    /// A camera's invalid mask differs in size from its images.
+    #[error(
+        "camera {camera}: invalid mask is {got_w}x{got_h} but the calibration says {want_w}x{want_h}"
+    )]
+    MaskSize {
+        /// Camera index (0-based).
+        camera: usize,
+        /// Mask width.
+        got_w: usize,
+        /// Mask height.
+        got_h: usize,
+        /// Calibrated width.
+        want_w: usize,
+        /// Calibrated height.
+        want_h: usize,
+    },
+    /// Invalid masks given for another number of cameras than the rig has.
+    #[error("{got} invalid masks given, the rig has {want} cameras")]
+    MaskCount {
+        /// Masks given.
         got: usize,
         /// Cameras of the rig.
         want: usize,

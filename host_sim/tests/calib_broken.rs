@@ -294,3 +294,58 @@ fn broken_ocamcalib_and_kalibr_files() {
     let (_, err) = read_broken(&tmp, "camchain_nan.yaml", &format!("cam0:\n{nan}"));
     assert_field(&err, "cam0.intrinsics", |p| *p == FieldProblem::NonFinite);
 }
+
+/// The built-in rig, broken where a rig can be wrong beyond one field's
+/// syntax: a repeated or zero camera id (two cameras' images would share a
+/// folder), a pose that overflows to NaN, an image no camera has.
+#[test]
+fn broken_default_rigs() {
+    let tmp = temp_dir("default");
+    let good_path = tmp.join("rig.yaml");
+    let out = Command::new(env!("CARGO_BIN_EXE_omnislam"))
+        .args(["calib", "--write-default"])
+        .arg(&good_path)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let good = std::fs::read_to_string(&good_path).unwrap();
+    calib::read_rig_file(&good_path).unwrap();
+    let id_problem =
+        |p: &FieldProblem| matches!(p, FieldProblem::Invalid(m) if m.contains("differ"));
+    for (name, from, to, field) in [
+        ("dup_id.yaml", "cam_id: 2", "cam_id: 1", "cameras[1].cam_id"),
+        (
+            "zero_id.yaml",
+            "cam_id: 1",
+            "cam_id: 0",
+            "cameras[0].cam_id",
+        ),
+    ] {
+        let (path, err) = read_broken(&tmp, name, &replaced(&good, from, to));
+        assert_field(&err, field, id_problem);
+        assert_cli_rejects(&path, Some(field));
+    }
+    let (path, err) = read_broken(
+        &tmp,
+        "huge_pose.yaml",
+        &replaced(&good, "pose: [0.0, 0.0, 0.0,", "pose: [1e300, 0.0, 0.0,"),
+    );
+    assert_field(&err, "cameras[0].pose", |p| {
+        matches!(p, FieldProblem::Invalid(_))
+    });
+    assert_cli_rejects(&path, Some("cameras[0].pose"));
+    let (_, err) = read_broken(
+        &tmp,
+        "huge_image.yaml",
+        &replaced(
+            &good,
+            "image_size: [768, 800]",
+            "image_size: [100000, 100000]",
+        ),
+    );
+    assert_field(
+        &err,
+        "cameras[0].image_size",
+        |p| matches!(p, FieldProblem::Invalid(m) if m.contains("16384")),
+    );
+}

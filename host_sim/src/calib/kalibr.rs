@@ -95,7 +95,7 @@ fn camera(node: &Node<'_>) -> Result<Camera, CalibError> {
     let [w, h] = node.get("resolution").f64_array::<2>()?;
     let size = image_size(w, h).ok_or_else(|| {
         node.get("resolution").invalid(FieldProblem::Invalid(
-            "must be two positive integers".into(),
+            "must be two positive integers of at most 16384".into(),
         ))
     })?;
     let max_fov = match node.optional("max_fov") {

@@ -117,7 +117,7 @@ pub fn parse_calib_results(text: &str, file: &Path, max_fov: f64) -> Result<Ocam
         CalibError::field(
             file,
             "image_size",
-            FieldProblem::Invalid("must be two positive integers".into()),
+            FieldProblem::Invalid("must be two positive integers of at most 16384".into()),
         )
     })?;
     Ocam::new(&poly, &inv_poly, center, affine, size, max_fov)

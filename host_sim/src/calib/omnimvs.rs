@@ -160,7 +160,7 @@ fn read_image_size(node: &Node<'_>) -> Result<ImageSize, CalibError> {
     let [height, width] = node.f64_array::<2>()?;
     image_size(width, height).ok_or_else(|| {
         node.invalid(FieldProblem::Invalid(
-            "must be two positive integers".into(),
+            "must be two positive integers of at most 16384".into(),
         ))
     })
 }

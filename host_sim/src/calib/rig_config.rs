@@ -84,6 +84,36 @@ impl RigConfig {
                 found: self.cameras.len(),
             });
         }
+        for (k, cam) in self.cameras.iter().enumerate() {
+            // Ids name the image folders and masks (`cam<id>/`): a repeated
+            // one would write two cameras' images into one folder.
+            if cam.cam_id == 0 || self.cameras[..k].iter().any(|c| c.cam_id == cam.cam_id) {
+                return Err(CalibError::field(
+                    file,
+                    format!("cameras[{k}].cam_id"),
+                    FieldProblem::Invalid(format!(
+                        "{} must be at least 1 and differ from the other cameras' ids",
+                        cam.cam_id
+                    )),
+                ));
+            }
+            // A pose whose rotation or translation overflowed to NaN/∞ (a
+            // huge axis-angle) would project every point to NaN.
+            let t = &cam.T_rig_cam;
+            let finite = t.translation.iter().all(|v| v.is_finite())
+                && t.rotation.matrix().iter().all(|v| v.is_finite())
+                && t.translation.norm() <= 1.0e6;
+            if !finite {
+                return Err(CalibError::field(
+                    file,
+                    format!("cameras[{k}].pose"),
+                    FieldProblem::Invalid(
+                        "rotation and translation must be finite (translation within 1000 km)"
+                            .into(),
+                    ),
+                ));
+            }
+        }
         Ok(self)
     }
 }

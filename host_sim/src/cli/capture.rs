@@ -395,6 +395,12 @@ fn check_args(args: &CaptureArgs, rig: &RigConfig) -> anyhow::Result<()> {
     if args.frames == 0 {
         bail!("--frames must be at least 1");
     }
+    if !(args.stall_s.is_finite() && args.stall_s > 0.0 && args.stall_s <= 86_400.0) {
+        bail!(
+            "--stall-s must be a number of seconds in (0, 86400], got {}",
+            args.stall_s
+        );
+    }
     for (i, d) in args.devices.iter().enumerate() {
         if args.devices[..i].contains(d) {
             bail!("--devices names {} twice", d.display());

@@ -351,7 +351,7 @@ pub fn cost_rows_ray_major(
     let rs = w * n;
     let rows = out.len() / rs;
     check_len("cost rows", out.len(), rows * rs)?;
-    if row0 + rows > h {
+    if row0.checked_add(rows).is_none_or(|end| end > h) {
         return Err(SweepError::Range { what: "cost rows" });
     }
     for c in cams {

@@ -36,7 +36,7 @@ pub fn lookup_table<C: CameraModel>(
     let slice = 2 * dims.slice_len();
     let count = out.len() / slice;
     check_len("lookup table", out.len(), count * slice)?;
-    if first + count > dims.count {
+    if first.checked_add(count).is_none_or(|end| end > dims.count) {
         return Err(SweepError::Range {
             what: "lookup hypotheses",
         });

@@ -88,7 +88,7 @@ pub fn regress_rows(
     let rows = index.len() / w;
     check_len("index rows", index.len(), rows * w)?;
     check_len("confidence rows", confidence.len(), rows * w)?;
-    if row0 + rows > dims.height {
+    if row0.checked_add(rows).is_none_or(|end| end > dims.height) {
         return Err(SweepError::Range {
             what: "regression rows",
         });
@@ -250,6 +250,32 @@ pub fn regress_rays(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A start row so large that `row0 + rows` wraps is a range error, not
+    /// a slice past the volume.
+    #[test]
+    fn rows_past_the_volume_are_an_error_even_when_the_sum_wraps() {
+        let dims = VolumeDims::new(4, 2, 2);
+        let agg = [0.0f32; 16];
+        let mut scratch = [0.0f32; REGRESSION_SCRATCH_PER_COLUMN * 4];
+        let (mut index, mut conf) = ([0.0f32; 4], [0.0f32; 4]);
+        let p = RegressionParams::default();
+        for row0 in [2, usize::MAX] {
+            let e = regress_rows(&agg, &dims, &p, row0, &mut scratch, &mut index, &mut conf);
+            assert_eq!(
+                e,
+                Err(SweepError::Range {
+                    what: "regression rows"
+                })
+            );
+        }
+        assert!(regress_rows(&agg, &dims, &p, 1, &mut scratch, &mut index, &mut conf).is_ok());
+        // Shapes whose lengths would overflow are refused by the check.
+        assert_eq!(
+            VolumeDims::new(usize::MAX / 4, 2, 2).check(),
+            Err(SweepError::BadDims)
+        );
+    }
 
     #[test]
     fn exp_neg_is_expf_within_two_ulp() {

@@ -175,7 +175,7 @@ pub fn edge_guide(
     let w = dims.width;
     let rows = out.len() / w;
     check_len("guide rows", out.len(), rows * w)?;
-    if row0 + rows > dims.height {
+    if row0.checked_add(rows).is_none_or(|end| end > dims.height) {
         return Err(SweepError::Range { what: "guide rows" });
     }
     let hw = dims.slice_len();

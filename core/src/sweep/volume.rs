@@ -66,9 +66,19 @@ impl VolumeDims {
         Self::new(self.width / 2, self.height / 2, self.count / 2)
     }
 
-    /// `Err` unless `W ≥ 1`, `H ≥ 2` and `N ≥ 2`.
+    /// `Err` unless `W ≥ 1`, `H ≥ 2`, `N ≥ 2` and `8·W·H·N` fits a `usize`.
     pub fn check(&self) -> Result<(), SweepError> {
         if self.width == 0 || self.height < 2 || self.count < 2 {
+            return Err(SweepError::BadDims);
+        }
+        // Every length the stages derive (a lookup table is 2·W·H·N
+        // floats, the padded GPU volumes up to 4·W·H·N) fits a usize.
+        let fits = self
+            .width
+            .checked_mul(self.height)
+            .and_then(|v| v.checked_mul(self.count))
+            .and_then(|v| v.checked_mul(8));
+        if fits.is_none() {
             return Err(SweepError::BadDims);
         }
         Ok(())

@@ -60,6 +60,7 @@ impl<'a, const S: usize> BlockStore<'a, S> {
     /// (length a power of two, greater than `blocks.len()`; twice is good).
     /// Both slices are reset.
     pub fn new(blocks: &'a mut [Block<S>], table: &'a mut [TableSlot]) -> Result<Self, TsdfError> {
+        const { assert!(S > 0, "blocks need at least one voxel a side") };
         if !table.len().is_power_of_two()
             || table.len() <= blocks.len()
             || table.len() > u32::MAX as usize
@@ -91,6 +92,7 @@ impl<'a, const S: usize> BlockStore<'a, S> {
         table: &'a mut [TableSlot],
         state: StoreState,
     ) -> Result<Self, TsdfError> {
+        const { assert!(S > 0, "blocks need at least one voxel a side") };
         if !table.len().is_power_of_two()
             || table.len() <= blocks.len()
             || table.len() > u32::MAX as usize

@@ -49,12 +49,21 @@ pub struct RayTable<'r> {
 }
 
 impl<'r> RayTable<'r> {
-    /// Fills `columns` (length `W`) and `rows` (length `H`) for `grid`.
+    /// Fills `columns` (length `W`) and `rows` (length `H`) for `grid`;
+    /// [`TsdfError::BadConfig`] for a grid without columns, with fewer than
+    /// two rows or a latitude limit outside `(0, π/2)`.
     pub fn fill(
         grid: &EquirectGrid,
         columns: &'r mut [[f32; 2]],
         rows: &'r mut [[f32; 2]],
     ) -> Result<Self, TsdfError> {
+        // One row has no latitude step (0/0 in the grid's formula), and a
+        // latitude limit outside (0, π/2) folds the rows over the poles.
+        let lat = grid.max_latitude;
+        if grid.width == 0 || grid.height < 2 || !(lat > 0.0 && lat < core::f64::consts::FRAC_PI_2)
+        {
+            return Err(TsdfError::BadConfig("equirectangular grid"));
+        }
         if columns.len() != grid.width {
             return Err(TsdfError::SizeMismatch {
                 expected: grid.width,
@@ -131,6 +140,21 @@ impl<'r> RayTable<'r> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_grid_without_rays_is_refused() {
+        let (mut c, mut r) = ([[0.0; 2]; 8], [[0.0; 2]; 2]);
+        for g in [
+            EquirectGrid::new(8, 1, 0.7),
+            EquirectGrid::new(0, 2, 0.7),
+            EquirectGrid::new(8, 2, f64::NAN),
+            EquirectGrid::new(8, 2, 2.0),
+        ] {
+            let (cw, rh) = (g.width, g.height);
+            let e = RayTable::fill(&g, &mut c[..cw], &mut r[..rh]);
+            assert_eq!(e.err(), Some(TsdfError::BadConfig("equirectangular grid")));
+        }
+    }
 
     #[test]
     fn table_matches_grid() {

@@ -153,6 +153,27 @@ cam3:
 ";
     let dir = temp_dir("kalibr");
     let path = dir.join("camchain.yaml");
+    // A rotation of cos/sin 30° written with 6 decimals (orthonormal to
+    // ~1.5·10⁻⁶) is a rotation; one off by 10⁻³ is not.
+    let turned = |c: &str, s: &str| {
+        text.replacen(
+            "  - [0.0, 0.0, -1.0, 0.0]\n  - [0.0, 1.0, 0.0, 0.0]\n  - [1.0, 0.0, 0.0, -0.3]",
+            &format!(
+                "  - [{c}, 0.0, -{s}, 0.0]\n  - [0.0, 1.0, 0.0, 0.0]\n  - [{s}, 0.0, {c}, -0.3]"
+            ),
+            1,
+        )
+    };
+    std::fs::write(&path, turned("0.866025", "0.5")).unwrap();
+    let rounded = calib::read_rig_file(&path).unwrap();
+    let axis = rounded.cameras[1].T_rig_cam.transform_vector(&Vector3::z());
+    assert!(
+        (axis - Vector3::new(0.5, 0.0, 0.866025)).norm() < 1e-5,
+        "{axis}"
+    );
+    std::fs::write(&path, turned("0.867", "0.5")).unwrap();
+    let err = calib::read_rig_file(&path).unwrap_err();
+    assert!(err.to_string().contains("rigid transform"), "{err}");
     std::fs::write(&path, text).unwrap();
     let config = calib::read_rig_file(&path).unwrap();
     let rig = config.rig().unwrap();

@@ -62,6 +62,10 @@ pub(crate) fn from_document(doc: &Document) -> Result<RigConfig, CalibError> {
     .validate(doc.file())
 }
 
+/// How far from orthonormal (Frobenius norm of `RᵀR − I`, and `|det R − 1|`)
+/// a transform's rotation may be.
+const ROTATION_TOLERANCE: f64 = 1e-4;
+
 /// A 4×4 rigid transform given as four rows.
 fn transform(node: &Node<'_>) -> Result<Se3, CalibError> {
     let rows = node.seq()?;
@@ -78,8 +82,11 @@ fn transform(node: &Node<'_>) -> Result<Se3, CalibError> {
     let rot = Matrix3::new(
         m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
     );
-    let orthonormal = (rot.transpose() * rot - Matrix3::identity()).norm() < 1e-6
-        && (rot.determinant() - 1.0).abs() < 1e-6;
+    // Camchains are written with 6 to 9 decimals: a rotation rounded to 6
+    // is orthonormal to ~2·10⁻⁶. Within ROTATION_TOLERANCE it is taken as
+    // a rotation, and `So3::from_matrix` puts it onto the nearest one.
+    let orthonormal = (rot.transpose() * rot - Matrix3::identity()).norm() < ROTATION_TOLERANCE
+        && (rot.determinant() - 1.0).abs() < ROTATION_TOLERANCE;
     if !orthonormal || m[3] != [0.0, 0.0, 0.0, 1.0] {
         return Err(node.invalid(FieldProblem::Invalid(
             "is not a rigid transform (rotation + translation, last row 0 0 0 1)".into(),

@@ -159,6 +159,15 @@ fn depth_then_eval_through_the_binary_and_its_errors() {
     ));
     assert!(err.contains("<= 1024"), "{err}");
     assert!(!huge.exists());
+    // Parameters out of range: refused before any work (100 000 blur passes
+    // ran for minutes).
+    let err = run_err(&mut depth_cmd(
+        &data,
+        &huge,
+        &["--prefilter", "100000", "--backend", "cpu"],
+    ));
+    assert!(err.contains("normalize.prefilter"), "{err}");
+    assert!(!huge.exists());
 
     // Frame selection outside the dataset.
     let err = run_err(

@@ -99,10 +99,12 @@ pub struct SweepParams {
 }
 
 impl SweepParams {
-    /// `Err` unless the cost, confidence and SGM parameters are valid
-    /// ([`CostParams::check`], [`ConfidenceParams::check`],
+    /// `Err` unless the normalisation, cost, confidence and SGM parameters
+    /// are valid ([`normalize::NormalizeParams::check`],
+    /// [`CostParams::check`], [`ConfidenceParams::check`],
     /// [`SgmParams::check`]).
     pub fn check(&self) -> Result<(), SweepError> {
+        self.normalize.check()?;
         self.cost.check()?;
         self.confidence.check()?;
         self.sgm.check()

@@ -130,6 +130,36 @@ pub struct NormalizeParams {
     pub prefilter: usize,
 }
 
+/// Most blur passes [`NormalizeParams::check`] accepts (16 passes: a
+/// Gaussian of variance 8 px² per axis, far more than any sweep wants).
+pub const MAX_PREFILTER: usize = 16;
+
+/// Largest local window radius [`NormalizeParams::check`] accepts (pixels).
+pub const MAX_LOCAL_RADIUS: usize = 256;
+
+impl NormalizeParams {
+    /// `Err` unless `prefilter ≤ MAX_PREFILTER`, `local_radius ≤
+    /// MAX_LOCAL_RADIUS` and `local_min_std` is finite and positive.
+    pub fn check(&self) -> Result<(), SweepError> {
+        if self.prefilter > MAX_PREFILTER {
+            return Err(SweepError::BadParameter {
+                what: "normalize.prefilter",
+            });
+        }
+        if self.local_radius > MAX_LOCAL_RADIUS {
+            return Err(SweepError::BadParameter {
+                what: "normalize.local_radius",
+            });
+        }
+        if !(self.local_min_std > 0.0 && self.local_min_std.is_finite()) {
+            return Err(SweepError::BadParameter {
+                what: "normalize.local_min_std",
+            });
+        }
+        Ok(())
+    }
+}
+
 impl Default for NormalizeParams {
     /// Local `27 × 27` windows (`r = 13`), a deviation floor of 1 grey
     /// level and two blur passes (measured in the depth note,
@@ -284,6 +314,35 @@ pub fn binomial_blur(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn parameters_out_of_range_are_refused() {
+        assert!(NormalizeParams::default().check().is_ok());
+        let bad = [
+            NormalizeParams {
+                prefilter: MAX_PREFILTER + 1,
+                ..NormalizeParams::default()
+            },
+            NormalizeParams {
+                local_radius: MAX_LOCAL_RADIUS + 1,
+                ..NormalizeParams::default()
+            },
+            NormalizeParams {
+                local_min_std: f32::NAN,
+                ..NormalizeParams::default()
+            },
+            NormalizeParams {
+                local_min_std: 0.0,
+                ..NormalizeParams::default()
+            },
+        ];
+        for p in bad {
+            assert!(
+                matches!(p.check(), Err(SweepError::BadParameter { .. })),
+                "{p:?}"
+            );
+        }
+    }
 
     #[test]
     fn zero_mean_unit_std_over_mask() {

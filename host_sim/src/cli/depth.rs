@@ -204,6 +204,9 @@ pub fn run(args: &DepthArgs) -> anyhow::Result<()> {
     let selected = select_frames(args.frames.as_deref(), &ds.frames)?;
     let geometry = args.sweep.geometry(ds.config.min_depth)?;
     let params = args.sweep.params();
+    params
+        .check()
+        .map_err(|e| anyhow::anyhow!("{e} (check the sweep options)"))?;
     // The folder is checked (and described) before the lookup tables are
     // built: a folder of another sweep is refused before any work.
     let mut meta = DepthMeta::new(&geometry, &params, String::new(), &args.data);

@@ -113,7 +113,10 @@ fn scale(a: &StageTimes, s: f64) -> StageTimes {
 
 /// Runs `omnislam bench depth`.
 pub fn run(args: &BenchDepthArgs) -> anyhow::Result<()> {
-    let repeat = args.repeat.max(1);
+    if args.repeat == 0 {
+        anyhow::bail!("--repeat must be at least 1");
+    }
+    let repeat = args.repeat;
     let (config, images, gt) = match &args.data {
         Some(dir) => {
             let ds = Dataset::open(dir).with_context(|| format!("opening {}", dir.display()))?;

@@ -174,6 +174,16 @@ cam3:
     std::fs::write(&path, turned("0.867", "0.5")).unwrap();
     let err = calib::read_rig_file(&path).unwrap_err();
     assert!(err.to_string().contains("rigid transform"), "{err}");
+    // The format is known by content too: no or an upper-case extension.
+    for name in ["camchain.YAML", "camchain"] {
+        let other = dir.join(name);
+        std::fs::write(&other, text).unwrap();
+        assert_eq!(
+            calib::read_rig_file(&other).unwrap().cameras.len(),
+            4,
+            "{name}"
+        );
+    }
     std::fs::write(&path, text).unwrap();
     let config = calib::read_rig_file(&path).unwrap();
     let rig = config.rig().unwrap();

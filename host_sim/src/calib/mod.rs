@@ -20,18 +20,23 @@ pub use rig_config::{CameraConfig, RigConfig, RIG_CAMERAS};
 
 use std::path::Path;
 
-/// Reads any supported rig description, chosen by content: a YAML file with
-/// `cameras:` is an OmniMVS config, one with `cam0:` a Kalibr camchain; a
-/// text file is an OCamCalib rig file (see [`ocamcalib`]).
+/// Reads any supported rig description: a YAML file (extension `.yaml` or
+/// `.yml` in any case, or any file with a top-level `cameras:` or `cam0:`
+/// line) with `cameras:` is an OmniMVS config, one with `cam0:` a Kalibr
+/// camchain; any other file is an OCamCalib rig file (see [`ocamcalib`]).
 pub fn read_rig_file(path: &Path) -> Result<RigConfig, CalibError> {
     let text = std::fs::read_to_string(path).map_err(|source| CalibError::Io {
         file: path.to_owned(),
         source,
     })?;
-    let is_yaml = matches!(
-        path.extension().and_then(|e| e.to_str()),
-        Some("yaml" | "yml")
-    );
+    let yaml_extension = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("yaml") || e.eq_ignore_ascii_case("yml"));
+    let yaml_keys = text
+        .lines()
+        .any(|l| l.starts_with("cameras:") || l.starts_with("cam0:"));
+    let is_yaml = yaml_extension || yaml_keys;
     if !is_yaml {
         return ocamcalib::parse_rig_file(&text, path);
     }

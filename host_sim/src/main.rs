@@ -6,6 +6,9 @@ fn main() -> ExitCode {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
     match omnislam_sim::cli::run() {
         Ok(()) => ExitCode::SUCCESS,
+        // The reader of stdout went away (`omnislam calib | head -1`): what
+        // it wanted was written; stop quietly, as Unix tools do.
+        Err(err) if is_broken_pipe(&err) => ExitCode::SUCCESS,
         Err(err) => {
             eprintln!("error: {}", error_chain(&err));
             ExitCode::FAILURE
@@ -28,4 +31,13 @@ fn error_chain(err: &anyhow::Error) -> String {
         }
     }
     text
+}
+
+/// Whether `err` comes from writing to a closed pipe.
+fn is_broken_pipe(err: &anyhow::Error) -> bool {
+    err.chain().any(|cause| {
+        cause
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }

@@ -60,13 +60,7 @@ impl<'a, const S: usize> BlockStore<'a, S> {
     /// (length a power of two, greater than `blocks.len()`; twice is good).
     /// Both slices are reset.
     pub fn new(blocks: &'a mut [Block<S>], table: &'a mut [TableSlot]) -> Result<Self, TsdfError> {
-        const { assert!(S > 0, "blocks need at least one voxel a side") };
-        if !table.len().is_power_of_two()
-            || table.len() <= blocks.len()
-            || table.len() > u32::MAX as usize
-        {
-            return Err(TsdfError::BadHashTable);
-        }
+        Self::check_slices(blocks, table)?;
         table.fill(TableSlot::EMPTY);
         Ok(Self {
             blocks,
@@ -74,6 +68,21 @@ impl<'a, const S: usize> BlockStore<'a, S> {
             len: 0,
             stamp: 0,
         })
+    }
+
+    /// The shape both [`BlockStore::new`] and [`BlockStore::resume`] need:
+    /// a table whose length is a power of two, greater than the block
+    /// slice's and addressable by a slot's `u32` position (and blocks of at
+    /// least one voxel, checked at compile time).
+    fn check_slices(blocks: &[Block<S>], table: &[TableSlot]) -> Result<(), TsdfError> {
+        const { assert!(S > 0, "blocks need at least one voxel a side") };
+        if !table.len().is_power_of_two()
+            || table.len() <= blocks.len()
+            || table.len() > u32::MAX as usize
+        {
+            return Err(TsdfError::BadHashTable);
+        }
+        Ok(())
     }
 
     /// Re-opens a store over the slices of an earlier one that was left in
@@ -92,12 +101,8 @@ impl<'a, const S: usize> BlockStore<'a, S> {
         table: &'a mut [TableSlot],
         state: StoreState,
     ) -> Result<Self, TsdfError> {
-        const { assert!(S > 0, "blocks need at least one voxel a side") };
-        if !table.len().is_power_of_two()
-            || table.len() <= blocks.len()
-            || table.len() > u32::MAX as usize
-            || state.len > blocks.len()
-        {
+        Self::check_slices(blocks, table)?;
+        if state.len > blocks.len() {
             return Err(TsdfError::BadHashTable);
         }
         let store = Self {

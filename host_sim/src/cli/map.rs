@@ -8,6 +8,7 @@
 //! `--poses gt` (`DIR/trajectory_gt.tum`) or a TUM file (rig→world), and
 //! writes `OUT/mesh.ply` (binary, metres, world frame) and `OUT/map.json`.
 
+use crate::depth::output::first_non_index;
 use crate::map::dataset::{load_mapping_input, DepthSource, PoseSource};
 use crate::map::{write_ply, HostTsdf, Strategy};
 use anyhow::{bail, Context};
@@ -177,13 +178,7 @@ pub fn run(args: &MapArgs) -> anyhow::Result<()> {
             // A predicted map holds soft-argmin indices in [0, N−1]; anything
             // else is not a map of these hypotheses (the integrator would
             // skip or misplace such rays without a word).
-            let max = (h.count - 1) as f32 + 1e-3;
-            if let Some((ray, v)) = depth
-                .data
-                .iter()
-                .enumerate()
-                .find(|(_, &v)| !(v >= -1e-3 && v <= max))
-            {
+            if let Some((ray, v)) = first_non_index(&depth.data, h.count) {
                 bail!(
                     "{}: ray {ray} holds {v}, not an index of {} hypotheses (0 … {})",
                     f.depth.display(),
@@ -338,9 +333,12 @@ mod tests {
         (root, data)
     }
 
-    /// The ground-truth frames of `data` as index maps of `hyps` in `pred`
-    /// (what `omnislam depth` would write were it exact).
-    fn write_index_maps(data: &Path, pred: &Path, hyps: &InverseDepthHypotheses) {
+    /// The ground-truth frames of `data` as index maps of `hyps` in the new
+    /// folder `root/pred` (what `omnislam depth` would write were it
+    /// exact), which is returned.
+    fn write_index_maps(root: &Path, data: &Path, hyps: &InverseDepthHypotheses) -> PathBuf {
+        let pred = root.join("pred");
+        std::fs::create_dir_all(&pred).unwrap();
         for i in 1..=3 {
             let gt = crate::io::read_tiff_f32(&data.join(format!("omnidepth_gt_640/{i:05}.tiff")))
                 .unwrap();
@@ -354,6 +352,7 @@ mod tests {
             };
             write_tiff_f32(&pred.join(format!("{i:05}.tiff")), &index).unwrap();
         }
+        pred
     }
 
     #[test]
@@ -387,11 +386,9 @@ mod tests {
     #[test]
     fn predicted_maps_decode_with_the_hypotheses_of_their_depth_json() {
         let (root, data) = gt_dataset("meta");
-        let pred = root.join("pred");
-        std::fs::create_dir_all(&pred).unwrap();
         let geometry = omnislam_core::sweep::SweepGeometry::new(640, 160, 96, 0.8);
         let hyps = geometry.hypotheses;
-        write_index_maps(&data, &pred, &hyps);
+        let pred = write_index_maps(&root, &data, &hyps);
         let mut meta = crate::depth::output::DepthMeta::new(
             &geometry,
             &omnislam_core::sweep::SweepParams::default(),
@@ -428,11 +425,9 @@ mod tests {
     #[test]
     fn min_confidence_reads_the_confidence_maps_beside_predicted_depth() {
         let (root, data) = gt_dataset("conf");
-        let pred = root.join("pred");
-        std::fs::create_dir_all(&pred).unwrap();
         let hyps = InverseDepthHypotheses::from_min_depth(192, 0.5);
         let grid = EquirectGrid::default();
-        write_index_maps(&data, &pred, &hyps);
+        let pred = write_index_maps(&root, &data, &hyps);
         let conf = |i: usize, value: u8| {
             image::save_buffer(
                 pred.join(format!("{i:05}_conf.png")),

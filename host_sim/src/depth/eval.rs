@@ -5,6 +5,7 @@
 //! it becomes an index through the sweep's hypotheses, clamped to
 //! `[0, N−1]`. A GT ray is valid when its inverse depth is finite and ≥ 0.
 
+use super::output::first_non_index;
 use omnislam_core::sweep::InverseDepthHypotheses;
 
 /// Accumulated error statistics over one or more frames.
@@ -96,15 +97,10 @@ impl MetricsAccumulator {
             return Err(EvalError::NonFinite(i));
         }
         let max = (hyps.count - 1) as f64;
-        // A soft-argmin lies within [0, N−1]; a little rounding is allowed.
-        let slack = 1e-3;
-        if let Some(i) = pred
-            .iter()
-            .position(|&v| f64::from(v) < -slack || f64::from(v) > max + slack)
-        {
+        if let Some((ray, value)) = first_non_index(pred, hyps.count) {
             return Err(EvalError::OutOfRange {
-                ray: i,
-                value: pred[i],
+                ray,
+                value,
                 max: hyps.count - 1,
                 count: hyps.count,
             });

@@ -178,9 +178,10 @@ impl DepthMeta {
     }
 
     /// The index maps of the listed frames, in frame order (an error when a
-    /// listed one is missing), and how many other `NNNNN.tiff` lie in `dir`
-    /// unlisted (left over from an aborted or older run; readers ignore them).
-    pub fn listed_index_paths(&self, dir: &Path) -> anyhow::Result<(Vec<PathBuf>, usize)> {
+    /// listed one is missing). Other `NNNNN.tiff` in `dir` (left over from
+    /// an aborted or older run) are ignored, with a warning on stderr that
+    /// says they are not `used` ("evaluated", "fused").
+    pub fn listed_index_paths(&self, dir: &Path, used: &str) -> anyhow::Result<Vec<PathBuf>> {
         let mut listed = Vec::with_capacity(self.frames.len());
         for &n in &self.frames {
             let path = index_path(dir, n);
@@ -197,7 +198,13 @@ impl DepthMeta {
             .iter()
             .filter(|p| !listed.contains(p))
             .count();
-        Ok((listed, unlisted))
+        if unlisted > 0 {
+            eprintln!(
+                "warning: {} holds {unlisted} index maps that its depth.json does not list (left by an aborted run?); they are not {used}",
+                dir.display()
+            );
+        }
+        Ok(listed)
     }
 }
 
@@ -246,6 +253,27 @@ pub fn index_path(dir: &Path, number: u64) -> PathBuf {
     dir.join(format!("{number:05}.tiff"))
 }
 
+/// Path of the confidence map beside the index map `index`
+/// (`NNNNN.tiff` → `NNNNN_conf.png`).
+pub fn confidence_path(index: &Path) -> PathBuf {
+    let stem = index.file_stem().unwrap_or_default().to_string_lossy();
+    index.with_file_name(format!("{stem}_conf.png"))
+}
+
+/// How far outside `0 … N−1` a stored index may lie (the soft-argmin's
+/// rounding).
+pub const INDEX_SLACK: f64 = 1e-3;
+
+/// The first value of `index` that is no index of `count` hypotheses (NaN,
+/// ±∞, or outside `0 … N−1` by more than [`INDEX_SLACK`]), with its ray.
+pub fn first_non_index(index: &[f32], count: usize) -> Option<(usize, f32)> {
+    let max = count.saturating_sub(1) as f64;
+    index
+        .iter()
+        .position(|&v| !(f64::from(v) >= -INDEX_SLACK && f64::from(v) <= max + INDEX_SLACK))
+        .map(|ray| (ray, index[ray]))
+}
+
 /// Writes the three files of frame `number`: index TIFF, colour PNG and
 /// confidence PNG.
 pub fn write_frame(dir: &Path, number: u64, map: &DepthMap, ndepth: usize) -> anyhow::Result<()> {
@@ -260,7 +288,7 @@ pub fn write_frame(dir: &Path, number: u64, map: &DepthMap, ndepth: usize) -> an
     )?;
     write_index_png(&dir.join(format!("{number:05}.png")), map, ndepth)
         .with_context(|| format!("writing the colour map of frame {number}"))?;
-    write_confidence_png(&dir.join(format!("{number:05}_conf.png")), map)
+    write_confidence_png(&confidence_path(&tiff), map)
         .with_context(|| format!("writing the confidence map of frame {number}"))?;
     Ok(())
 }

@@ -8,7 +8,7 @@
 //! and, from `omnislam depth`, `NNNNN_conf.png` confidence maps (8-bit grey,
 //! confidence `value/255` in `[0, 1]`).
 
-use crate::depth::output::DepthMeta;
+use crate::depth::output::{confidence_path, DepthMeta};
 use crate::io::{read_tiff_f32, read_tum, MapF32};
 use anyhow::{bail, Context};
 use omnislam_core::math::Se3;
@@ -202,16 +202,10 @@ pub fn load_mapping_input(
     let (files, encoding) = match depth {
         DepthSource::GroundTruth => (gt_files.clone(), DepthEncoding::InverseDepth),
         DepthSource::Predicted(p) => match DepthMeta::read(p)? {
-            Some(meta) => {
-                let (listed, unlisted) = meta.listed_index_paths(p)?;
-                if unlisted > 0 {
-                    eprintln!(
-                        "warning: {} holds {unlisted} index maps that its depth.json does not list (left by an aborted run?); they are not fused",
-                        p.display()
-                    );
-                }
-                (listed, DepthEncoding::InverseDepthIndex(meta.hypotheses()))
-            }
+            Some(meta) => (
+                meta.listed_index_paths(p, "fused")?,
+                DepthEncoding::InverseDepthIndex(meta.hypotheses()),
+            ),
             None => {
                 let min_depth = read_sweep_min_depth(dir)?;
                 if num_hypotheses < 2 {
@@ -261,10 +255,7 @@ pub fn load_mapping_input(
             .with_context(|| format!("no pose for frame {idx} in {}", tum.display()))?;
         let confidence = match depth {
             DepthSource::GroundTruth => None,
-            DepthSource::Predicted(_) => f
-                .file_stem()
-                .map(|stem| f.with_file_name(format!("{}_conf.png", stem.to_string_lossy())))
-                .filter(|c| c.is_file()),
+            DepthSource::Predicted(_) => Some(confidence_path(f)).filter(|c| c.is_file()),
         };
         frames.push(MappingFrame {
             depth: f.clone(),

@@ -52,20 +52,12 @@ pub fn evaluate(args: &EvalDepthArgs) -> anyhow::Result<serde_json::Value> {
         anyhow::bail!("--pred {}: no such folder", args.pred.display());
     }
     let meta = DepthMeta::read(&args.pred)?;
+    if let Some(m) = &meta {
+        // Checks the listed maps are there, warns about unlisted ones.
+        m.listed_index_paths(&args.pred, "evaluated")?;
+    }
     // With a description, only the frames it lists are predictions.
-    let listed = match &meta {
-        Some(m) => {
-            let (_, unlisted) = m.listed_index_paths(&args.pred)?;
-            if unlisted > 0 {
-                eprintln!(
-                    "warning: {} holds {unlisted} index maps that its depth.json does not list (left by an aborted run?); they are not evaluated",
-                    args.pred.display()
-                );
-            }
-            Some(m.frames.clone())
-        }
-        None => None,
-    };
+    let listed = meta.as_ref().map(|m| &m.frames);
     let hyps = match &meta {
         Some(m) => m.hypotheses(),
         None => {

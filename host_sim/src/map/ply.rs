@@ -148,7 +148,7 @@ struct Element {
 
 /// Refuses element counts the data cannot hold: in a binary body every item
 /// takes at least the bytes of its scalars and list counts, in an ASCII body
-/// at least one token per property. A `vertex` element needs `x y z`.
+/// at least one token per property.
 fn check_counts(elements: &[Element], body: &[u8], binary: bool) -> Result<(), String> {
     let available = if binary {
         body.len()
@@ -159,20 +159,6 @@ fn check_counts(elements: &[Element], body: &[u8], binary: bool) -> Result<(), S
     };
     let mut needed = 0usize;
     for el in elements {
-        if el.name == "vertex" && el.count > 0 {
-            for axis in ["x", "y", "z"] {
-                if !el
-                    .props
-                    .iter()
-                    .any(|p| matches!(p, Property::Scalar(n, _) if n == axis))
-                {
-                    return Err(format!(
-                        "element vertex ({} items) has no property {axis}",
-                        el.count
-                    ));
-                }
-            }
-        }
         let per_item: usize = el
             .props
             .iter()
@@ -308,11 +294,6 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
     };
     check_counts(&elements, body, binary)?;
     for el in &elements {
-        if el.props.is_empty() {
-            // Nothing to read: the items take no bytes (and a huge count
-            // must not be looped over).
-            continue;
-        }
         let idx = |n: &str| {
             el.props
                 .iter()
@@ -320,6 +301,20 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
         };
         let xyz = [idx("x"), idx("y"), idx("z")];
         let nxyz = [idx("nx"), idx("ny"), idx("nz")];
+        if el.name == "vertex" && el.count > 0 {
+            if let Some(k) = xyz.iter().position(Option::is_none) {
+                return Err(format!(
+                    "element vertex ({} items) has no property {}",
+                    el.count,
+                    ["x", "y", "z"][k]
+                ));
+            }
+        }
+        if el.props.is_empty() {
+            // Nothing to read: the items take no bytes (and a huge count
+            // must not be looped over).
+            continue;
+        }
         let mut vals = vec![0.0f64; el.props.len()];
         for _ in 0..el.count {
             let mut face: Vec<u32> = Vec::new();

@@ -108,14 +108,23 @@ pub(crate) fn model_field(e: CameraError) -> &'static str {
 /// Largest image side a calibration may name (pixels).
 pub const MAX_IMAGE_SIDE: u32 = 16384;
 
-/// An image size from numbers as read (`width`, `height`), if both are
-/// positive integers of at most [`MAX_IMAGE_SIDE`].
-pub(crate) fn image_size(width: f64, height: f64) -> Option<omnislam_core::camera::ImageSize> {
+/// An image size from numbers as read (`width`, `height`): both positive
+/// integers of at most [`MAX_IMAGE_SIDE`], else the problem to report.
+pub(crate) fn image_size(
+    width: f64,
+    height: f64,
+) -> Result<omnislam_core::camera::ImageSize, FieldProblem> {
     // At most MAX_IMAGE_SIDE: larger calibrations are no camera's and would
     // make every per-pixel table (masks, round trips) take minutes.
     let ok = |v: f64| v.fract() == 0.0 && v >= 1.0 && v <= f64::from(MAX_IMAGE_SIDE);
-    (ok(width) && ok(height)).then_some(omnislam_core::camera::ImageSize {
-        width: width as u32,
-        height: height as u32,
-    })
+    if ok(width) && ok(height) {
+        Ok(omnislam_core::camera::ImageSize {
+            width: width as u32,
+            height: height as u32,
+        })
+    } else {
+        Err(FieldProblem::Invalid(format!(
+            "must be two positive integers of at most {MAX_IMAGE_SIDE}"
+        )))
+    }
 }

@@ -100,11 +100,7 @@ fn transform(node: &Node<'_>) -> Result<Se3, CalibError> {
 
 fn camera(node: &Node<'_>) -> Result<Camera, CalibError> {
     let [w, h] = node.get("resolution").f64_array::<2>()?;
-    let size = image_size(w, h).ok_or_else(|| {
-        node.get("resolution").invalid(FieldProblem::Invalid(
-            "must be two positive integers of at most 16384".into(),
-        ))
-    })?;
+    let size = image_size(w, h).map_err(|p| node.get("resolution").invalid(p))?;
     let max_fov = match node.optional("max_fov") {
         Some(n) => n.f64()?,
         None => DEFAULT_MAX_FOV_DEG,

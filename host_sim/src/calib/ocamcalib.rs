@@ -113,13 +113,7 @@ pub fn parse_calib_results(text: &str, file: &Path, max_fov: f64) -> Result<Ocam
     let center = exactly::<2>(&rows[2], file, "center")?;
     let affine = exactly::<3>(&rows[3], file, "affine")?;
     let [h, w] = exactly::<2>(&rows[4], file, "image_size")?;
-    let size = image_size(w, h).ok_or_else(|| {
-        CalibError::field(
-            file,
-            "image_size",
-            FieldProblem::Invalid("must be two positive integers of at most 16384".into()),
-        )
-    })?;
+    let size = image_size(w, h).map_err(|p| CalibError::field(file, "image_size", p))?;
     Ocam::new(&poly, &inv_poly, center, affine, size, max_fov)
         .map_err(|e| CalibError::field(file, model_field(e), FieldProblem::Model(e)))
 }

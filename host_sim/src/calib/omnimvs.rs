@@ -158,11 +158,7 @@ pub(crate) fn model_error(node: &Node<'_>, e: omnislam_core::camera::CameraError
 /// The image size of `node` (`[height, width]` in OmniMVS files).
 fn read_image_size(node: &Node<'_>) -> Result<ImageSize, CalibError> {
     let [height, width] = node.f64_array::<2>()?;
-    image_size(width, height).ok_or_else(|| {
-        node.invalid(FieldProblem::Invalid(
-            "must be two positive integers of at most 16384".into(),
-        ))
-    })
+    image_size(width, height).map_err(|p| node.invalid(p))
 }
 
 /// Formats a list of numbers in YAML flow style, each with full precision.

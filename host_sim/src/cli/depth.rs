@@ -98,13 +98,14 @@ impl SweepOptions {
         // times as many (2.5 GiB at this limit): a clear error instead of a
         // failed allocation.
         const MAX_VOLUME: usize = 4 * 640 * 160 * 192;
+        if self.width > 4096 || self.height > 2048 || self.ndepth > 1024 {
+            anyhow::bail!("--width must be <= 4096, --height <= 2048 and --ndepth <= 1024");
+        }
+        // Checked: within those bounds the product still exceeds a 32-bit usize.
         let volume = self
             .width
             .checked_mul(self.height)
             .and_then(|v| v.checked_mul(self.ndepth));
-        if self.width > 4096 || self.height > 2048 || self.ndepth > 1024 {
-            anyhow::bail!("--width must be <= 4096, --height <= 2048 and --ndepth <= 1024");
-        }
         if volume.is_none_or(|v| v > MAX_VOLUME) {
             anyhow::bail!(
                 "--width × --height × --ndepth must be <= {MAX_VOLUME} (4 × 640 × 160 × 192), got {} × {} × {}",

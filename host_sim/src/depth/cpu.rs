@@ -123,6 +123,36 @@ pub fn fov_masks(rig: &Rig<CAMERAS>) -> Result<Vec<(usize, usize, Vec<u8>)>, Dep
         .collect()
 }
 
+/// One camera's mask: image width, height and pixels (non-zero = seen).
+pub type CameraMask = (usize, usize, Vec<u8>);
+
+/// The masks a sweep of `rig` uses: the field of view less the dataset's
+/// `invalid` masks ([`masks::remove_invalid`]), and whether those removed
+/// any pixel.
+pub fn sweep_masks(
+    rig: &Rig<CAMERAS>,
+    invalid: &[Option<GreyImage>],
+) -> Result<(Vec<CameraMask>, bool), DepthError> {
+    let mut m = fov_masks(rig)?;
+    let masked = masks::remove_invalid(&mut m, invalid)?;
+    Ok((m, masked))
+}
+
+/// [`lookup_tables`], with the entries that would sample a pixel outside
+/// `sweep` (from [`sweep_masks`]) unseen when `masked`.
+pub fn masked_lookup_tables(
+    rig: &Rig<CAMERAS>,
+    geometry: &SweepGeometry,
+    sweep: &[CameraMask],
+    masked: bool,
+) -> Result<Vec<Vec<f32>>, DepthError> {
+    let mut luts = lookup_tables(rig, geometry)?;
+    if masked {
+        masks::mask_lookup_tables(&mut luts, sweep);
+    }
+    Ok(luts)
+}
+
 /// Checks that every image has its camera's calibrated size.
 pub fn check_frame(masks: &[(usize, usize, Vec<u8>)], frame: &Frame<'_>) -> Result<(), DepthError> {
     for (k, (img, (w, h, _))) in frame.iter().zip(masks).enumerate() {
@@ -218,11 +248,8 @@ impl CpuSweep {
     ) -> Result<Self, DepthError> {
         geometry.dims().check()?;
         params.check()?;
-        let mut masks = fov_masks(rig)?;
-        let mut luts = lookup_tables(rig, &geometry)?;
-        if masks::remove_invalid(&mut masks, invalid)? {
-            masks::mask_lookup_tables(&mut luts, &masks);
-        }
+        let (masks, masked) = sweep_masks(rig, invalid)?;
+        let luts = masked_lookup_tables(rig, &geometry, &masks, masked)?;
         Ok(Self {
             geometry,
             params,

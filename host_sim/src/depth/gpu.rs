@@ -1,7 +1,7 @@
 //! The Vulkan pipeline for one rig: lookup tables on the GPU (OCam cameras;
 //! other models get the CPU tables uploaded), masks uploaded once.
 
-use super::cpu::{check_frame, fov_masks, lookup_tables};
+use super::cpu::{check_frame, masked_lookup_tables, sweep_masks};
 use super::{DepthError, DepthMap, Frame, StageTimes, CAMERAS};
 use crate::dataset::GreyImage;
 use omnislam_core::camera::{Camera, Rig};
@@ -39,17 +39,13 @@ impl VulkanSweep {
         invalid: &[Option<GreyImage>],
     ) -> Result<Self, DepthError> {
         let ctx = Context::new(device)?;
-        let mut masks = fov_masks(rig)?;
-        let masked = super::masks::remove_invalid(&mut masks, invalid)?;
+        let (masks, masked) = sweep_masks(rig, invalid)?;
         let sizes: Vec<(usize, usize)> = masks.iter().map(|(w, h, _)| (*w, *h)).collect();
         let mut sweep = GpuSweep::new(&ctx, geometry.dims(), &sizes, params)?;
         if !masked && rig.cameras().iter().all(|c| matches!(c, Camera::Ocam(_))) {
             sweep.compute_luts(rig, &geometry.grid, &geometry.hypotheses)?;
         } else {
-            let mut luts = lookup_tables(rig, &geometry)?;
-            if masked {
-                super::masks::mask_lookup_tables(&mut luts, &masks);
-            }
+            let luts = masked_lookup_tables(rig, &geometry, &masks, masked)?;
             let refs: Vec<&[f32]> = luts.iter().map(Vec::as_slice).collect();
             sweep.upload_luts(&refs)?;
         }

@@ -23,6 +23,7 @@ use super::eval::map::{evaluate as evaluate_map, EvalMapArgs};
 use super::map::MapArgs;
 use super::sim::SimArgs;
 use crate::depth::Backend;
+use crate::io::remove_entries;
 use crate::sim::scenes::SceneKind;
 use anyhow::Context;
 use clap::{Args, Parser};
@@ -86,25 +87,16 @@ fn prepare_out(out: &Path) -> anyhow::Result<()> {
     if out.exists() && !out.is_dir() {
         anyhow::bail!("--out {} exists and is not a folder", out.display());
     }
-    let former = out.join(MARKER).is_file();
-    for own in OWN_ENTRIES {
-        let path = out.join(own);
-        if !path.exists() {
-            continue;
-        }
-        if !former {
-            anyhow::bail!(
-                "--out {} holds `{own}` but is not a demo's folder (no {MARKER}): \
-                 choose another --out",
-                out.display()
-            );
-        }
-        let removed = if path.is_dir() {
-            std::fs::remove_dir_all(&path)
-        } else {
-            std::fs::remove_file(&path)
-        };
-        removed.with_context(|| format!("removing {}", path.display()))?;
+    if out.join(MARKER).is_file() {
+        remove_entries(out, &OWN_ENTRIES).map_err(|(path, e)| {
+            anyhow::Error::new(e).context(format!("removing {}", path.display()))
+        })?;
+    } else if let Some(own) = OWN_ENTRIES.iter().find(|own| out.join(own).exists()) {
+        anyhow::bail!(
+            "--out {} holds `{own}` but is not a demo's folder (no {MARKER}): \
+             choose another --out",
+            out.display()
+        );
     }
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     std::fs::write(

@@ -2,8 +2,10 @@
 //! (depth outputs and the public datasets' ground truth) and TUM trajectories.
 #![allow(non_snake_case)] // frame-annotated names such as `T_world_rig`
 
+pub mod entries;
 pub mod tiff_f32;
 pub mod tum;
 
+pub use entries::remove_entries;
 pub use tiff_f32::{read_tiff_f32, write_tiff_f32, MapF32, TiffF32Error};
 pub use tum::{read_tum, write_tum, TumError, TumPose};

@@ -11,7 +11,7 @@ use crate::calib::{omnimvs, RigConfig};
 use crate::dataset::{
     DatasetError, DatasetWriter, GT_DEPTH_DIR, GT_TRAJECTORY, SCENE_JSON, WRITER_IMG_FMT,
 };
-use crate::io::{MapF32, TumPose};
+use crate::io::{remove_entries, MapF32, TumPose};
 use omnislam_core::math::Se3;
 use omnislam_core::sweep::EquirectGrid;
 use rayon::prelude::*;
@@ -76,24 +76,7 @@ pub fn remove_written_entries(out: &Path, rig: &RigConfig) -> Result<Vec<PathBuf
             }
         }
     }
-    let mut removed = Vec::new();
-    for name in names {
-        let path = out.join(&name);
-        let Ok(meta) = std::fs::symlink_metadata(&path) else {
-            continue;
-        };
-        let result = if meta.is_dir() {
-            std::fs::remove_dir_all(&path)
-        } else {
-            std::fs::remove_file(&path)
-        };
-        result.map_err(|source| DatasetError::Io {
-            path: path.clone(),
-            source,
-        })?;
-        removed.push(path);
-    }
-    Ok(removed)
+    remove_entries(out, &names).map_err(|(path, source)| DatasetError::Io { path, source })
 }
 
 /// What to generate.

@@ -12,6 +12,8 @@
 //!   [`camera::Camera`] and the multi-camera [`camera::Rig`].
 //! * [`image`] — borrowed 8-bit grey image views.
 //! * [`sweep`] — equirectangular ray grid and inverse-depth hypotheses.
+//! * [`vo`] — visual odometry of the rig (features, tracking, P3P RANSAC,
+//!   bundle adjustment).
 //! * [`tsdf`] — TSDF fusion of omnidirectional depth (block-hashed voxels,
 //!   ray casting with carving, drop-off weights, observation counts) and
 //!   marching cubes.
@@ -37,3 +39,4 @@ pub mod image;
 pub mod math;
 pub mod sweep;
 pub mod tsdf;
+pub mod vo;

@@ -11,6 +11,8 @@
 //! its camera's frame (x right, y down, z forward), and poses are `Se3`
 //! transforms named by their frames (`T_world_rig`, `T_rig_cam`).
 
+mod bearing_residual;
 mod correspondence;
 
+pub use bearing_residual::{bearing_residual, tangent_basis};
 pub use correspondence::{angular_error, Correspondence};

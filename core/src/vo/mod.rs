@@ -13,6 +13,12 @@
 
 mod bearing_residual;
 mod correspondence;
+mod depth_prior;
+mod triangulate;
 
 pub use bearing_residual::{bearing_residual, tangent_basis};
 pub use correspondence::{angular_error, Correspondence};
+pub use depth_prior::{
+    point_from_rig_depth, DepthMapError, DepthSample, EquirectDepth, MapEncoding, RigDepth,
+};
+pub use triangulate::{triangulate_midpoint, Triangulated};

@@ -14,6 +14,7 @@
 mod bearing_residual;
 mod correspondence;
 mod depth_prior;
+pub mod odometry;
 mod triangulate;
 
 pub use bearing_residual::{bearing_residual, tangent_basis};

@@ -81,6 +81,54 @@ impl<'a, const L: usize> Pyramid<'a, L> {
         levels: usize,
         storage: &'a mut [u8],
     ) -> Result<Self, PyramidError> {
+        Self::check(&base, scale, levels, storage.len())?;
+        let mut out: Vec<ImageView<'a>, L> = Vec::new();
+        // Capacity checked above: levels ≤ L.
+        let _ = out.push(base);
+        let mut rest: &'a mut [u8] = storage;
+        let mut prev = base;
+        for k in 1..levels {
+            let (w, h) = level_size(base.width(), base.height(), scale, k);
+            let (level, tail) = core::mem::take(&mut rest).split_at_mut(w * h);
+            rest = tail;
+            downsample(&prev, level, w, h);
+            let view = ImageView::packed(level, w, h).map_err(PyramidError::Image)?;
+            let _ = out.push(view);
+            prev = view;
+        }
+        Ok(Self { levels: out, scale })
+    }
+
+    /// The pyramid that [`Self::build`] made earlier into `storage` from the
+    /// same `base`, `scale` and `levels`, viewed again without resampling (a
+    /// frame's pyramid is built once and read again as the previous frame's).
+    /// The bytes are taken as they are: only sizes are checked.
+    pub fn from_storage(
+        base: ImageView<'a>,
+        scale: f32,
+        levels: usize,
+        storage: &'a [u8],
+    ) -> Result<Self, PyramidError> {
+        Self::check(&base, scale, levels, storage.len())?;
+        let mut out: Vec<ImageView<'a>, L> = Vec::new();
+        let _ = out.push(base);
+        let mut rest = storage;
+        for k in 1..levels {
+            let (w, h) = level_size(base.width(), base.height(), scale, k);
+            let (level, tail) = rest.split_at(w * h);
+            rest = tail;
+            let _ = out.push(ImageView::packed(level, w, h).map_err(PyramidError::Image)?);
+        }
+        Ok(Self { levels: out, scale })
+    }
+
+    /// The checks shared by [`Self::build`] and [`Self::from_storage`].
+    fn check(
+        base: &ImageView<'_>,
+        scale: f32,
+        levels: usize,
+        got: usize,
+    ) -> Result<(), PyramidError> {
         if !(scale > 1.0) || !scale.is_finite() {
             return Err(PyramidError::BadScale);
         }
@@ -97,27 +145,10 @@ impl<'a, const L: usize> Pyramid<'a, L> {
             }
         }
         let needed = Self::storage_len(base.width(), base.height(), scale, levels);
-        if storage.len() < needed {
-            return Err(PyramidError::StorageTooSmall {
-                needed,
-                got: storage.len(),
-            });
+        if got < needed {
+            return Err(PyramidError::StorageTooSmall { needed, got });
         }
-        let mut out: Vec<ImageView<'a>, L> = Vec::new();
-        // Capacity checked above: levels ≤ L.
-        let _ = out.push(base);
-        let mut rest: &'a mut [u8] = storage;
-        let mut prev = base;
-        for k in 1..levels {
-            let (w, h) = level_size(base.width(), base.height(), scale, k);
-            let (level, tail) = core::mem::take(&mut rest).split_at_mut(w * h);
-            rest = tail;
-            downsample(&prev, level, w, h);
-            let view = ImageView::packed(level, w, h).map_err(PyramidError::Image)?;
-            let _ = out.push(view);
-            prev = view;
-        }
-        Ok(Self { levels: out, scale })
+        Ok(())
     }
 
     /// Number of levels.
@@ -191,6 +222,14 @@ mod tests {
         assert_eq!((l1.width(), l1.height()), (2, 2));
         assert_eq!(l1.data(), &[3, 13, 100, 53]);
         assert_eq!(p.level(2).unwrap().data(), &[42]); // (3+13+100+53)/4 = 42.25
+        drop(p); // heapless' Vec has a Drop, which would hold the borrow
+        let again = Pyramid::<3>::from_storage(base, 2.0, 3, &storage).unwrap();
+        assert_eq!(again.level(1).unwrap().data(), &[3, 13, 100, 53]);
+        assert_eq!(again.level(2).unwrap().data(), &[42]);
+        assert_eq!(
+            Pyramid::<3>::from_storage(base, 2.0, 3, &storage[..4]).unwrap_err(),
+            PyramidError::StorageTooSmall { needed: 5, got: 4 }
+        );
     }
 
     #[test]

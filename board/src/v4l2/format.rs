@@ -60,11 +60,13 @@ impl PixelFormat {
     }
 }
 
-/// Why a buffer could not be converted.
+/// Why a buffer could not be converted. The strided buffer is the source of
+/// [`to_grey`] and the destination of [`from_grey`]; the packed grey buffer
+/// the other side.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum ConvertError {
-    /// The source holds fewer bytes than `stride·(height−1) + width·bpp`.
+    /// The strided source holds fewer bytes than `stride·(height−1) + width·bpp`.
     #[error("source buffer too small: {needed} bytes needed, {got} given")]
     SourceTooSmall {
         /// Bytes needed.
@@ -72,7 +74,7 @@ pub enum ConvertError {
         /// Bytes given.
         got: usize,
     },
-    /// The source stride is smaller than a row.
+    /// The stride is smaller than a row.
     #[error("stride {stride} smaller than a row of {row} bytes")]
     StrideTooSmall {
         /// Stride in bytes.
@@ -80,7 +82,7 @@ pub enum ConvertError {
         /// Row length in bytes.
         row: usize,
     },
-    /// The destination is not `width·height` bytes.
+    /// The packed grey destination is not `width·height` bytes.
     #[error("destination holds {got} bytes, {needed} needed")]
     DestinationSize {
         /// Bytes needed.
@@ -88,6 +90,51 @@ pub enum ConvertError {
         /// Bytes given.
         got: usize,
     },
+    /// The packed grey source is not `width·height` bytes.
+    #[error("source holds {got} bytes, {needed} needed")]
+    SourceSize {
+        /// Bytes needed.
+        needed: usize,
+        /// Bytes given.
+        got: usize,
+    },
+    /// The strided destination holds fewer bytes than
+    /// `stride·(height−1) + width·bpp`.
+    #[error("destination buffer too small: {needed} bytes needed, {got} given")]
+    DestinationTooSmall {
+        /// Bytes needed.
+        needed: usize,
+        /// Bytes given.
+        got: usize,
+    },
+}
+
+/// The layout of a strided `width × height` frame of a pixel format.
+struct StridedLayout {
+    /// Bytes of one row's pixels (`width·bpp`).
+    row: usize,
+    /// Bytes the buffer must hold at least: `stride·(height−1) + row`.
+    needed: usize,
+}
+
+/// The one layout check of both conversions: the stride holds a row, and the
+/// bytes a strided buffer of that frame must hold.
+fn strided_layout(
+    format: PixelFormat,
+    width: usize,
+    height: usize,
+    stride: usize,
+) -> Result<StridedLayout, ConvertError> {
+    let row = width * format.bytes_per_pixel();
+    if stride < row {
+        return Err(ConvertError::StrideTooSmall { stride, row });
+    }
+    let needed = if height == 0 {
+        0
+    } else {
+        stride * (height - 1) + row
+    };
+    Ok(StridedLayout { row, needed })
 }
 
 /// Converts a `width × height` frame of `format` whose rows are `stride`
@@ -101,15 +148,7 @@ pub fn to_grey(
     stride: usize,
     dst: &mut [u8],
 ) -> Result<(), ConvertError> {
-    let row = width * format.bytes_per_pixel();
-    if stride < row {
-        return Err(ConvertError::StrideTooSmall { stride, row });
-    }
-    let needed = if height == 0 {
-        0
-    } else {
-        stride * (height - 1) + row
-    };
+    let StridedLayout { row, needed } = strided_layout(format, width, height, stride)?;
     if src.len() < needed {
         return Err(ConvertError::SourceTooSmall {
             needed,
@@ -157,25 +196,17 @@ pub fn from_grey(
     stride: usize,
     dst: &mut [u8],
 ) -> Result<(), ConvertError> {
-    let row = width * format.bytes_per_pixel();
-    if stride < row {
-        return Err(ConvertError::StrideTooSmall { stride, row });
-    }
-    let needed = if height == 0 {
-        0
-    } else {
-        stride * (height - 1) + row
-    };
-    if dst.len() < needed {
-        return Err(ConvertError::SourceTooSmall {
-            needed,
-            got: dst.len(),
-        });
-    }
+    let StridedLayout { row, needed } = strided_layout(format, width, height, stride)?;
     if grey.len() != width * height {
-        return Err(ConvertError::DestinationSize {
+        return Err(ConvertError::SourceSize {
             needed: width * height,
             got: grey.len(),
+        });
+    }
+    if dst.len() < needed {
+        return Err(ConvertError::DestinationTooSmall {
+            needed,
+            got: dst.len(),
         });
     }
     if width == 0 {
@@ -238,7 +269,7 @@ mod tests {
     }
 
     #[test]
-    fn short_buffers_are_errors_not_panics() {
+    fn to_grey_reports_each_buffer_error() {
         let mut dst = [0u8; 4];
         assert_eq!(
             to_grey(PixelFormat::Yuyv, &[0; 7], 2, 2, 4, &mut dst),
@@ -251,6 +282,29 @@ mod tests {
         assert_eq!(
             to_grey(PixelFormat::Grey, &[0; 8], 2, 2, 2, &mut dst[..3]),
             Err(ConvertError::DestinationSize { needed: 4, got: 3 })
+        );
+    }
+
+    #[test]
+    fn from_grey_reports_each_buffer_error() {
+        let grey = [0u8; 4];
+        let mut dst = [0u8; 8];
+        // A short strided destination is the destination's error, not the source's.
+        assert_eq!(
+            from_grey(PixelFormat::Yuyv, &grey, 2, 2, 4, &mut dst[..7]),
+            Err(ConvertError::DestinationTooSmall { needed: 8, got: 7 })
+        );
+        assert_eq!(
+            from_grey(PixelFormat::Yuyv, &grey, 2, 2, 3, &mut dst),
+            Err(ConvertError::StrideTooSmall { stride: 3, row: 4 })
+        );
+        assert_eq!(
+            from_grey(PixelFormat::Grey, &grey[..3], 2, 2, 2, &mut dst),
+            Err(ConvertError::SourceSize { needed: 4, got: 3 })
+        );
+        assert_eq!(
+            from_grey(PixelFormat::Grey, &[0; 5], 2, 2, 2, &mut dst),
+            Err(ConvertError::SourceSize { needed: 4, got: 5 })
         );
     }
 

@@ -3,6 +3,9 @@
 # scripts/setup.sh; the HIL script installs qemu and fetches its kernel itself).
 # Then: cargo fmt --check, clippy -D warnings, all tests (optimised test profile), the no_std
 # builds of omnislam-core for two bare-metal targets, and the HIL run under qemu.
+# A test that ran nothing for want of a real sample or a Vulkan driver records itself in
+# target/omnislam-skips.txt (host_sim/src/samples.rs); the skips are counted and listed at
+# the end, whether the checks passed or not. Under CI=true a skip fails its test instead.
 #
 # Environment:
 #   OMNISLAM_SAMPLES  folder with the real samples (default: ../shared/data beside the repo)
@@ -11,6 +14,21 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 step() { printf '\n==> %s\n' "$*"; }
+
+# --- skips: cleared now, listed on exit ---------------------------------------
+skips_dir="${CARGO_TARGET_DIR:-target}"
+mkdir -p "$skips_dir"
+export OMNISLAM_SKIPS_FILE="$(cd "$skips_dir" && pwd)/omnislam-skips.txt"
+: >"$OMNISLAM_SKIPS_FILE"
+list_skips() {
+    local n
+    n=$(grep -c '' "$OMNISLAM_SKIPS_FILE" 2>/dev/null || true)
+    if [ "${n:-0}" -gt 0 ]; then
+        printf '\n==> %s skipped (ran nothing; listed in %s)\n' "$n" "$OMNISLAM_SKIPS_FILE"
+        sed 's/^/    /' "$OMNISLAM_SKIPS_FILE"
+    fi
+}
+trap list_skips EXIT
 
 # --- what the build and the tests need ----------------------------------------
 scripts/setup.sh
@@ -35,6 +53,8 @@ done
 if [ "${OMNISLAM_SKIP_HIL:-0}" != 1 ] && [ -x tests/hil/run-hil.sh ]; then
     step "hardware in the loop: vivid under qemu"
     tests/hil/run-hil.sh
+else
+    echo "SKIPPED: hardware in the loop (OMNISLAM_SKIP_HIL=1 or no tests/hil/run-hil.sh)" >>"$OMNISLAM_SKIPS_FILE"
 fi
 
 step "all checks passed"

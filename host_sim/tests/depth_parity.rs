@@ -86,7 +86,7 @@ fn lookup_kernel_matches_cpu_tables_on_the_ocam_rig() {
     let mut gpu = GpuSweep::new(&ctx, dims, &sizes, SweepParams::default()).unwrap();
     gpu.compute_luts(&rig, &geometry.grid, &geometry.hypotheses)
         .unwrap();
-    let cpu_luts = cpu::lookup_tables(&rig, &geometry).unwrap();
+    let cpu_luts = omnislam_sim::depth::tables::lookup_tables(&rig, &geometry).unwrap();
     for (k, want) in cpu_luts.iter().enumerate() {
         let got = gpu.read_lut(k).unwrap();
         assert_eq!(got.len(), want.len());

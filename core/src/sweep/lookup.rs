@@ -11,6 +11,10 @@
 //! (pixels, 0-based, centres on integers) in the hypothesis-major layout of
 //! [`super::VolumeDims`]; a ray the camera does not see at that hypothesis
 //! stores `(NaN, NaN)`.
+//!
+//! A camera mask (non-zero = seen) then unsees the entries whose bilinear
+//! footprint leaves it ([`mask_footprints`]), so that no sample mixes in a
+//! masked pixel.
 
 use super::volume::{check_len, SweepError, VolumeDims};
 use super::{EquirectGrid, InverseDepthHypotheses};
@@ -66,6 +70,48 @@ pub fn lookup_table<C: CameraModel>(
         }
     }
     Ok(valid)
+}
+
+/// Whether the bilinear footprint of the pixel `(u, v)` — the four pixels
+/// `super::warp::sample_bilinear` reads, clamped into the image — lies in
+/// the seen part of `mask` (`width × height`, row-major, non-zero = seen).
+/// A pixel outside `mask`'s slice counts as unseen.
+pub fn footprint_seen(mask: &[u8], width: usize, height: usize, u: f32, v: f32) -> bool {
+    let seen = |x: i32, y: i32| {
+        let x = x.clamp(0, width as i32 - 1) as usize;
+        let y = y.clamp(0, height as i32 - 1) as usize;
+        mask.get(y * width + x).is_some_and(|&m| m != 0)
+    };
+    let (x0, y0) = (libm::floorf(u) as i32, libm::floorf(v) as i32);
+    seen(x0, y0) && seen(x0 + 1, y0) && seen(x0, y0 + 1) && seen(x0 + 1, y0 + 1)
+}
+
+/// Marks unseen (NaN) every entry of `entries` (`(col, row)` pairs of a
+/// lookup table, or any run of whole pairs of one) whose
+/// [`footprint_seen`] is false in `mask` (`width × height`, non-zero =
+/// seen). Entries already unseen stay so; an empty image masks nothing.
+pub fn mask_footprints(
+    entries: &mut [f32],
+    mask: &[u8],
+    width: usize,
+    height: usize,
+) -> Result<(), SweepError> {
+    check_len("lookup entries", entries.len(), entries.len() / 2 * 2)?;
+    check_len("camera mask", mask.len(), width * height)?;
+    if width == 0 || height == 0 {
+        return Ok(());
+    }
+    for e in entries.chunks_exact_mut(2) {
+        let (u, v) = (e[0], e[1]);
+        if u.is_nan() || v.is_nan() {
+            continue;
+        }
+        if !footprint_seen(mask, width, height, u, v) {
+            e[0] = f32::NAN;
+            e[1] = f32::NAN;
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -146,6 +192,54 @@ mod tests {
             lookup_table(&cam(), &Se3::identity(), &grid, &hyps, 3, &mut two),
             Err(SweepError::Range {
                 what: "lookup hypotheses"
+            })
+        );
+    }
+
+    #[test]
+    fn footprints_leaving_the_mask_are_unseen() {
+        // 8×4, the left half masked.
+        let mask: [u8; 32] = core::array::from_fn(|i| u8::from(i % 8 >= 4));
+        // Inside the masked half, straddling its edge (footprint 3..4),
+        // just clear of it, unseen already, clamped at the right border.
+        let mut e = [
+            1.0f32,
+            1.0,
+            3.5,
+            1.0,
+            4.0,
+            1.0,
+            f32::NAN,
+            f32::NAN,
+            7.0,
+            3.0,
+        ];
+        mask_footprints(&mut e, &mask, 8, 4).unwrap();
+        assert!(e[..4].iter().all(|v| v.is_nan()));
+        assert_eq!(e[4..6], [4.0, 1.0]);
+        assert!(e[6].is_nan() && e[7].is_nan());
+        assert_eq!(e[8..], [7.0, 3.0]);
+        assert!(!footprint_seen(&mask, 8, 4, 3.0, 0.0));
+        assert!(footprint_seen(&mask, 8, 4, 4.0, 0.0));
+    }
+
+    #[test]
+    fn mask_footprints_checks_its_buffers() {
+        let mask = [1u8; 6];
+        assert_eq!(
+            mask_footprints(&mut [0.0; 3], &mask, 3, 2),
+            Err(SweepError::BufferSize {
+                what: "lookup entries",
+                needed: 2,
+                got: 3
+            })
+        );
+        assert_eq!(
+            mask_footprints(&mut [0.0; 2], &mask, 2, 2),
+            Err(SweepError::BufferSize {
+                what: "camera mask",
+                needed: 4,
+                got: 6
             })
         );
     }

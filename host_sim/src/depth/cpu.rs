@@ -23,12 +23,14 @@
 //! Both give the same bits (`tests/depth_cpu_fast.rs`); the census cost
 //! has no fused kernel and always runs staged.
 
-use super::{masks, DepthError, DepthMap, Frame, StageTimes, CAMERAS};
+use super::masks::{check_frame, sweep_masks, CameraMask};
+use super::tables::masked_lookup_tables;
+use super::{DepthError, DepthMap, Frame, StageTimes, CAMERAS};
 use crate::dataset::GreyImage;
-use omnislam_core::camera::{CameraModel, Rig};
+use omnislam_core::camera::Rig;
 use omnislam_core::sweep::{
-    confidence, cost, lookup, normalize, regression, sgm, warp, SweepGeometry, SweepParams,
-    VolumeDims, SGM_PATHS,
+    confidence, cost, normalize, regression, sgm, warp, SweepGeometry, SweepParams, VolumeDims,
+    SGM_PATHS,
 };
 use rayon::prelude::*;
 use std::sync::Mutex;
@@ -41,7 +43,7 @@ pub struct CpuSweep {
     /// Per camera: `N × H × W × 2` lookup table (pixels, NaN = unseen).
     luts: Vec<Vec<f32>>,
     /// Per camera: image size and field-of-view mask.
-    masks: Vec<(usize, usize, Vec<u8>)>,
+    masks: Vec<CameraMask>,
     /// Buffers of the fast path, kept from frame to frame (fresh pages are
     /// slow to fault in).
     buffers: Mutex<FrameBuffers>,
@@ -75,105 +77,11 @@ fn fit(v: &mut Vec<f32>, len: usize) {
     }
 }
 
-/// Computes camera `k`'s lookup table (all hypotheses) with rayon.
-pub fn lookup_tables(
-    rig: &Rig<CAMERAS>,
-    geometry: &SweepGeometry,
-) -> Result<Vec<Vec<f32>>, DepthError> {
-    let dims = geometry.dims();
-    let slice = 2 * dims.slice_len();
-    let mut out = Vec::with_capacity(CAMERAS);
-    for k in 0..CAMERAS {
-        let (Some(cam), Some(pose)) = (rig.camera(k), rig.T_rig_cam(k)) else {
-            return Err(DepthError::CameraSeesNothing(k));
-        };
-        let mut table = vec![0f32; dims.count * slice];
-        let valid: Result<Vec<usize>, _> = table
-            .par_chunks_mut(slice)
-            .enumerate()
-            .map(|(n, t)| {
-                lookup::lookup_table(cam, pose, &geometry.grid, &geometry.hypotheses, n, t)
-            })
-            .collect();
-        if valid?.iter().sum::<usize>() == 0 {
-            return Err(DepthError::CameraSeesNothing(k));
-        }
-        out.push(table);
-    }
-    Ok(out)
-}
-
-/// Field-of-view masks of the rig's cameras: `(width, height, mask)`.
-pub fn fov_masks(rig: &Rig<CAMERAS>) -> Result<Vec<(usize, usize, Vec<u8>)>, DepthError> {
-    rig.cameras()
-        .par_iter()
-        .map(|cam| {
-            let s = cam.image_size();
-            let (w, h) = (s.width as usize, s.height as usize);
-            let mut mask = vec![0u8; w * h];
-            // Row by row in parallel.
-            mask.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
-                for (x, m) in row.iter_mut().enumerate() {
-                    let px = nalgebra::Vector2::new(x as f64, y as f64);
-                    *m = u8::from(cam.unproject(&px).is_some());
-                }
-            });
-            Ok((w, h, mask))
-        })
-        .collect()
-}
-
-/// One camera's mask: image width, height and pixels (non-zero = seen).
-pub type CameraMask = (usize, usize, Vec<u8>);
-
-/// The masks a sweep of `rig` uses: the field of view less the dataset's
-/// `invalid` masks ([`masks::remove_invalid`]), and whether those removed
-/// any pixel.
-pub fn sweep_masks(
-    rig: &Rig<CAMERAS>,
-    invalid: &[Option<GreyImage>],
-) -> Result<(Vec<CameraMask>, bool), DepthError> {
-    let mut m = fov_masks(rig)?;
-    let masked = masks::remove_invalid(&mut m, invalid)?;
-    Ok((m, masked))
-}
-
-/// [`lookup_tables`], with the entries that would sample a pixel outside
-/// `sweep` (from [`sweep_masks`]) unseen when `masked`.
-pub fn masked_lookup_tables(
-    rig: &Rig<CAMERAS>,
-    geometry: &SweepGeometry,
-    sweep: &[CameraMask],
-    masked: bool,
-) -> Result<Vec<Vec<f32>>, DepthError> {
-    let mut luts = lookup_tables(rig, geometry)?;
-    if masked {
-        masks::mask_lookup_tables(&mut luts, sweep);
-    }
-    Ok(luts)
-}
-
-/// Checks that every image has its camera's calibrated size.
-pub fn check_frame(masks: &[(usize, usize, Vec<u8>)], frame: &Frame<'_>) -> Result<(), DepthError> {
-    for (k, (img, (w, h, _))) in frame.iter().zip(masks).enumerate() {
-        if img.width() != *w || img.height() != *h {
-            return Err(DepthError::ImageSize {
-                camera: k,
-                got_w: img.width(),
-                got_h: img.height(),
-                want_w: *w,
-                want_h: *h,
-            });
-        }
-    }
-    Ok(())
-}
-
 /// Normalises the four images (per camera mean/std over its mask, over the
 /// whole image or a local window as `params` says), then blurs them
 /// `params.prefilter` times.
 pub fn normalize_frame(
-    masks: &[(usize, usize, Vec<u8>)],
+    masks: &[CameraMask],
     frame: &Frame<'_>,
     params: &normalize::NormalizeParams,
 ) -> Result<Vec<Vec<f32>>, DepthError> {
@@ -185,7 +93,7 @@ pub fn normalize_frame(
 /// [`normalize_frame`] into `out`, reusing `out` and `scratch` (one buffer
 /// per camera each, resized as needed).
 fn normalize_into(
-    masks: &[(usize, usize, Vec<u8>)],
+    masks: &[CameraMask],
     frame: &Frame<'_>,
     params: &normalize::NormalizeParams,
     out: &mut Vec<Vec<f32>>,
@@ -271,7 +179,7 @@ impl CpuSweep {
 
     /// The masks `(width, height, mask)` per camera: field of view less the
     /// invalid masks.
-    pub fn masks(&self) -> &[(usize, usize, Vec<u8>)] {
+    pub fn masks(&self) -> &[CameraMask] {
         &self.masks
     }
 

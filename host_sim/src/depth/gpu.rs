@@ -1,7 +1,8 @@
 //! The Vulkan pipeline for one rig: lookup tables on the GPU (OCam cameras;
 //! other models get the CPU tables uploaded), masks uploaded once.
 
-use super::cpu::{check_frame, masked_lookup_tables, sweep_masks};
+use super::masks::{check_frame, sweep_masks, CameraMask};
+use super::tables::masked_lookup_tables;
 use super::{DepthError, DepthMap, Frame, StageTimes, CAMERAS};
 use crate::dataset::GreyImage;
 use omnislam_core::camera::{Camera, Rig};
@@ -12,7 +13,7 @@ use omnislam_vulkan::{Context, GpuSweep};
 pub struct VulkanSweep {
     sweep: GpuSweep,
     geometry: SweepGeometry,
-    masks: Vec<(usize, usize, Vec<u8>)>,
+    masks: Vec<CameraMask>,
 }
 
 impl VulkanSweep {

@@ -1,11 +1,39 @@
-//! The datasets' invalid masks (OmniMVS `invalid_mask`: non-zero where a
-//! camera sees the rig body or another camera) applied to a sweep: the
-//! pixels they cover leave the normalisation statistics and no lookup
-//! entry samples them.
+//! The cameras' masks of a sweep (non-zero = seen): each camera's field of
+//! view less the dataset's invalid mask (OmniMVS `invalid_mask`: non-zero
+//! where a camera sees the rig body or another camera). Both backends use
+//! them: the masked pixels leave the normalisation statistics, and no lookup
+//! entry samples them ([`mask_lookup_tables`], with the footprint rule of
+//! `core::sweep::lookup`).
 
-use super::{DepthError, CAMERAS};
+use super::{DepthError, Frame, CAMERAS};
 use crate::dataset::GreyImage;
+use omnislam_core::camera::{CameraModel, Rig};
+use omnislam_core::sweep::lookup;
 use rayon::prelude::*;
+
+/// One camera's mask: image width, height and pixels (row-major,
+/// non-zero = seen).
+pub type CameraMask = (usize, usize, Vec<u8>);
+
+/// Field-of-view masks of the rig's cameras: `(width, height, mask)`.
+pub fn fov_masks(rig: &Rig<CAMERAS>) -> Result<Vec<CameraMask>, DepthError> {
+    rig.cameras()
+        .par_iter()
+        .map(|cam| {
+            let s = cam.image_size();
+            let (w, h) = (s.width as usize, s.height as usize);
+            let mut mask = vec![0u8; w * h];
+            // Row by row in parallel.
+            mask.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+                for (x, m) in row.iter_mut().enumerate() {
+                    let px = nalgebra::Vector2::new(x as f64, y as f64);
+                    *m = u8::from(cam.unproject(&px).is_some());
+                }
+            });
+            Ok((w, h, mask))
+        })
+        .collect()
+}
 
 /// Removes from each camera's field-of-view mask (`(width, height, mask)`,
 /// non-zero = seen) the pixels its invalid mask marks (non-zero =
@@ -13,7 +41,7 @@ use rayon::prelude::*;
 /// empty. Returns whether any pixel was removed; an invalid mask of another
 /// size than its camera's images is an error.
 pub fn remove_invalid(
-    fov: &mut [(usize, usize, Vec<u8>)],
+    fov: &mut [CameraMask],
     invalid: &[Option<GreyImage>],
 ) -> Result<bool, DepthError> {
     if !invalid.is_empty() && invalid.len() != CAMERAS {
@@ -44,45 +72,51 @@ pub fn remove_invalid(
     Ok(any)
 }
 
-/// Marks unseen (NaN) every lookup entry (`N × H × W × 2` pixels per
-/// camera, NaN = unseen) whose bilinear footprint — the four pixels
-/// `core::sweep::warp::sample_bilinear` reads, clamped into the image —
-/// holds a pixel outside its camera's `mask` (`(width, height, mask)`,
-/// non-zero = seen): such a sample would mix in the masked region.
-pub fn mask_lookup_tables(luts: &mut [Vec<f32>], masks: &[(usize, usize, Vec<u8>)]) {
-    for (lut, (w, h, mask)) in luts.iter_mut().zip(masks) {
-        let (w, h) = (*w, *h);
-        if w == 0 || h == 0 {
-            continue;
+/// The masks a sweep of `rig` uses: the field of view less the dataset's
+/// `invalid` masks ([`remove_invalid`]), and whether those removed
+/// any pixel.
+pub fn sweep_masks(
+    rig: &Rig<CAMERAS>,
+    invalid: &[Option<GreyImage>],
+) -> Result<(Vec<CameraMask>, bool), DepthError> {
+    let mut m = fov_masks(rig)?;
+    let masked = remove_invalid(&mut m, invalid)?;
+    Ok((m, masked))
+}
+
+/// Checks that every image has its camera's calibrated size.
+pub fn check_frame(masks: &[CameraMask], frame: &Frame<'_>) -> Result<(), DepthError> {
+    for (k, (img, (w, h, _))) in frame.iter().zip(masks).enumerate() {
+        if img.width() != *w || img.height() != *h {
+            return Err(DepthError::ImageSize {
+                camera: k,
+                got_w: img.width(),
+                got_h: img.height(),
+                want_w: *w,
+                want_h: *h,
+            });
         }
-        let seen = |x: i32, y: i32| {
-            let x = x.clamp(0, w as i32 - 1) as usize;
-            let y = y.clamp(0, h as i32 - 1) as usize;
-            mask[y * w + x] != 0
-        };
-        lut.par_chunks_mut(2 * 4096).for_each(|chunk| {
-            for e in chunk.chunks_exact_mut(2) {
-                let (u, v) = (e[0], e[1]);
-                if u.is_nan() || v.is_nan() {
-                    continue;
-                }
-                let (x0, y0) = (u.floor() as i32, v.floor() as i32);
-                let clear =
-                    seen(x0, y0) && seen(x0 + 1, y0) && seen(x0, y0 + 1) && seen(x0 + 1, y0 + 1);
-                if !clear {
-                    e[0] = f32::NAN;
-                    e[1] = f32::NAN;
-                }
-            }
-        });
     }
+    Ok(())
+}
+
+/// Marks unseen (NaN) every lookup entry (`N × H × W × 2` pixels per
+/// camera, NaN = unseen) whose bilinear footprint holds a pixel outside its
+/// camera's mask ([`lookup::footprint_seen`]): such a sample would mix in
+/// the masked region.
+pub fn mask_lookup_tables(luts: &mut [Vec<f32>], masks: &[CameraMask]) -> Result<(), DepthError> {
+    for (lut, (w, h, mask)) in luts.iter_mut().zip(masks) {
+        lut.par_chunks_mut(2 * 4096)
+            .try_for_each(|chunk| lookup::mask_footprints(chunk, mask, *w, *h))?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn fov(w: usize, h: usize) -> Vec<(usize, usize, Vec<u8>)> {
+    fn fov(w: usize, h: usize) -> Vec<CameraMask> {
         (0..CAMERAS).map(|_| (w, h, vec![1u8; w * h])).collect()
     }
 
@@ -105,7 +139,7 @@ mod tests {
         // 3..4), just clear of it, unseen already.
         let entries = [1.0f32, 1.0, 3.5, 1.0, 4.0, 1.0, f32::NAN, f32::NAN];
         let mut luts: Vec<Vec<f32>> = (0..CAMERAS).map(|_| entries.to_vec()).collect();
-        mask_lookup_tables(&mut luts, &masks);
+        mask_lookup_tables(&mut luts, &masks).unwrap();
         assert_eq!(luts[0][..6], entries[..6]);
         let l = &luts[1];
         assert!(l[0].is_nan() && l[1].is_nan());

@@ -251,6 +251,7 @@ pub mod masks;
 pub mod output;
 pub mod photometric;
 pub mod synthetic;
+pub mod tables;
 
 use omnislam_core::image::ImageView;
 use omnislam_core::sweep::SweepError;

@@ -11,7 +11,9 @@
 //! * [`depth`] — spherical-sweep depth on the CPU reference or Vulkan, and
 //!   its evaluation;
 //! * [`map`] — TSDF fusion on the host, PLY meshes, map evaluation;
-//! * [`cli`] — one file per subcommand; [`samples`] finds the real samples
+//! * [`progress`] — how the jobs report how far they are;
+//! * [`cli`] — one file per subcommand, each parsing its options, calling
+//!   the job and printing its result; [`samples`] finds the real samples
 //!   for tests.
 
 pub mod calib;
@@ -20,5 +22,6 @@ pub mod dataset;
 pub mod depth;
 pub mod io;
 pub mod map;
+pub mod progress;
 pub mod samples;
 pub mod sim;

@@ -20,6 +20,15 @@ pub use rig_config::{CameraConfig, RigConfig, RIG_CAMERAS};
 
 use std::path::Path;
 
+/// The rig a command runs on: the rig file at `path` (any format
+/// [`read_rig_file`] reads) or, without one, the built-in [`default_rig`].
+pub fn load_rig(path: Option<&Path>) -> Result<RigConfig, CalibError> {
+    match path {
+        Some(path) => read_rig_file(path),
+        None => Ok(default_rig()),
+    }
+}
+
 /// Reads any supported rig description: a YAML file (extension `.yaml` or
 /// `.yml` in any case, or any file with a top-level `cameras:` or `cam0:`
 /// line) with `cameras:` is an OmniMVS config, one with `cam0:` a Kalibr

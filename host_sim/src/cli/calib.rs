@@ -6,7 +6,7 @@ use clap::{Args, Subcommand, ValueEnum};
 use omnislam_core::camera::{CameraModel, Rig};
 use omnislam_core::math::{Vector2, Vector3};
 use std::io::{BufRead, Write};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Arguments of `omnislam calib`.
 #[derive(Debug, Args)]
@@ -48,14 +48,6 @@ enum Frame {
     Cam,
 }
 
-/// Loads `--config` or the built-in rig.
-pub(crate) fn load_rig(config: Option<&Path>) -> anyhow::Result<RigConfig> {
-    match config {
-        Some(path) => Ok(calib::read_rig_file(path)?),
-        None => Ok(calib::default_rig()),
-    }
-}
-
 /// Runs `omnislam calib`.
 pub fn run(args: &CalibArgs) -> anyhow::Result<()> {
     if let Some(out) = &args.write_default {
@@ -66,7 +58,7 @@ pub fn run(args: &CalibArgs) -> anyhow::Result<()> {
         println!("wrote the built-in default rig to {}", out.display());
         return Ok(());
     }
-    let config = load_rig(args.config.as_deref())?;
+    let config = calib::load_rig(args.config.as_deref())?;
     let rig = config.rig()?;
     match &args.action {
         None => summary(&config, &rig),

@@ -153,7 +153,7 @@ impl FromStr for FormatArg {
 
 /// Runs `omnislam capture`.
 pub fn run(args: &CaptureArgs) -> anyhow::Result<()> {
-    let rig_config = super::calib::load_rig(args.config.as_deref())?;
+    let rig_config = crate::calib::load_rig(args.config.as_deref())?;
     check_args(args, &rig_config)?;
     let rate = TriggerRate::new(args.rate).map_err(|e| anyhow::anyhow!("--rate: {e}"))?;
     let trigger: Box<dyn Trigger> = match &args.trigger {

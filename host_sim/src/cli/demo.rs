@@ -4,9 +4,10 @@
 //! the ground-truth poses, until visual odometry exists) and both measured
 //! against the simulator's ground truth.
 //!
-//! Every step is the subcommand of the same name run with its own defaults
-//! (the options below are passed on, nothing else), so the demo shows what
-//! `omnislam sim`, `depth`, `map` and `eval` do by themselves. `OUT/`
+//! Every step is the job behind the subcommand of the same name, run with
+//! its documented defaults (the options below are passed on, nothing
+//! else), so the demo shows what `omnislam sim`, `depth`, `map` and `eval`
+//! do by themselves. `OUT/`
 //! receives `data/` (the sequence, OmniMVS layout, with `scene_gt.ply`),
 //! `depth/` (index TIFFs, colourised PNGs, `depth.json`), `map/`
 //! (`mesh.ply`, `map.json`: from the estimated depth), `map_gt/` (the same
@@ -17,17 +18,16 @@
 //! 4th ground-truth ray, also those beyond the maps' 30 m range, so its
 //! accuracy figures measure its own sparsity more than the map).
 
-use super::depth::DepthArgs;
-use super::eval::depth::{evaluate as evaluate_depth, EvalDepthArgs};
-use super::eval::map::{evaluate as evaluate_map, EvalMapArgs};
-use super::map::MapArgs;
-use super::sim::SimArgs;
-use crate::depth::Backend;
+use super::progress::{Bar, FRAMES};
+use crate::depth::dataset_eval::{evaluate_dataset, DepthEvalParams};
+use crate::depth::{run_dataset, Backend, DepthParams};
 use crate::io::remove_entries;
+use crate::map::dataset::DepthSource;
+use crate::map::{evaluate_mesh_files, fuse_dataset, MapParams};
 use crate::sim::scenes::SceneKind;
+use crate::sim::{simulate, SimParams};
 use anyhow::Context;
-use clap::{Args, Parser};
-use std::ffi::OsString;
+use clap::Args;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -56,20 +56,6 @@ pub struct DemoArgs {
     /// Distance thresholds of the map evaluation (metres, comma-separated).
     #[arg(long, value_delimiter = ',', default_value = "0.1,0.2,0.3")]
     pub thresholds: Vec<f64>,
-}
-
-/// A subcommand's arguments parsed as its command line would be, so that
-/// the demo's steps take exactly the defaults the subcommands document.
-fn parse<A: Args>(command: &str, argv: &[OsString]) -> anyhow::Result<A> {
-    #[derive(Parser)]
-    struct One<A: Args> {
-        #[command(flatten)]
-        args: A,
-    }
-    let argv = std::iter::once(OsString::from(command)).chain(argv.iter().cloned());
-    Ok(One::<A>::try_parse_from(argv)
-        .with_context(|| format!("the demo's `{command}` step"))?
-        .args)
 }
 
 /// What a demo writes into its folder.
@@ -107,14 +93,6 @@ fn prepare_out(out: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `--flag value` pairs as command-line words.
-fn words(pairs: &[(&str, &dyn AsRef<std::ffi::OsStr>)]) -> Vec<OsString> {
-    pairs
-        .iter()
-        .flat_map(|(flag, value)| [OsString::from(flag), value.as_ref().to_os_string()])
-        .collect()
-}
-
 /// One step's banner on stderr (the steps print their own progress).
 fn banner(step: usize, what: &str) {
     eprintln!("\n== demo step {step}/4: {what}");
@@ -131,48 +109,28 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     let (data, depth) = (out("data"), out("depth"));
     let (map, map_gt) = (out("map"), out("map_gt"));
     let metrics_path = out("metrics.json");
-    // Every step's arguments first, and what can be checked before any
+    // Every step's parameters first, and what can be checked before any
     // work (nothing of a former run is removed for a typo).
-    let (frames, seed, scene) = (
-        args.frames.to_string(),
-        args.seed.to_string(),
-        args.scene.to_string(),
-    );
-    let sim_args = parse::<SimArgs>(
-        "sim",
-        &words(&[
-            ("--scene", &scene),
-            ("--frames", &frames),
-            ("--seed", &seed),
-            ("--out", &data),
-        ]),
-    )?;
-    super::sim::spec_of(&sim_args)?;
-    let backend = match args.backend {
-        Backend::Vulkan => "vulkan",
-        Backend::Cpu => "cpu",
+    let sim_params = SimParams {
+        seed: args.seed,
+        ..SimParams::new(args.scene, args.frames)
     };
-    let depth_args = parse::<DepthArgs>(
-        "depth",
-        &words(&[
-            ("--data", &data),
-            ("--out", &depth),
-            ("--backend", &backend),
-        ]),
-    )?;
-    let map_args = [(depth.as_os_str(), &map), ("gt".as_ref(), &map_gt)]
-        .into_iter()
-        .map(|(source, dir)| {
-            parse::<MapArgs>(
-                "map",
-                &words(&[("--data", &data), ("--depth", &source), ("--out", dir)]),
-            )
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    let eval_depth_args = parse::<EvalDepthArgs>(
-        "eval depth",
-        &words(&[("--data", &data), ("--pred", &depth)]),
-    )?;
+    sim_params.spec()?;
+    let depth_params = DepthParams {
+        backend: args.backend,
+        ..DepthParams::default()
+    };
+    let map_params = [
+        (DepthSource::Predicted(depth.clone()), &map),
+        (DepthSource::GroundTruth, &map_gt),
+    ]
+    .map(|(source, dir)| {
+        let params = MapParams {
+            depth: source,
+            ..MapParams::default()
+        };
+        (params, dir)
+    });
     if let Some(t) = args
         .thresholds
         .iter()
@@ -180,38 +138,34 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     {
         anyhow::bail!("--thresholds must be positive metres, got {t}");
     }
-    let thresholds = args
-        .thresholds
-        .iter()
-        .map(f64::to_string)
-        .collect::<Vec<_>>()
-        .join(",");
-    let eval_map_args = parse::<EvalMapArgs>(
-        "eval map",
-        &words(&[
-            ("--pred", &map.join("mesh.ply")),
-            ("--gt", &map_gt.join("mesh.ply")),
-            ("--thresholds", &thresholds),
-        ]),
-    )?;
     prepare_out(&args.out)?;
     let start = Instant::now();
 
     banner(1, "simulate a sequence of the built-in rig");
-    super::sim::run(&sim_args)?;
+    let bar = Bar::new(super::sim::SIM_SETS).with_message(format!("sim {}", args.scene));
+    let sim = simulate(&sim_params, &data, &bar)?;
+    super::sim::print_report(&sim, args.scene, args.seed);
     banner(2, "360° depth by spherical sweeping");
-    super::depth::run(&depth_args)?;
+    let report = run_dataset(&data, &depth, &depth_params, &Bar::new(FRAMES))?;
+    super::depth::print_report(&report);
     banner(
         3,
         "TSDF maps of the estimated and the ground-truth depth, at the ground-truth poses",
     );
-    for map_args in &map_args {
-        super::map::run(map_args)?;
+    for (params, dir) in &map_params {
+        let report = fuse_dataset(&data, dir, params, &Bar::new(FRAMES).cleared())?;
+        super::map::print_report(&report);
     }
     banner(4, "evaluate against the simulator's ground truth");
+    let depth_eval = evaluate_dataset(&data, &depth, &DepthEvalParams::default())?;
+    let map_eval = evaluate_mesh_files(
+        &map.join("mesh.ply"),
+        &map_gt.join("mesh.ply"),
+        &args.thresholds,
+    )?;
     let metrics = serde_json::json!({
-        "depth": evaluate_depth(&eval_depth_args)?,
-        "map": evaluate_map(&eval_map_args)?,
+        "depth": serde_json::to_value(depth_eval)?,
+        "map": serde_json::to_value(map_eval)?,
     });
     std::fs::write(&metrics_path, serde_json::to_string_pretty(&metrics)?)
         .with_context(|| format!("writing {}", metrics_path.display()))?;

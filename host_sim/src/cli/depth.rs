@@ -3,18 +3,13 @@
 //! Reads a dataset in the OmniMVS layout, runs the sweep (Vulkan, falling
 //! back to the CPU reference with a warning, or the CPU reference) on the
 //! selected frame sets and writes `OUT/NNNNN.tiff` (float32 inverse-depth
-//! index), `OUT/NNNNN.png`, `OUT/NNNNN_conf.png` and `OUT/depth.json`.
-//! The config's `invalid_mask` images (non-zero = invalid: the rig body,
-//! the other cameras), where present, are taken out of every camera's
-//! view ([`crate::depth::masks`]); a named mask that is missing is warned
-//! about.
+//! index), `OUT/NNNNN.png`, `OUT/NNNNN_conf.png` and `OUT/depth.json`:
+//! the job [`crate::depth::run_dataset`] with its options parsed.
 
-use crate::dataset::Dataset;
-use crate::depth::output::{select_frames, write_frame, DepthMeta};
-use crate::depth::{frame_of, Backend, DepthEstimator, StageTimes};
-use anyhow::Context;
+use super::progress::{Bar, FRAMES};
+use crate::dataset::FrameSelection;
+use crate::depth::{run_dataset, Backend, DepthParams, DepthReport, SweepSettings};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use omnislam_core::sweep::{SweepGeometry, SweepParams};
 use std::path::PathBuf;
 
@@ -85,41 +80,20 @@ pub struct SweepOptions {
 }
 
 impl SweepOptions {
+    /// The sweep these options describe.
+    pub fn settings(&self) -> SweepSettings {
+        SweepSettings {
+            width: self.width,
+            height: self.height,
+            ndepth: self.ndepth,
+            min_depth: self.min_depth,
+            params: self.params(),
+        }
+    }
+
     /// The sweep geometry, with `config_min_depth` unless `--min-depth` is given.
     pub fn geometry(&self, config_min_depth: f64) -> anyhow::Result<SweepGeometry> {
-        let min_depth = self.min_depth.unwrap_or(config_min_depth);
-        if !(min_depth.is_finite() && min_depth > 0.0) {
-            anyhow::bail!("--min-depth must be a positive number of metres");
-        }
-        if self.width < 8 || self.height < 2 || self.ndepth < 2 {
-            anyhow::bail!("--width must be >= 8, --height >= 2 and --ndepth >= 2");
-        }
-        // The cost volume holds W·H·N floats and the lookup tables eight
-        // times as many (2.5 GiB at this limit): a clear error instead of a
-        // failed allocation.
-        const MAX_VOLUME: usize = 4 * 640 * 160 * 192;
-        if self.width > 4096 || self.height > 2048 || self.ndepth > 1024 {
-            anyhow::bail!("--width must be <= 4096, --height <= 2048 and --ndepth <= 1024");
-        }
-        // Checked: within those bounds the product still exceeds a 32-bit usize.
-        let volume = self
-            .width
-            .checked_mul(self.height)
-            .and_then(|v| v.checked_mul(self.ndepth));
-        if volume.is_none_or(|v| v > MAX_VOLUME) {
-            anyhow::bail!(
-                "--width × --height × --ndepth must be <= {MAX_VOLUME} (4 × 640 × 160 × 192), got {} × {} × {}",
-                self.width,
-                self.height,
-                self.ndepth
-            );
-        }
-        Ok(SweepGeometry::new(
-            self.width,
-            self.height,
-            self.ndepth,
-            min_depth,
-        ))
+        self.settings().geometry(config_min_depth)
     }
 
     /// The defaults with the given overrides.
@@ -199,89 +173,32 @@ pub struct DepthArgs {
 
 /// Runs `omnislam depth`.
 pub fn run(args: &DepthArgs) -> anyhow::Result<()> {
-    let ds = Dataset::open(&args.data)
-        .with_context(|| format!("opening the dataset {}", args.data.display()))?;
-    let rig = ds.config.rig()?;
-    let selected = select_frames(args.frames.as_deref(), &ds.frames)?;
-    let geometry = args.sweep.geometry(ds.config.min_depth)?;
-    let params = args.sweep.params();
-    params
-        .check()
-        .map_err(|e| anyhow::anyhow!("{e} (check the sweep options)"))?;
-    // The folder is checked (and described) before the lookup tables are
-    // built: a folder of another sweep is refused before any work.
-    let mut meta = DepthMeta::new(&geometry, &params, String::new(), &args.data);
-    meta.continue_in(&args.out)?;
-    eprintln!(
-        "preparing the sweep ({}x{}x{}, min depth {} m) for {}",
-        geometry.grid.width,
-        geometry.grid.height,
-        geometry.hypotheses.count,
-        1.0 / geometry.hypotheses.inv_max,
-        ds.config.name()
-    );
-    // The dataset's invalid masks (rig body, other cameras), where its
-    // config names them and the files exist.
-    let invalid = (0..ds.config.cameras.len())
-        .map(|k| ds.load_mask(k))
-        .collect::<Result<Vec<_>, _>>()
-        .context("reading the invalid masks")?;
-    let named = ds
-        .config
-        .cameras
-        .iter()
-        .filter(|c| c.invalid_mask.is_some())
-        .count();
-    let found = invalid.iter().filter(|m| m.is_some()).count();
-    if found < named {
-        eprintln!(
-            "warning: the config names {named} invalid masks, {found} of them are there; the others' cameras are used unmasked"
-        );
-    }
-    let mut est =
-        DepthEstimator::with_invalid_masks(&rig, geometry, params, args.backend, &invalid)?;
-    meta.backend = est.backend_name();
-    eprintln!("backend: {}", meta.backend);
+    let params = DepthParams {
+        frames: args
+            .frames
+            .as_deref()
+            .map(FrameSelection::parse)
+            .transpose()?,
+        backend: args.backend,
+        sweep: args.sweep.settings(),
+    };
+    let report = run_dataset(&args.data, &args.out, &params, &Bar::new(FRAMES))?;
+    print_report(&report);
+    Ok(())
+}
 
-    let bar = ProgressBar::new(selected.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} frames {elapsed_precise} ETA {eta} {msg}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let mut total = StageTimes::default();
-    for &i in &selected {
-        let number = ds.frames[i];
-        let images = ds
-            .load_frame_set(i)
-            .with_context(|| format!("loading frame {number}"))?;
-        let frame = frame_of(&images)?;
-        let (map, t) = est
-            .estimate(&frame)
-            .with_context(|| format!("depth of frame {number}"))?;
-        write_frame(&args.out, number, &map, geometry.hypotheses.count)?;
-        meta.add_frame(&args.out, number)?;
-        total.normalize += t.normalize;
-        total.warp += t.warp;
-        total.cost += t.cost;
-        total.sgm += t.sgm;
-        total.regression += t.regression;
-        bar.set_message(format!("{:.2} s/frame", t.total()));
-        bar.inc(1);
-    }
-    bar.finish();
-    let n = selected.len().max(1) as f64;
+/// The one-line summary of a depth run on stderr.
+pub fn print_report(report: &DepthReport) {
+    let mean = report.mean_times();
     eprintln!(
         "wrote {} depth maps to {} ({:.2} s/frame: normalise {:.3}, warp {:.3}, cost {:.3}, sgm {:.3}, regression {:.3})",
-        selected.len(),
-        args.out.display(),
-        total.total() / n,
-        total.normalize / n,
-        total.warp / n,
-        total.cost / n,
-        total.sgm / n,
-        total.regression / n
+        report.frames.len(),
+        report.out.display(),
+        mean.total(),
+        mean.normalize,
+        mean.warp,
+        mean.cost,
+        mean.sgm,
+        mean.regression
     );
-    Ok(())
 }

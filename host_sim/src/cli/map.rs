@@ -6,18 +6,14 @@
 //! hypotheses of the folder's `depth.json`, else with the config's
 //! `omnimvs_sweep_min_depth` and `--ndepth`) at the poses of
 //! `--poses gt` (`DIR/trajectory_gt.tum`) or a TUM file (rig→world), and
-//! writes `OUT/mesh.ply` (binary, metres, world frame) and `OUT/map.json`.
+//! writes `OUT/mesh.ply` (binary, metres, world frame) and `OUT/map.json`:
+//! the job [`crate::map::fuse_dataset`] with its options parsed.
 
-use crate::depth::output::first_non_index;
-use crate::map::dataset::{load_mapping_input, DepthSource, PoseSource};
-use crate::map::{write_ply, HostTsdf, Strategy};
-use anyhow::{bail, Context};
+use super::progress::{Bar, FRAMES};
+use crate::map::dataset::{DepthSource, PoseSource};
+use crate::map::{fuse_dataset, MapParams, MapReport, Strategy};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
-use omnislam_core::sweep::EquirectGrid;
-use omnislam_core::tsdf::{DepthEncoding, IntegratorConfig, MeshConfig, Weighting};
 use std::path::PathBuf;
-use std::time::Instant;
 
 /// Arguments of `omnislam map`.
 #[derive(Debug, Args)]
@@ -78,177 +74,41 @@ pub struct MapArgs {
     pub max_blocks: usize,
 }
 
-/// What `OUT/map.json` records.
-#[derive(Debug, serde::Serialize)]
-struct MapReport {
-    frames: usize,
-    voxel_size: f32,
-    truncation: f32,
-    strategy: Strategy,
-    blocks: usize,
-    block_capacity: usize,
-    observed_voxels: usize,
-    vertices: usize,
-    triangles: usize,
-    integration_ms_per_frame: f64,
-    meshing_ms: f64,
-    rays_cast: u64,
-    voxel_updates: u64,
-    voxels_dropped: u64,
+impl MapArgs {
+    /// The job's parameters these options describe.
+    pub fn params(&self) -> MapParams {
+        MapParams {
+            depth: DepthSource::parse(&self.depth),
+            poses: PoseSource::parse(&self.poses),
+            voxel: self.voxel,
+            trunc: self.trunc,
+            min_obs: self.min_obs,
+            max_range: self.max_range,
+            min_range: self.min_range,
+            strategy: self.strategy,
+            inverse_square_weight: self.inverse_square_weight,
+            carving: !self.no_carving,
+            ndepth: self.ndepth,
+            min_confidence: self.min_confidence,
+            max_blocks: self.max_blocks,
+        }
+    }
 }
 
 /// Runs `omnislam map`.
 pub fn run(args: &MapArgs) -> anyhow::Result<()> {
-    if !(args.voxel > 0.0 && args.voxel.is_finite()) {
-        bail!("--voxel must be a positive number of metres");
-    }
-    let mut cfg = IntegratorConfig::new(args.voxel);
-    if let Some(t) = args.trunc {
-        if !(t > 0.0 && t.is_finite()) {
-            bail!("--trunc must be a positive number of metres");
-        }
-        cfg.truncation = t;
-    }
-    cfg.max_ray_length = args.max_range;
-    cfg.min_ray_length = args.min_range;
-    cfg.carve = !args.no_carving;
-    let source = DepthSource::parse(&args.depth);
-    if let Some(c) = args.min_confidence {
-        if !(0.0..=1.0).contains(&c) {
-            bail!("--min-confidence must be in [0, 1], got {c}");
-        }
-        if source != DepthSource::GroundTruth {
-            cfg.min_confidence = c;
-        }
-    }
-    if args.inverse_square_weight {
-        cfg.weighting = Weighting::InverseSquare;
-    }
-    cfg.validate()
-        .map_err(|e| anyhow::anyhow!("{e} (check --voxel/--trunc/--max-range/--min-range)"))?;
-    if args.max_blocks == 0 {
-        bail!("--max-blocks must be at least 1");
-    }
-    let input = load_mapping_input(
+    let report = fuse_dataset(
         &args.data,
-        &source,
-        &PoseSource::parse(&args.poses),
-        args.ndepth,
+        &args.out,
+        &args.params(),
+        &Bar::new(FRAMES).cleared(),
     )?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
-    let first = input.read_depth(0)?;
-    let grid = EquirectGrid::new(first.width, first.height, std::f64::consts::FRAC_PI_4);
-    eprintln!(
-        "fusing {} frames of {}×{} at v = {} m, δ = {} m, {:?}",
-        input.frames.len(),
-        grid.width,
-        grid.height,
-        cfg.voxel_size,
-        cfg.truncation,
-        args.strategy
-    );
-    let mut map = HostTsdf::new(grid, cfg, args.strategy, args.max_blocks)?;
-    let bar = ProgressBar::new(input.frames.len() as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} frames {elapsed_precise} ETA {eta} {msg}",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    let (mut rays, mut updates, mut dropped) = (0u64, 0u64, 0u64);
-    let mut integrate_s = 0.0f64;
-    for (i, f) in input.frames.iter().enumerate() {
-        let depth = if i == 0 {
-            first.clone()
-        } else {
-            input.read_depth(i)?
-        };
-        if depth.width != grid.width || depth.height != grid.height {
-            bail!(
-                "{}: {}×{} depth map, the first one is {}×{}",
-                f.depth.display(),
-                depth.width,
-                depth.height,
-                grid.width,
-                grid.height
-            );
-        }
-        if let DepthEncoding::InverseDepthIndex(h) = input.encoding {
-            // A predicted map holds soft-argmin indices in [0, N−1]; anything
-            // else is not a map of these hypotheses (the integrator would
-            // skip or misplace such rays without a word).
-            if let Some((ray, v)) = first_non_index(&depth.data, h.count) {
-                bail!(
-                    "{}: ray {ray} holds {v}, not an index of {} hypotheses (0 … {})",
-                    f.depth.display(),
-                    h.count,
-                    h.count - 1
-                );
-            }
-        }
-        // Read only when rays are filtered by it (predicted depth).
-        let confidence = if cfg.min_confidence > f32::NEG_INFINITY {
-            Some(input.read_confidence(i, depth.width, depth.height)?)
-        } else {
-            None
-        };
-        let t0 = Instant::now();
-        let st = map
-            .integrate(
-                &depth.data,
-                input.encoding,
-                confidence.as_deref(),
-                &f.T_world_rig,
-            )
-            .with_context(|| format!("integrating {}", f.depth.display()))?;
-        integrate_s += t0.elapsed().as_secs_f64();
-        rays += st.rays_cast as u64;
-        updates += st.voxel_updates;
-        dropped += st.voxels_dropped;
-        bar.set_message(format!("{} blocks", map.block_count()));
-        bar.inc(1);
-    }
-    bar.finish_and_clear();
-    if dropped > 0 {
-        eprintln!(
-            "warning: the block store filled up ({} blocks); {dropped} voxel updates were dropped (raise --max-blocks)",
-            map.block_capacity()
-        );
-    }
-    let t0 = Instant::now();
-    let mesh = map.mesh(&MeshConfig {
-        min_weight: 1e-4,
-        observation_threshold: args.min_obs,
-    })?;
-    let meshing_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let path = args.out.join("mesh.ply");
-    write_ply(&path, &mesh)?;
-    if mesh.vertices.is_empty() {
-        eprintln!(
-            "warning: the mesh is empty: no surface was observed {} times or more (--min-obs) with weight",
-            args.min_obs
-        );
-    }
-    let report = MapReport {
-        frames: input.frames.len(),
-        voxel_size: cfg.voxel_size,
-        truncation: cfg.truncation,
-        strategy: args.strategy,
-        blocks: map.block_count(),
-        block_capacity: map.block_capacity(),
-        observed_voxels: map.observed_voxels(),
-        vertices: mesh.vertices.len(),
-        triangles: mesh.triangles.len(),
-        integration_ms_per_frame: integrate_s * 1e3 / input.frames.len() as f64,
-        meshing_ms,
-        rays_cast: rays,
-        voxel_updates: updates,
-        voxels_dropped: dropped,
-    };
-    let json = serde_json::to_string_pretty(&report)?;
-    std::fs::write(args.out.join("map.json"), &json)
-        .with_context(|| format!("writing {}", args.out.join("map.json").display()))?;
+    print_report(&report);
+    Ok(())
+}
+
+/// The one-line summary of a fusion on stdout.
+pub fn print_report(report: &MapReport) {
     println!(
         "{} blocks ({} observed voxels), {} vertices, {} triangles; integration {:.1} ms/frame, meshing {:.1} ms; wrote {}",
         report.blocks,
@@ -257,9 +117,8 @@ pub fn run(args: &MapArgs) -> anyhow::Result<()> {
         report.triangles,
         report.integration_ms_per_frame,
         report.meshing_ms,
-        path.display()
+        report.mesh.display()
     );
-    Ok(())
 }
 
 #[cfg(test)]
@@ -268,7 +127,7 @@ mod tests {
     use crate::io::{write_tiff_f32, write_tum, MapF32, TumPose};
     use crate::map::{read_ply, Scene, Shape};
     use omnislam_core::math::{Se3, Vector3};
-    use omnislam_core::sweep::InverseDepthHypotheses;
+    use omnislam_core::sweep::{EquirectGrid, InverseDepthHypotheses};
     use std::path::Path;
 
     fn args(data: PathBuf, out: PathBuf) -> MapArgs {
@@ -389,7 +248,7 @@ mod tests {
         let geometry = omnislam_core::sweep::SweepGeometry::new(640, 160, 96, 0.8);
         let hyps = geometry.hypotheses;
         let pred = write_index_maps(&root, &data, &hyps);
-        let mut meta = crate::depth::output::DepthMeta::new(
+        let mut meta = crate::io::depth_output::DepthMeta::new(
             &geometry,
             &omnislam_core::sweep::SweepParams::default(),
             "test".into(),

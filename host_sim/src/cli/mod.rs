@@ -10,6 +10,7 @@ mod demo;
 mod depth;
 mod eval;
 mod map;
+mod progress;
 mod sim;
 
 /// Omnidirectional localization and dense mapping for a rig of four 220°

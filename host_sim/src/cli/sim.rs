@@ -1,17 +1,12 @@
 //! `omnislam sim`: render a synthetic rig sequence with ground truth in the
-//! public OmniMVS layout (see [`crate::sim::sequence`] for what is written).
+//! public OmniMVS layout (see [`crate::sim::sequence`] for what is written):
+//! the job [`crate::sim::simulate`] with its options parsed.
 
-use crate::sim::render::RenderOptions;
-use crate::sim::scenes::{SceneKind, SceneParams};
-use crate::sim::sequence::{generate, remove_written_entries, SequenceSpec};
-use anyhow::{bail, Context};
+use super::progress::Bar;
+use crate::sim::scenes::SceneKind;
+use crate::sim::{simulate, SimParams, SimReport};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
-use std::path::{Path, PathBuf};
-use std::time::Instant;
-
-/// Most frame sets one run renders.
-const MAX_FRAMES: usize = 100_000;
+use std::path::PathBuf;
 
 /// Arguments of `omnislam sim`.
 #[derive(Debug, Args)]
@@ -73,105 +68,49 @@ pub struct SimArgs {
     pub force: bool,
 }
 
-/// Checks the output folder: absent, an empty folder, or `force`.
-fn check_out(out: &Path, force: bool) -> anyhow::Result<()> {
-    if !out.exists() {
-        return Ok(());
-    }
-    if !out.is_dir() {
-        bail!("--out {} exists and is not a folder", out.display());
-    }
-    let mut entries =
-        std::fs::read_dir(out).with_context(|| format!("reading {}", out.display()))?;
-    if entries.next().is_some() && !force {
-        bail!(
-            "--out {} is not empty (pass --force to write into it)",
-            out.display()
-        );
-    }
-    Ok(())
-}
-
-/// The sequence the arguments describe, after checking them.
-pub fn spec_of(args: &SimArgs) -> anyhow::Result<SequenceSpec> {
-    if args.frames == 0 || args.frames > MAX_FRAMES {
-        bail!("--frames must be 1 … {MAX_FRAMES}, got {}", args.frames);
-    }
-    if let Some(step) = args.step {
-        if !(step > 0.0 && step <= 100.0) {
-            bail!("--step must be a distance in (0, 100] metres, got {step}");
+impl SimArgs {
+    /// The job's parameters these options describe.
+    pub fn params(&self) -> SimParams {
+        SimParams {
+            scene: self.scene,
+            frames: self.frames,
+            seed: self.seed,
+            rig_file: self.config.clone(),
+            step: self.step,
+            loop_length: self.loop_length,
+            revisit: self.revisit,
+            supersample: self.supersample,
+            ideal: self.ideal,
+            full_shading: self.full_shading,
+            grid_walk: self.grid_walk,
+            write_ply: !self.no_ply,
+            force: self.force,
         }
     }
-    if let Some(len) = args.loop_length {
-        if !(len > 0.0 && len <= 1.0e5) {
-            bail!("--loop-length must be in (0, 100000] metres, got {len}");
-        }
-    }
-    if !(1..=8).contains(&args.supersample) {
-        bail!("--supersample must be 1 … 8, got {}", args.supersample);
-    }
-    let mut scene = SceneParams::new(args.scene, args.seed);
-    scene.loop_length = args.loop_length;
-    let mut spec = SequenceSpec::new(scene, args.frames);
-    spec.step = args.step;
-    spec.revisit = args.revisit;
-    spec.write_ply = !args.no_ply;
-    spec.render = if args.ideal {
-        RenderOptions {
-            seed: args.seed,
-            ..RenderOptions::default()
-        }
-    } else {
-        RenderOptions::realistic(args.seed)
-    };
-    spec.render.supersample = args.supersample;
-    spec.render.shared_noise = !args.full_shading;
-    spec.render.candidates = !args.grid_walk;
-    Ok(spec)
 }
 
 /// Runs `omnislam sim`.
 pub fn run(args: &SimArgs) -> anyhow::Result<()> {
-    let spec = spec_of(args)?;
-    check_out(&args.out, args.force)?;
-    let rig = super::calib::load_rig(args.config.as_deref())?;
-    // Fail on a rig that does not make four cameras before writing anything.
-    rig.rig().with_context(|| format!("rig {}", rig.name()))?;
-    if args.force && args.out.is_dir() {
-        let removed = remove_written_entries(&args.out, &rig)
-            .with_context(|| format!("clearing {}", args.out.display()))?;
-        if !removed.is_empty() {
-            log::info!(
-                "--force: removed {} entries of a former run from {}",
-                removed.len(),
-                args.out.display()
-            );
-        }
-    }
-    let bar = ProgressBar::new(spec.frames as u64);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} frame sets ({per_sec}, eta {eta})",
-        )
-        .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
-    bar.set_message(format!("sim {}", args.scene));
-    let start = Instant::now();
-    generate(&spec, &rig, &args.out, &|done| {
-        bar.set_position(done as u64)
-    })
-    .with_context(|| format!("writing {}", args.out.display()))?;
-    bar.finish();
-    let secs = start.elapsed().as_secs_f64();
+    let bar = Bar::new(SIM_SETS).with_message(format!("sim {}", args.scene));
+    let report = simulate(&args.params(), &args.out, &bar)?;
+    print_report(&report, args.scene, args.seed);
+    Ok(())
+}
+
+/// The bar of a simulated sequence.
+pub const SIM_SETS: &str =
+    "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} frame sets ({per_sec}, eta {eta})";
+
+/// The one-line summary of a simulated sequence on stdout.
+pub fn print_report(report: &SimReport, scene: SceneKind, seed: u64) {
     println!(
         "wrote {} frame sets of `{}` (seed {}, rig {}) to {} in {:.1} s ({:.2} frame sets/s)",
-        spec.frames,
-        args.scene,
-        args.seed,
-        rig.name(),
-        args.out.display(),
-        secs,
-        spec.frames as f64 / secs.max(1e-9)
+        report.frames,
+        scene,
+        seed,
+        report.rig,
+        report.out.display(),
+        report.seconds,
+        report.frames as f64 / report.seconds.max(1e-9)
     );
-    Ok(())
 }

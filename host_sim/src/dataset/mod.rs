@@ -16,12 +16,14 @@ mod error;
 mod grey;
 mod img_fmt;
 mod reader;
+mod selection;
 mod writer;
 
 pub use error::DatasetError;
 pub use grey::GreyImage;
 pub use img_fmt::format_path;
 pub use reader::{load_grey, Dataset, DatasetRange};
+pub use selection::{select_frames, FrameSelection};
 pub use writer::DatasetWriter;
 
 /// Folder of the ground-truth inverse-depth maps.

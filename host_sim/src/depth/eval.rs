@@ -5,7 +5,7 @@
 //! it becomes an index through the sweep's hypotheses, clamped to
 //! `[0, N−1]`. A GT ray is valid when its inverse depth is finite and ≥ 0.
 
-use super::output::first_non_index;
+use crate::io::depth_output::first_non_index;
 use omnislam_core::sweep::InverseDepthHypotheses;
 
 /// Accumulated error statistics over one or more frames.

@@ -7,10 +7,12 @@
 //! * [`estimator`] — backend choice (`vulkan` / `cpu`) with the fallback
 //!   to the CPU when no Vulkan driver exists.
 //! * [`colour`] — colourised index and confidence PNGs.
-//! * [`eval`] — the paper's error (Eq. 1) against ground-truth inverse depth.
+//! * [`eval`] — the paper's error (Eq. 1) against ground-truth inverse depth;
+//!   [`dataset_eval`] measures a folder of maps against a dataset with it.
 //! * [`synthetic`] — a small analytic textured world rendered through a rig,
 //!   with ground truth, for tests and the benchmark.
-//! * [`output`] — the files `omnislam depth` writes (index TIFF, PNGs, `depth.json`).
+//! * [`job`] — the sweep over a dataset's frames, written in the
+//!   depth-output format of [`crate::io::depth_output`].
 //! * [`photometric`] — plausibility on real data: photometric consistency of
 //!   views warped through an estimated depth map.
 
@@ -244,11 +246,12 @@
 
 pub mod colour;
 pub mod cpu;
+pub mod dataset_eval;
 pub mod estimator;
 pub mod eval;
 pub mod gpu;
+pub mod job;
 pub mod masks;
-pub mod output;
 pub mod photometric;
 pub mod synthetic;
 pub mod tables;
@@ -258,6 +261,7 @@ use omnislam_core::sweep::SweepError;
 
 pub use cpu::CpuSweep;
 pub use estimator::{Backend, DepthEstimator};
+pub use job::{run_dataset, DepthParams, DepthReport, SweepSettings};
 
 /// The number of cameras of the sweep (the rig's).
 pub const CAMERAS: usize = 4;

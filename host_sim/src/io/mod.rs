@@ -1,7 +1,9 @@
 //! File formats shared by the host tools: single-page float32 TIFF maps
-//! (depth outputs and the public datasets' ground truth) and TUM trajectories.
+//! (depth outputs and the public datasets' ground truth), the depth-output
+//! folder ([`depth_output`]) and TUM trajectories.
 #![allow(non_snake_case)] // frame-annotated names such as `T_world_rig`
 
+pub mod depth_output;
 pub mod entries;
 pub mod tiff_f32;
 pub mod tum;

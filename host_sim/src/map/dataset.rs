@@ -8,7 +8,7 @@
 //! and, from `omnislam depth`, `NNNNN_conf.png` confidence maps (8-bit grey,
 //! confidence `value/255` in `[0, 1]`).
 
-use crate::depth::output::{confidence_path, DepthMeta};
+use crate::io::depth_output::{confidence_path, DepthMeta};
 use crate::io::{read_tiff_f32, read_tum, MapF32};
 use anyhow::{bail, Context};
 use omnislam_core::math::Se3;

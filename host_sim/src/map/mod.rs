@@ -1,11 +1,15 @@
 //! Dense mapping on the host: the TSDF map over `Vec`s ([`fusion`]), PLY
 //! meshes ([`ply`]), map evaluation ([`eval`]), analytic test worlds
-//! ([`scene`]) and the dataset glue of `omnislam map` ([`dataset`]).
+//! ([`scene`]), the dataset glue of `omnislam map` ([`dataset`]), and the
+//! jobs: fusion over a dataset ([`job`]) and a mesh file against ground
+//! truth ([`mesh_eval`]).
 #![allow(non_snake_case)] // frame-annotated names such as `T_world_rig`
 
 pub mod dataset;
 pub mod eval;
 pub mod fusion;
+pub mod job;
+pub mod mesh_eval;
 pub mod ply;
 pub mod scene;
 #[cfg(test)]
@@ -13,5 +17,7 @@ mod tests;
 
 pub use eval::{evaluate_map, MapEvaluation, ThresholdScore};
 pub use fusion::{HostTsdf, Strategy, BLOCK_SIDE};
+pub use job::{fuse_dataset, MapParams, MapReport};
+pub use mesh_eval::{evaluate_mesh_files, DEFAULT_THRESHOLDS};
 pub use ply::{read_ply, write_ply, Mesh, PlyError};
 pub use scene::{Scene, Shape};

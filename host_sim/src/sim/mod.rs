@@ -2,7 +2,8 @@
 //! deterministic procedural textures, smooth closed-loop trajectories, a
 //! ray-casting renderer for any rig, and exact ground truth (omnidirectional
 //! inverse depth, rig poses, surface samples), written in the public
-//! OmniMVS layout by [`sequence`].
+//! OmniMVS layout by [`sequence`]; [`job`] is the whole run behind
+//! `omnislam sim`.
 //!
 //! Frames: the world frame is metres with **y down** (like the rig frame of
 //! DESIGN.md); the ground plane of `urban`/`indoor` is `y = +h` with the
@@ -11,6 +12,7 @@
 pub mod beam;
 pub mod grid;
 pub mod ground_truth;
+pub mod job;
 pub mod noise;
 pub mod ply;
 pub mod rays;
@@ -25,6 +27,7 @@ pub mod texture;
 pub mod trajectory;
 pub mod world;
 
+pub use job::{simulate, SimParams, SimReport};
 pub use rays::RigRays;
 pub use render::{render_rig, RenderOptions};
 pub use scenes::{build as build_scene, Scene, SceneKind, SceneParams};

@@ -110,7 +110,7 @@ pub fn run(args: &BenchSimArgs) -> anyhow::Result<()> {
     if !(1..=8).contains(&args.supersample) {
         bail!("--supersample must be 1 … 8, got {}", args.supersample);
     }
-    let config = super::super::calib::load_rig(args.config.as_deref())?;
+    let config = crate::calib::load_rig(args.config.as_deref())?;
     let rig = config.rig()?;
     println!(
         "bench sim: scene {}, rig {}, {} threads, load average before {}",

@@ -2,8 +2,7 @@
 //! ground-truth mesh or point set, as the OmniSLAM paper defines them
 //! (nearest-vertex distances, thresholds in metres); prints JSON.
 
-use crate::map::{evaluate_map, read_ply};
-use anyhow::bail;
+use crate::map::evaluate_mesh_files;
 use clap::Args;
 use std::path::PathBuf;
 
@@ -21,34 +20,15 @@ pub struct EvalMapArgs {
     pub thresholds: Vec<f64>,
 }
 
-/// Runs `omnislam eval map`: prints [`evaluate`]'s JSON.
+/// Runs `omnislam eval map`: prints [`evaluate_mesh_files`]'s result as
+/// JSON.
 pub fn run(args: &EvalMapArgs) -> anyhow::Result<()> {
-    println!("{}", serde_json::to_string_pretty(&evaluate(args)?)?);
+    let evaluation = evaluate_mesh_files(&args.pred, &args.gt, &args.thresholds)?;
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&serde_json::to_value(evaluation)?)?
+    );
     Ok(())
-}
-
-/// The completeness and accuracy `omnislam eval map` prints, as JSON.
-pub fn evaluate(args: &EvalMapArgs) -> anyhow::Result<serde_json::Value> {
-    if args.thresholds.is_empty() {
-        bail!("--thresholds needs at least one value");
-    }
-    if let Some(t) = args
-        .thresholds
-        .iter()
-        .find(|t| !(t.is_finite() && **t > 0.0))
-    {
-        bail!("--thresholds must be positive metres, got {t}");
-    }
-    let pred = read_ply(&args.pred)?;
-    let gt = read_ply(&args.gt)?;
-    if pred.vertices.is_empty() {
-        bail!("{}: no vertices", args.pred.display());
-    }
-    if gt.vertices.is_empty() {
-        bail!("{}: no vertices", args.gt.display());
-    }
-    let e = evaluate_map(&pred.vertices, &gt.vertices, &args.thresholds);
-    Ok(serde_json::to_value(e)?)
 }
 
 #[cfg(test)]

@@ -1,9 +1,10 @@
-//! What `omnislam depth` writes and `omnislam eval depth` reads:
-//! `OUT/NNNNN.tiff` (float32 inverse-depth index, `W × H`, single page, the
-//! layout of the datasets' ground truth), `OUT/NNNNN.png` (colourised index,
-//! turbo, near = red), `OUT/NNNNN_conf.png` (confidence, white = sure) and
-//! `OUT/depth.json` (the sweep that produced them, so that indices can be
-//! turned back into inverse depth, and the frames it wrote).
+//! The depth-output format: what `omnislam depth` writes and `omnislam map`
+//! and `omnislam eval depth` read: `OUT/NNNNN.tiff` (float32 inverse-depth
+//! index, `W × H`, single page, the layout of the datasets' ground truth),
+//! `OUT/NNNNN.png` (colourised index, turbo, near = red),
+//! `OUT/NNNNN_conf.png` (confidence, white = sure) and `OUT/depth.json`
+//! (the sweep that produced them, so that indices can be turned back into
+//! inverse depth, and the frames it wrote).
 //!
 //! A folder holds the maps of one sweep of one dataset: `depth.json` is
 //! written before the first map and after each one, listing exactly the
@@ -12,9 +13,7 @@
 //! without a `depth.json`) is refused ([`DepthMeta::continue_in`]). Readers
 //! take the listed frames only ([`DepthMeta::listed_index_paths`]).
 
-use super::colour::{write_confidence_png, write_index_png};
-use super::DepthMap;
-use crate::io::{read_tiff_f32, write_tiff_f32, MapF32};
+use super::{read_tiff_f32, MapF32};
 use anyhow::Context;
 use omnislam_core::sweep::{SweepGeometry, SweepParams};
 use serde::{Deserialize, Serialize};
@@ -253,6 +252,11 @@ pub fn index_path(dir: &Path, number: u64) -> PathBuf {
     dir.join(format!("{number:05}.tiff"))
 }
 
+/// Path of the colourised index map of frame `number` in `dir` (`NNNNN.png`).
+pub fn colour_path(dir: &Path, number: u64) -> PathBuf {
+    dir.join(format!("{number:05}.png"))
+}
+
 /// Path of the confidence map beside the index map `index`
 /// (`NNNNN.tiff` → `NNNNN_conf.png`).
 pub fn confidence_path(index: &Path) -> PathBuf {
@@ -274,25 +278,6 @@ pub fn first_non_index(index: &[f32], count: usize) -> Option<(usize, f32)> {
         .map(|ray| (ray, index[ray]))
 }
 
-/// Writes the three files of frame `number`: index TIFF, colour PNG and
-/// confidence PNG.
-pub fn write_frame(dir: &Path, number: u64, map: &DepthMap, ndepth: usize) -> anyhow::Result<()> {
-    let tiff = index_path(dir, number);
-    write_tiff_f32(
-        &tiff,
-        &MapF32 {
-            width: map.width,
-            height: map.height,
-            data: map.index.clone(),
-        },
-    )?;
-    write_index_png(&dir.join(format!("{number:05}.png")), map, ndepth)
-        .with_context(|| format!("writing the colour map of frame {number}"))?;
-    write_confidence_png(&confidence_path(&tiff), map)
-        .with_context(|| format!("writing the confidence map of frame {number}"))?;
-    Ok(())
-}
-
 /// Reads the index map of frame `number` from `dir`, `None` when absent.
 pub fn read_index(dir: &Path, number: u64) -> anyhow::Result<Option<MapF32>> {
     let path = index_path(dir, number);
@@ -300,77 +285,4 @@ pub fn read_index(dir: &Path, number: u64) -> anyhow::Result<Option<MapF32>> {
         return Ok(None);
     }
     Ok(Some(read_tiff_f32(&path)?))
-}
-
-/// Parses a `--frames` selection against a dataset's frame numbers and
-/// returns the positions (indices into `numbers`) it selects.
-///
-/// Forms (frame numbers as in the file names, both ends inclusive): `A..B`,
-/// `A..=B`, `A..`, `..B`, `A`; `None` selects all.
-pub fn select_frames(spec: Option<&str>, numbers: &[u64]) -> anyhow::Result<Vec<usize>> {
-    let Some(spec) = spec.map(str::trim) else {
-        return Ok((0..numbers.len()).collect());
-    };
-    let parse = |s: &str, what: &str| -> anyhow::Result<Option<u64>> {
-        let s = s.trim();
-        if s.is_empty() {
-            return Ok(None);
-        }
-        s.parse::<u64>()
-            .map(Some)
-            .map_err(|_| anyhow::anyhow!("--frames `{spec}`: {what} `{s}` is not a frame number"))
-    };
-    let (lo, hi) = match spec.split_once("..") {
-        Some((a, b)) => (
-            parse(a, "start")?,
-            parse(b.strip_prefix('=').unwrap_or(b), "end")?,
-        ),
-        None => {
-            let n = parse(spec, "frame")?;
-            if n.is_none() {
-                anyhow::bail!("--frames is empty");
-            }
-            (n, n)
-        }
-    };
-    let (lo, hi) = (lo.unwrap_or(0), hi.unwrap_or(u64::MAX));
-    if lo > hi {
-        anyhow::bail!("--frames `{spec}`: start is after end");
-    }
-    let sel: Vec<usize> = numbers
-        .iter()
-        .enumerate()
-        .filter(|(_, &n)| (lo..=hi).contains(&n))
-        .map(|(i, _)| i)
-        .collect();
-    if sel.is_empty() {
-        anyhow::bail!(
-            "--frames `{spec}` selects none of the dataset's frames ({})",
-            match (numbers.first(), numbers.last()) {
-                (Some(a), Some(b)) => format!("{a}..{b}"),
-                _ => "it has none".into(),
-            }
-        );
-    }
-    Ok(sel)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn frame_selection() {
-        let nums = [1, 2, 3, 4, 5];
-        assert_eq!(select_frames(None, &nums).unwrap(), vec![0, 1, 2, 3, 4]);
-        assert_eq!(select_frames(Some("2..3"), &nums).unwrap(), vec![1, 2]);
-        assert_eq!(select_frames(Some("2..=3"), &nums).unwrap(), vec![1, 2]);
-        assert_eq!(select_frames(Some("4.."), &nums).unwrap(), vec![3, 4]);
-        assert_eq!(select_frames(Some("..1"), &nums).unwrap(), vec![0]);
-        assert_eq!(select_frames(Some("5"), &nums).unwrap(), vec![4]);
-        assert!(select_frames(Some("7..9"), &nums).is_err());
-        assert!(select_frames(Some("3..2"), &nums).is_err());
-        assert!(select_frames(Some("a..2"), &nums).is_err());
-        assert!(select_frames(Some(""), &nums).is_err());
-    }
 }

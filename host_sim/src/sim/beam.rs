@@ -6,7 +6,7 @@
 //! all its sub-sample directions ([`TileCones`], built once per rig). Each
 //! frame, every bounded object is covered by culling spheres
 //! ([`World::culling_spheres`]: its bounding sphere, or for long boxes the
-//! spheres of sub-boxes of at most [`CHUNK`] metres), and a tile's
+//! spheres of sub-boxes of at most [`CHUNK`](super::cull::CHUNK) metres), and a tile's
 //! candidates are the objects with a sphere that meets the tile's cone,
 //! each with the lower bound `|c − o| − r` of the distance of any point of
 //! that sphere from the camera centre `o`, sorted by that bound
@@ -22,6 +22,7 @@
 //! grid walk. The nearest hit is the grid walk's (only between two objects
 //! whose hits have exactly the same distance may the other be named).
 
+use super::cull::CullSphere;
 use super::world::World;
 use glam::{Mat3, Vec3};
 use rayon::prelude::*;
@@ -32,8 +33,6 @@ use rayon::prelude::*;
 pub const TILE: usize = 16;
 /// Tiles per side of a coarse tile (the first culling level).
 const COARSE: usize = 4;
-/// Longest side (metres) of the sub-box of one culling sphere.
-pub const CHUNK: f32 = 8.0;
 
 /// The cones of a camera's tiles (rig frame), row-major by tile.
 #[derive(Clone, Debug, Default)]
@@ -184,17 +183,6 @@ impl TileCones {
         debug_assert_eq!(self.tile, TILE);
         (y / TILE) * self.tiles_x + x / TILE
     }
-}
-
-/// A culling sphere of an object (world frame, metres), padded.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct CullSphere {
-    /// Centre.
-    pub center: Vec3,
-    /// Radius, padded for rounding.
-    pub radius: f32,
-    /// Index into `World::objects`.
-    pub object: u32,
 }
 
 /// A culling sphere seen from the camera centre: the unit direction of its

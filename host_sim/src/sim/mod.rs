@@ -10,6 +10,7 @@
 //! rig's path at `y ≈ 0`; poses are `T_world_rig`.
 
 pub mod beam;
+pub mod cull;
 pub mod grid;
 pub mod ground_truth;
 pub mod job;

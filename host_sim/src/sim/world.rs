@@ -5,7 +5,7 @@
 //! is −y and the ground of the urban and indoor scenes is the plane
 //! `y = +ground_y` below the rig's path at `y = 0`.
 
-use super::beam::{CullSphere, CHUNK};
+use super::cull::{cull_spheres, CullSphere};
 use super::grid::{Grid, BUNDLE};
 use super::noise::NoiseTexture;
 use super::shape::{Ray, Shape};
@@ -278,7 +278,7 @@ impl World {
 
     /// The culling spheres of the bounded (non-global) objects, for
     /// [`super::beam`]: each object's bounds split into sub-boxes of at most
-    /// [`CHUNK`] metres a side, one padded sphere around each sub-box on
+    /// [`CHUNK`](super::cull::CHUNK) metres a side, one padded sphere around each sub-box on
     /// the boundary (interior ones hold no surface).
     pub fn culling_spheres(&self) -> &[CullSphere] {
         &self.culls
@@ -843,38 +843,6 @@ fn next_up(x: f32) -> f32 {
     } else {
         x
     }
-}
-
-/// The padded culling spheres of [`World::culling_spheres`].
-fn cull_spheres(bounds: &[Option<(Vec3, Vec3)>]) -> Vec<CullSphere> {
-    let mut out = Vec::new();
-    for (i, b) in bounds.iter().enumerate() {
-        let Some((lo, hi)) = b else { continue };
-        let ext = *hi - *lo;
-        let n = |e: f32| ((e / CHUNK).ceil() as usize).max(1);
-        let (nx, ny, nz) = (n(ext.x), n(ext.y), n(ext.z));
-        let step = ext / Vec3::new(nx as f32, ny as f32, nz as f32);
-        for iz in 0..nz {
-            for iy in 0..ny {
-                for ix in 0..nx {
-                    let interior =
-                        ix > 0 && ix + 1 < nx && iy > 0 && iy + 1 < ny && iz > 0 && iz + 1 < nz;
-                    if interior {
-                        continue;
-                    }
-                    let a = *lo + step * Vec3::new(ix as f32, iy as f32, iz as f32);
-                    let c = a + 0.5 * step;
-                    let r = 0.5 * step.length();
-                    out.push(CullSphere {
-                        center: c,
-                        radius: r * (1.0 + 1e-4) + 1e-3,
-                        object: i as u32,
-                    });
-                }
-            }
-        }
-    }
-    out
 }
 
 #[cfg(test)]

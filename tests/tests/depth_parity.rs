@@ -2,8 +2,9 @@
 //! device `OMNISLAM_VULKAN_DEVICE` selects): each Vulkan kernel against its
 //! `core::sweep` twin on the same input.
 //!
-//! Without a Vulkan driver the tests say loudly that they were skipped;
-//! under `CI=true` a missing driver is a failure.
+//! Without a Vulkan driver the tests say loudly that they were skipped
+//! (`samples::skip`, counted by `scripts/test.sh`); under `CI=true` a
+//! missing driver is a failure.
 //!
 //! Sizes are reduced (the kernels' arithmetic does not depend on the size):
 //! a 96×24×24 sweep of a small 220° Kannala–Brandt rig for the stages, the
@@ -14,24 +15,11 @@ use omnislam_sim::calib::default_rig;
 use omnislam_sim::dataset::GreyImage;
 use omnislam_sim::depth::cpu::{self, CpuSweep};
 use omnislam_sim::depth::gpu::VulkanSweep;
-use omnislam_sim::depth::synthetic::{test_rig, World};
+use omnislam_sim::depth::synthetic::{test_rig, SyntheticWorld};
 use omnislam_sim::depth::{frame_of, DepthError};
-use omnislam_vulkan::{Context, GpuSweep, VkError};
-
-/// A Vulkan context, or `None` after a loud skip notice (a failure under `CI=true`).
-fn vulkan() -> Option<Context> {
-    match Context::new(None) {
-        Ok(c) => Some(c),
-        Err(e) => {
-            let msg = format!("no Vulkan device ({e})");
-            if std::env::var("CI").is_ok_and(|v| v == "true") {
-                panic!("{msg}: a missing Vulkan driver fails under CI=true");
-            }
-            eprintln!("SKIPPED: {msg}");
-            None
-        }
-    }
-}
+use omnislam_sim::samples::skip;
+use omnislam_tests::vulkan;
+use omnislam_vulkan::{GpuSweep, VkError};
 
 fn gpu_sweep(rig_images: &[GreyImage], geometry: SweepGeometry) -> Option<VulkanSweep> {
     vulkan()?;
@@ -39,7 +27,7 @@ fn gpu_sweep(rig_images: &[GreyImage], geometry: SweepGeometry) -> Option<Vulkan
     match VulkanSweep::new(&rig, geometry, SweepParams::default(), None) {
         Ok(v) => Some(v),
         Err(DepthError::Vulkan(VkError::NoVulkan(m))) => {
-            eprintln!("SKIPPED: {m}");
+            skip(&m);
             None
         }
         Err(e) => panic!("VulkanSweep::new: {e}"),
@@ -48,7 +36,7 @@ fn gpu_sweep(rig_images: &[GreyImage], geometry: SweepGeometry) -> Option<Vulkan
 
 fn render(w: u32, h: u32) -> Vec<GreyImage> {
     let rig = test_rig(w, h, 0.6);
-    let world = World::demo(3);
+    let world = SyntheticWorld::demo(3);
     world.render_images(&rig)
 }
 
@@ -348,7 +336,7 @@ fn every_stage_matches_at_full_size() {
     let Some(_) = vulkan() else { return };
     let config = default_rig();
     let rig = config.rig().unwrap();
-    let world = World::demo(3);
+    let world = SyntheticWorld::demo(3);
     let images: Vec<GreyImage> = world.render_images(&rig);
     let geometry = SweepGeometry::full(config.min_depth);
     let mut gpu = VulkanSweep::new(&rig, geometry, SweepParams::default(), None).unwrap();
@@ -372,7 +360,7 @@ fn sgm_on_long_lines_matches_cpu_path_by_path() {
         g.aggregate_paths(&[path]).unwrap();
         let got = g.read_aggregated().unwrap();
         let mut want = vec![0f32; dims.len()];
-        let mut scratch = vec![0f32; dims.count * omnislam_core::sweep::sgm::SGM_LANES];
+        let mut scratch = vec![0f32; dims.count * omnislam_core::sweep::sgm::SGM_LINE_BATCH];
         omnislam_core::sweep::sgm::aggregate_path(
             &cost,
             &dims,
@@ -447,7 +435,7 @@ fn invalid_masks_give_the_same_maps_on_both_backends() {
     let mut gpu = match VulkanSweep::with_invalid_masks(&rig, geometry, params, None, &invalid) {
         Ok(v) => v,
         Err(DepthError::Vulkan(VkError::NoVulkan(m))) => {
-            eprintln!("SKIPPED: {m}");
+            skip(&m);
             return;
         }
         Err(e) => panic!("VulkanSweep::with_invalid_masks: {e}"),

@@ -6,7 +6,7 @@
 use omnislam_core::sweep::{SweepGeometry, SweepParams};
 use omnislam_sim::calib::default_rig;
 use omnislam_sim::dataset::{DatasetWriter, GreyImage};
-use omnislam_sim::depth::synthetic::{test_rig, World};
+use omnislam_sim::depth::synthetic::{test_rig, SyntheticWorld};
 use omnislam_sim::depth::{frame_of, CpuSweep, DepthError};
 use omnislam_sim::io::{write_tiff_f32, MapF32};
 use std::path::{Path, PathBuf};
@@ -29,7 +29,7 @@ fn tmp(name: &str) -> PathBuf {
 fn tiny_dataset(dir: &Path, gw: usize, gh: usize) {
     let config = default_rig();
     let rig = config.rig().unwrap();
-    let world = World::demo(5);
+    let world = SyntheticWorld::demo(5);
     let w = DatasetWriter::create(dir, &config, 1).unwrap();
     for k in 0..4 {
         let (width, height, data) = world.render(&rig, k);

@@ -9,12 +9,12 @@
 
 use omnislam_core::sweep::{SweepGeometry, SweepParams};
 use omnislam_sim::dataset::GreyImage;
-use omnislam_sim::depth::synthetic::{test_rig, World};
+use omnislam_sim::depth::synthetic::{test_rig, SyntheticWorld};
 use omnislam_sim::depth::{frame_of, CpuSweep};
 
 fn render(w: u32, h: u32, seed: u32) -> Vec<GreyImage> {
     let rig = test_rig(w, h, 0.6);
-    let world = World::demo(seed);
+    let world = SyntheticWorld::demo(seed);
     world.render_images(&rig)
 }
 

@@ -39,7 +39,7 @@ fn small_rig(factor: f64) -> RigConfig {
 }
 
 /// A scene, its rig, one rig pose and the ideal (no camera effects) images.
-struct Frame {
+struct RenderedPose {
     scene: Scene,
     rig: Rig<4>,
     rays: RigRays,
@@ -47,13 +47,13 @@ struct Frame {
     images: Vec<Vec<u8>>,
 }
 
-fn frame(kind: SceneKind, seed: u64, sigma: f64, factor: f64) -> Frame {
+fn frame(kind: SceneKind, seed: u64, sigma: f64, factor: f64) -> RenderedPose {
     let scene = build(&SceneParams::new(kind, seed));
     let rig = small_rig(factor).rig().expect("four cameras");
     let rays = RigRays::new(&rig, 2);
     let pose = scene.route.pose_at(sigma, false);
     let images = render_rig(&scene.world, &rays, &pose, &RenderOptions::default(), 1);
-    Frame {
+    RenderedPose {
         scene,
         rig,
         rays,
@@ -99,19 +99,19 @@ fn random_rays(seed: u64, n: usize, grid: &EquirectGrid) -> Vec<(usize, usize)> 
 }
 
 /// The world point of GT ray `(x, y)` with inverse depth `inv` (1/m).
-fn gt_point(f: &Frame, grid: &EquirectGrid, x: usize, y: usize, inv: f64) -> Vector3<f64> {
+fn gt_point(f: &RenderedPose, grid: &EquirectGrid, x: usize, y: usize, inv: f64) -> Vector3<f64> {
     f.pose
         .transform_point(&(grid.ray(x as f64, y as f64) / inv))
 }
 
 /// Camera `k`'s centre in the world (f64).
-fn cam_centre(f: &Frame, k: usize) -> Vector3<f64> {
+fn cam_centre(f: &RenderedPose, k: usize) -> Vector3<f64> {
     f.pose
         .transform_point(&f.rig.T_rig_cam(k).expect("camera").translation)
 }
 
 /// Whether camera `k` sees the world point `p` unoccluded.
-fn visible(f: &Frame, k: usize, p: &Vector3<f64>) -> bool {
+fn visible(f: &RenderedPose, k: usize, p: &Vector3<f64>) -> bool {
     let o = cam_centre(f, k);
     let v = p - o;
     let dist = v.norm();
@@ -127,7 +127,7 @@ fn visible(f: &Frame, k: usize, p: &Vector3<f64>) -> bool {
 }
 
 /// The sub-pixel position of world point `p` in camera `k`, inside the image.
-fn project(f: &Frame, k: usize, p: &Vector3<f64>) -> Option<Vector2<f64>> {
+fn project(f: &RenderedPose, k: usize, p: &Vector3<f64>) -> Option<Vector2<f64>> {
     let px = f.rig.project(k, &f.pose.inverse().transform_point(p))?;
     let cam = &f.rays.cameras[k];
     (px.x >= 0.0
@@ -139,7 +139,7 @@ fn project(f: &Frame, k: usize, p: &Vector3<f64>) -> Option<Vector2<f64>> {
 
 /// The shaded world (`[0, 1]`) seen through the sub-pixel `(u, v)` of
 /// camera `k`, the way the renderer casts one sub-sample.
-fn shade_through(f: &Frame, k: usize, u: f64, v: f64) -> Option<f32> {
+fn shade_through(f: &RenderedPose, k: usize, u: f64, v: f64) -> Option<f32> {
     let cam = f.rig.camera(k)?;
     let d = cam.unproject(&Vector2::new(u, v))?;
     let d = f.rig.T_rig_cam(k)?.transform_vector(&d);
@@ -153,7 +153,7 @@ fn shade_through(f: &Frame, k: usize, u: f64, v: f64) -> Option<f32> {
 /// at the world point `p` and the shaded ray through its exact projection in
 /// camera `k` (shifted by `shift` columns), the renderer's per-sub-sample
 /// path: ~0 when projection, unprojection, casting and texturing agree.
-fn point_check(f: &Frame, k: usize, p: &Vector3<f64>, shift: f64) -> Option<f32> {
+fn point_check(f: &RenderedPose, k: usize, p: &Vector3<f64>, shift: f64) -> Option<f32> {
     let px = project(f, k, p)?;
     let traced = shade_through(f, k, px.x + shift, px.y)?;
     Some((traced - direct_lookup(f, k, p)?).abs() * 255.0)
@@ -161,7 +161,7 @@ fn point_check(f: &Frame, k: usize, p: &Vector3<f64>, shift: f64) -> Option<f32>
 
 /// The direct texture lookup (`[0, 1]`) at the surface point `p` seen
 /// from camera `k`: the nearest surface by exact distance, no ray casting.
-fn direct_lookup(f: &Frame, k: usize, p: &Vector3<f64>) -> Option<f32> {
+fn direct_lookup(f: &RenderedPose, k: usize, p: &Vector3<f64>) -> Option<f32> {
     let world = &f.scene.world;
     let (object, face, _) = world.surface_at(to_arr(p))?;
     let pf = Vec3::new(p.x as f32, p.y as f32, p.z as f32);
@@ -180,7 +180,7 @@ struct PixelCheck {
 
 /// Compares camera `k`'s rendered pixel nearest to the projection of `p`
 /// (shifted by `shift` columns) with the direct texture lookup at `p`.
-fn pixel_check(f: &Frame, k: usize, p: &Vector3<f64>, shift: f64) -> Option<PixelCheck> {
+fn pixel_check(f: &RenderedPose, k: usize, p: &Vector3<f64>, shift: f64) -> Option<PixelCheck> {
     let px = project(f, k, p)?;
     let (c, r) = ((px.x + shift).round(), px.y.round());
     let cam = &f.rays.cameras[k];
@@ -319,7 +319,7 @@ fn ground_truth_is_exact_and_matches_the_rendered_pixels() {
 #[test]
 fn true_depth_is_far_more_photo_consistent_than_a_wrong_one() {
     let grid = EquirectGrid::default();
-    let bilinear = |f: &Frame, k: usize, px: &Vector2<f64>| -> Option<f32> {
+    let bilinear = |f: &RenderedPose, k: usize, px: &Vector2<f64>| -> Option<f32> {
         let cam = &f.rays.cameras[k];
         let (x0, y0) = (px.x.floor() as usize, px.y.floor() as usize);
         if x0 + 1 >= cam.width || y0 + 1 >= cam.height {

@@ -41,7 +41,7 @@ use omnislam_core::sweep::{
 use std::time::Instant;
 
 /// Lanes of the SGM kernel's subgroup: one line per 8-invocation workgroup.
-const SGM_LANES: usize = 8;
+const SGM_SUBGROUP_LANES: usize = 8;
 
 /// Most vec4 of hypotheses one SGM lane keeps (`sgm_path.comp`): at most
 /// `4 · 8 · 8 = 256` hypotheses.
@@ -105,9 +105,9 @@ impl Kernels {
             Kernel::specialized(d, name, spv, b, w, l, spec, t)
         };
         let bindings = 1 + 2 * MAX_CAMERAS as u32;
-        let k = nc / SGM_LANES as u32;
+        let k = nc / SGM_SUBGROUP_LANES as u32;
         let sgm = |name, mode: u32| {
-            let l = SGM_LANES as u32;
+            let l = SGM_SUBGROUP_LANES as u32;
             sp(name, shaders::SGM_PATH, 6, SGM_PUSH, l, &[k, mode], 0b0101)
         };
         Ok(Self {
@@ -239,9 +239,9 @@ impl GpuSweep {
         check_params(&params)?;
         let d = ctx.device();
         let sg = d.subgroups();
-        if !sg.compute_ops || (sg.size as usize) < SGM_LANES {
+        if !sg.compute_ops || (sg.size as usize) < SGM_SUBGROUP_LANES {
             return Err(VkError::Unsupported(format!(
-                "the SGM kernel needs subgroups of at least {SGM_LANES} invocations with \
+                "the SGM kernel needs subgroups of at least {SGM_SUBGROUP_LANES} invocations with \
                  arithmetic and relative-shuffle operations in compute shaders \
                  (the device has {} invocations{})",
                 sg.size,
@@ -254,12 +254,12 @@ impl GpuSweep {
         }
         let hw = dims.slice_len();
         let cams = sizes.len();
-        let n4 = dims.count.div_ceil(4 * SGM_LANES) * 4 * SGM_LANES;
-        if n4 > 4 * SGM_LANES * SGM_MAX_K {
+        let n4 = dims.count.div_ceil(4 * SGM_SUBGROUP_LANES) * 4 * SGM_SUBGROUP_LANES;
+        if n4 > 4 * SGM_SUBGROUP_LANES * SGM_MAX_K {
             return Err(VkError::Unsupported(format!(
                 "{} hypotheses (the SGM kernel keeps at most {} per line)",
                 dims.count,
-                4 * SGM_LANES * SGM_MAX_K
+                4 * SGM_SUBGROUP_LANES * SGM_MAX_K
             )));
         }
         let range_words = d.limits().max_storage_buffer_range as usize / 4;
@@ -892,7 +892,7 @@ impl GpuSweep {
                     &self.conf,
                 ],
                 &push,
-                lines * SGM_LANES as u64,
+                lines * SGM_SUBGROUP_LANES as u64,
             )?;
         }
         Ok(())

@@ -19,7 +19,7 @@ use super::volume::{check_len, SweepError, VolumeDims};
 use core::ops::Range;
 
 /// Lines processed together by the CPU reference (its SIMD width).
-pub const SGM_LANES: usize = 8;
+pub const SGM_LINE_BATCH: usize = 8;
 
 /// SGM penalties and the horizontal warm-up.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -204,7 +204,7 @@ pub fn edge_guide(
 
 /// Aggregates `cost` (`N × H × W`) along `path` for the lines `lines` and
 /// adds `L_r` into `accum` (same shape). `scratch` holds at least
-/// `N · SGM_LANES` floats. Lines of one path cover disjoint rays. The jump
+/// `N · SGM_LINE_BATCH` floats. Lines of one path cover disjoint rays. The jump
 /// penalty is the constant `p2` (see [`aggregate_path_guided`]).
 pub fn aggregate_path(
     cost: &[f32],
@@ -242,10 +242,10 @@ pub fn aggregate_path_guided(
     let guide = guide.filter(|_| params.edge_alpha > 0.0);
     check_len("aggregated volume", accum.len(), dims.len())?;
     let n = dims.count;
-    if scratch.len() < n * SGM_LANES {
+    if scratch.len() < n * SGM_LINE_BATCH {
         return Err(SweepError::BufferSize {
             what: "sgm scratch",
-            needed: n * SGM_LANES,
+            needed: n * SGM_LINE_BATCH,
             got: scratch.len(),
         });
     }
@@ -254,15 +254,15 @@ pub fn aggregate_path_guided(
     }
     let hw = dims.slice_len();
     let steps = path.steps(dims, params.warmup);
-    let l = &mut scratch[..n * SGM_LANES];
+    let l = &mut scratch[..n * SGM_LINE_BATCH];
     let (p1, p2) = (params.p1, params.p2);
     let mut l0 = lines.start;
     while l0 < lines.end {
-        let nl = SGM_LANES.min(lines.end - l0);
-        let mut minp = [0f32; SGM_LANES];
-        let mut previdx = [0usize; SGM_LANES];
+        let nl = SGM_LINE_BATCH.min(lines.end - l0);
+        let mut minp = [0f32; SGM_LINE_BATCH];
+        let mut previdx = [0usize; SGM_LINE_BATCH];
         for step in 0..steps {
-            let mut idx = [0usize; SGM_LANES];
+            let mut idx = [0usize; SGM_LINE_BATCH];
             let mut acc = false;
             for (j, id) in idx.iter_mut().enumerate() {
                 // Padded lanes repeat the first line and are never written back.
@@ -271,15 +271,15 @@ pub fn aggregate_path_guided(
                 *id = y * dims.width + x;
                 acc = a;
             }
-            let mut newmin = [f32::INFINITY; SGM_LANES];
+            let mut newmin = [f32::INFINITY; SGM_LINE_BATCH];
             // `L_r` is added into `accum` in the same pass that computes it,
             // while the hypothesis' cost row is in cache.
             if step == 0 {
                 for d in 0..n {
                     let c = &cost[d * hw..(d + 1) * hw];
                     let a = &mut accum[d * hw..(d + 1) * hw];
-                    let ld = &mut l[d * SGM_LANES..(d + 1) * SGM_LANES];
-                    for j in 0..SGM_LANES {
+                    let ld = &mut l[d * SGM_LINE_BATCH..(d + 1) * SGM_LINE_BATCH];
+                    for j in 0..SGM_LINE_BATCH {
                         let v = c[idx[j]];
                         ld[j] = v;
                         newmin[j] = newmin[j].min(v);
@@ -289,20 +289,20 @@ pub fn aggregate_path_guided(
                     }
                 }
             } else {
-                let mut p2v = [p2; SGM_LANES];
+                let mut p2v = [p2; SGM_LINE_BATCH];
                 if let Some(g) = guide {
-                    for j in 0..SGM_LANES {
+                    for j in 0..SGM_LINE_BATCH {
                         p2v[j] = params.edge_p2(g[previdx[j]], g[idx[j]]);
                     }
                 }
-                let mut prev = [f32::INFINITY; SGM_LANES];
+                let mut prev = [f32::INFINITY; SGM_LINE_BATCH];
                 for d in 0..n {
                     let c = &cost[d * hw..(d + 1) * hw];
                     let a = &mut accum[d * hw..(d + 1) * hw];
-                    for j in 0..SGM_LANES {
-                        let old = l[d * SGM_LANES + j];
+                    for j in 0..SGM_LINE_BATCH {
+                        let old = l[d * SGM_LINE_BATCH + j];
                         let up = if d + 1 < n {
-                            l[(d + 1) * SGM_LANES + j]
+                            l[(d + 1) * SGM_LINE_BATCH + j]
                         } else {
                             f32::INFINITY
                         };
@@ -310,7 +310,7 @@ pub fn aggregate_path_guided(
                         let best = old.min(prev[j].min(up) + p1).min(m + p2v[j]);
                         let v = c[idx[j]] + best - m;
                         prev[j] = old;
-                        l[d * SGM_LANES + j] = v;
+                        l[d * SGM_LINE_BATCH + j] = v;
                         newmin[j] = newmin[j].min(v);
                         if acc && j < nl {
                             a[idx[j]] += v;
@@ -653,7 +653,7 @@ mod tests {
             warmup: 12,
             edge_alpha: 0.0,
         };
-        let mut scratch = [0f32; 4 * SGM_LANES];
+        let mut scratch = [0f32; 4 * SGM_LINE_BATCH];
         for path in SGM_PATHS {
             // Visiting counts: with zero cost and a single hypothesis change
             // nothing, so count visits via a cost of ones at p1 = p2 = 0.
@@ -715,7 +715,7 @@ mod tests {
         assert_eq!(params.edge_p2(0.0, 0.0), 0.9);
         assert!((params.edge_p2(1.0, 0.0) - 0.3).abs() < 1e-6);
         assert_eq!(params.edge_p2(0.0, 100.0), 0.1);
-        let mut scratch = [0f32; 4 * SGM_LANES];
+        let mut scratch = [0f32; 4 * SGM_LINE_BATCH];
         for path in [SGM_PATHS[2], SGM_PATHS[5]] {
             let mut acc = [0f32; 12 * 5 * 4];
             aggregate_path_guided(
@@ -770,7 +770,7 @@ mod tests {
             }
         }
         let mut acc = [0f32; 16 * 2 * 4];
-        let mut scratch = [0f32; 4 * SGM_LANES];
+        let mut scratch = [0f32; 4 * SGM_LINE_BATCH];
         let p = SgmParams {
             p1: 0.1,
             p2: 0.5,
@@ -805,7 +805,7 @@ mod tests {
             }
         }
         let guide: [f32; W * H] = core::array::from_fn(|i| ((i * 13) % 7) as f32 * 0.3);
-        let mut scratch = [0f32; N * SGM_LANES];
+        let mut scratch = [0f32; N * SGM_LINE_BATCH];
         let mut hs = [0f32; (5 * W + 3) * (N + 3)];
         assert_eq!(hs.len(), half_ray_major_scratch_len(&dims));
         for (alpha, warmup) in [(0.0, 5), (1.5, 12), (0.0, 0)] {

@@ -125,7 +125,7 @@ pub fn print_report(report: &MapReport) {
 mod tests {
     use super::*;
     use crate::io::{write_tiff_f32, write_tum, MapF32, TumPose};
-    use crate::map::{read_ply, Scene, Shape};
+    use crate::map::{read_ply, AnalyticScene, AnalyticShape};
     use omnislam_core::math::{Se3, Vector3};
     use omnislam_core::sweep::{EquirectGrid, InverseDepthHypotheses};
     use std::path::Path;
@@ -159,14 +159,14 @@ mod tests {
         let _ = std::fs::remove_dir_all(&root);
         let data = root.join("data");
         std::fs::create_dir_all(data.join("omnidepth_gt_640")).unwrap();
-        let scene = Scene {
+        let scene = AnalyticScene {
             shapes: vec![
-                Shape::Rect {
+                AnalyticShape::Rect {
                     centre: Vector3::new(0.0, 1.6, 0.0),
                     u: Vector3::new(20.0, 0.0, 0.0),
                     v: Vector3::new(0.0, 0.0, 20.0),
                 },
-                Shape::Sphere {
+                AnalyticShape::Sphere {
                     centre: Vector3::new(0.0, 0.0, 3.0),
                     radius: 1.0,
                 },

@@ -490,7 +490,7 @@ pub fn aggregate_guided(
 ) -> Result<Vec<f32>, DepthError> {
     let run = |paths: &[sgm::SgmPath]| -> Result<Vec<f32>, DepthError> {
         let mut acc = vec![0f32; dims.len()];
-        let mut scratch = vec![0f32; dims.count * sgm::SGM_LANES];
+        let mut scratch = vec![0f32; dims.count * sgm::SGM_LINE_BATCH];
         for &p in paths {
             sgm::aggregate_path_guided(
                 cost,

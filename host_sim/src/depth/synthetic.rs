@@ -24,7 +24,7 @@ pub struct Ball {
 
 /// The world: an axis-aligned box room (the rig inside) and spheres.
 #[derive(Clone, Debug)]
-pub struct World {
+pub struct SyntheticWorld {
     /// Room corner with the smallest coordinates (metres, rig frame, y down).
     pub room_min: Vector3<f64>,
     /// Room corner with the largest coordinates.
@@ -37,7 +37,7 @@ pub struct World {
     pub seed: u32,
 }
 
-impl World {
+impl SyntheticWorld {
     /// A room of 16 × 4.5 × 20 m with five spheres 1.5–6 m from the centre.
     pub fn demo(seed: u32) -> Self {
         let b = |x, y, z, r| Ball {
@@ -104,7 +104,7 @@ impl World {
         (128.0 + 160.0 * v).clamp(0.0, 255.0)
     }
 
-    /// Renders every camera of `rig` ([`World::render`]) as grey images, in
+    /// Renders every camera of `rig` ([`SyntheticWorld::render`]) as grey images, in
     /// camera order.
     pub fn render_images(&self, rig: &Rig<CAMERAS>) -> Vec<crate::dataset::GreyImage> {
         (0..CAMERAS)

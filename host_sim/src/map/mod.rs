@@ -20,4 +20,4 @@ pub use fusion::{HostTsdf, Strategy, BLOCK_SIDE};
 pub use job::{fuse_dataset, MapParams, MapReport};
 pub use mesh_eval::{evaluate_mesh_files, DEFAULT_THRESHOLDS};
 pub use ply::{read_ply, write_ply, Mesh, PlyError};
-pub use scene::{Scene, Shape};
+pub use scene::{AnalyticScene, AnalyticShape};

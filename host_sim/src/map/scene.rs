@@ -11,7 +11,7 @@ type V3 = Vector3<f64>;
 
 /// One analytic surface.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Shape {
+pub enum AnalyticShape {
     /// The rectangle `centre + a·u + b·v`, `a, b ∈ [−1, 1]` (`u ⟂ v` are
     /// half-extent vectors).
     Rect {
@@ -38,12 +38,12 @@ pub enum Shape {
     },
 }
 
-impl Shape {
+impl AnalyticShape {
     /// Smallest `t > 0` with `o + t·d` on the surface (`d` unit).
     pub fn intersect(&self, o: &V3, d: &V3) -> Option<f64> {
         const EPS: f64 = 1e-9;
         match *self {
-            Shape::Rect { centre, u, v } => {
+            AnalyticShape::Rect { centre, u, v } => {
                 let n = u.cross(&v);
                 let den = n.dot(d);
                 if den.abs() < 1e-12 {
@@ -57,7 +57,7 @@ impl Shape {
                 let (a, b) = (r.dot(&u) / u.norm_squared(), r.dot(&v) / v.norm_squared());
                 (a.abs() <= 1.0 && b.abs() <= 1.0).then_some(t)
             }
-            Shape::Sphere { centre, radius } => {
+            AnalyticShape::Sphere { centre, radius } => {
                 let oc = o - centre;
                 let b = oc.dot(d);
                 let c = oc.norm_squared() - radius * radius;
@@ -68,7 +68,7 @@ impl Shape {
                 let s = disc.sqrt();
                 [-b - s, -b + s].into_iter().find(|&t| t > EPS)
             }
-            Shape::Cuboid { min, max } => {
+            AnalyticShape::Cuboid { min, max } => {
                 let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
                 for k in 0..3 {
                     if d[k].abs() < 1e-15 {
@@ -93,14 +93,14 @@ impl Shape {
     /// Unsigned distance from `p` to the surface, metres.
     pub fn distance(&self, p: &V3) -> f64 {
         match *self {
-            Shape::Rect { centre, u, v } => {
+            AnalyticShape::Rect { centre, u, v } => {
                 let r = p - centre;
                 let a = (r.dot(&u) / u.norm_squared()).clamp(-1.0, 1.0);
                 let b = (r.dot(&v) / v.norm_squared()).clamp(-1.0, 1.0);
                 (r - u * a - v * b).norm()
             }
-            Shape::Sphere { centre, radius } => ((p - centre).norm() - radius).abs(),
-            Shape::Cuboid { min, max } => {
+            AnalyticShape::Sphere { centre, radius } => ((p - centre).norm() - radius).abs(),
+            AnalyticShape::Cuboid { min, max } => {
                 let c = (min + max) * 0.5;
                 let h = (max - min) * 0.5;
                 let q = (p - c).abs() - h;
@@ -126,8 +126,8 @@ impl Shape {
             }
         };
         match *self {
-            Shape::Rect { centre, u, v } => grid(centre, u, v, &mut out),
-            Shape::Sphere { centre, radius } => {
+            AnalyticShape::Rect { centre, u, v } => grid(centre, u, v, &mut out),
+            AnalyticShape::Sphere { centre, radius } => {
                 let n = ((4.0 * std::f64::consts::PI * radius * radius) / (spacing * spacing))
                     .ceil() as usize;
                 let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
@@ -138,7 +138,7 @@ impl Shape {
                     out.push(centre + V3::new(r * th.cos(), y, r * th.sin()) * radius);
                 }
             }
-            Shape::Cuboid { min, max } => {
+            AnalyticShape::Cuboid { min, max } => {
                 let c = (min + max) * 0.5;
                 let h = (max - min) * 0.5;
                 for k in 0..3 {
@@ -161,12 +161,12 @@ impl Shape {
 
 /// A world of analytic shapes.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct Scene {
+pub struct AnalyticScene {
     /// The shapes.
-    pub shapes: Vec<Shape>,
+    pub shapes: Vec<AnalyticShape>,
 }
 
-impl Scene {
+impl AnalyticScene {
     /// Distance along the unit ray `o + t·d` to the first surface.
     pub fn cast(&self, o: &V3, d: &V3) -> Option<f64> {
         self.shapes
@@ -211,22 +211,22 @@ impl Scene {
     /// is open, so ranges span about 2…∞ m (the benchmark's scene).
     pub fn street_canyon() -> Self {
         let mut shapes = vec![
-            Shape::Rect {
+            AnalyticShape::Rect {
                 centre: V3::new(0.0, 1.6, -20.0),
                 u: V3::new(8.0, 0.0, 0.0),
                 v: V3::new(0.0, 0.0, 45.0),
             },
-            Shape::Rect {
+            AnalyticShape::Rect {
                 centre: V3::new(-8.0, -5.2, -20.0),
                 u: V3::new(0.0, 6.8, 0.0),
                 v: V3::new(0.0, 0.0, 45.0),
             },
-            Shape::Rect {
+            AnalyticShape::Rect {
                 centre: V3::new(8.0, -5.2, -20.0),
                 u: V3::new(0.0, 6.8, 0.0),
                 v: V3::new(0.0, 0.0, 45.0),
             },
-            Shape::Rect {
+            AnalyticShape::Rect {
                 centre: V3::new(0.0, -5.2, 25.0),
                 u: V3::new(8.0, 0.0, 0.0),
                 v: V3::new(0.0, 6.8, 0.0),
@@ -234,14 +234,14 @@ impl Scene {
         ];
         for (i, z) in [-14.0, -6.0, 3.0, 12.0, 19.0].into_iter().enumerate() {
             let x = if i % 2 == 0 { -5.5 } else { 5.5 };
-            shapes.push(Shape::Cuboid {
+            shapes.push(AnalyticShape::Cuboid {
                 min: V3::new(x - 0.9, 0.1, z - 2.0),
                 max: V3::new(x + 0.9, 1.6, z + 2.0),
             });
         }
         for z in [-20.0, -8.0, 8.0, 20.0] {
             for x in [-6.8, 6.8] {
-                shapes.push(Shape::Sphere {
+                shapes.push(AnalyticShape::Sphere {
                     centre: V3::new(x, -3.0, z),
                     radius: 1.1,
                 });
@@ -257,7 +257,7 @@ mod tests {
 
     #[test]
     fn casts_hit_the_surfaces_they_report() {
-        let s = Scene::street_canyon();
+        let s = AnalyticScene::street_canyon();
         let g = EquirectGrid::new(64, 16, std::f64::consts::FRAC_PI_4);
         let pose = Se3::identity();
         let m = s.render_inverse_depth(&g, &pose);

@@ -2,7 +2,7 @@
 
 use super::fusion::{HostTsdf, Strategy};
 use super::ply::{ply_bytes, Mesh};
-use super::scene::{Scene, Shape};
+use super::scene::{AnalyticScene, AnalyticShape};
 use omnislam_core::math::{Se3, Vector3};
 use omnislam_core::sweep::EquirectGrid;
 use omnislam_core::tsdf::{DepthEncoding, FullPolicy, IntegratorConfig, MeshConfig, TsdfError};
@@ -20,15 +20,15 @@ fn at(x: f64, y: f64, z: f64, yaw: f64) -> Se3 {
 /// twice the truncation distance (3v at v ≤ 0.1 m), so the two surfaces'
 /// truncation bands do not overlap — closer than δ, a TSDF cannot hold both
 /// (the voxels between get the floor's and the sphere's distances at once).
-fn plane_and_sphere() -> Scene {
-    Scene {
+fn plane_and_sphere() -> AnalyticScene {
+    AnalyticScene {
         shapes: vec![
-            Shape::Rect {
+            AnalyticShape::Rect {
                 centre: Vector3::new(0.0, 1.6, 0.0),
                 u: Vector3::new(50.0, 0.0, 0.0),
                 v: Vector3::new(0.0, 0.0, 50.0),
             },
-            Shape::Sphere {
+            AnalyticShape::Sphere {
                 centre: Vector3::new(0.0, 0.0, 3.0),
                 radius: 1.0,
             },
@@ -52,7 +52,12 @@ fn poses() -> Vec<Se3> {
     ]
 }
 
-fn fuse(scene: &Scene, poses: &[Se3], cfg: IntegratorConfig, strategy: Strategy) -> HostTsdf {
+fn fuse(
+    scene: &AnalyticScene,
+    poses: &[Se3],
+    cfg: IntegratorConfig,
+    strategy: Strategy,
+) -> HostTsdf {
     let g = grid();
     let mut map = HostTsdf::new(g, cfg, strategy, 20_000).unwrap();
     for p in poses {
@@ -65,7 +70,7 @@ fn fuse(scene: &Scene, poses: &[Se3], cfg: IntegratorConfig, strategy: Strategy)
     map
 }
 
-fn errors(scene: &Scene, mesh: &Mesh) -> Vec<f64> {
+fn errors(scene: &AnalyticScene, mesh: &Mesh) -> Vec<f64> {
     let mut e: Vec<f64> = mesh
         .vertices
         .iter()
@@ -81,7 +86,7 @@ fn errors(scene: &Scene, mesh: &Mesh) -> Vec<f64> {
 /// projective TSDF can place exactly. The rest (seen only at grazing
 /// incidence, or not at all, like the cap under the sphere that no rig is
 /// low enough to see) is extrapolated from the truncation band.
-fn well_observed(scene: &Scene, poses: &[Se3], q: &Vector3<f64>) -> bool {
+fn well_observed(scene: &AnalyticScene, poses: &[Se3], q: &Vector3<f64>) -> bool {
     let g = grid();
     let Some((shape, _)) = scene
         .shapes
@@ -92,15 +97,15 @@ fn well_observed(scene: &Scene, poses: &[Se3], q: &Vector3<f64>) -> bool {
         return false;
     };
     let (p, n) = match *shape {
-        Shape::Sphere { centre, radius } => {
+        AnalyticShape::Sphere { centre, radius } => {
             let n = (q - centre).normalize();
             (centre + n * radius, n)
         }
-        Shape::Rect { centre, u, v } => {
+        AnalyticShape::Rect { centre, u, v } => {
             let n = u.cross(&v).normalize();
             (q - n * n.dot(&(q - centre)), n)
         }
-        Shape::Cuboid { .. } => return false,
+        AnalyticShape::Cuboid { .. } => return false,
     };
     poses.iter().any(|pose| {
         let o = pose.translation;
@@ -314,24 +319,24 @@ fn carving_removes_an_object_that_left_hybrid() {
 
 fn check_carving_removes_an_object_that_left(strategy: Strategy) {
     let v = 0.1f32;
-    let floor = Shape::Rect {
+    let floor = AnalyticShape::Rect {
         centre: Vector3::new(0.0, 1.2, 0.0),
         u: Vector3::new(50.0, 0.0, 0.0),
         v: Vector3::new(0.0, 0.0, 50.0),
     };
-    let wall = Shape::Rect {
+    let wall = AnalyticShape::Rect {
         centre: Vector3::new(0.0, 0.0, 6.0),
         u: Vector3::new(6.0, 0.0, 0.0),
         v: Vector3::new(0.0, 3.0, 0.0),
     };
-    let object = Shape::Cuboid {
+    let object = AnalyticShape::Cuboid {
         min: Vector3::new(-0.5, -0.5, 2.5),
         max: Vector3::new(0.5, 0.5, 3.5),
     };
-    let with = Scene {
+    let with = AnalyticScene {
         shapes: vec![floor, wall, object],
     };
-    let without = Scene {
+    let without = AnalyticScene {
         shapes: vec![floor, wall],
     };
     let mut cfg = IntegratorConfig::new(v);
@@ -639,8 +644,8 @@ fn hybrid_split_leaves_no_crack_in_the_floor() {
     // ring 4.8 m out. There the mesh must be closed (every edge shared by
     // two triangles), on the floor, and as complete as the projective
     // strategy's, which projects everything.
-    let scene = Scene {
-        shapes: vec![Shape::Rect {
+    let scene = AnalyticScene {
+        shapes: vec![AnalyticShape::Rect {
             centre: Vector3::new(0.0, 1.6, 0.0),
             u: Vector3::new(50.0, 0.0, 0.0),
             v: Vector3::new(0.0, 0.0, 50.0),

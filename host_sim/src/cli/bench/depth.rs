@@ -11,7 +11,7 @@ use crate::cli::depth::SweepOptions;
 use crate::dataset::{Dataset, GreyImage};
 use crate::depth::eval::MetricsAccumulator;
 use crate::depth::gpu::VulkanSweep;
-use crate::depth::synthetic::World;
+use crate::depth::synthetic::SyntheticWorld;
 use crate::depth::{frame_of, CpuSweep, DepthError, DepthMap, StageTimes};
 use anyhow::Context;
 use clap::{Args, ValueEnum};
@@ -134,7 +134,7 @@ pub fn run(args: &BenchDepthArgs) -> anyhow::Result<()> {
     let params = args.sweep.params();
     let (images, gt) = if images.is_empty() {
         let t0 = Instant::now();
-        let world = World::demo(7);
+        let world = SyntheticWorld::demo(7);
         let images: Vec<GreyImage> = world.render_images(&rig);
         let gt_ok = (geometry.grid.max_latitude - std::f64::consts::FRAC_PI_4).abs() < 1e-12;
         let gt = gt_ok.then(|| world.inverse_depth(&geometry.grid));

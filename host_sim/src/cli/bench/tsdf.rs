@@ -1,12 +1,12 @@
 //! `omnislam bench tsdf`: TSDF integration and meshing speed on one core.
 //!
 //! Renders ground-truth inverse depth (640×160, ±45°) of the street canyon
-//! (`map::Scene::street_canyon`: ranges ~2 m … ∞, open sky) along a 1 m-step
+//! (`map::AnalyticScene::street_canyon`: ranges ~2 m … ∞, open sky) along a 1 m-step
 //! drive, then times each integration strategy at each voxel size with
 //! carving, clearing and a 30 m maximum range (the setting), and the
 //! mesh extraction after the last frame. Single-threaded by construction.
 
-use crate::map::{HostTsdf, Scene, Strategy};
+use crate::map::{AnalyticScene, HostTsdf, Strategy};
 use anyhow::bail;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -81,7 +81,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         bail!("--voxels must be positive metres");
     }
     let grid = EquirectGrid::default();
-    let scene = Scene::street_canyon();
+    let scene = AnalyticScene::street_canyon();
     let poses: Vec<Se3> = (0..args.frames)
         .map(|i| {
             Se3::from_axis_angle_translation(

@@ -90,7 +90,7 @@ pub enum FrameKey {
 }
 
 /// How the rig runs.
-pub struct RigConfig {
+pub struct CaptureConfig {
     /// The cameras, in rig order.
     pub cameras: Vec<CameraConfig>,
     /// Frame-set assembly.
@@ -105,7 +105,7 @@ pub struct RigConfig {
 
 /// Why the rig failed as a whole.
 #[derive(Debug, thiserror::Error)]
-pub enum RigError {
+pub enum CaptureRigError {
     /// A camera could not be opened at start-up.
     #[error("camera {camera} ({path}): {source}")]
     Open {
@@ -207,7 +207,7 @@ impl ControlTarget for Targets<'_> {
 }
 
 /// The running rig; see the module documentation.
-pub struct Rig<T: Trigger> {
+pub struct CaptureRig<T: Trigger> {
     cameras: Vec<Camera>,
     trigger: T,
     sync: FrameSync<Frame>,
@@ -220,17 +220,17 @@ pub struct Rig<T: Trigger> {
     trigger_overruns: u64,
 }
 
-impl<T: Trigger> Rig<T> {
+impl<T: Trigger> CaptureRig<T> {
     /// Opens every camera (any failure is an error here), starts them
     /// streaming, and arms the trigger.
-    pub fn open(config: RigConfig, trigger: T) -> Result<Self, RigError> {
+    pub fn open(config: CaptureConfig, trigger: T) -> Result<Self, CaptureRigError> {
         if config.cameras.is_empty() {
-            return Err(RigError::NoCameras);
+            return Err(CaptureRigError::NoCameras);
         }
         let now = Instant::now();
         let mut cameras = Vec::with_capacity(config.cameras.len());
         for (i, cfg) in config.cameras.into_iter().enumerate() {
-            let (dev, pix, pixel) = open_camera(&cfg).map_err(|source| RigError::Open {
+            let (dev, pix, pixel) = open_camera(&cfg).map_err(|source| CaptureRigError::Open {
                 camera: i,
                 path: cfg.path.clone(),
                 source,
@@ -269,7 +269,7 @@ impl<T: Trigger> Rig<T> {
     }
 
     /// Waits up to `timeout` for the next complete frame set.
-    pub fn next_set(&mut self, timeout: Duration) -> Result<Option<FrameSet>, RigError> {
+    pub fn next_set(&mut self, timeout: Duration) -> Result<Option<FrameSet>, CaptureRigError> {
         let deadline = Instant::now() + timeout;
         loop {
             if let Some(s) = self.sync.pop() {
@@ -285,7 +285,7 @@ impl<T: Trigger> Rig<T> {
 
     /// One turn of the loop: fire the trigger if due, retry failed cameras,
     /// wait up to `max_wait` for frames, take them, check for timeouts.
-    pub fn step(&mut self, max_wait: Duration) -> Result<(), RigError> {
+    pub fn step(&mut self, max_wait: Duration) -> Result<(), CaptureRigError> {
         let now = Instant::now();
         if !self.trigger.is_free_running() && now >= self.next_fire {
             let period = self.trigger.rate().period();
@@ -331,7 +331,7 @@ impl<T: Trigger> Rig<T> {
                 let t = PollTimeout::try_from(wait).unwrap_or(PollTimeout::MAX);
                 match nix::poll::poll(&mut fds, t) {
                     Ok(_) | Err(nix::errno::Errno::EINTR) => {}
-                    Err(e) => return Err(RigError::Poll(e)),
+                    Err(e) => return Err(CaptureRigError::Poll(e)),
                 }
                 let rev = fds
                     .iter()

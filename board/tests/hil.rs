@@ -16,8 +16,8 @@ use omnislam_board::rig::SetupHook;
 use omnislam_board::v4l2::abi::DvTimings;
 use omnislam_board::v4l2::{Device, PixelFormat, V4l2Error};
 use omnislam_board::{
-    CameraConfig, ControlTrigger, FrameKey, FrameSet, Rig, RigConfig, SyncConfig, Trigger,
-    TriggerRate,
+    CameraConfig, CaptureConfig, CaptureRig, ControlTrigger, FrameKey, FrameSet, SyncConfig,
+    Trigger, TriggerRate,
 };
 use omnislam_core::image::ImageView;
 use std::path::{Path, PathBuf};
@@ -204,7 +204,10 @@ fn rate() -> TriggerRate {
     TriggerRate::new(20.0).unwrap_or_else(|_| unreachable!())
 }
 
-fn open_rig(sync: SyncConfig, frame_timeout: Duration) -> Result<Rig<ControlTrigger>, String> {
+fn open_rig(
+    sync: SyncConfig,
+    frame_timeout: Duration,
+) -> Result<CaptureRig<ControlTrigger>, String> {
     let cameras = (0..CAMERAS)
         .map(|i| CameraConfig {
             format: Some(PixelFormat::Grey),
@@ -213,7 +216,7 @@ fn open_rig(sync: SyncConfig, frame_timeout: Duration) -> Result<Rig<ControlTrig
             ..CameraConfig::new(cam_path(i))
         })
         .collect();
-    let config = RigConfig {
+    let config = CaptureConfig {
         cameras,
         sync,
         frame_timeout,
@@ -221,7 +224,7 @@ fn open_rig(sync: SyncConfig, frame_timeout: Duration) -> Result<Rig<ControlTrig
         log_interval: Some(Duration::from_secs(1)),
     };
     // vivid's "Button" control stands in for a camera's software trigger.
-    Rig::open(config, ControlTrigger::new("Button", rate())).map_err(e2s)
+    CaptureRig::open(config, ControlTrigger::new("Button", rate())).map_err(e2s)
 }
 
 /// What a test saw of the sets it took.
@@ -298,7 +301,12 @@ impl Seen {
     }
 }
 
-fn run_for(rig: &mut Rig<ControlTrigger>, seen: &mut Seen, tol: u64, d: Duration) -> TestResult {
+fn run_for(
+    rig: &mut CaptureRig<ControlTrigger>,
+    seen: &mut Seen,
+    tol: u64,
+    d: Duration,
+) -> TestResult {
     let end = Instant::now() + d;
     while Instant::now() < end {
         if let Some(set) = rig

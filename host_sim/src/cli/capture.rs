@@ -18,8 +18,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use omnislam_board::v4l2::PixelFormat;
 use omnislam_board::{
-    CameraConfig, CdevPin, ControlTrigger, FrameKey, FreeRunning, GpioTrigger, Rig, StdDelay,
-    SyncConfig, Trigger, TriggerRate,
+    CameraConfig, CaptureRig, CdevPin, ControlTrigger, FrameKey, FreeRunning, GpioTrigger,
+    StdDelay, SyncConfig, Trigger, TriggerRate,
 };
 use omnislam_core::camera::CameraModel;
 use omnislam_core::math::Vector2;
@@ -195,7 +195,7 @@ pub fn run(args: &CaptureArgs) -> anyhow::Result<()> {
             }
         })
         .collect();
-    let config = omnislam_board::RigConfig {
+    let config = omnislam_board::CaptureConfig {
         cameras,
         sync,
         frame_timeout: Duration::from_millis(args.timeout_ms.max(1)),
@@ -203,7 +203,7 @@ pub fn run(args: &CaptureArgs) -> anyhow::Result<()> {
         log_interval: Some(Duration::from_secs(5)),
     };
     let describe = trigger.describe();
-    let mut rig = Rig::open(config, trigger).context("opening the cameras")?;
+    let mut rig = CaptureRig::open(config, trigger).context("opening the cameras")?;
     let mut sizes = Vec::with_capacity(n);
     for (k, cam) in rig_config.cameras.iter().enumerate() {
         let pix = rig.format(k).context("camera format")?;
@@ -455,7 +455,7 @@ fn write_masks(
     Ok(())
 }
 
-fn health_line<T: Trigger>(rig: &Rig<T>) -> String {
+fn health_line<T: Trigger>(rig: &CaptureRig<T>) -> String {
     rig.health()
         .iter()
         .enumerate()
@@ -475,7 +475,7 @@ fn health_line<T: Trigger>(rig: &Rig<T>) -> String {
 }
 
 fn summary_json<T: Trigger>(
-    rig: &Rig<T>,
+    rig: &CaptureRig<T>,
     trigger: &str,
     written: usize,
     skipped: u64,

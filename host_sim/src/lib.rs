@@ -11,12 +11,15 @@
 //! * [`depth`] — spherical-sweep depth on the CPU reference or Vulkan, and
 //!   its evaluation;
 //! * [`map`] — TSDF fusion on the host, PLY meshes, map evaluation;
+//! * [`capture`] — a capture session from the rig's V4L2 cameras into a
+//!   dataset;
 //! * [`progress`] — how the jobs report how far they are;
 //! * [`cli`] — one file per subcommand, each parsing its options, calling
 //!   the job and printing its result; [`samples`] finds the real samples
 //!   for tests.
 
 pub mod calib;
+pub mod capture;
 pub mod cli;
 pub mod dataset;
 pub mod depth;

@@ -10,65 +10,21 @@
 //! `--compare` prints the mean and max |Δ| against a saved one. Set
 //! `OMNISLAM_VK_PROFILE=1` for per-kernel times.
 
-use omnislam_core::camera::{Camera, ImageSize, Ocam, Rig};
-use omnislam_core::math::{Se3, Vector3};
+use omnislam_core::camera::{builtin_T_rig_cam, builtin_lens, Camera, Rig};
 use omnislam_core::sweep::{SweepGeometry, SweepParams};
 use omnislam_vulkan::{Context, GpuSweep};
 use std::path::PathBuf;
 use std::time::Instant;
 
-// The built-in rig's lens, copied from `omnislam_sim::calib::default_rig`
-// (this crate sits below host_sim and cannot use it).
-const POLY: [f64; 5] = [
-    -190.5284418218816,
-    0.0,
-    0.002082302690315261,
-    -3.0951603341525747e-06,
-    1.1044441970381183e-08,
-];
-const INV_POLY: [f64; 12] = [
-    298.266214339383,
-    187.78452426622457,
-    2.6101541089456677,
-    19.025515728639164,
-    17.41592379611536,
-    0.9804649347781632,
-    2.3665096181686103,
-    7.55752959071885,
-    0.445514858984861,
-    -4.720702555041986,
-    -2.7297356414461222,
-    -0.47625656652114734,
-];
-
+/// The built-in rig (`omnislam_core::camera::builtin_lens` and
+/// `builtin_T_rig_cam`, as `omnislam_sim::calib::default_rig`).
 fn rig() -> Rig<4> {
-    let half_pi = core::f64::consts::FRAC_PI_2;
-    let arm = 0.6;
-    let mounts = [
-        (0.0, Vector3::new(0.0, 0.0, arm)),
-        (half_pi, Vector3::new(arm, 0.0, 0.0)),
-        (2.0 * half_pi, Vector3::new(0.0, 0.0, -arm)),
-        (-half_pi, Vector3::new(-arm, 0.0, 0.0)),
-    ];
-    let size = ImageSize {
-        width: 800,
-        height: 768,
-    };
-    Rig::from_cameras(mounts.iter().map(|&(yaw, t)| {
-        let m = Ocam::new(
-            &POLY,
-            &INV_POLY,
-            [383.5, 399.5],
-            [1.0, 0.0, 0.0],
-            size,
-            220f64.to_radians(),
-        )
-        .expect("lens");
-        (
-            Camera::Ocam(m),
-            Se3::from_axis_angle_translation(&Vector3::new(0.0, yaw, 0.0), &t),
-        )
-    }))
+    let lens = builtin_lens().expect("lens");
+    Rig::from_cameras(
+        builtin_T_rig_cam()
+            .into_iter()
+            .map(|pose| (Camera::Ocam(lens.clone()), pose)),
+    )
     .expect("rig")
 }
 

@@ -12,6 +12,7 @@
 //! `(col, row)` 0-based with pixel centres on integers; a pixel is inside a
 //! `W × H` image when `−0.5 ≤ col < W − 0.5` and `−0.5 ≤ row < H − 0.5`.
 
+mod builtin;
 mod double_sphere;
 mod error;
 mod eucm;
@@ -23,6 +24,9 @@ mod rig;
 #[cfg(test)]
 mod testing;
 
+pub use builtin::{
+    builtin_T_rig_cam, builtin_lens, BUILTIN_ARM, BUILTIN_INV_POLY, BUILTIN_POLY, BUILTIN_SIZE,
+};
 pub use double_sphere::DoubleSphere;
 pub use error::CameraError;
 pub use eucm::Eucm;

@@ -13,8 +13,8 @@
 //! Why this cost: on images normalised over a local window (see
 //! [`super::normalize`]) a truncated AD removes the simulator's gain and
 //! vignetting differences between cameras at a fraction of the price of
-//! census or ZNCC (which were not measured); the figures are in the depth
-//! note (`omnislam_sim::depth`, module documentation).
+//! census or ZNCC (which were not measured); the figures are in
+//! `docs/depth.md`.
 
 use super::volume::{check_len, SweepError, VolumeDims};
 use super::warp::sample_bilinear;
@@ -35,7 +35,7 @@ pub struct CostParams {
 }
 
 impl Default for CostParams {
-    /// Defaults measured on the simulator (depth note in `omnislam_sim::depth`).
+    /// Defaults measured on the simulator (`docs/depth.md`).
     fn default() -> Self {
         Self {
             truncation: 1.0,

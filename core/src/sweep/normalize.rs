@@ -162,8 +162,7 @@ impl NormalizeParams {
 
 impl Default for NormalizeParams {
     /// Local `27 × 27` windows (`r = 13`), a deviation floor of 1 grey
-    /// level and two blur passes (measured in the depth note,
-    /// `omnislam_sim::depth`). Mean E on `omnislam sim --frames 3 --seed 1`,
+    /// level and two blur passes (measured in `docs/depth.md`). Mean E on `omnislam sim --frames 3 --seed 1`,
     /// first two frames each, urban / indoor / things: the former
     /// `r = 7`, floor 4: 0.42 / 3.70 / 2.44 %; floor 1: 0.34 / 2.76 /
     /// 2.44 % (a floor of 0.5 changes nothing: camera noise keeps every

@@ -25,7 +25,7 @@ pub struct RegressionParams {
 }
 
 impl Default for RegressionParams {
-    /// Defaults tuned on the simulator (depth note in `omnislam_sim::depth`).
+    /// Defaults tuned on the simulator (`docs/depth.md`).
     fn default() -> Self {
         Self {
             temperature: 0.5,

@@ -38,8 +38,7 @@ pub struct SgmParams {
 
 impl Default for SgmParams {
     /// Defaults tuned on `omnislam sim` frames at 640×160×192 with the
-    /// default cost and local normalisation (depth note in
-    /// `omnislam_sim::depth`). Mean E on the first frame of urban / indoor /
+    /// default cost and local normalisation (`docs/depth.md`). Mean E on the first frame of urban / indoor /
     /// things: `0.3, 2`: 0.34 / 6.10 / 2.30 %; `0.5, 3`: 0.38 / 4.94 / 2.43;
     /// **`0.5, 4`: 0.39 / 4.17 / 2.65**; `0.7, 5`: 0.45 / 4.10 / 2.95;
     /// `1, 8`: 0.53 / 4.78 / 4.17; `1.5, 16`: 0.89 / 4.18 / 4.26. Weaker

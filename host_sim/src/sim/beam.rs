@@ -27,9 +27,9 @@ use super::world::World;
 use glam::{Mat3, Vec3};
 use rayon::prelude::*;
 
-/// Tile side (pixels). 16 against 8 (and 32): about 10 % less render time
-/// on the urban bench (`bench sim`, interleaved, noisy machine), the
-/// smaller per-frame list building outweighing the longer lists.
+/// Tile side (pixels): larger tiles mean fewer lists to build per frame,
+/// smaller ones shorter lists; 16 is the faster balance on the urban bench
+/// (`docs/sim.md`).
 pub const TILE: usize = 16;
 /// Tiles per side of a coarse tile (the first culling level).
 const COARSE: usize = 4;

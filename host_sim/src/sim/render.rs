@@ -10,9 +10,7 @@
 //! (windows, bricks, tiles, road lines) and the lighting stay per
 //! sub-sample; a pixel of pure sky looks the clouds up once, in the mean
 //! direction. Geometry and pattern edges keep their 2×2 anti-aliasing; the
-//! noise inside a pixel is point-sampled. This took the `urban` render
-//! from about 2.0 to about 1.6 core-seconds per 4×800×768 frame set on a
-//! loaded 2-core machine (1.27×; `omnislam bench sim`, both interleaved);
+//! noise inside a pixel is point-sampled, for speed (`docs/sim.md`);
 //! `sim --full-shading` renders the former images byte for byte.
 //!
 //! By default ([`RenderOptions::candidates`]) the sub-samples are cast
@@ -29,9 +27,7 @@
 //! ([`World::prepare_bundle`]) 8 pixels before it is shaded
 //! ([`World::finish_bundle`]), so the texture lookups rarely wait for
 //! memory; flat faces get one normal and light factor per pixel. Same
-//! images byte for byte; `bench sim` went from about 1.15 to 0.88
-//! core-seconds per frame set (medians of 4 interleaved runs on the loaded
-//! 2-core machine, load 2.5–4.5).
+//! images byte for byte, faster (`docs/sim.md`).
 //!
 //! All effects are deterministic: gain and noise come from stateless hashes
 //! of `(seed, frame, camera, pixel)`, so output does not depend on how rayon

@@ -2,15 +2,18 @@
 //! deterministic procedural textures, smooth closed-loop trajectories, a
 //! ray-casting renderer for any rig, and exact ground truth (omnidirectional
 //! inverse depth, rig poses, surface samples), written in the public
-//! OmniMVS layout by [`sequence`].
+//! OmniMVS layout by [`sequence`]; [`job`] is the whole run behind
+//! `omnislam sim`.
 //!
 //! Frames: the world frame is metres with **y down** (like the rig frame of
 //! DESIGN.md); the ground plane of `urban`/`indoor` is `y = +h` with the
 //! rig's path at `y ≈ 0`; poses are `T_world_rig`.
 
 pub mod beam;
+pub mod cull;
 pub mod grid;
 pub mod ground_truth;
+pub mod job;
 pub mod noise;
 pub mod ply;
 pub mod rays;
@@ -25,6 +28,7 @@ pub mod texture;
 pub mod trajectory;
 pub mod world;
 
+pub use job::{simulate, SimParams, SimReport};
 pub use rays::RigRays;
 pub use render::{render_rig, RenderOptions};
 pub use scenes::{build as build_scene, Scene, SceneKind, SceneParams};

@@ -5,13 +5,14 @@
 //! ([`HybridProjection::pixel_to_bearing`]) is projected by the camera model
 //! into the fisheye image. What the warp then needs per pixel is only the
 //! top-left pixel of the 2 × 2 bilinear neighbourhood and the two fractions,
-//! so an entry stores exactly that in integers: `(col, row)` as `u16` and
-//! the fractions in [`WEIGHT_BITS`] = 7-bit fixed point (`0 … 128`, a 1/256
-//! px position error at most). The warp is then four byte loads, six integer
-//! multiply-adds and a shift per pixel: no float, no division, no camera
-//! model in the frame loop, and 6 bytes of table per pixel (3.9 MB for the
-//! default 840 × 768 image). Storing `(col, row)` rather than a flat index
-//! lets one table serve any row stride of the fisheye buffer.
+//! so an entry stores exactly that in integers: `(col, row)` as `u16`, the
+//! fractions in [`WEIGHT_BITS`] = 7-bit fixed point (`0 … 128`, a 1/256 px
+//! position error at most) and the pixel's mask byte. The warp is then one
+//! 8-byte load, four byte loads, six integer multiply-adds and a shift per
+//! pixel, without a branch on validity: no float, no division, no camera
+//! model in the frame loop. That costs 8 bytes of table per pixel (5.2 MB
+//! for the default 840 × 768 image). Storing `(col, row)` rather than a flat
+//! index lets one table serve any row stride of the fisheye buffer.
 
 use super::error::HybridError;
 use super::projection::HybridProjection;
@@ -32,39 +33,40 @@ const HALF: u32 = 1 << (2 * WEIGHT_BITS - 1);
 /// Value of a valid pixel in the warp's mask (invalid pixels are 0).
 pub const MASK_VALID: u8 = 255;
 
-/// Column marking an entry without a source (no fisheye pixel sees it).
-const INVALID_COL: u16 = u16::MAX;
-
-/// Largest fisheye side a table can address (`u16` columns and rows, one
-/// value reserved as the invalid marker).
-const MAX_SOURCE_SIDE: usize = u16::MAX as usize - 1;
+/// Largest fisheye side a table can address (`u16` columns and rows).
+const MAX_SOURCE_SIDE: usize = u16::MAX as usize;
 
 /// One hybrid pixel's source in the fisheye image: the top-left pixel
-/// `(col, row)` of its bilinear 2 × 2 neighbourhood and the fractions
-/// towards the right and bottom neighbours in `WEIGHT_BITS` fixed point, or
-/// the invalid marker. Only [`HybridLut::build`] makes valid entries, so a
-/// table always fits the fisheye size it was built for.
+/// `(col, row)` of its bilinear 2 × 2 neighbourhood, the fractions towards
+/// the right and bottom neighbours in `WEIGHT_BITS` fixed point, and the
+/// pixel's mask byte ([`MASK_VALID`], or 0 for no source: such an entry
+/// samples pixel `(0, 0)` and is masked to 0, so the warp has no branch on
+/// it). 8 bytes, loaded at once. Only [`HybridLut::build`] makes valid
+/// entries, so a table always fits the fisheye size it was built for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(C, align(8))]
 pub struct LutEntry {
     col: u16,
     row: u16,
     frac_col: u8,
     frac_row: u8,
+    mask: u8,
 }
 
 impl LutEntry {
     /// An entry without a source: what a table slice may be filled with
     /// before [`HybridLut::build`] (which overwrites every entry it uses).
     pub const INVALID: Self = Self {
-        col: INVALID_COL,
-        row: INVALID_COL,
+        col: 0,
+        row: 0,
         frac_col: 0,
         frac_row: 0,
+        mask: 0,
     };
 
     /// `true` when the entry samples the fisheye image.
     pub fn is_valid(&self) -> bool {
-        self.col != INVALID_COL
+        self.mask != 0
     }
 
     /// The fisheye position `(col, row)` this entry samples (pixels, as
@@ -90,27 +92,36 @@ impl LutEntry {
             row,
             frac_col,
             frac_row,
+            mask: MASK_VALID,
         }
     }
 
-    /// Bilinear sample of `data` (rows `stride` bytes apart) at this entry;
-    /// `None` for the invalid marker (or, for a table not built for this
-    /// image, a neighbourhood outside `data`).
+    /// Bilinear sample of `data` (rows `stride` bytes apart) at this entry,
+    /// and its mask value: `(value, MASK_VALID)`, or `(0, 0)` for an entry
+    /// without a source (or, for a table not built for this image, a
+    /// neighbourhood outside `data`).
     #[inline(always)]
-    fn sample(self, data: &[u8], stride: usize) -> Option<u8> {
-        if self.col == INVALID_COL {
-            return None;
-        }
+    fn sample(self, data: &[u8], stride: usize) -> (u8, u8) {
         let i = usize::from(self.row) * stride + usize::from(self.col);
-        let j = i + stride;
-        let (&[p00, p01], &[p10, p11]) = (data.get(i..i + 2)?, data.get(j..j + 2)?) else {
-            return None;
+        // One bounds check for the whole 2 × 2 neighbourhood: the four reads
+        // below are then provably inside `window` (length `stride + 2`).
+        let Some(window) = data.get(i..i + stride + 2) else {
+            return (0, 0);
+        };
+        let (Some(&p00), Some(&p01), Some(&p10), Some(&p11)) = (
+            window.first(),
+            window.get(1),
+            window.get(stride),
+            window.get(stride + 1),
+        ) else {
+            return (0, 0);
         };
         let (fc, fr) = (u32::from(self.frac_col), u32::from(self.frac_row));
         let top = u32::from(p00) * (ONE - fc) + u32::from(p01) * fc;
         let bottom = u32::from(p10) * (ONE - fc) + u32::from(p11) * fc;
         // ≤ 255·ONE², so the sum fits u32 and the result fits u8.
-        Some(((top * (ONE - fr) + bottom * fr + HALF) >> (2 * WEIGHT_BITS)) as u8)
+        let value = ((top * (ONE - fr) + bottom * fr + HALF) >> (2 * WEIGHT_BITS)) as u8;
+        (value & self.mask, self.mask)
     }
 }
 
@@ -154,7 +165,7 @@ impl<'a> HybridLut<'a> {
     /// neighbourhood is masked.
     ///
     /// Errors: a short `storage`, a camera image narrower or shorter than 2
-    /// pixels or wider or taller than 65534, or an `invalid` mask of another
+    /// pixels or wider or taller than 65535, or an `invalid` mask of another
     /// size than the camera's image.
     pub fn build<C: CameraModel>(
         projection: &HybridProjection,
@@ -167,7 +178,7 @@ impl<'a> HybridLut<'a> {
         if !(2..=MAX_SOURCE_SIDE).contains(&sw) || !(2..=MAX_SOURCE_SIDE).contains(&sh) {
             return Err(HybridError::OutOfRange {
                 field: "camera image size",
-                expected: "2 to 65534 pixels per side",
+                expected: "2 to 65535 pixels per side",
             });
         }
         if let Some(m) = invalid {
@@ -286,16 +297,7 @@ impl<'a> HybridLut<'a> {
         let mask = Self::target(mask, n, "mask")?;
         let (data, stride) = (fisheye.data(), fisheye.stride());
         for ((e, o), m) in self.entries.iter().zip(out).zip(mask) {
-            match e.sample(data, stride) {
-                Some(v) => {
-                    *o = v;
-                    *m = MASK_VALID;
-                }
-                None => {
-                    *o = 0;
-                    *m = 0;
-                }
-            }
+            (*o, *m) = e.sample(data, stride);
         }
         Ok(())
     }
@@ -544,12 +546,15 @@ mod tests {
                     row: 0,
                     frac_col: fc,
                     frac_row: fr,
+                    mask: MASK_VALID,
                 };
                 let (x, y) = (f64::from(fc) / 128.0, f64::from(fr) / 128.0);
                 let top = 10.0 * (1.0 - x) + 250.0 * x;
                 let bottom = 0.0 * (1.0 - x) + 77.0 * x;
                 let expect = top * (1.0 - y) + bottom * y;
-                let got = f64::from(e.sample(&data, 2).unwrap());
+                let (v, m) = e.sample(&data, 2);
+                assert_eq!(m, MASK_VALID);
+                let got = f64::from(v);
                 assert!(
                     (got - expect).abs() <= 0.5 + 1e-9,
                     "{fc} {fr}: {got} {expect}"
@@ -562,8 +567,10 @@ mod tests {
             row: 1,
             frac_col: 0,
             frac_row: 0,
+            mask: MASK_VALID,
         };
-        assert_eq!(far.sample(&data, 2), None);
+        assert_eq!(far.sample(&data, 2), (0, 0));
+        assert_eq!(LutEntry::INVALID.sample(&data, 2), (0, 0));
     }
 
     #[test]

@@ -13,7 +13,8 @@ use nalgebra::{Vector2, Vector3};
 pub const DEFAULT_FOCAL: f64 = 190.0;
 
 /// Seam azimuth of the default hybrid image, radians (30°): a 60° pinhole
-/// centre, and a periphery stretched horizontally by only `1/cos 30° = 1.15`.
+/// centre; the pinhole's horizontal stretch towards its edge and the
+/// periphery's rise in vertical scale are both only `1/cos 30° = 1.15`.
 pub const DEFAULT_SEAM: f64 = PI / 6.0;
 
 /// Width of the default hybrid image, pixels: with [`DEFAULT_FOCAL`] and
@@ -22,7 +23,7 @@ pub const DEFAULT_SEAM: f64 = PI / 6.0;
 pub const DEFAULT_WIDTH: u32 = 840;
 
 /// Height of the default hybrid image, pixels (the fisheye's 768): ±63.7°
-/// of elevation on the central column, ±60.3° in the cylindrical part.
+/// of elevation on the central column, ±56.6° in the far periphery.
 pub const DEFAULT_HEIGHT: u32 = 768;
 
 /// Largest seam azimuth accepted, radians (75°): beyond it the pinhole centre
@@ -74,7 +75,7 @@ impl Default for HybridParams {
     }
 }
 
-/// A validated hybrid projection (perspective centre, cylindrical periphery,
+/// A validated hybrid projection (pinhole centre, cylindrical periphery,
 /// C¹ seam), mapping hybrid pixels `(col, row)` to exact unit bearings in
 /// the camera frame and back.
 ///
@@ -84,52 +85,62 @@ impl Default for HybridParams {
 /// described by its **azimuth** `λ = atan2(x, z)` around the vertical axis
 /// and its **height on the unit cylinder** `t = y / √(x² + z²)` (`t = tan φ`,
 /// `φ` the elevation, positive down). With the seam azimuth `λₛ`,
-/// `A = tan λₛ`, `K = 1 / cos² λₛ` and `Kᵥ = 1 / cos λₛ`, the normalised
+/// `A = tan λₛ`, `K = 1 / cos² λₛ`, `Kᵥ = 1 / cos λₛ`, the blend width
+/// `δ = tan(λₛ / 2)` (radians of azimuth) and `d = |λ| − λₛ`, the normalised
 /// image coordinates `(a, b)` are
 ///
 /// ```text
-///             |λ| ≤ λₛ (perspective)      |λ| > λₛ (cylindrical)
-///   a   =     x / z  (= tan λ)            sgn λ · (A + K·(|λ| − λₛ))
-///   b   =     y / z  (= t / cos λ)        Kᵥ · t
+///          |λ| ≤ λₛ (pinhole)         |λ| > λₛ (cylinder)
+///   a  =   x / z  (= tan λ)           sgn λ · (A + K·d)
+///   b  =   y / z  (= t / cos λ)       t · g(d),   g(d) = Kᵥ + (K − Kᵥ)·tanh(d / δ)
 /// ```
 ///
 /// and the pixel is `(col, row) = (c_u + f·a, c_v + f·b)`, with `f` the focal
 /// length in pixels and `(c_u, c_v)` the principal point.
 ///
-/// * The centre, `|λ| ≤ λₛ`, is an exact pinhole image (`f` px per unit of
-///   the image plane `z = 1`): straight lines stay straight and features look
-///   as a normal camera sees them.
-/// * The periphery is a cylinder around the camera's vertical axis: `a` is
-///   linear in the azimuth, `b` linear in `tan φ`, so vertical lines of the
-///   world stay vertical columns of the image, and the resolution stays
-///   finite up to and beyond 180° (a pinhole image would need an infinite
-///   plane at 90°).
-/// * **Seam.** `a(λ)` is C¹ across `|λ| = λₛ`: both value (`tan λₛ`) and
-///   slope (`da/dλ = 1/cos² λₛ = K`) agree, so the horizontal resolution has
-///   no jump (`f·K` px/rad on both sides at the seam). `b` is continuous
-///   (`Kᵥ·t = t / cos λₛ` on both sides) and so is its vertical scale
-///   `∂b/∂t = Kᵥ`. Only `∂b/∂λ` changes, from `t·tan λₛ/cos λₛ` to `0`:
-///   zero on the horizon row and unavoidable, because an exact pinhole centre
-///   has a non-zero `∂b/∂λ` there while a cylinder of constant vertical scale
-///   has none. A line of the world crossing the seam away from the horizon
-///   therefore turns by a small angle, without any step.
-/// * The periphery is stretched horizontally by `K / Kᵥ = 1 / cos λₛ`
-///   relative to vertically (the price of the C¹ seam): 1.15 at the default
-///   30°. A small seam keeps that factor, and the pinhole's own stretch
-///   `1 / cos λ` towards its edge, small.
+/// * **Centre** (`|λ| ≤ λₛ`): an exact pinhole image, `f` px per unit of the
+///   plane `z = 1`: straight lines stay straight and features look as a
+///   normal camera sees them.
+/// * **Periphery**: `a` is linear in the azimuth (`f·K` px/rad at every
+///   azimuth), and `b` linear in `tan φ` at each azimuth, so vertical lines
+///   of the world stay vertical columns of the image, and the resolution
+///   stays finite up to and beyond 180° (a pinhole image would need an
+///   infinite plane at 90°). A few `δ` past the seam (`g` is within 0.1 % of
+///   `K` at `d = 4δ`), `g = K`: the image is the central cylindrical
+///   projection of radius `f·K`, as sharp vertically as horizontally on the
+///   horizon, so features there keep their shape.
+/// * **Seam**: the mapping is C¹ in both coordinates. `a` and `da/dλ` are
+///   `tan λₛ` and `K = 1/cos² λₛ` on both sides, so the horizontal
+///   resolution has no jump. `b` is `Kᵥ·t` on both sides, `∂b/∂t = Kᵥ`, and
+///   `∂b/∂λ = t·Kᵥ·tan λₛ` on both sides (the pinhole's `t·sin λ/cos² λ`;
+///   `t·g′(0) = t·(K − Kᵥ)/δ`, equal because `tan λₛ·tan(λₛ/2) = Kᵥ − 1`),
+///   so lines of the world do not turn where they cross it.
+/// * **Why the blend**: continuity of `b` forces the cylinder's vertical
+///   scale to start at the pinhole's `Kᵥ` and with its slope; `g` then rises
+///   to `K`, and `δ = tan(λₛ/2)` is the one width for which a `tanh` rise of
+///   `K − Kᵥ` starts with exactly that slope. Jumping to a constant `Kᵥ`
+///   instead would keep `b` continuous but turn every line crossing the seam
+///   off the horizon (by up to `atan(t·sin λₛ)`) and leave the periphery
+///   stretched horizontally by `1/cos λₛ`.
+/// * **Cost**: over the blend the vertical scale grows by `K/Kᵥ = 1/cos λₛ`,
+///   and the pinhole stretches horizontally by `1/cos λ` towards its edge:
+///   both 1.15 at the default 30°. A small seam keeps them small.
 ///
 /// Inverting is closed form on both sides: for `|a| ≤ A` the bearing is
 /// `(a, b, 1)` normalised; otherwise `λ = sgn a · (λₛ + (|a| − A)/K)`,
-/// `t = b / Kᵥ` and the bearing is `(sin λ, t, cos λ) / √(1 + t²)`.
+/// `t = b / g(|λ| − λₛ)` and the bearing is `(sin λ, t, cos λ) / √(1 + t²)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HybridProjection {
     params: HybridParams,
     /// `A = tan λₛ`: the normalised column of the seam.
     tan_seam: f64,
-    /// `K = 1/cos² λₛ`: normalised columns per radian of azimuth beyond the seam.
+    /// `K = 1/cos² λₛ`: normalised columns per radian of azimuth beyond the
+    /// seam, and the far periphery's vertical scale.
     k_h: f64,
-    /// `Kᵥ = 1/cos λₛ`: normalised rows per unit of `tan φ` beyond the seam.
+    /// `Kᵥ = 1/cos λₛ`: the vertical scale at the seam.
     k_v: f64,
+    /// `δ = tan(λₛ/2)`: width of the vertical-scale blend, radians.
+    blend: f64,
 }
 
 impl HybridProjection {
@@ -189,6 +200,7 @@ impl HybridProjection {
             tan_seam: libm::tan(params.seam),
             k_h: 1.0 / (cos * cos),
             k_v: 1.0 / cos,
+            blend: libm::tan(0.5 * params.seam),
         };
         let (left, right) = proj.horizontal_extent();
         if !(left >= -PI && right <= PI) {
@@ -236,6 +248,17 @@ impl HybridProjection {
         (self.params.principal[0] - d, self.params.principal[0] + d)
     }
 
+    /// Vertical scale `g(d)` of the periphery at `d = |λ| − λₛ ≥ 0` radians
+    /// past the seam: `Kᵥ` at the seam, rising to `K`.
+    fn vertical_scale(&self, d: f64) -> f64 {
+        if self.blend > 0.0 {
+            self.k_v + (self.k_h - self.k_v) * libm::tanh(d / self.blend)
+        } else {
+            // λₛ = 0: K = Kᵥ = 1, a pure cylinder.
+            self.k_v
+        }
+    }
+
     /// Azimuth `λ` of the normalised column `a` (either region).
     fn azimuth_of(&self, a: f64) -> f64 {
         if a.abs() <= self.tan_seam {
@@ -268,7 +291,7 @@ impl HybridProjection {
             Some(ray / ray.norm())
         } else {
             let lambda = self.azimuth_of(a);
-            let t = b / self.k_v;
+            let t = b / self.vertical_scale(lambda.abs() - self.params.seam);
             let ray = Vector3::new(libm::sin(lambda), t, libm::cos(lambda));
             Some(ray / libm::sqrt(1.0 + t * t))
         }
@@ -292,8 +315,12 @@ impl HybridProjection {
             // |λ| ≤ λₛ ≤ 75° gives z ≥ ρ·cos 75° > 0.
             (x / z, y / z)
         } else {
-            let a = self.tan_seam + self.k_h * (lambda.abs() - self.params.seam);
-            (if lambda < 0.0 { -a } else { a }, self.k_v * (y / rho))
+            let d = lambda.abs() - self.params.seam;
+            let a = self.tan_seam + self.k_h * d;
+            (
+                if lambda < 0.0 { -a } else { a },
+                self.vertical_scale(d) * (y / rho),
+            )
         };
         let f = self.params.focal;
         let px = Vector2::new(
@@ -420,8 +447,8 @@ mod tests {
         assert!(p
             .bearing_to_pixel(&Vector3::new(f64::NAN, 0.0, 1.0))
             .is_none());
-        // 60° above the horizon is still inside; 70° is above the top row.
-        assert!(p.bearing_to_pixel(&direction(1.0, -1.7)).is_some());
+        // 54° above the horizon is still inside; 70° is above the top row.
+        assert!(p.bearing_to_pixel(&direction(1.0, -1.4)).is_some());
         assert!(p.bearing_to_pixel(&direction(1.0, -2.8)).is_none());
     }
 
@@ -448,7 +475,7 @@ mod tests {
     }
 
     #[test]
-    fn the_seam_has_no_jump_in_value_or_horizontal_slope() {
+    fn the_seam_has_no_jump_in_value_or_slope() {
         for params in [
             HybridParams::default(),
             HybridParams::centred(1400, 768, 200.0, 0.9),
@@ -477,24 +504,72 @@ mod tests {
                     let (_, up_out) = one_sided(row_t(side * (1.0 + 1e-9)), t, 1e-4);
                     assert!((up_in - up_out).abs() < 1e-4 * f);
                     assert!((up_in - f * k_v).abs() < 1e-4 * f);
-                    // ∂row/∂λ: the documented turn of t·tan λₛ/cos λₛ (·f),
-                    // zero on the horizon; pinhole side minus cylinder side
-                    // on the right seam, cylinder minus pinhole on the left.
+                    // ∂row/∂λ: f·t·Kᵥ·tan λₛ·sgn λ on both sides (lines
+                    // do not turn at the seam).
                     let (rl, rr) = one_sided(row, side, 1e-4);
-                    let expect = f * t * libm::tan(s) * k_v;
-                    assert!((rl - rr - expect).abs() < 1e-4 * f, "{rl} {rr} {expect}");
+                    assert!((rl - rr).abs() < 1e-4 * f, "∂row/∂λ {rl} vs {rr}");
+                    let expect = f * t * k_v * libm::tan(side);
+                    assert!((rl - expect).abs() < 1e-4 * f, "{rl} vs {expect}");
                 }
             }
-            // The inverse too: the bearing along the horizon row is C¹ in col.
+            // The inverse too: the bearing is C¹ in col across the seam
+            // columns, on the horizon row and off it.
             let (s0, s1) = p.seam_columns();
             let cv = params.principal[1];
             for c in [s0, s1] {
-                for k in 0..3 {
-                    let g = |col: f64| p.pixel_to_bearing(col, cv).unwrap()[k];
-                    let (dl, dr) = one_sided(g, c, 1e-2);
-                    assert!((dl - dr).abs() < 1e-7, "d bearing/d col {dl} vs {dr}");
+                for row in [cv, cv - 150.0, cv + 300.0] {
+                    for k in 0..3 {
+                        let g = |col: f64| p.pixel_to_bearing(col, row).unwrap()[k];
+                        let (dl, dr) = one_sided(g, c, 1e-2);
+                        assert!((dl - dr).abs() < 1e-7, "d bearing/d col {dl} vs {dr}");
+                    }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn the_far_periphery_is_as_sharp_vertically_as_horizontally() {
+        // On the horizon, px per radian along the azimuth and along the
+        // elevation agree once the blend has settled (d ≥ 4δ), and the
+        // vertical scale rises monotonically from the seam's to there.
+        for params in [
+            HybridParams::default(),
+            HybridParams::centred(1400, 768, 200.0, 0.9),
+        ] {
+            let p = HybridProjection::new(params).unwrap();
+            let s = params.seam;
+            let settled = s + 4.0 * libm::tan(0.5 * s);
+            let (_, right) = p.horizontal_extent();
+            let scales = |l: f64| {
+                let at = |l: f64, phi: f64| {
+                    let d = Vector3::new(
+                        libm::cos(phi) * libm::sin(l),
+                        libm::sin(phi),
+                        libm::cos(phi) * libm::cos(l),
+                    );
+                    p.bearing_to_pixel(&d).unwrap()
+                };
+                let h = 1e-5;
+                let du = (at(l + h, 0.0).x - at(l - h, 0.0).x) / (2.0 * h);
+                let dv = (at(l, h).y - at(l, -h).y) / (2.0 * h);
+                (du, dv)
+            };
+            let mut last = 0.0;
+            for i in 0..=50 {
+                let l = s + 1e-6 + (right - 0.01 - s) * f64::from(i) / 50.0;
+                let (du, dv) = scales(l);
+                assert!(dv >= last - 1e-6, "vertical scale falls at {l}");
+                last = dv;
+                if l >= settled {
+                    assert!((du - dv).abs() < 1e-3 * du, "{l}: {du} vs {dv}");
+                }
+            }
+            let (du, dv) = scales(s + 1e-6);
+            assert!(
+                du / dv > 1.1,
+                "at the seam the pinhole's aspect: {du} / {dv}"
+            );
         }
     }
 

@@ -105,10 +105,10 @@ impl Default for HybridParams {
 ///   azimuth), and `b` linear in `tan φ` at each azimuth, so vertical lines
 ///   of the world stay vertical columns of the image, and the resolution
 ///   stays finite up to and beyond 180° (a pinhole image would need an
-///   infinite plane at 90°). A few `δ` past the seam (`g` is within 0.1 % of
-///   `K` at `d = 4δ` for every seam allowed), `g = K`: the image is the central cylindrical
-///   projection of radius `f·K`, as sharp vertically as horizontally on the
-///   horizon, so features there keep their shape.
+///   infinite plane at 90°). A few `δ` past the seam (`g` is within 0.1 %
+///   of `K` at `d = 4δ` for every seam allowed), `g = K`: the image is the
+///   central cylindrical projection of radius `f·K`, as sharp vertically as
+///   horizontally on the horizon, so features there keep their shape.
 /// * **Seam**: the mapping is C¹ in both coordinates. `a` and `da/dλ` are
 ///   `tan λₛ` and `K = 1/cos² λₛ` on both sides, so the horizontal
 ///   resolution has no jump. `b` is `Kᵥ·t` on both sides, `∂b/∂t = Kᵥ`, and

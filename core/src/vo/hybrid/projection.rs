@@ -5,7 +5,7 @@
 use super::error::HybridError;
 use crate::camera::ImageSize;
 use core::f64::consts::PI;
-use nalgebra::{Vector2, Vector3};
+use nalgebra::{Matrix2x3, Vector2, Vector3};
 
 /// Focal length of the default hybrid image, pixels: the built-in lens'
 /// angular resolution at its centre (190 px/rad), so the perspective centre
@@ -329,6 +329,49 @@ impl HybridProjection {
         );
         self.image_size().contains(&px).then_some(px)
     }
+
+    /// [`Self::bearing_to_pixel`] and its Jacobian `∂(col, row)/∂bearing`
+    /// (2 × 3, pixels per unit of the camera-frame vector; for a point
+    /// `p_cam` in metres, pixels per metre), for the same input and with the
+    /// same `None`s. One-sided at the seam, where both sides agree (C¹).
+    pub fn bearing_to_pixel_with_jacobian(
+        &self,
+        bearing: &Vector3<f64>,
+    ) -> Option<(Vector2<f64>, Matrix2x3<f64>)> {
+        let px = self.bearing_to_pixel(bearing)?;
+        let (x, y, z) = (bearing.x, bearing.y, bearing.z);
+        let f = self.params.focal;
+        let lambda = libm::atan2(x, z);
+        let j = if lambda.abs() <= self.params.seam {
+            // (a, b) = (x, y) / z
+            Matrix2x3::new(1.0 / z, 0.0, -x / (z * z), 0.0, 1.0 / z, -y / (z * z)) * f
+        } else {
+            let rho2 = x * x + z * z;
+            let rho = libm::sqrt(rho2);
+            let t = y / rho;
+            let d = lambda.abs() - self.params.seam;
+            let sign = if lambda < 0.0 { -1.0 } else { 1.0 };
+            // ∂λ/∂p and ∂t/∂p
+            let dl = [z / rho2, 0.0, -x / rho2];
+            let dt = [-x * t / rho2, 1.0 / rho, -z * t / rho2];
+            let g = self.vertical_scale(d);
+            let dg = if self.blend > 0.0 {
+                let th = libm::tanh(d / self.blend);
+                (self.k_h - self.k_v) / self.blend * (1.0 - th * th)
+            } else {
+                0.0
+            };
+            let mut j = Matrix2x3::zeros();
+            for i in 0..3 {
+                // a = sgn λ·(A + K·d): ∂a/∂λ = K on both sides.
+                j[(0, i)] = f * self.k_h * dl[i];
+                // b = t·g(d), ∂d/∂λ = sgn λ
+                j[(1, i)] = f * (g * dt[i] + t * dg * sign * dl[i]);
+            }
+            j
+        };
+        Some((px, j))
+    }
 }
 
 #[cfg(test)]
@@ -570,6 +613,50 @@ mod tests {
                 du / dv > 1.1,
                 "at the seam the pinhole's aspect: {du} / {dv}"
             );
+        }
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        for params in [
+            HybridParams::default(),
+            HybridParams::centred(1400, 768, 200.0, 0.9),
+            HybridParams::centred(700, 700, 120.0, 0.0),
+        ] {
+            let p = HybridProjection::new(params).unwrap();
+            let (left, right) = p.horizontal_extent();
+            let s = params.seam;
+            let mut checked = 0;
+            let mut lambdas: heapless::Vec<f64, 80> = (0..60)
+                .map(|i| left + 0.01 + (right - left - 0.02) * f64::from(i) / 59.0)
+                .collect();
+            for l in [s - 1e-3, s + 1e-3, -s - 1e-3, -s + 1e-3] {
+                lambdas.push(l).unwrap();
+            }
+            for &l in lambdas.iter() {
+                for t in [-1.0, -0.3, 0.0, 0.5, 1.2] {
+                    let b = direction(l, t) * 2.5;
+                    let Some((px, j)) = p.bearing_to_pixel_with_jacobian(&b) else {
+                        continue;
+                    };
+                    assert_eq!(Some(px), p.bearing_to_pixel(&b));
+                    let h = 1e-6;
+                    for k in 0..3 {
+                        let mut e = Vector3::zeros();
+                        e[k] = h;
+                        let (Some(hi), Some(lo)) =
+                            (p.bearing_to_pixel(&(b + e)), p.bearing_to_pixel(&(b - e)))
+                        else {
+                            continue;
+                        };
+                        let fd = (hi - lo) / (2.0 * h);
+                        let err = (fd - j.column(k)).norm();
+                        assert!(err < 1e-5 * (1.0 + fd.norm()), "λ {l} t {t} k {k}: {err}");
+                    }
+                    checked += 1;
+                }
+            }
+            assert!(checked > 150, "{checked}");
         }
     }
 

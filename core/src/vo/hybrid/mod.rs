@@ -12,13 +12,17 @@
 //!   caller-lent slice of [`LutEntry`] through the camera model's
 //!   `project`; its [`HybridLut::warp`] turns a fisheye frame into the
 //!   hybrid image and its validity mask with integer arithmetic only.
+//! * [`erode_mask`] shrinks that mask by a feature's patch radius, so that
+//!   detectors keep off the edge between image and no image.
 
 mod error;
 mod lut;
+mod mask;
 mod projection;
 
 pub use error::HybridError;
 pub use lut::{HybridLut, LutEntry, MASK_VALID, WEIGHT_BITS};
+pub use mask::{erode_mask, MAX_ERODE_RADIUS};
 pub use projection::{
     HybridParams, HybridProjection, DEFAULT_FOCAL, DEFAULT_HEIGHT, DEFAULT_SEAM, DEFAULT_WIDTH,
     MAX_SEAM,

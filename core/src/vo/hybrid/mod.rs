@@ -1,6 +1,6 @@
 //! The hybrid projection: each fisheye image resampled into an image that is
 //! a pinhole camera in its centre and a cylinder towards its sides, joined
-//! without a jump in value or horizontal slope, so that ORB and KLT see
+//! without a jump in value or slope, so that ORB and KLT see
 //! little distortion over the whole field of view (ROVO, Seok & Lim 2019).
 //!
 //! * [`HybridProjection`] ([`HybridParams`]) is the geometry: the exact unit

@@ -16,6 +16,7 @@ mod correspondence;
 mod depth_prior;
 pub mod odometry;
 mod triangulate;
+pub mod hybrid;
 
 pub use bearing_residual::{bearing_residual, tangent_basis};
 pub use correspondence::{angular_error, Correspondence};

@@ -1,0 +1,25 @@
+//! Pyramidal Lucas–Kanade (KLT) tracking of features between consecutive
+//! frames of one camera, as in Bouguet's pyramidal implementation (OpenCV's
+//! `calcOpticalFlowPyrLK`), with a forward–backward check and a photometric
+//! check.
+//!
+//! The images are the cameras' hybrid-projection images (8-bit grey) with
+//! an optional validity mask (0 = no image). Each frame's octave
+//! [`crate::image::Pyramid`] (factor 2) is built once by the caller and
+//! serves as `next` for one call and `prev` for the following one
+//! ([`octave_levels`] views a buffer a pyramid was built into).
+//! Positions are `[col, row]` pixels of level 0 (centres on integers).
+
+mod levels;
+mod params;
+mod patch;
+mod status;
+mod tracker;
+
+#[cfg(test)]
+mod tests;
+
+pub use levels::octave_levels;
+pub use params::{KltParams, MAX_WINDOW};
+pub use status::{KltError, TrackStatus, TrackedPoint};
+pub use tracker::KltTracker;

@@ -1,0 +1,466 @@
+//! The pyramidal Lucas–Kanade tracker (Bouguet's formulation, as OpenCV's
+//! `calcOpticalFlowPyrLK`): coarse-to-fine Gauss–Newton on the sum of
+//! squared differences over a square window, the template's gradients fixed
+//! (inverse-compositional flavour), with forward–backward and photometric
+//! checks.
+
+use super::patch::{
+    gradient_matrix, masked_step_sums, mean_abs_difference, min_eigenvalue, mismatch_vector,
+    sample_grid, scharr,
+};
+use super::{KltError, KltParams, TrackStatus, TrackedPoint, MAX_WINDOW};
+use crate::image::ImageView;
+
+/// Samples of the padded template (window plus a one-pixel ring for Scharr).
+const PADDED: usize = (MAX_WINDOW + 2) * (MAX_WINDOW + 2);
+/// Samples of a window.
+const WINDOW: usize = MAX_WINDOW * MAX_WINDOW;
+
+/// Per-window working memory (about 28 KiB at [`MAX_WINDOW`] = 31), held by
+/// the tracker so that a call needs no large stack frame.
+#[derive(Clone, Debug)]
+struct Scratch {
+    padded: [f32; PADDED],
+    val: [f32; WINDOW],
+    gx: [f32; WINDOW],
+    gy: [f32; WINDOW],
+    next: [f32; WINDOW],
+    weight_prev: [f32; WINDOW],
+    weight: [f32; WINDOW],
+}
+
+/// Pyramidal KLT tracker for consecutive frames of one camera.
+///
+/// Build one [`crate::image::Pyramid`] (factor 2, at least
+/// [`KltParams::levels`] levels) per frame, once: frame `t`'s levels are
+/// `next` in the call that tracks `t−1 → t` and `prev` in the call that
+/// tracks `t → t+1`. The tracker takes the levels as slices of views
+/// (`pyramid.levels()`, or [`super::octave_levels`] over a buffer a pyramid
+/// was built into earlier, which lets a frame loop keep two buffers and
+/// alternate them). It holds only its parameters and scratch memory, so one
+/// tracker can serve every camera in turn.
+#[derive(Clone, Debug)]
+pub struct KltTracker {
+    params: KltParams,
+    scratch: Scratch,
+}
+
+/// Which pass of a point is running: the forward pass computes the
+/// photometric error, the backward pass does not need it.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Pass {
+    Forward,
+    Backward,
+}
+
+/// Inputs of one pass that do not change from point to point.
+struct Frames<'p, 'a> {
+    prev: &'p [ImageView<'a>],
+    next: &'p [ImageView<'a>],
+    mask: Option<&'p ImageView<'p>>,
+}
+
+impl KltTracker {
+    /// A tracker with checked parameters.
+    pub fn new(params: KltParams) -> Result<Self, KltError> {
+        params.validate()?;
+        Ok(Self {
+            params,
+            scratch: Scratch {
+                padded: [0.0; PADDED],
+                val: [0.0; WINDOW],
+                gx: [0.0; WINDOW],
+                gy: [0.0; WINDOW],
+                next: [0.0; WINDOW],
+                weight_prev: [0.0; WINDOW],
+                weight: [0.0; WINDOW],
+            },
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &KltParams {
+        &self.params
+    }
+
+    /// Tracks `points` (`[col, row]`, level-0 pixels of `prev`) into `next`
+    /// (`prev`, `next`: pyramid levels, finest first, equal sizes level by
+    /// level; only the first [`KltParams::levels`] are used),
+    /// writing one result per point into `out[..points.len()]`; returns how
+    /// many are [`TrackStatus::Tracked`].
+    ///
+    /// `guesses`, one per point, are predicted positions in `next` (from the
+    /// pose, say); without them each point starts where it was. `mask`
+    /// (level-0 size, `0` = no image, shared by both frames: the hybrid
+    /// image's valid area) keeps invalid pixels out of every window. Any
+    /// image content (black, noise) gives statuses, never a panic.
+    pub fn track(
+        &mut self,
+        prev: &[ImageView<'_>],
+        next: &[ImageView<'_>],
+        mask: Option<&ImageView<'_>>,
+        points: &[[f32; 2]],
+        guesses: Option<&[[f32; 2]]>,
+        out: &mut [TrackedPoint],
+    ) -> Result<usize, KltError> {
+        let p = self.params;
+        for pyr in [prev, next] {
+            if pyr.len() < p.levels {
+                return Err(KltError::TooFewLevels {
+                    needed: p.levels,
+                    got: pyr.len(),
+                });
+            }
+        }
+        for k in 0..p.levels {
+            let (a, b) = (prev.get(k), next.get(k));
+            let same = match (a, b) {
+                (Some(a), Some(b)) => a.width() == b.width() && a.height() == b.height(),
+                _ => false,
+            };
+            if !same {
+                return Err(KltError::SizeMismatch { level: k });
+            }
+        }
+        if let (Some(m), Some(base)) = (mask, prev.first()) {
+            if m.width() != base.width() || m.height() != base.height() {
+                return Err(KltError::MaskSizeMismatch);
+            }
+        }
+        if let Some(g) = guesses {
+            if g.len() != points.len() {
+                return Err(KltError::GuessCountMismatch {
+                    points: points.len(),
+                    guesses: g.len(),
+                });
+            }
+        }
+        if out.len() < points.len() {
+            return Err(KltError::OutputTooShort {
+                needed: points.len(),
+                got: out.len(),
+            });
+        }
+        // Reborrow the mask with the pyramids' lifetime bound (views are Copy).
+        let mask_view = mask.copied();
+        let forward = Frames {
+            prev,
+            next,
+            mask: mask_view.as_ref(),
+        };
+        let backward = Frames {
+            prev: next,
+            next: prev,
+            mask: mask_view.as_ref(),
+        };
+        let mut tracked = 0;
+        for (idx, (pt, o)) in points.iter().zip(out.iter_mut()).enumerate() {
+            let guess = guesses.and_then(|g| g.get(idx)).copied().unwrap_or(*pt);
+            *o = self.track_point(&forward, &backward, *pt, guess);
+            if o.status == TrackStatus::Tracked {
+                tracked += 1;
+            }
+        }
+        Ok(tracked)
+    }
+
+    /// Forward pass, photometric check, backward pass of one point.
+    fn track_point(
+        &mut self,
+        forward: &Frames<'_, '_>,
+        backward: &Frames<'_, '_>,
+        start: [f32; 2],
+        guess: [f32; 2],
+    ) -> TrackedPoint {
+        let (pos, status, error) = self.track_pass(forward, start, guess, Pass::Forward);
+        if status != TrackStatus::Tracked {
+            return TrackedPoint::rejected(pos, status);
+        }
+        if let Some(max) = self.params.max_error {
+            if !(error <= max) {
+                return TrackedPoint {
+                    position: pos,
+                    status: TrackStatus::PhotometricMismatch,
+                    error,
+                    fb_distance: f32::INFINITY,
+                };
+            }
+        }
+        let Some(threshold) = self.params.fb_threshold else {
+            return TrackedPoint {
+                position: pos,
+                status,
+                error,
+                fb_distance: 0.0,
+            };
+        };
+        // The backward pass starts from the forward prior, reversed.
+        let back_guess = [
+            pos[0] - (guess[0] - start[0]),
+            pos[1] - (guess[1] - start[1]),
+        ];
+        let (back, back_status, _) = self.track_pass(backward, pos, back_guess, Pass::Backward);
+        let fb_distance = if back_status == TrackStatus::Tracked {
+            libm::hypotf(back[0] - start[0], back[1] - start[1])
+        } else {
+            f32::INFINITY
+        };
+        TrackedPoint {
+            position: pos,
+            status: if fb_distance <= threshold {
+                TrackStatus::Tracked
+            } else {
+                TrackStatus::ForwardBackwardFailed
+            },
+            error,
+            fb_distance,
+        }
+    }
+
+    /// One coarse-to-fine Lucas–Kanade pass from `start` in `f.prev` towards
+    /// `guess` in `f.next`: the position found, its status and (forward pass)
+    /// the mean absolute difference of the windows.
+    fn track_pass(
+        &mut self,
+        f: &Frames<'_, '_>,
+        start: [f32; 2],
+        guess: [f32; 2],
+        pass: Pass,
+    ) -> ([f32; 2], TrackStatus, f32) {
+        let p = self.params;
+        let n = p.window;
+        let nn = n * n;
+        let half = (n / 2) as f32;
+        let (Some(base), Some(base_next)) = (f.prev.first(), f.next.first()) else {
+            return (start, TrackStatus::OutOfImage, f32::INFINITY);
+        };
+        let (w0, h0) = (base.width() as f32, base.height() as f32);
+        let finite = start.iter().chain(guess.iter()).all(|v| v.is_finite());
+        if !finite || !window_inside(start, half, w0, h0) {
+            return (start, TrackStatus::OutOfImage, f32::INFINITY);
+        }
+        if let Some(m) = f.mask {
+            if !mask_valid(m, start) {
+                return (start, TrackStatus::Masked, f32::INFINITY);
+            }
+        }
+        let min_count = p.min_valid_fraction * nn as f32;
+        let s = &mut self.scratch;
+        // Displacement next − prev in the current level's pixels.
+        let mut d = [0.0f32; 2];
+        let mut ratio_above = [0.0f32; 2];
+        for k in (0..p.levels).rev() {
+            let (Some(img_prev), Some(img_next)) = (f.prev.get(k), f.next.get(k)) else {
+                return (start, TrackStatus::OutOfImage, f32::INFINITY);
+            };
+            let (wk, hk) = (img_prev.width() as f32, img_prev.height() as f32);
+            let ratio = [wk / w0, hk / h0];
+            if k == p.levels - 1 {
+                d = [
+                    (guess[0] - start[0]) * ratio[0],
+                    (guess[1] - start[1]) * ratio[1],
+                ];
+            } else {
+                d = [
+                    d[0] * ratio[0] / ratio_above[0],
+                    d[1] * ratio[1] / ratio_above[1],
+                ];
+            }
+            ratio_above = ratio;
+            let pk = [
+                (start[0] + 0.5) * ratio[0] - 0.5,
+                (start[1] + 0.5) * ratio[1] - 0.5,
+            ];
+
+            // Template: values and gradients of the previous image's window.
+            sample_grid(
+                img_prev,
+                pk[0] - half - 1.0,
+                pk[1] - half - 1.0,
+                n + 2,
+                &mut s.padded,
+            );
+            scharr(&s.padded, n, &mut s.val, &mut s.gx, &mut s.gy);
+            if let Some(m) = f.mask {
+                mask_weights(m, pk, half, n, ratio, &mut s.weight_prev);
+            }
+            let masked = f.mask.is_some();
+            let mut g = if masked {
+                gradient_matrix(&s.gx[..nn], &s.gy[..nn], Some(&s.weight_prev[..nn]))
+            } else {
+                gradient_matrix(&s.gx[..nn], &s.gy[..nn], None)
+            };
+            let count = if masked {
+                s.weight_prev[..nn].iter().sum::<f32>()
+            } else {
+                nn as f32
+            };
+            if count < min_count.max(1.0) {
+                if k == 0 {
+                    return (add(pk, d), TrackStatus::Masked, f32::INFINITY);
+                }
+                continue;
+            }
+            let textured = min_eigenvalue(g) / count >= p.min_eigenvalue
+                && g[0] * g[2] - g[1] * g[1] > f32::EPSILON;
+            if !textured {
+                if k == 0 {
+                    return (add(pk, d), TrackStatus::LowTexture, f32::INFINITY);
+                }
+                continue;
+            }
+
+            // Gauss–Newton on the displacement.
+            let mut q = add(pk, d);
+            let mut converged = false;
+            let mut prev_step = [0.0f32; 2];
+            for it in 0..p.max_iterations {
+                sample_grid(img_next, q[0] - half, q[1] - half, n, &mut s.next);
+                let b = if let Some(m) = f.mask {
+                    mask_weights(m, q, half, n, ratio, &mut s.weight);
+                    for (w, wp) in s.weight[..nn].iter_mut().zip(&s.weight_prev[..nn]) {
+                        *w *= wp;
+                    }
+                    let (gm, b, c) = masked_step_sums(
+                        &s.next[..nn],
+                        &s.val[..nn],
+                        &s.gx[..nn],
+                        &s.gy[..nn],
+                        &s.weight[..nn],
+                    );
+                    if c < min_count.max(1.0) {
+                        break;
+                    }
+                    g = gm;
+                    b
+                } else {
+                    mismatch_vector(&s.next[..nn], &s.val[..nn], &s.gx[..nn], &s.gy[..nn])
+                };
+                let det = g[0] * g[2] - g[1] * g[1];
+                if !(det > f32::EPSILON) {
+                    break;
+                }
+                let step = [
+                    (g[1] * b[1] - g[2] * b[0]) / det,
+                    (g[1] * b[0] - g[0] * b[1]) / det,
+                ];
+                q = add(q, step);
+                if !(q[0].is_finite() && q[1].is_finite()) {
+                    return (start, TrackStatus::Diverged, f32::INFINITY);
+                }
+                if !(q[0] >= -half
+                    && q[1] >= -half
+                    && q[0] <= wk - 1.0 + half
+                    && q[1] <= hk - 1.0 + half)
+                {
+                    // The window has left this level's image.
+                    return (unscale(q, ratio), TrackStatus::OutOfImage, f32::INFINITY);
+                }
+                if step[0] * step[0] + step[1] * step[1] <= p.epsilon * p.epsilon {
+                    converged = true;
+                    break;
+                }
+                if it > 0
+                    && (step[0] + prev_step[0]).abs() < 0.01
+                    && (step[1] + prev_step[1]).abs() < 0.01
+                {
+                    // Oscillating between two places: take the middle.
+                    q = [q[0] - 0.5 * step[0], q[1] - 0.5 * step[1]];
+                    converged = true;
+                    break;
+                }
+                prev_step = step;
+            }
+            d = [q[0] - pk[0], q[1] - pk[1]];
+            if k == 0 && !converged {
+                return (q, TrackStatus::Diverged, f32::INFINITY);
+            }
+        }
+
+        let end = add(start, d);
+        if !window_inside(end, half, w0, h0) {
+            return (end, TrackStatus::OutOfImage, f32::INFINITY);
+        }
+        if let Some(m) = f.mask {
+            if !mask_valid(m, end) {
+                return (end, TrackStatus::Masked, f32::INFINITY);
+            }
+        }
+        let error = if pass == Pass::Forward {
+            // The template at level 0 is still in the scratch (level 0 ran last
+            // and was not skipped: skipping level 0 returns above).
+            sample_grid(base_next, end[0] - half, end[1] - half, n, &mut s.next);
+            if let Some(m) = f.mask {
+                mask_weights(m, end, half, n, [1.0, 1.0], &mut s.weight);
+                for (w, wp) in s.weight[..nn].iter_mut().zip(&s.weight_prev[..nn]) {
+                    *w *= wp;
+                }
+                mean_abs_difference(&s.next[..nn], &s.val[..nn], Some(&s.weight[..nn]))
+            } else {
+                mean_abs_difference(&s.next[..nn], &s.val[..nn], None)
+            }
+        } else {
+            0.0
+        };
+        (end, TrackStatus::Tracked, error)
+    }
+}
+
+fn add(a: [f32; 2], b: [f32; 2]) -> [f32; 2] {
+    [a[0] + b[0], a[1] + b[1]]
+}
+
+/// A level's position back in level-0 pixels.
+fn unscale(q: [f32; 2], ratio: [f32; 2]) -> [f32; 2] {
+    [(q[0] + 0.5) / ratio[0] - 0.5, (q[1] + 0.5) / ratio[1] - 0.5]
+}
+
+/// Whether the window of half-side `half` around `p` lies wholly inside a
+/// `w × h` image (so bilinear sampling needs no border).
+fn window_inside(p: [f32; 2], half: f32, w: f32, h: f32) -> bool {
+    p[0] - half >= 0.0 && p[1] - half >= 0.0 && p[0] + half <= w - 1.0 && p[1] + half <= h - 1.0
+}
+
+/// Whether the mask is non-zero at the pixel nearest `p` (level 0).
+fn mask_valid(mask: &ImageView<'_>, p: [f32; 2]) -> bool {
+    let (c, r) = (libm::roundf(p[0]), libm::roundf(p[1]));
+    if !(c >= 0.0 && r >= 0.0) {
+        return false;
+    }
+    mask.get(c as usize, r as usize).is_some_and(|v| v != 0)
+}
+
+/// Weights (1 valid, 0 not) of the `n × n` window around `q` (level pixels,
+/// `ratio` = level size / level-0 size): each window pixel takes the mask
+/// at the level-0 pixel nearest its centre; outside the mask, 0.
+fn mask_weights(
+    mask: &ImageView<'_>,
+    q: [f32; 2],
+    half: f32,
+    n: usize,
+    ratio: [f32; 2],
+    out: &mut [f32],
+) {
+    let to_base = |v: f32, r: f32| -> Option<usize> {
+        let b = libm::roundf((v + 0.5) / r - 0.5);
+        if b >= 0.0 && b < usize::MAX as f32 {
+            Some(b as usize)
+        } else {
+            None
+        }
+    };
+    let mut cols = [None; MAX_WINDOW];
+    for (i, c) in cols.iter_mut().take(n).enumerate() {
+        *c = to_base(q[0] - half + i as f32, ratio[0]);
+    }
+    for (j, row_out) in out.chunks_exact_mut(n).take(n).enumerate() {
+        let row = to_base(q[1] - half + j as f32, ratio[1]).and_then(|r| mask.row(r));
+        for (o, c) in row_out.iter_mut().zip(&cols) {
+            let v = match (row, c) {
+                (Some(row), Some(c)) => row.get(*c).copied().unwrap_or(0),
+                _ => 0,
+            };
+            *o = if v != 0 { 1.0 } else { 0.0 };
+        }
+    }
+}

@@ -1,189 +1,245 @@
 //! Window arithmetic of the tracker: bilinear sampling of a square grid,
 //! Scharr gradients of a sampled patch, and the sums of one Gauss–Newton
-//! step. Flat `n × n` arrays (row-major) that the compiler vectorises.
+//! step.
+//!
+//! Every patch is stored row-major with one row stride `B` =
+//! [`block_stride`]`(n)` (the window side plus three, rounded up to
+//! [`LANES`]), so each operation is one flat loop over `rows · B` values
+//! that the compiler vectorises, with no per-row overhead. Columns past
+//! those a patch needs are junk but finite; the gradients there are set to
+//! zero (and mask weights are zero), so they add nothing to any sum.
 
+use super::MAX_WINDOW;
 use crate::image::ImageView;
 
-/// Samples `img` bilinearly at `(x0 + i, y0 + j)` for `i, j` in `0 … n−1`
-/// into `out[j·n + i]`. One fractional offset serves the whole grid, so the
-/// four weights are computed once. Positions outside the image take the
-/// nearest border pixel (replicated border); any `x0`, `y0` is safe.
-pub(super) fn sample_grid(img: &ImageView<'_>, x0: f32, y0: f32, n: usize, out: &mut [f32]) {
-    let fx = libm::floorf(x0);
-    let fy = libm::floorf(y0);
-    let ax = x0 - fx;
-    let ay = y0 - fy;
-    let w00 = (1.0 - ax) * (1.0 - ay);
-    let w01 = ax * (1.0 - ay);
-    let w10 = (1.0 - ax) * ay;
-    let w11 = ax * ay;
+/// Lanes of the vectorised loops and the unit of the row stride.
+pub(super) const LANES: usize = 8;
+
+/// Row stride of the patches of an `n`-wide window: room for the window,
+/// the one-pixel Scharr ring on both sides and the bilinear neighbour,
+/// rounded up to [`LANES`].
+pub(super) const fn block_stride(n: usize) -> usize {
+    (n + 3).div_ceil(LANES) * LANES
+}
+
+/// Largest row stride.
+pub(super) const MAX_STRIDE: usize = block_stride(MAX_WINDOW);
+/// Values of a patch buffer: the template's `n + 3` source rows, plus two
+/// rows of slack for the flat loops' last reads.
+pub(super) const BLOCK: usize = MAX_STRIDE * (MAX_WINDOW + 5);
+
+/// Loads the `rows × b` block of `img` whose top-left pixel is
+/// `(c0, r0)` (integers held in `f32`, any value) into `out` as `f32`;
+/// pixels outside the image take the nearest border pixel.
+pub(super) fn load_block(
+    img: &ImageView<'_>,
+    c0: f32,
+    r0: f32,
+    rows: usize,
+    b: usize,
+    out: &mut [f32],
+) {
     let (w, h) = (img.width(), img.height());
-    let out = &mut out[..n * n];
-    let inside = fx >= 0.0
-        && fy >= 0.0
-        && fx + n as f32 <= (w - 1) as f32
-        && fy + n as f32 <= (h - 1) as f32;
-    if inside && sample_inside(img, fx as usize, fy as usize, [w00, w01, w10, w11], n, out) {
+    let data = img.data();
+    let stride = img.stride();
+    let inside =
+        c0 >= 0.0 && r0 >= 0.0 && c0 + b as f32 <= w as f32 && r0 + rows as f32 <= h as f32;
+    if inside {
+        let (c, r) = (c0 as usize, r0 as usize);
+        for (j, o) in out.chunks_exact_mut(b).take(rows).enumerate() {
+            let s = (r + j) * stride + c;
+            match data.get(s..s + b) {
+                Some(src) => {
+                    for (o, v) in o.iter_mut().zip(src) {
+                        *o = f32::from(*v);
+                    }
+                }
+                None => o.fill(0.0),
+            }
+        }
         return;
     }
-    // Replicated border: clamp every index (slow path, near edges only).
-    let clamp = |v: f32, hi: usize| -> usize {
-        if !(v > 0.0) {
-            0
-        } else if v >= hi as f32 {
-            hi
-        } else {
-            v as usize
+    let mut cols = [0usize; MAX_STRIDE];
+    for (i, c) in cols.iter_mut().take(b).enumerate() {
+        *c = clamp_index(c0 + i as f32, w - 1);
+    }
+    for (j, o) in out.chunks_exact_mut(b).take(rows).enumerate() {
+        let r = clamp_index(r0 + j as f32, h - 1);
+        let line = data.get(r * stride..).unwrap_or(&[]);
+        for (o, c) in o.iter_mut().zip(&cols) {
+            *o = f32::from(line.get(*c).copied().unwrap_or(0));
         }
+    }
+}
+
+/// `v` clamped into `0 … hi` as an index (NaN → 0).
+fn clamp_index(v: f32, hi: usize) -> usize {
+    if !(v > 0.0) {
+        0
+    } else if v >= hi as f32 {
+        hi
+    } else {
+        v as usize
+    }
+}
+
+/// Bilinear weights of the fractional offset `(ax, ay)`:
+/// `[(1−ax)(1−ay), ax(1−ay), (1−ax)ay, ax·ay]`.
+pub(super) fn bilinear_weights(ax: f32, ay: f32) -> [f32; 4] {
+    [
+        (1.0 - ax) * (1.0 - ay),
+        ax * (1.0 - ay),
+        (1.0 - ax) * ay,
+        ax * ay,
+    ]
+}
+
+/// The four shifted views of a block that one bilinear output reads, each
+/// `len` long: `(i), (i+1), (i+b), (i+b+1)`.
+fn taps(src: &[f32], b: usize, len: usize) -> Option<[&[f32]; 4]> {
+    Some([
+        src.get(..len)?,
+        src.get(1..len + 1)?,
+        src.get(b..len + b)?,
+        src.get(b + 1..len + b + 1)?,
+    ])
+}
+
+/// `out[i] = Σ w·src[taps of i]` for `i < rows·b`: a block resampled at one
+/// sub-pixel offset (`src` holds at least `rows + 1` rows and one value).
+pub(super) fn bilinear(src: &[f32], b: usize, rows: usize, w: [f32; 4], out: &mut [f32]) {
+    let len = rows * b;
+    let (Some([s0, s1, s2, s3]), Some(out)) = (taps(src, b, len), out.get_mut(..len)) else {
+        return;
     };
-    let data = img.data();
-    let stride = img.stride();
-    let px = |c: usize, r: usize| f32::from(data.get(r * stride + c).copied().unwrap_or(0));
-    for (j, row) in out.chunks_exact_mut(n).enumerate() {
-        let r0 = clamp(fy + j as f32, h - 1);
-        let r1 = clamp(fy + j as f32 + 1.0, h - 1);
-        for (i, o) in row.iter_mut().enumerate() {
-            let c0 = clamp(fx + i as f32, w - 1);
-            let c1 = clamp(fx + i as f32 + 1.0, w - 1);
-            *o = w00 * px(c0, r0) + w01 * px(c1, r0) + w10 * px(c0, r1) + w11 * px(c1, r1);
-        }
+    for i in 0..len {
+        out[i] = w[0] * s0[i] + w[1] * s1[i] + w[2] * s2[i] + w[3] * s3[i];
     }
 }
 
-/// Fast path of [`sample_grid`]: the grid and its right/bottom neighbours
-/// are inside. `false` if a row could not be borrowed (never, for views that
-/// passed the caller's bounds test).
-fn sample_inside(
-    img: &ImageView<'_>,
-    c: usize,
-    r: usize,
-    [w00, w01, w10, w11]: [f32; 4],
+/// From a padded patch `p` (`n + 2` rows of stride `b`, the window's
+/// one-pixel ring included), the `n`-row window values `val` and Scharr
+/// gradients `gx`, `gy` (grey levels per pixel, kernel
+/// `[3 10 3]ᵀ[−1 0 1] / 32`), stride `b`; columns `n …` get zero gradient.
+/// Bilinear sampling and the Scharr filter are both convolutions, so this
+/// equals sampling Scharr images.
+pub(super) fn scharr(
+    p: &[f32],
     n: usize,
-    out: &mut [f32],
-) -> bool {
-    let data = img.data();
-    let stride = img.stride();
-    for (j, o) in out.chunks_exact_mut(n).enumerate() {
-        let s = (r + j) * stride + c;
-        let (Some(a), Some(b)) = (
-            data.get(s..s + n + 1),
-            data.get(s + stride..s + stride + n + 1),
-        ) else {
-            return false;
-        };
-        for (i, v) in o.iter_mut().enumerate() {
-            *v = w00 * f32::from(a[i])
-                + w01 * f32::from(a[i + 1])
-                + w10 * f32::from(b[i])
-                + w11 * f32::from(b[i + 1]);
-        }
-    }
-    true
-}
-
-/// From a `(n+2) × (n+2)` sampled patch `p`, the `n × n` interior values
-/// `val` and their Scharr gradients `gx`, `gy` in grey levels per pixel
-/// (kernel `[3 10 3]ᵀ[−1 0 1] / 32`). Bilinear sampling and the Scharr
-/// filter are both convolutions, so this equals sampling Scharr images.
-pub(super) fn scharr(p: &[f32], n: usize, val: &mut [f32], gx: &mut [f32], gy: &mut [f32]) {
-    let s = n + 2;
+    b: usize,
+    val: &mut [f32],
+    gx: &mut [f32],
+    gy: &mut [f32],
+) {
     const A: f32 = 3.0 / 32.0;
-    const B: f32 = 10.0 / 32.0;
-    for r in 0..n {
-        let (Some(up), Some(mid), Some(dn)) = (
-            p.get(r * s..r * s + s),
-            p.get((r + 1) * s..(r + 1) * s + s),
-            p.get((r + 2) * s..(r + 2) * s + s),
-        ) else {
-            return;
-        };
-        let o = r * n..r * n + n;
-        let (Some(v), Some(x), Some(y)) =
-            (val.get_mut(o.clone()), gx.get_mut(o.clone()), gy.get_mut(o))
-        else {
-            return;
-        };
-        for c in 0..n {
-            v[c] = mid[c + 1];
-            x[c] = A * (up[c + 2] - up[c] + dn[c + 2] - dn[c]) + B * (mid[c + 2] - mid[c]);
-            y[c] = A * (dn[c] - up[c] + dn[c + 2] - up[c + 2]) + B * (dn[c + 1] - up[c + 1]);
-        }
+    const C: f32 = 10.0 / 32.0;
+    let len = n * b;
+    let at = |o: usize| p.get(o..o + len);
+    let (Some(u0), Some(u1), Some(u2), Some(m0), Some(m1), Some(m2), Some(d0), Some(d1), Some(d2)) = (
+        at(0),
+        at(1),
+        at(2),
+        at(b),
+        at(b + 1),
+        at(b + 2),
+        at(2 * b),
+        at(2 * b + 1),
+        at(2 * b + 2),
+    ) else {
+        return;
+    };
+    let (Some(v), Some(x), Some(y)) = (val.get_mut(..len), gx.get_mut(..len), gy.get_mut(..len))
+    else {
+        return;
+    };
+    for i in 0..len {
+        v[i] = m1[i];
+        x[i] = A * (u2[i] - u0[i] + d2[i] - d0[i]) + C * (m2[i] - m0[i]);
+        y[i] = A * (d0[i] - u0[i] + d2[i] - u2[i]) + C * (d1[i] - u1[i]);
+    }
+    for (x, y) in x.chunks_exact_mut(b).zip(y.chunks_exact_mut(b)) {
+        x[n.min(b)..].fill(0.0);
+        y[n.min(b)..].fill(0.0);
     }
 }
 
-/// Lanes of the vectorised sums.
-const LANES: usize = 8;
-
-/// `Σ gx², Σ gx·gy, Σ gy²` (the gradient matrix), each pixel weighted by
+/// `Σ gx², Σ gx·gy, Σ gy²` (the gradient matrix), each value weighted by
 /// `w` when given.
 pub(super) fn gradient_matrix(gx: &[f32], gy: &[f32], w: Option<&[f32]>) -> [f32; 3] {
     let mut a = [[0.0f32; LANES]; 3];
-    let mut tail = [0.0f32; 3];
     match w {
         None => {
-            let cx = gx.chunks_exact(LANES);
-            let cy = gy.chunks_exact(LANES);
-            let (rx, ry) = (cx.remainder(), cy.remainder());
-            for (x, y) in cx.zip(cy) {
+            for (x, y) in gx.chunks_exact(LANES).zip(gy.chunks_exact(LANES)) {
                 for k in 0..LANES {
                     a[0][k] += x[k] * x[k];
                     a[1][k] += x[k] * y[k];
                     a[2][k] += y[k] * y[k];
                 }
             }
-            for (x, y) in rx.iter().zip(ry) {
-                tail[0] += x * x;
-                tail[1] += x * y;
-                tail[2] += y * y;
-            }
         }
         Some(w) => {
-            for ((x, y), w) in gx.iter().zip(gy).zip(w) {
-                tail[0] += w * x * x;
-                tail[1] += w * x * y;
-                tail[2] += w * y * y;
+            let chunks = gx
+                .chunks_exact(LANES)
+                .zip(gy.chunks_exact(LANES))
+                .zip(w.chunks_exact(LANES));
+            for ((x, y), w) in chunks {
+                for k in 0..LANES {
+                    a[0][k] += w[k] * x[k] * x[k];
+                    a[1][k] += w[k] * x[k] * y[k];
+                    a[2][k] += w[k] * y[k] * y[k];
+                }
             }
         }
     }
     [
-        a[0].iter().sum::<f32>() + tail[0],
-        a[1].iter().sum::<f32>() + tail[1],
-        a[2].iter().sum::<f32>() + tail[2],
+        a[0].iter().sum::<f32>(),
+        a[1].iter().sum::<f32>(),
+        a[2].iter().sum::<f32>(),
     ]
 }
 
-/// `Σ (j − i)·gx, Σ (j − i)·gy`: the right-hand side of one step.
-pub(super) fn mismatch_vector(j: &[f32], i: &[f32], gx: &[f32], gy: &[f32]) -> [f32; 2] {
+/// `Σ (J − I)·gx, Σ (J − I)·gy` over `rows · b` values, `J` resampled from
+/// the block `src` with weights `w` on the fly: the right-hand side of one
+/// unmasked step (`b` a multiple of [`LANES`]).
+pub(super) fn bilinear_mismatch(
+    src: &[f32],
+    b: usize,
+    rows: usize,
+    w: [f32; 4],
+    val: &[f32],
+    gx: &[f32],
+    gy: &[f32],
+) -> [f32; 2] {
+    let len = rows * b;
     let mut bx = [0.0f32; LANES];
     let mut by = [0.0f32; LANES];
-    let cj = j.chunks_exact(LANES);
-    let ci = i.chunks_exact(LANES);
-    let cx = gx.chunks_exact(LANES);
-    let cy = gy.chunks_exact(LANES);
-    let (rj, ri, rx, ry) = (
-        cj.remainder(),
-        ci.remainder(),
-        cx.remainder(),
-        cy.remainder(),
-    );
-    for (((j, i), x), y) in cj.zip(ci).zip(cx).zip(cy) {
+    let (Some([s0, s1, s2, s3]), Some(val), Some(gx), Some(gy)) = (
+        taps(src, b, len),
+        val.get(..len),
+        gx.get(..len),
+        gy.get(..len),
+    ) else {
+        return [0.0; 2];
+    };
+    let chunks = s0
+        .chunks_exact(LANES)
+        .zip(s1.chunks_exact(LANES))
+        .zip(s2.chunks_exact(LANES).zip(s3.chunks_exact(LANES)))
+        .zip(val.chunks_exact(LANES))
+        .zip(gx.chunks_exact(LANES).zip(gy.chunks_exact(LANES)));
+    for ((((a, b), (c, d)), v), (x, y)) in chunks {
         for k in 0..LANES {
-            let d = j[k] - i[k];
-            bx[k] += d * x[k];
-            by[k] += d * y[k];
+            let j = w[0] * a[k] + w[1] * b[k] + w[2] * c[k] + w[3] * d[k];
+            let e = j - v[k];
+            bx[k] += e * x[k];
+            by[k] += e * y[k];
         }
     }
-    let mut t = [0.0f32; 2];
-    for (((j, i), x), y) in rj.iter().zip(ri).zip(rx).zip(ry) {
-        let d = j - i;
-        t[0] += d * x;
-        t[1] += d * y;
-    }
-    [bx.iter().sum::<f32>() + t[0], by.iter().sum::<f32>() + t[1]]
+    [bx.iter().sum::<f32>(), by.iter().sum::<f32>()]
 }
 
 /// Weighted step sums for masked windows: the gradient matrix and the
-/// right-hand side over the pixels with `w ≠ 0`, and `Σ w`.
+/// right-hand side over the values with `w ≠ 0`, and `Σ w`.
 pub(super) fn masked_step_sums(
     j: &[f32],
     i: &[f32],
@@ -206,40 +262,30 @@ pub(super) fn masked_step_sums(
     (g, b, count)
 }
 
-/// Mean of `|j − i|`, weighted by `w` when given (`INFINITY` when no weight).
-pub(super) fn mean_abs_difference(j: &[f32], i: &[f32], w: Option<&[f32]>) -> f32 {
-    match w {
-        None => {
-            let mut s = [0.0f32; LANES];
-            let cj = j.chunks_exact(LANES);
-            let ci = i.chunks_exact(LANES);
-            let (rj, ri) = (cj.remainder(), ci.remainder());
-            for (j, i) in cj.zip(ci) {
-                for k in 0..LANES {
-                    s[k] += (j[k] - i[k]).abs();
-                }
-            }
-            let t: f32 = rj.iter().zip(ri).map(|(j, i)| (j - i).abs()).sum();
-            let n = j.len().min(i.len());
-            if n == 0 {
-                f32::INFINITY
-            } else {
-                (s.iter().sum::<f32>() + t) / n as f32
-            }
+/// Mean of `|j − i|` over the first `n` columns of `n` rows of stride `b`,
+/// weighted by `w` when given (`INFINITY` when nothing counts).
+pub(super) fn mean_abs_difference(
+    j: &[f32],
+    i: &[f32],
+    w: Option<&[f32]>,
+    n: usize,
+    b: usize,
+) -> f32 {
+    let mut sum = 0.0f32;
+    let mut count = 0.0f32;
+    let rows = j.chunks_exact(b).zip(i.chunks_exact(b)).enumerate().take(n);
+    for (r, (jr, ir)) in rows {
+        let wr = w.and_then(|w| w.get(r * b..r * b + b));
+        for c in 0..n.min(b) {
+            let wt = wr.and_then(|w| w.get(c)).copied().unwrap_or(1.0);
+            sum += wt * (jr[c] - ir[c]).abs();
+            count += wt;
         }
-        Some(w) => {
-            let mut s = 0.0f32;
-            let mut c = 0.0f32;
-            for ((j, i), w) in j.iter().zip(i).zip(w) {
-                s += w * (j - i).abs();
-                c += w;
-            }
-            if c > 0.0 {
-                s / c
-            } else {
-                f32::INFINITY
-            }
-        }
+    }
+    if count > 0.0 {
+        sum / count
+    } else {
+        f32::INFINITY
     }
 }
 

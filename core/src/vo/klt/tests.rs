@@ -207,3 +207,66 @@ fn a_guess_carries_motion_beyond_the_pyramid() {
     assert_eq!(n, pts.len());
     assert!(worst <= 0.05, "worst {worst}");
 }
+
+/// Time of tracking 600 points between two 800 × 768 frames (with the
+/// forward–backward check), printed; run with
+/// `cargo test --release -p omnislam-core --lib vo::klt::tests::timing -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn timing_600_points_800x768() {
+    let (w, h) = (800, 768);
+    let shift = [3.3, -2.1];
+    let mut a = Frame::new(render(w, h, [0.0, 0.0]), w, h);
+    let mut b = Frame::new(render(w, h, shift), w, h);
+    let pts = grid(w, h, 24, 31);
+    let pts = &pts[..600.min(pts.len())];
+    let mut out = vec![blank(); pts.len()];
+    let t0 = std::time::Instant::now();
+    let reps: usize = std::env::var("KLT_REPS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(20);
+    for _ in 0..reps {
+        let _ = a.pyramid();
+    }
+    let t_pyr = t0.elapsed().as_secs_f64() * 1e3 / reps.max(1) as f64;
+    let pa = a.pyramid();
+    let pb = b.pyramid();
+    for (name, params) in [
+        ("with forward-backward", KltParams::default()),
+        (
+            "forward only",
+            KltParams {
+                fb_threshold: None,
+                ..KltParams::default()
+            },
+        ),
+    ] {
+        let mut t = KltTracker::new(params).unwrap();
+        let t0 = std::time::Instant::now();
+        let c0 = cpu_ns();
+        let mut n = 0;
+        for _ in 0..reps {
+            n = t
+                .track(pa.levels(), pb.levels(), None, pts, None, &mut out)
+                .unwrap();
+        }
+        let ms = t0.elapsed().as_secs_f64() * 1e3 / reps.max(1) as f64;
+        let cpu = (cpu_ns() - c0) as f64 * 1e-6 / reps.max(1) as f64;
+        let (worst, _) = worst_error(pts, &out, shift);
+        std::println!(
+            "{name}: {} points, {n} tracked, worst {worst:.4} px: {ms:.2} ms per camera ({cpu:.2} ms on CPU)",
+            pts.len()
+        );
+    }
+    std::println!("pyramid build (4 levels): {t_pyr:.2} ms per frame");
+}
+
+/// This thread's time on a CPU (ns), from Linux's schedstat: under a loaded
+/// machine it is closer to the cost than wall time.
+fn cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}

@@ -5,28 +5,28 @@
 //! checks.
 
 use super::patch::{
-    gradient_matrix, masked_step_sums, mean_abs_difference, min_eigenvalue, mismatch_vector,
-    sample_grid, scharr,
+    bilinear, bilinear_mismatch, bilinear_weights, block_stride, gradient_matrix, load_block,
+    masked_step_sums, mean_abs_difference, min_eigenvalue, scharr, BLOCK, MAX_STRIDE,
 };
-use super::{KltError, KltParams, TrackStatus, TrackedPoint, MAX_WINDOW};
+use super::{KltError, KltParams, TrackStatus, TrackedPoint};
 use crate::image::ImageView;
 
-/// Samples of the padded template (window plus a one-pixel ring for Scharr).
-const PADDED: usize = (MAX_WINDOW + 2) * (MAX_WINDOW + 2);
-/// Samples of a window.
-const WINDOW: usize = MAX_WINDOW * MAX_WINDOW;
-
-/// Per-window working memory (about 28 KiB at [`MAX_WINDOW`] = 31), held by
-/// the tracker so that a call needs no large stack frame.
+/// Per-window working memory (eight patches of [`BLOCK`] values, 45 KiB
+/// at [`super::MAX_WINDOW`] = 31), held by the tracker so that a call needs no
+/// large stack frame.
 #[derive(Clone, Debug)]
 struct Scratch {
-    padded: [f32; PADDED],
-    val: [f32; WINDOW],
-    gx: [f32; WINDOW],
-    gy: [f32; WINDOW],
-    next: [f32; WINDOW],
-    weight_prev: [f32; WINDOW],
-    weight: [f32; WINDOW],
+    /// Source pixels of the patch being resampled.
+    block: [f32; BLOCK],
+    /// The template with its Scharr ring.
+    padded: [f32; BLOCK],
+    val: [f32; BLOCK],
+    gx: [f32; BLOCK],
+    gy: [f32; BLOCK],
+    /// The next image's window (masked steps and the photometric error).
+    next: [f32; BLOCK],
+    weight_prev: [f32; BLOCK],
+    weight: [f32; BLOCK],
 }
 
 /// Pyramidal KLT tracker for consecutive frames of one camera.
@@ -67,13 +67,14 @@ impl KltTracker {
         Ok(Self {
             params,
             scratch: Scratch {
-                padded: [0.0; PADDED],
-                val: [0.0; WINDOW],
-                gx: [0.0; WINDOW],
-                gy: [0.0; WINDOW],
-                next: [0.0; WINDOW],
-                weight_prev: [0.0; WINDOW],
-                weight: [0.0; WINDOW],
+                block: [0.0; BLOCK],
+                padded: [0.0; BLOCK],
+                val: [0.0; BLOCK],
+                gx: [0.0; BLOCK],
+                gy: [0.0; BLOCK],
+                next: [0.0; BLOCK],
+                weight_prev: [0.0; BLOCK],
+                weight: [0.0; BLOCK],
             },
         })
     }
@@ -229,7 +230,8 @@ impl KltTracker {
     ) -> ([f32; 2], TrackStatus, f32) {
         let p = self.params;
         let n = p.window;
-        let nn = n * n;
+        let st = block_stride(n);
+        let nn = n * st;
         let half = (n / 2) as f32;
         let (Some(base), Some(base_next)) = (f.prev.first(), f.next.first()) else {
             return (start, TrackStatus::OutOfImage, f32::INFINITY);
@@ -244,7 +246,7 @@ impl KltTracker {
                 return (start, TrackStatus::Masked, f32::INFINITY);
             }
         }
-        let min_count = p.min_valid_fraction * nn as f32;
+        let min_count = p.min_valid_fraction * (n * n) as f32;
         let s = &mut self.scratch;
         // Displacement next − prev in the current level's pixels.
         let mut d = [0.0f32; 2];
@@ -273,14 +275,12 @@ impl KltTracker {
             ];
 
             // Template: values and gradients of the previous image's window.
-            sample_grid(
-                img_prev,
-                pk[0] - half - 1.0,
-                pk[1] - half - 1.0,
-                n + 2,
-                &mut s.padded,
-            );
-            scharr(&s.padded, n, &mut s.val, &mut s.gx, &mut s.gy);
+            let (ox, oy) = (pk[0] - half - 1.0, pk[1] - half - 1.0);
+            let (fx, fy) = (libm::floorf(ox), libm::floorf(oy));
+            load_block(img_prev, fx, fy, n + 3, st, &mut s.block);
+            let w = bilinear_weights(ox - fx, oy - fy);
+            bilinear(&s.block, st, n + 2, w, &mut s.padded);
+            scharr(&s.padded, n, st, &mut s.val, &mut s.gx, &mut s.gy);
             if let Some(m) = f.mask {
                 mask_weights(m, pk, half, n, ratio, &mut s.weight_prev);
             }
@@ -293,7 +293,7 @@ impl KltTracker {
             let count = if masked {
                 s.weight_prev[..nn].iter().sum::<f32>()
             } else {
-                nn as f32
+                (n * n) as f32
             };
             if count < min_count.max(1.0) {
                 if k == 0 {
@@ -315,8 +315,12 @@ impl KltTracker {
             let mut converged = false;
             let mut prev_step = [0.0f32; 2];
             for it in 0..p.max_iterations {
-                sample_grid(img_next, q[0] - half, q[1] - half, n, &mut s.next);
+                let (ox, oy) = (q[0] - half, q[1] - half);
+                let (fx, fy) = (libm::floorf(ox), libm::floorf(oy));
+                load_block(img_next, fx, fy, n + 1, st, &mut s.block);
+                let w = bilinear_weights(ox - fx, oy - fy);
                 let b = if let Some(m) = f.mask {
+                    bilinear(&s.block, st, n, w, &mut s.next);
                     mask_weights(m, q, half, n, ratio, &mut s.weight);
                     for (w, wp) in s.weight[..nn].iter_mut().zip(&s.weight_prev[..nn]) {
                         *w *= wp;
@@ -334,7 +338,7 @@ impl KltTracker {
                     g = gm;
                     b
                 } else {
-                    mismatch_vector(&s.next[..nn], &s.val[..nn], &s.gx[..nn], &s.gy[..nn])
+                    bilinear_mismatch(&s.block, st, n, w, &s.val, &s.gx, &s.gy)
                 };
                 let det = g[0] * g[2] - g[1] * g[1];
                 if !(det > f32::EPSILON) {
@@ -389,15 +393,24 @@ impl KltTracker {
         let error = if pass == Pass::Forward {
             // The template at level 0 is still in the scratch (level 0 ran last
             // and was not skipped: skipping level 0 returns above).
-            sample_grid(base_next, end[0] - half, end[1] - half, n, &mut s.next);
+            let (ox, oy) = (end[0] - half, end[1] - half);
+            let (fx, fy) = (libm::floorf(ox), libm::floorf(oy));
+            load_block(base_next, fx, fy, n + 1, st, &mut s.block);
+            bilinear(
+                &s.block,
+                st,
+                n,
+                bilinear_weights(ox - fx, oy - fy),
+                &mut s.next,
+            );
             if let Some(m) = f.mask {
                 mask_weights(m, end, half, n, [1.0, 1.0], &mut s.weight);
                 for (w, wp) in s.weight[..nn].iter_mut().zip(&s.weight_prev[..nn]) {
                     *w *= wp;
                 }
-                mean_abs_difference(&s.next[..nn], &s.val[..nn], Some(&s.weight[..nn]))
+                mean_abs_difference(&s.next[..nn], &s.val[..nn], Some(&s.weight[..nn]), n, st)
             } else {
-                mean_abs_difference(&s.next[..nn], &s.val[..nn], None)
+                mean_abs_difference(&s.next[..nn], &s.val[..nn], None, n, st)
             }
         } else {
             0.0
@@ -431,8 +444,9 @@ fn mask_valid(mask: &ImageView<'_>, p: [f32; 2]) -> bool {
 }
 
 /// Weights (1 valid, 0 not) of the `n × n` window around `q` (level pixels,
-/// `ratio` = level size / level-0 size): each window pixel takes the mask
-/// at the level-0 pixel nearest its centre; outside the mask, 0.
+/// `ratio` = level size / level-0 size), row stride [`block_stride`]`(n)`: each
+/// window pixel takes the mask at the level-0 pixel nearest its centre;
+/// outside the mask and in the padding columns, 0.
 fn mask_weights(
     mask: &ImageView<'_>,
     q: [f32; 2],
@@ -449,11 +463,11 @@ fn mask_weights(
             None
         }
     };
-    let mut cols = [None; MAX_WINDOW];
+    let mut cols = [None; MAX_STRIDE];
     for (i, c) in cols.iter_mut().take(n).enumerate() {
         *c = to_base(q[0] - half + i as f32, ratio[0]);
     }
-    for (j, row_out) in out.chunks_exact_mut(n).take(n).enumerate() {
+    for (j, row_out) in out.chunks_exact_mut(block_stride(n)).take(n).enumerate() {
         let row = to_base(q[1] - half + j as f32, ratio[1]).and_then(|r| mask.row(r));
         for (o, c) in row_out.iter_mut().zip(&cols) {
             let v = match (row, c) {

@@ -208,6 +208,385 @@ fn a_guess_carries_motion_beyond_the_pyramid() {
     assert!(worst <= 0.05, "worst {worst}");
 }
 
+/// A 25 × 25 patch of `img` centred on `(c, r)` replaced by texture from
+/// elsewhere (an occluder that entered the view).
+fn occlude(img: &mut [u8], w: usize, c: usize, r: usize) {
+    for y in r - 12..=r + 12 {
+        for x in c - 12..=c + 12 {
+            let v = texture(x as f64 + 57.0, y as f64 - 33.0);
+            img[y * w + x] = libm::round(v).clamp(0.0, 255.0) as u8;
+        }
+    }
+}
+
+#[test]
+fn an_occluded_patch_fails_the_forward_backward_check() {
+    let shift = [1.3, -0.8];
+    let mut a = Frame::new(render(W, H, [0.0, 0.0]), W, H);
+    let mut img = render(W, H, shift);
+    let occluded: [[f32; 2]; 4] = [[60.4, 60.2], [150.7, 70.1], [90.2, 140.6], [180.5, 130.3]];
+    for p in occluded {
+        occlude(&mut img, W, (p[0] + 1.3) as usize, (p[1] - 0.8) as usize);
+    }
+    let mut b = Frame::new(img, W, H);
+    let control: [[f32; 2]; 3] = [[120.3, 40.2], [40.6, 160.4], [200.1, 40.8]];
+    let pts: Vec<[f32; 2]> = occluded.iter().chain(&control).copied().collect();
+    let fb_only = KltParams {
+        max_error: None,
+        ..KltParams::default()
+    };
+    let out = run(fb_only, &mut a, &mut b, None, &pts, None);
+    for o in &out[..4] {
+        std::println!("occluded: {o:?}");
+        assert_ne!(o.status, TrackStatus::Tracked, "{o:?}");
+        assert!(
+            o.status == TrackStatus::ForwardBackwardFailed || o.status == TrackStatus::Diverged
+        );
+    }
+    let (worst, n) = worst_error(&pts[4..], &out[4..], shift);
+    assert_eq!(n, 3);
+    assert!(worst <= 0.05);
+
+    // The photometric check alone rejects them too.
+    let photometric_only = KltParams {
+        fb_threshold: None,
+        max_error: Some(5.0),
+        ..KltParams::default()
+    };
+    let out = run(photometric_only, &mut a, &mut b, None, &pts, None);
+    for o in &out[..4] {
+        assert_ne!(o.status, TrackStatus::Tracked, "{o:?}");
+    }
+    assert!(out[4..]
+        .iter()
+        .all(|o| o.status == TrackStatus::Tracked && o.error < 2.0));
+}
+
+#[test]
+fn points_at_the_border_leave_the_image() {
+    let shift = [-7.6, 5.2];
+    let mut a = Frame::new(render(W, H, [0.0, 0.0]), W, H);
+    let mut b = Frame::new(render(W, H, shift), W, H);
+    let pts = [
+        [5.0, 100.0],   // window crosses the left edge at the start
+        [229.5, 100.0], // … the right edge
+        [120.0, 9.9],   // … the top
+        [16.0, 100.0],  // moves to 8.4: its window leaves the image
+        [20.0, 100.0],  // moves to 12.4: still inside
+        [f32::NAN, 50.0],
+        [f32::INFINITY, 50.0],
+        [1e30, -1e30],
+    ];
+    let out = run(KltParams::default(), &mut a, &mut b, None, &pts, None);
+    let st: Vec<TrackStatus> = out.iter().map(|o| o.status).collect();
+    use TrackStatus::*;
+    assert_eq!(
+        st,
+        [
+            OutOfImage, OutOfImage, OutOfImage, OutOfImage, Tracked, OutOfImage, OutOfImage,
+            OutOfImage
+        ]
+    );
+    let (worst, _) = worst_error(&pts, &out, shift);
+    assert!(worst <= 0.05);
+    // A guess that is not a number is not a position either.
+    let guesses = [[f32::NAN, 0.0]; 8];
+    let out = run(
+        KltParams::default(),
+        &mut a,
+        &mut b,
+        None,
+        &pts,
+        Some(&guesses),
+    );
+    assert!(out.iter().all(|o| o.status == OutOfImage));
+}
+
+/// A frame whose columns left of `edge` hold no image (black, mask 0), as
+/// outside a hybrid image's field of view, with the texture moved by `shift`.
+fn half_masked(shift: [f64; 2], edge: usize) -> Vec<u8> {
+    let mut img = render(W, H, shift);
+    for r in 0..H {
+        img[r * W..r * W + edge].fill(0);
+    }
+    img
+}
+
+#[test]
+fn masked_pixels_stay_out_of_the_windows() {
+    let (edge, shift) = (80, [-2.3, 1.6]);
+    let mut mask = vec![255u8; W * H];
+    for r in 0..H {
+        mask[r * W..r * W + edge].fill(0);
+    }
+    let mask_view = ImageView::packed(&mask, W, H).unwrap();
+    let mut a = Frame::new(half_masked([0.0, 0.0], edge), W, H);
+    let mut b = Frame::new(half_masked(shift, edge), W, H);
+    let pts = [
+        [60.0, 100.0], // on masked pixels
+        [79.4, 60.0],  // rounds to the last masked column
+        [88.0, 100.0], // 5 of 21 window columns masked: tracked
+        [84.0, 140.0], // 7 of 21 after the move
+        [150.0, 100.0],
+        [81.6, 40.0], // moves onto 79.3, 12 of 21 columns masked
+    ];
+    let out = run(
+        KltParams::default(),
+        &mut a,
+        &mut b,
+        Some(&mask_view),
+        &pts,
+        None,
+    );
+    use TrackStatus::*;
+    let st: Vec<TrackStatus> = out.iter().map(|o| o.status).collect();
+    assert_eq!(st, [Masked, Masked, Tracked, Tracked, Tracked, Masked]);
+    let (worst, n) = worst_error(&pts[2..5], &out[2..5], shift);
+    std::println!("masked windows: {n} tracked, worst {worst:.4} px");
+    assert!(worst <= 0.05, "worst {worst}");
+    // Without the mask the static black edge drags the same windows.
+    let out_unmasked = run(KltParams::default(), &mut a, &mut b, None, &pts[2..4], None);
+    let (worst_unmasked, _) = worst_error(&pts[2..4], &out_unmasked, shift);
+    std::println!("unmasked: worst {worst_unmasked:.4} px ({out_unmasked:?})");
+    assert!(worst_unmasked > 0.5, "the scene should need the mask");
+    // Demanding 90 % valid pixels rejects the window with 5 masked columns.
+    let strict = KltParams {
+        min_valid_fraction: 0.9,
+        ..KltParams::default()
+    };
+    let out = run(strict, &mut a, &mut b, Some(&mask_view), &pts[2..3], None);
+    assert_eq!(out[0].status, Masked);
+    // Accepting any share of valid pixels, the last point still ends on a
+    // masked pixel.
+    let lax = KltParams {
+        min_valid_fraction: 0.0,
+        ..KltParams::default()
+    };
+    let out = run(lax, &mut a, &mut b, Some(&mask_view), &pts[5..], None);
+    assert_eq!(out[0].status, Masked, "{out:?}");
+}
+
+/// Uniform noise from a seeded xorshift.
+fn noise(w: usize, h: usize, seed: u64) -> Vec<u8> {
+    let mut x = seed;
+    (0..w * h)
+        .map(|_| {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 56) as u8
+        })
+        .collect()
+}
+
+#[test]
+fn black_flat_and_noise_images_give_statuses() {
+    let pts = grid(W, H, 20, 15);
+    let count = |out: &[TrackedPoint], s: TrackStatus| out.iter().filter(|o| o.status == s).count();
+    let all_finite = |out: &[TrackedPoint]| {
+        out.iter()
+            .all(|o| o.position[0].is_finite() && o.position[1].is_finite())
+    };
+    for value in [0u8, 128, 255] {
+        let mut a = Frame::new(vec![value; W * H], W, H);
+        let mut b = Frame::new(vec![value; W * H], W, H);
+        let out = run(KltParams::default(), &mut a, &mut b, None, &pts, None);
+        assert_eq!(
+            count(&out, TrackStatus::LowTexture),
+            pts.len(),
+            "flat {value}"
+        );
+    }
+    // Two unrelated noise frames: nothing is tracked.
+    let mut a = Frame::new(noise(W, H, 1), W, H);
+    let mut b = Frame::new(noise(W, H, 2), W, H);
+    let out = run(KltParams::default(), &mut a, &mut b, None, &pts, None);
+    assert!(all_finite(&out));
+    let tracked = count(&out, TrackStatus::Tracked);
+    std::println!(
+        "noise → noise: {tracked}/{} tracked, {} fb-failed, {} photometric, {} diverged, {} out",
+        pts.len(),
+        count(&out, TrackStatus::ForwardBackwardFailed),
+        count(&out, TrackStatus::PhotometricMismatch),
+        count(&out, TrackStatus::Diverged),
+        count(&out, TrackStatus::OutOfImage),
+    );
+    assert_eq!(tracked, 0);
+    // Noise into black, black into noise: nothing is tracked, nothing panics.
+    let mut black = Frame::new(vec![0; W * H], W, H);
+    let out = run(KltParams::default(), &mut a, &mut black, None, &pts, None);
+    assert!(all_finite(&out) && count(&out, TrackStatus::Tracked) == 0);
+    let out = run(KltParams::default(), &mut black, &mut a, None, &pts, None);
+    assert_eq!(count(&out, TrackStatus::LowTexture), pts.len());
+    // The same noise twice is texture enough: every point stays put.
+    let mut a2 = Frame::new(noise(W, H, 1), W, H);
+    let out = run(KltParams::default(), &mut a, &mut a2, None, &pts, None);
+    let (worst, n) = worst_error(&pts, &out, [0.0, 0.0]);
+    assert_eq!(n, pts.len());
+    assert!(worst < 1e-3);
+}
+
+#[test]
+fn bad_requests_are_typed_errors() {
+    let mut a = Frame::new(render(W, H, [0.0, 0.0]), W, H);
+    let mut small = Frame::new(render(W - 2, H, [0.0, 0.0]), W - 2, H);
+    let pa = a.pyramid();
+    let ps = small.pyramid();
+    let mut t = KltTracker::new(KltParams::default()).unwrap();
+    let pts = [[100.0f32, 100.0]; 3];
+    let mut out = [blank(); 3];
+    assert_eq!(
+        t.track(pa.levels(), ps.levels(), None, &pts, None, &mut out),
+        Err(KltError::SizeMismatch { level: 0 })
+    );
+    assert_eq!(
+        t.track(pa.levels(), &pa.levels()[..2], None, &pts, None, &mut out),
+        Err(KltError::TooFewLevels { needed: 4, got: 2 })
+    );
+    let mask = [255u8; 16];
+    let mask = ImageView::packed(&mask, 4, 4).unwrap();
+    assert_eq!(
+        t.track(pa.levels(), pa.levels(), Some(&mask), &pts, None, &mut out),
+        Err(KltError::MaskSizeMismatch)
+    );
+    assert_eq!(
+        t.track(
+            pa.levels(),
+            pa.levels(),
+            None,
+            &pts,
+            Some(&pts[..2]),
+            &mut out
+        ),
+        Err(KltError::GuessCountMismatch {
+            points: 3,
+            guesses: 2
+        })
+    );
+    assert_eq!(
+        t.track(pa.levels(), pa.levels(), None, &pts, None, &mut out[..2]),
+        Err(KltError::OutputTooShort { needed: 3, got: 2 })
+    );
+    assert_eq!(
+        t.track(pa.levels(), pa.levels(), None, &pts, None, &mut out),
+        Ok(3)
+    );
+    for window in [0, 1, 2, 20, 33] {
+        let p = KltParams {
+            window,
+            ..KltParams::default()
+        };
+        assert_eq!(
+            KltTracker::new(p).unwrap_err(),
+            KltError::BadWindow { window }
+        );
+    }
+    let bad = [
+        (
+            KltParams {
+                levels: 0,
+                ..KltParams::default()
+            },
+            "levels",
+        ),
+        (
+            KltParams {
+                max_iterations: 0,
+                ..KltParams::default()
+            },
+            "max_iterations",
+        ),
+        (
+            KltParams {
+                epsilon: f32::NAN,
+                ..KltParams::default()
+            },
+            "epsilon",
+        ),
+        (
+            KltParams {
+                min_eigenvalue: -1.0,
+                ..KltParams::default()
+            },
+            "min_eigenvalue",
+        ),
+        (
+            KltParams {
+                fb_threshold: Some(f32::NAN),
+                ..KltParams::default()
+            },
+            "fb_threshold",
+        ),
+        (
+            KltParams {
+                max_error: Some(-1.0),
+                ..KltParams::default()
+            },
+            "max_error",
+        ),
+        (
+            KltParams {
+                min_valid_fraction: 1.5,
+                ..KltParams::default()
+            },
+            "min_valid_fraction",
+        ),
+    ];
+    for (p, name) in bad {
+        assert_eq!(
+            KltTracker::new(p).unwrap_err(),
+            KltError::BadParameter(name)
+        );
+    }
+}
+
+#[test]
+fn a_frame_pyramid_built_once_serves_as_next_then_prev() {
+    let shifts = [[0.0, 0.0], [1.5, 0.5], [3.2, 1.4]];
+    let images: Vec<Vec<u8>> = shifts.iter().map(|s| render(W, H, *s)).collect();
+    let view = |k: usize| ImageView::packed(&images[k], W, H).unwrap();
+    let len = Pyramid::<LEVELS>::storage_len(W, H, 2.0, LEVELS);
+    let (mut store_a, mut store_b) = (vec![0u8; len], vec![0u8; len]);
+    let mut t = KltTracker::new(KltParams::default()).unwrap();
+    let pts = grid(W, H, 30, 20);
+    let mut out = vec![blank(); pts.len()];
+
+    // Frame 0 into A, frame 1 into B; each pyramid is built once.
+    Pyramid::<LEVELS>::build(view(0), 2.0, LEVELS, &mut store_a).unwrap();
+    let built_1 = {
+        let p = Pyramid::<LEVELS>::build(view(1), 2.0, LEVELS, &mut store_b).unwrap();
+        p.level(3).unwrap().data().to_vec()
+    };
+    {
+        let l0 = octave_levels::<LEVELS>(view(0), &store_a, LEVELS).unwrap();
+        let l1 = octave_levels::<LEVELS>(view(1), &store_b, LEVELS).unwrap();
+        assert_eq!(l1[3].data(), &built_1[..], "the views are the built levels");
+        t.track(&l0, &l1, None, &pts, None, &mut out).unwrap();
+    }
+    let mid: Vec<[f32; 2]> = out.iter().map(|o| o.position).collect();
+    assert!(out.iter().all(|o| o.status == TrackStatus::Tracked));
+    // Frame 2 reuses A; frame 1's levels in B are not rebuilt.
+    Pyramid::<LEVELS>::build(view(2), 2.0, LEVELS, &mut store_a).unwrap();
+    let l1 = octave_levels::<LEVELS>(view(1), &store_b, LEVELS).unwrap();
+    let l2 = octave_levels::<LEVELS>(view(2), &store_a, LEVELS).unwrap();
+    t.track(&l1, &l2, None, &mid, None, &mut out).unwrap();
+    let (worst, n) = worst_error(&pts, &out, shifts[2]);
+    assert_eq!(n, pts.len());
+    assert!(worst <= 0.08, "two chained tracks: worst {worst}");
+
+    assert_eq!(
+        octave_levels::<2>(view(0), &store_a, 3).unwrap_err(),
+        crate::image::PyramidError::BadLevelCount {
+            levels: 3,
+            capacity: 2
+        }
+    );
+    assert!(matches!(
+        octave_levels::<LEVELS>(view(0), &store_a[..10], LEVELS),
+        Err(crate::image::PyramidError::StorageTooSmall { .. })
+    ));
+}
+
 /// Time of tracking 600 points between two 800 × 768 frames (with the
 /// forward–backward check), printed; run with
 /// `cargo test --release -p omnislam-core --lib vo::klt::tests::timing -- --ignored --nocapture`.

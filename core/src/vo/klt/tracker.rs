@@ -313,6 +313,7 @@ impl KltTracker {
             // Gauss–Newton on the displacement.
             let mut q = add(pk, d);
             let mut converged = false;
+            let mut masked_out = false;
             let mut prev_step = [0.0f32; 2];
             for it in 0..p.max_iterations {
                 let (ox, oy) = (q[0] - half, q[1] - half);
@@ -333,6 +334,7 @@ impl KltTracker {
                         &s.weight[..nn],
                     );
                     if c < min_count.max(1.0) {
+                        masked_out = true;
                         break;
                     }
                     g = gm;
@@ -374,6 +376,15 @@ impl KltTracker {
                     break;
                 }
                 prev_step = step;
+            }
+            if masked_out {
+                // The window moved onto too many masked pixels: at level 0 a
+                // status; coarser, the level is skipped (its pixels mix in
+                // the masked area sooner) and `d` stays as it came in.
+                if k == 0 {
+                    return (q, TrackStatus::Masked, f32::INFINITY);
+                }
+                continue;
             }
             d = [q[0] - pk[0], q[1] - pk[1]];
             if k == 0 && !converged {
@@ -444,9 +455,13 @@ fn mask_valid(mask: &ImageView<'_>, p: [f32; 2]) -> bool {
 }
 
 /// Weights (1 valid, 0 not) of the `n × n` window around `q` (level pixels,
-/// `ratio` = level size / level-0 size), row stride [`block_stride`]`(n)`: each
-/// window pixel takes the mask at the level-0 pixel nearest its centre;
-/// outside the mask and in the padding columns, 0.
+/// `ratio` = level size / level-0 size), row stride [`block_stride`]`(n)`.
+/// A window pixel at level position `x` is computed from the level pixels
+/// `⌊x⌋ − 1 … ⌊x⌋ + 2` (bilinear neighbours and the Scharr ring), which cover
+/// the level-0 pixels `⌊(⌊x⌋−1)/ratio⌋ … ⌈(⌊x⌋+3)/ratio⌉ − 1`; it is valid when
+/// the mask is non-zero at the four corners of that rectangle (clamped to
+/// the image). Corners suffice for masks whose invalid part is a broad
+/// region (the outside of a field of view). Padding columns get 0.
 fn mask_weights(
     mask: &ImageView<'_>,
     q: [f32; 2],
@@ -455,26 +470,38 @@ fn mask_weights(
     ratio: [f32; 2],
     out: &mut [f32],
 ) {
-    let to_base = |v: f32, r: f32| -> Option<usize> {
-        let b = libm::roundf((v + 0.5) / r - 0.5);
-        if b >= 0.0 && b < usize::MAX as f32 {
-            Some(b as usize)
-        } else {
-            None
-        }
+    let span = |x: f32, r: f32, size: usize| -> (usize, usize) {
+        let p = libm::floorf(x);
+        let lo = libm::floorf((p - 1.0) / r);
+        let hi = libm::ceilf((p + 3.0) / r) - 1.0;
+        let last = (size - 1) as f32;
+        let clamp = |v: f32| {
+            if !(v > 0.0) {
+                0
+            } else if v >= last {
+                size - 1
+            } else {
+                v as usize
+            }
+        };
+        (clamp(lo), clamp(hi))
     };
-    let mut cols = [None; MAX_STRIDE];
+    let mut cols = [(0usize, 0usize); MAX_STRIDE];
     for (i, c) in cols.iter_mut().take(n).enumerate() {
-        *c = to_base(q[0] - half + i as f32, ratio[0]);
+        *c = span(q[0] - half + i as f32, ratio[0], mask.width());
     }
+    let valid = |row: Option<&[u8]>, c: usize| row.and_then(|r| r.get(c)).is_some_and(|v| *v != 0);
     for (j, row_out) in out.chunks_exact_mut(block_stride(n)).take(n).enumerate() {
-        let row = to_base(q[1] - half + j as f32, ratio[1]).and_then(|r| mask.row(r));
-        for (o, c) in row_out.iter_mut().zip(&cols) {
-            let v = match (row, c) {
-                (Some(row), Some(c)) => row.get(*c).copied().unwrap_or(0),
-                _ => 0,
-            };
-            *o = if v != 0 { 1.0 } else { 0.0 };
+        let (r_lo, r_hi) = span(q[1] - half + j as f32, ratio[1], mask.height());
+        let (top, bottom) = (mask.row(r_lo), mask.row(r_hi));
+        for (o, (c_lo, c_hi)) in row_out.iter_mut().zip(&cols[..n]) {
+            let ok = valid(top, *c_lo)
+                && valid(top, *c_hi)
+                && valid(bottom, *c_lo)
+                && valid(bottom, *c_hi);
+            *o = if ok { 1.0 } else { 0.0 };
         }
+        let len = row_out.len();
+        row_out[n.min(len)..].fill(0.0);
     }
 }

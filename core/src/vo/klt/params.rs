@@ -9,7 +9,7 @@ pub const MAX_WINDOW: usize = 31;
 /// Parameters of [`super::KltTracker`]; [`KltParams::default`] gives
 /// OpenCV's `calcOpticalFlowPyrLK` settings (21 × 21, 4 levels, 30
 /// iterations or 0.01 px, minimum eigenvalue 1e-4 in OpenCV's scale) with a
-/// 0.5 px forward–backward check and a photometric check.
+/// 0.5 px forward–backward check (two levels) and a photometric check.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct KltParams {
@@ -38,6 +38,10 @@ pub struct KltParams {
     /// where it started (pixels of level 0). `None` skips the backward pass
     /// (half the work).
     pub fb_threshold: Option<f32>,
+    /// Levels of the backward pass (at most [`KltParams::levels`]). It
+    /// starts at the point's start and only has to confirm it, so fewer
+    /// levels than the forward pass suffice (VINS-Fusion's flow-back uses 2).
+    pub fb_levels: usize,
     /// Photometric check: rejected when the mean absolute difference between
     /// the window in the previous image and in the next image at the tracked
     /// position exceeds this (grey levels). `None` skips it.
@@ -57,6 +61,7 @@ impl Default for KltParams {
             epsilon: 0.01,
             min_eigenvalue: 0.1024,
             fb_threshold: Some(0.5),
+            fb_levels: 2,
             max_error: Some(25.0),
             min_valid_fraction: 0.5,
         }
@@ -73,6 +78,9 @@ impl KltParams {
         }
         if self.levels == 0 {
             return Err(KltError::BadParameter("levels"));
+        }
+        if self.fb_levels == 0 {
+            return Err(KltError::BadParameter("fb_levels"));
         }
         if self.max_iterations == 0 {
             return Err(KltError::BadParameter("max_iterations"));

@@ -15,6 +15,20 @@ use crate::image::ImageView;
 /// Lanes of the vectorised loops and the unit of the row stride.
 pub(super) const LANES: usize = 8;
 
+/// `Σ a·b` over whole [`LANES`] chunks (a shorter tail is left out; every
+/// patch length here is a multiple of `LANES`). One reduction per loop, so
+/// the compiler keeps each of the `LANES` partial sums in vector lanes.
+#[inline]
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0.0f32; LANES];
+    for (x, y) in a.chunks_exact(LANES).zip(b.chunks_exact(LANES)) {
+        for k in 0..LANES {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    acc.iter().sum()
+}
+
 /// Row stride of the patches of an `n`-wide window: room for the window,
 /// the one-pixel Scharr ring on both sides and the bilinear neighbour,
 /// rounded up to [`LANES`].
@@ -50,8 +64,11 @@ pub(super) fn load_block(
             let s = (r + j) * stride + c;
             match data.get(s..s + b) {
                 Some(src) => {
-                    for (o, v) in o.iter_mut().zip(src) {
-                        *o = f32::from(*v);
+                    // `b` is a multiple of LANES: whole chunks only.
+                    for (o, v) in o.chunks_exact_mut(LANES).zip(src.chunks_exact(LANES)) {
+                        for k in 0..LANES {
+                            o[k] = f32::from(v[k]);
+                        }
                     }
                 }
                 None => o.fill(0.0),
@@ -166,41 +183,24 @@ pub(super) fn scharr(
 /// `Σ gx², Σ gx·gy, Σ gy²` (the gradient matrix), each value weighted by
 /// `w` when given.
 pub(super) fn gradient_matrix(gx: &[f32], gy: &[f32], w: Option<&[f32]>) -> [f32; 3] {
-    let mut a = [[0.0f32; LANES]; 3];
     match w {
-        None => {
-            for (x, y) in gx.chunks_exact(LANES).zip(gy.chunks_exact(LANES)) {
-                for k in 0..LANES {
-                    a[0][k] += x[k] * x[k];
-                    a[1][k] += x[k] * y[k];
-                    a[2][k] += y[k] * y[k];
-                }
-            }
-        }
+        None => [dot(gx, gx), dot(gx, gy), dot(gy, gy)],
         Some(w) => {
-            let chunks = gx
-                .chunks_exact(LANES)
-                .zip(gy.chunks_exact(LANES))
-                .zip(w.chunks_exact(LANES));
-            for ((x, y), w) in chunks {
-                for k in 0..LANES {
-                    a[0][k] += w[k] * x[k] * x[k];
-                    a[1][k] += w[k] * x[k] * y[k];
-                    a[2][k] += w[k] * y[k] * y[k];
-                }
+            let mut g = [0.0f32; 3];
+            for ((x, y), w) in gx.iter().zip(gy).zip(w) {
+                g[0] += w * x * x;
+                g[1] += w * x * y;
+                g[2] += w * y * y;
             }
+            g
         }
     }
-    [
-        a[0].iter().sum::<f32>(),
-        a[1].iter().sum::<f32>(),
-        a[2].iter().sum::<f32>(),
-    ]
 }
 
 /// `Σ (J − I)·gx, Σ (J − I)·gy` over `rows · b` values, `J` resampled from
-/// the block `src` with weights `w` on the fly: the right-hand side of one
-/// unmasked step (`b` a multiple of [`LANES`]).
+/// the block `src` with weights `w`: the right-hand side of one unmasked
+/// step. `residual` is scratch for `J − I`.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn bilinear_mismatch(
     src: &[f32],
     b: usize,
@@ -209,33 +209,22 @@ pub(super) fn bilinear_mismatch(
     val: &[f32],
     gx: &[f32],
     gy: &[f32],
+    residual: &mut [f32],
 ) -> [f32; 2] {
     let len = rows * b;
-    let mut bx = [0.0f32; LANES];
-    let mut by = [0.0f32; LANES];
-    let (Some([s0, s1, s2, s3]), Some(val), Some(gx), Some(gy)) = (
+    let (Some([s0, s1, s2, s3]), Some(val), Some(gx), Some(gy), Some(e)) = (
         taps(src, b, len),
         val.get(..len),
         gx.get(..len),
         gy.get(..len),
+        residual.get_mut(..len),
     ) else {
         return [0.0; 2];
     };
-    let chunks = s0
-        .chunks_exact(LANES)
-        .zip(s1.chunks_exact(LANES))
-        .zip(s2.chunks_exact(LANES).zip(s3.chunks_exact(LANES)))
-        .zip(val.chunks_exact(LANES))
-        .zip(gx.chunks_exact(LANES).zip(gy.chunks_exact(LANES)));
-    for ((((a, b), (c, d)), v), (x, y)) in chunks {
-        for k in 0..LANES {
-            let j = w[0] * a[k] + w[1] * b[k] + w[2] * c[k] + w[3] * d[k];
-            let e = j - v[k];
-            bx[k] += e * x[k];
-            by[k] += e * y[k];
-        }
+    for i in 0..len {
+        e[i] = w[0] * s0[i] + w[1] * s1[i] + w[2] * s2[i] + w[3] * s3[i] - val[i];
     }
-    [bx.iter().sum::<f32>(), by.iter().sum::<f32>()]
+    [dot(e, gx), dot(e, gy)]
 }
 
 /// Weighted step sums for masked windows: the gradient matrix and the

@@ -491,6 +491,13 @@ fn bad_requests_are_typed_errors() {
         ),
         (
             KltParams {
+                fb_levels: 0,
+                ..KltParams::default()
+            },
+            "fb_levels",
+        ),
+        (
+            KltParams {
                 max_iterations: 0,
                 ..KltParams::default()
             },
@@ -601,6 +608,7 @@ fn timing_600_points_800x768() {
     let pts = &pts[..600.min(pts.len())];
     let mut out = vec![blank(); pts.len()];
     let t0 = std::time::Instant::now();
+    let c0 = cpu_ns();
     let reps: usize = std::env::var("KLT_REPS")
         .ok()
         .and_then(|v| v.parse().ok())
@@ -609,6 +617,7 @@ fn timing_600_points_800x768() {
         let _ = a.pyramid();
     }
     let t_pyr = t0.elapsed().as_secs_f64() * 1e3 / reps.max(1) as f64;
+    let c_pyr = (cpu_ns() - c0) as f64 * 1e-6 / reps.max(1) as f64;
     let pa = a.pyramid();
     let pb = b.pyramid();
     for (name, params) in [
@@ -638,7 +647,7 @@ fn timing_600_points_800x768() {
             pts.len()
         );
     }
-    std::println!("pyramid build (4 levels): {t_pyr:.2} ms per frame");
+    std::println!("pyramid build (4 levels): {t_pyr:.2} ms per frame ({c_pyr:.2} ms on CPU)");
 }
 
 /// This thread's time on a CPU (ns), from Linux's schedstat: under a loaded

@@ -195,12 +195,9 @@ impl KltTracker {
                 fb_distance: 0.0,
             };
         };
-        // The backward pass starts from the forward prior, reversed.
-        let back_guess = [
-            pos[0] - (guess[0] - start[0]),
-            pos[1] - (guess[1] - start[1]),
-        ];
-        let (back, back_status, _) = self.track_pass(backward, pos, back_guess, Pass::Backward);
+        // The backward pass starts at the start (it only has to confirm it,
+        // as VINS-Fusion's flow-back does), on the finest `fb_levels`.
+        let (back, back_status, _) = self.track_pass(backward, pos, start, Pass::Backward);
         let fb_distance = if back_status == TrackStatus::Tracked {
             libm::hypotf(back[0] - start[0], back[1] - start[1])
         } else {
@@ -251,13 +248,17 @@ impl KltTracker {
         // Displacement next − prev in the current level's pixels.
         let mut d = [0.0f32; 2];
         let mut ratio_above = [0.0f32; 2];
-        for k in (0..p.levels).rev() {
+        let levels = match pass {
+            Pass::Forward => p.levels,
+            Pass::Backward => p.fb_levels.min(p.levels),
+        };
+        for k in (0..levels).rev() {
             let (Some(img_prev), Some(img_next)) = (f.prev.get(k), f.next.get(k)) else {
                 return (start, TrackStatus::OutOfImage, f32::INFINITY);
             };
             let (wk, hk) = (img_prev.width() as f32, img_prev.height() as f32);
             let ratio = [wk / w0, hk / h0];
-            if k == p.levels - 1 {
+            if k == levels - 1 {
                 d = [
                     (guess[0] - start[0]) * ratio[0],
                     (guess[1] - start[1]) * ratio[1],
@@ -340,7 +341,7 @@ impl KltTracker {
                     g = gm;
                     b
                 } else {
-                    bilinear_mismatch(&s.block, st, n, w, &s.val, &s.gx, &s.gy)
+                    bilinear_mismatch(&s.block, st, n, w, &s.val, &s.gx, &s.gy, &mut s.next)
                 };
                 let det = g[0] * g[2] - g[1] * g[1];
                 if !(det > f32::EPSILON) {

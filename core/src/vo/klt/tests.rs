@@ -648,6 +648,7 @@ fn timing_600_points_800x768() {
         );
     }
     std::println!("pyramid build (4 levels): {t_pyr:.2} ms per frame ({c_pyr:.2} ms on CPU)");
+    std::println!("KltTracker: {} bytes", core::mem::size_of::<KltTracker>());
 }
 
 /// This thread's time on a CPU (ns), from Linux's schedstat: under a loaded

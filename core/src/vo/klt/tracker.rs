@@ -313,6 +313,7 @@ impl KltTracker {
 
             // Gauss–Newton on the displacement.
             let mut q = add(pk, d);
+            let q_level = q;
             let mut converged = false;
             let mut masked_out = false;
             let mut prev_step = [0.0f32; 2];
@@ -354,6 +355,12 @@ impl KltTracker {
                 q = add(q, step);
                 if !(q[0].is_finite() && q[1].is_finite()) {
                     return (start, TrackStatus::Diverged, f32::INFINITY);
+                }
+                let (ux, uy) = (q[0] - q_level[0], q[1] - q_level[1]);
+                if ux * ux + uy * uy > half * half {
+                    // A level refines what the coarser ones found; moving
+                    // more than the window's radius means it has run away.
+                    return (unscale(q, ratio), TrackStatus::Diverged, f32::INFINITY);
                 }
                 if !(q[0] >= -half
                     && q[1] >= -half

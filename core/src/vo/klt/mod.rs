@@ -11,6 +11,7 @@
 //! Positions are `[col, row]` pixels of level 0 (centres on integers).
 
 mod levels;
+mod mask;
 mod params;
 mod patch;
 mod status;
@@ -20,6 +21,7 @@ mod tracker;
 mod tests;
 
 pub use levels::octave_levels;
+pub use mask::{KltMask, MASK_BLOCK};
 pub use params::{KltParams, MAX_WINDOW};
 pub use status::{KltError, TrackStatus, TrackedPoint};
 pub use tracker::KltTracker;

@@ -80,6 +80,13 @@ pub enum KltError {
     },
     /// The mask is not the size of level 0.
     MaskSizeMismatch,
+    /// [`super::KltMask::build`] was lent too little storage.
+    MaskStorageTooSmall {
+        /// Values needed.
+        needed: usize,
+        /// Values given.
+        got: usize,
+    },
     /// The guesses are not one per point.
     GuessCountMismatch {
         /// Points.

@@ -91,7 +91,7 @@ fn run(
     params: KltParams,
     a: &mut Frame,
     b: &mut Frame,
-    mask: Option<&ImageView<'_>>,
+    mask: Option<&KltMask<'_>>,
     pts: &[[f32; 2]],
     guesses: Option<&[[f32; 2]]>,
 ) -> Vec<TrackedPoint> {
@@ -319,7 +319,8 @@ fn masked_pixels_stay_out_of_the_windows() {
     for r in 0..H {
         mask[r * W..r * W + edge].fill(0);
     }
-    let mask_view = ImageView::packed(&mask, W, H).unwrap();
+    let mut summary = vec![0u32; KltMask::storage_len(W, H)];
+    let mask_view = KltMask::build(ImageView::packed(&mask, W, H).unwrap(), &mut summary).unwrap();
     let mut a = Frame::new(half_masked([0.0, 0.0], edge), W, H);
     let mut b = Frame::new(half_masked(shift, edge), W, H);
     let pts = [
@@ -364,6 +365,41 @@ fn masked_pixels_stay_out_of_the_windows() {
     };
     let out = run(lax, &mut a, &mut b, Some(&mask_view), &pts[5..], None);
     assert_eq!(out[0].status, Masked, "{out:?}");
+}
+
+#[test]
+fn the_mask_summary_never_calls_an_invalid_rectangle_valid() {
+    // A disc of valid pixels (a fisheye's field of view) with a hole.
+    let (w, h) = (203, 150);
+    let mut mask = vec![0u8; w * h];
+    for r in 0..h {
+        for c in 0..w {
+            let (dx, dy) = (c as f64 - 101.0, r as f64 - 75.0);
+            let inside = dx * dx + dy * dy < 70.0 * 70.0;
+            let hole = (c as i64 - 120).abs() < 3 && (r as i64 - 60).abs() < 2;
+            mask[r * w + c] = if inside && !hole { 1 } else { 0 };
+        }
+    }
+    let mut summary = vec![0u32; KltMask::storage_len(w, h)];
+    let m = KltMask::build(ImageView::packed(&mask, w, h).unwrap(), &mut summary).unwrap();
+    let mut valid_found = 0;
+    for (c0, r0) in (0..w)
+        .step_by(7)
+        .flat_map(|c| (0..h).step_by(5).map(move |r| (c, r)))
+    {
+        for size in [1, 4, 9, 23, 40] {
+            let (c1, r1) = ((c0 + size).min(w - 1), (r0 + size).min(h - 1));
+            let truth = (r0..=r1).all(|r| (c0..=c1).all(|c| mask[r * w + c] != 0));
+            if m.rect_valid(c0, c1, r0, r1) {
+                assert!(truth, "({c0}, {r0}) … ({c1}, {r1})");
+                valid_found += 1;
+            }
+        }
+    }
+    // Blocks of 8 inside the disc are found valid (not a trivially false summary).
+    assert!(valid_found > 200, "{valid_found}");
+    assert!(m.rect_valid(96, 104, 72, 79));
+    assert!(!m.rect_valid(118, 122, 59, 61));
 }
 
 /// Uniform noise from a seeded xorshift.
@@ -444,7 +480,13 @@ fn bad_requests_are_typed_errors() {
         Err(KltError::TooFewLevels { needed: 4, got: 2 })
     );
     let mask = [255u8; 16];
-    let mask = ImageView::packed(&mask, 4, 4).unwrap();
+    let mut summary = [0u32; 4];
+    let mask = KltMask::build(ImageView::packed(&mask, 4, 4).unwrap(), &mut summary).unwrap();
+    let mut short = [0u32; 3];
+    assert_eq!(
+        KltMask::build(*mask.view(), &mut short).unwrap_err(),
+        KltError::MaskStorageTooSmall { needed: 4, got: 3 }
+    );
     assert_eq!(
         t.track(pa.levels(), pa.levels(), Some(&mask), &pts, None, &mut out),
         Err(KltError::MaskSizeMismatch)

@@ -8,7 +8,7 @@ use super::patch::{
     bilinear, bilinear_mismatch, bilinear_weights, block_stride, gradient_matrix, load_block,
     masked_step_sums, mean_abs_difference, min_eigenvalue, scharr, BLOCK, MAX_STRIDE,
 };
-use super::{KltError, KltParams, TrackStatus, TrackedPoint};
+use super::{KltError, KltMask, KltParams, TrackStatus, TrackedPoint};
 use crate::image::ImageView;
 
 /// Per-window working memory (eight patches of [`BLOCK`] values, 45 KiB
@@ -57,7 +57,7 @@ enum Pass {
 struct Frames<'p, 'a> {
     prev: &'p [ImageView<'a>],
     next: &'p [ImageView<'a>],
-    mask: Option<&'p ImageView<'p>>,
+    mask: Option<&'p KltMask<'p>>,
 }
 
 impl KltTracker {
@@ -93,13 +93,14 @@ impl KltTracker {
     /// `guesses`, one per point, are predicted positions in `next` (from the
     /// pose, say); without them each point starts where it was. `mask`
     /// (level-0 size, `0` = no image, shared by both frames: the hybrid
-    /// image's valid area) keeps invalid pixels out of every window. Any
+    /// image's valid area, summarised once per camera by [`KltMask::build`])
+    /// keeps invalid pixels out of every window. Any
     /// image content (black, noise) gives statuses, never a panic.
     pub fn track(
         &mut self,
         prev: &[ImageView<'_>],
         next: &[ImageView<'_>],
-        mask: Option<&ImageView<'_>>,
+        mask: Option<&KltMask<'_>>,
         points: &[[f32; 2]],
         guesses: Option<&[[f32; 2]]>,
         out: &mut [TrackedPoint],
@@ -124,7 +125,7 @@ impl KltTracker {
             }
         }
         if let (Some(m), Some(base)) = (mask, prev.first()) {
-            if m.width() != base.width() || m.height() != base.height() {
+            if m.view().width() != base.width() || m.view().height() != base.height() {
                 return Err(KltError::MaskSizeMismatch);
             }
         }
@@ -239,7 +240,7 @@ impl KltTracker {
             return (start, TrackStatus::OutOfImage, f32::INFINITY);
         }
         if let Some(m) = f.mask {
-            if !mask_valid(m, start) {
+            if !mask_valid(m.view(), start) {
                 return (start, TrackStatus::Masked, f32::INFINITY);
             }
         }
@@ -248,6 +249,8 @@ impl KltTracker {
         // Displacement next − prev in the current level's pixels.
         let mut d = [0.0f32; 2];
         let mut ratio_above = [0.0f32; 2];
+        // Whether the last level run used per-pixel mask weights.
+        let mut level_masked = false;
         let levels = match pass {
             Pass::Forward => p.levels,
             Pass::Backward => p.fb_levels.min(p.levels),
@@ -282,10 +285,21 @@ impl KltTracker {
             let w = bilinear_weights(ox - fx, oy - fy);
             bilinear(&s.block, st, n + 2, w, &mut s.padded);
             scharr(&s.padded, n, st, &mut s.val, &mut s.gx, &mut s.gy);
-            if let Some(m) = f.mask {
-                mask_weights(m, pk, half, n, ratio, &mut s.weight_prev);
+            // With a mask, windows whose footprints (the template's, and the
+            // next image's over every place this level may reach: the runaway
+            // rule below bounds it to the window radius) are wholly valid take
+            // the unmasked path; only windows at the mask's edge pay for
+            // per-pixel weights.
+            let q_start = add(pk, d);
+            let mask = f.mask.filter(|m| {
+                !(region_valid(m, pk, half + 1.0, ratio)
+                    && region_valid(m, q_start, 2.0 * half + 1.0, ratio))
+            });
+            level_masked = mask.is_some();
+            if let Some(m) = mask {
+                mask_weights(m.view(), pk, half, n, ratio, &mut s.weight_prev);
             }
-            let masked = f.mask.is_some();
+            let masked = mask.is_some();
             let mut g = if masked {
                 gradient_matrix(&s.gx[..nn], &s.gy[..nn], Some(&s.weight_prev[..nn]))
             } else {
@@ -312,7 +326,7 @@ impl KltTracker {
             }
 
             // Gauss–Newton on the displacement.
-            let mut q = add(pk, d);
+            let mut q = q_start;
             let q_level = q;
             let mut converged = false;
             let mut masked_out = false;
@@ -322,9 +336,9 @@ impl KltTracker {
                 let (fx, fy) = (libm::floorf(ox), libm::floorf(oy));
                 load_block(img_next, fx, fy, n + 1, st, &mut s.block);
                 let w = bilinear_weights(ox - fx, oy - fy);
-                let b = if let Some(m) = f.mask {
+                let b = if let Some(m) = mask {
                     bilinear(&s.block, st, n, w, &mut s.next);
-                    mask_weights(m, q, half, n, ratio, &mut s.weight);
+                    mask_weights(m.view(), q, half, n, ratio, &mut s.weight);
                     for (w, wp) in s.weight[..nn].iter_mut().zip(&s.weight_prev[..nn]) {
                         *w *= wp;
                     }
@@ -405,7 +419,7 @@ impl KltTracker {
             return (end, TrackStatus::OutOfImage, f32::INFINITY);
         }
         if let Some(m) = f.mask {
-            if !mask_valid(m, end) {
+            if !mask_valid(m.view(), end) {
                 return (end, TrackStatus::Masked, f32::INFINITY);
             }
         }
@@ -422,8 +436,8 @@ impl KltTracker {
                 bilinear_weights(ox - fx, oy - fy),
                 &mut s.next,
             );
-            if let Some(m) = f.mask {
-                mask_weights(m, end, half, n, [1.0, 1.0], &mut s.weight);
+            if let (Some(m), true) = (f.mask, level_masked) {
+                mask_weights(m.view(), end, half, n, [1.0, 1.0], &mut s.weight);
                 for (w, wp) in s.weight[..nn].iter_mut().zip(&s.weight_prev[..nn]) {
                     *w *= wp;
                 }
@@ -460,6 +474,31 @@ fn mask_valid(mask: &ImageView<'_>, p: [f32; 2]) -> bool {
         return false;
     }
     mask.get(c as usize, r as usize).is_some_and(|v| v != 0)
+}
+
+/// Whether the mask is valid over the whole footprint of the square of
+/// half-side `radius` (level pixels) around `c` at a level of size `ratio`
+/// × level 0, with the ring [`mask_weights`] adds (level pixels
+/// `⌊x−radius⌋−1 … ⌊x+radius⌋+2`, mapped to level 0).
+fn region_valid(mask: &KltMask<'_>, c: [f32; 2], radius: f32, ratio: [f32; 2]) -> bool {
+    let range = |x: f32, r: f32, size: usize| -> (usize, usize) {
+        let lo = libm::floorf((libm::floorf(x - radius) - 1.0) / r);
+        let hi = libm::ceilf((libm::floorf(x + radius) + 3.0) / r) - 1.0;
+        let last = (size - 1) as f32;
+        let clamp = |v: f32| {
+            if !(v > 0.0) {
+                0
+            } else if v >= last {
+                size - 1
+            } else {
+                v as usize
+            }
+        };
+        (clamp(lo), clamp(hi))
+    };
+    let (c0, c1) = range(c[0], ratio[0], mask.view().width());
+    let (r0, r1) = range(c[1], ratio[1], mask.view().height());
+    mask.rect_valid(c0, c1, r0, r1)
 }
 
 /// Weights (1 valid, 0 not) of the `n × n` window around `q` (level pixels,

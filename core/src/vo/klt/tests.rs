@@ -463,6 +463,61 @@ fn black_flat_and_noise_images_give_statuses() {
 }
 
 #[test]
+fn tiny_images_and_wild_points_never_panic() {
+    let wild = [
+        [0.0f32, 0.0],
+        [-0.5, -0.5],
+        [0.49, 0.51],
+        [2.0, 1.0],
+        [1e9, 3.0],
+        [-1e9, -1e9],
+        [f32::MAX, f32::MIN],
+        [f32::NAN, f32::NAN],
+        [f32::NEG_INFINITY, 0.0],
+        [f32::MIN_POSITIVE, 1.5],
+    ];
+    for (w, h) in [(1, 1), (3, 2), (2, 40), (40, 3), (23, 23), (64, 48)] {
+        let a = noise(w, h, 7);
+        let b = noise(w, h, 8);
+        let mask: Vec<u8> = noise(w, h, 9).iter().map(|v| v & 1).collect();
+        let mut summary = vec![0u32; KltMask::storage_len(w, h)];
+        let m = KltMask::build(ImageView::packed(&mask, w, h).unwrap(), &mut summary).unwrap();
+        // As many octave levels as the size allows (at most 4).
+        let mut levels = 1;
+        while levels < 4
+            && crate::image::level_size(w, h, 2.0, levels).0 > 0
+            && crate::image::level_size(w, h, 2.0, levels).1 > 0
+        {
+            levels += 1;
+        }
+        let len = Pyramid::<4>::storage_len(w, h, 2.0, levels);
+        let (mut sa, mut sb) = (vec![0u8; len], vec![0u8; len]);
+        let pa = Pyramid::<4>::build(ImageView::packed(&a, w, h).unwrap(), 2.0, levels, &mut sa)
+            .unwrap();
+        let pb = Pyramid::<4>::build(ImageView::packed(&b, w, h).unwrap(), 2.0, levels, &mut sb)
+            .unwrap();
+        for window in [3, 21, 31] {
+            let params = KltParams {
+                window,
+                levels,
+                fb_levels: levels,
+                ..KltParams::default()
+            };
+            let mut t = KltTracker::new(params).unwrap();
+            let mut out = [blank(); 10];
+            for mask in [None, Some(&m)] {
+                for guesses in [None, Some(&wild[..])] {
+                    let n = t
+                        .track(pa.levels(), pb.levels(), mask, &wild, guesses, &mut out)
+                        .unwrap();
+                    assert!(n <= wild.len());
+                }
+            }
+        }
+    }
+}
+
+#[test]
 fn bad_requests_are_typed_errors() {
     let mut a = Frame::new(render(W, H, [0.0, 0.0]), W, H);
     let mut small = Frame::new(render(W - 2, H, [0.0, 0.0]), W - 2, H);

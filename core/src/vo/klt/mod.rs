@@ -4,11 +4,20 @@
 //! check.
 //!
 //! The images are the cameras' hybrid-projection images (8-bit grey) with
-//! an optional validity mask (0 = no image). Each frame's octave
+//! an optional validity mask (0 = no image), summarised once per camera as
+//! a [`KltMask`]. Each frame's octave
 //! [`crate::image::Pyramid`] (factor 2) is built once by the caller and
 //! serves as `next` for one call and `prev` for the following one
 //! ([`octave_levels`] views a buffer a pyramid was built into).
 //! Positions are `[col, row]` pixels of level 0 (centres on integers).
+//!
+//! ```text
+//! per camera, once:   KltMask::build(mask, &mut summary)
+//! per frame t:        Pyramid::build(img_t, 2.0, L, &mut store[t % 2])      (then dropped)
+//!                     prev = octave_levels(img_{t−1}, &store[(t+1) % 2], L)
+//!                     next = octave_levels(img_t, &store[t % 2], L)
+//!                     tracker.track(&prev, &next, Some(&mask), &points, Some(&predicted), &mut out)
+//! ```
 
 mod levels;
 mod mask;

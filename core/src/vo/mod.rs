@@ -17,6 +17,7 @@ mod depth_prior;
 pub mod odometry;
 mod triangulate;
 pub mod hybrid;
+pub mod klt;
 
 pub use bearing_residual::{bearing_residual, tangent_basis};
 pub use correspondence::{angular_error, Correspondence};

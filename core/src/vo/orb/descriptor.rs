@@ -256,4 +256,43 @@ mod tests {
             Err(MatchError::BadRatio)
         );
     }
+
+    #[test]
+    fn distinct_matcher_ignores_a_second_copy_of_the_same_point() {
+        // Train 0 and 1 are the same corner on two levels (nearly equal
+        // descriptors); train 2 is elsewhere.
+        let train = [
+            with_bits(&[1, 2, 3]),
+            with_bits(&[1, 2, 4]),
+            with_bits(&(0..120).collect::<heapless::Vec<usize, 128>>()),
+        ];
+        let level = [0u8, 1, 0];
+        let query = [with_bits(&[1, 2])];
+        let mut out: Vec<Match, 4> = Vec::new();
+        // Plain ratio test: 1 bit to both copies, ambiguous.
+        match_brute_force(&query, &train, 0.8, 64, &mut out).unwrap();
+        assert!(out.is_empty());
+        // Second nearest on the best one's level only: train 2, far.
+        match_brute_force_distinct(
+            &query,
+            &train,
+            0.8,
+            64,
+            |i, j| level[i] == level[j],
+            &mut out,
+        )
+        .unwrap();
+        assert_eq!(
+            out.as_slice(),
+            &[Match {
+                query: 0,
+                train: 0,
+                distance: 1
+            }]
+        );
+        assert_eq!(
+            match_brute_force_distinct(&query, &train, 1.5, 64, |_, _| true, &mut out),
+            Err(MatchError::BadRatio)
+        );
+    }
 }

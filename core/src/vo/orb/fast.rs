@@ -234,6 +234,44 @@ fn arc_max_min(side: &[Lanes; 24]) -> Lanes {
     best
 }
 
+/// FAST score ([`score_from_ring`]) of the single pixel `(col, row)`, or
+/// `None` closer than [`RADIUS`] to the border.
+pub fn fast_score_at(img: &ImageView<'_>, col: usize, row: usize) -> Option<u8> {
+    if col < RADIUS || row < RADIUS || col + RADIUS >= img.width() || row + RADIUS >= img.height() {
+        return None;
+    }
+    let mut ring = [0u8; 16];
+    for (rv, &(dx, dy)) in ring.iter_mut().zip(CIRCLE.iter()) {
+        let x = (col as isize + isize::from(dx)) as usize;
+        let y = (row as isize + isize::from(dy)) as usize;
+        *rv = img.get(x, y)?;
+    }
+    Some(score_from_ring(img.get(col, row)?, &ring))
+}
+
+/// Sub-pixel offset `(dx, dy)` (each in `[−½, ½]` pixel) of the peak of the
+/// FAST score at the local maximum `(col, row)`: the vertex of the parabola
+/// through the score and its two neighbours, on each axis; 0 on an axis
+/// where the three do not make a peak.
+pub fn subpixel_peak(img: &ImageView<'_>, col: usize, row: usize) -> (f32, f32) {
+    let s = |c: usize, r: usize| fast_score_at(img, c, r).map(f32::from);
+    let vertex = |m: Option<f32>, c: Option<f32>, p: Option<f32>| match (m, c, p) {
+        (Some(m), Some(c), Some(p)) => {
+            let curv = m - 2.0 * c + p;
+            if curv < 0.0 {
+                (0.5 * (m - p) / curv).clamp(-0.5, 0.5)
+            } else {
+                0.0
+            }
+        }
+        _ => 0.0,
+    };
+    let centre = s(col, row);
+    let dx = vertex(s(col.wrapping_sub(1), row), centre, s(col + 1, row));
+    let dy = vertex(s(col, row.wrapping_sub(1)), centre, s(col, row + 1));
+    (dx, dy)
+}
+
 /// Calls `f(col, row, score)` for every pixel of the rectangle `cols ×
 /// rows` whose score in `map` (packed, `width` a row) is non-zero and a
 /// 3 × 3 local maximum: strictly above the neighbours before it in raster
@@ -286,6 +324,7 @@ pub fn for_each_local_maximum(
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 
@@ -410,6 +449,44 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn subpixel_peak_is_the_parabola_vertex() {
+        // A smoothed bright quadrant with its corner between pixels: the
+        // score's peak moves with a half-pixel shift of the image.
+        let mut a = [20u8; 64 * 64];
+        for r in 30..64 {
+            for c in 30..64 {
+                a[r * 64 + c] = 200;
+            }
+        }
+        let mut tmp = [0u8; 64 * 64];
+        let mut sa = [0u8; 64 * 64];
+        let img = ImageView::packed(&a, 64, 64).unwrap();
+        assert!(crate::vo::orb::blur::gaussian_blur_7x7(
+            &img, &mut tmp, &mut sa
+        ));
+        let sa = ImageView::packed(&sa, 64, 64).unwrap();
+        let mut map = [0u8; 64 * 64];
+        fast_score_map(&sa, 20, 0..64, 0..64, &mut map);
+        let mut peak = None;
+        for_each_local_maximum(&map, 64, 64, 0..64, 0..64, |c, r, _| peak = Some((c, r)));
+        let (c, r) = peak.unwrap();
+        let (dx, dy) = subpixel_peak(&sa, c, r);
+        assert!(dx.abs() <= 0.5 && dy.abs() <= 0.5);
+        assert!(dx != 0.0 || dy != 0.0);
+        // The same image one pixel to the right: the same offsets.
+        let mut b = [0u8; 64 * 64];
+        for r in 0..64 {
+            for c in 1..64 {
+                b[r * 64 + c] = sa.get(c - 1, r).unwrap();
+            }
+        }
+        let sb = ImageView::packed(&b, 64, 64).unwrap();
+        assert_eq!(subpixel_peak(&sb, c + 1, r), (dx, dy));
+        assert_eq!(fast_score_at(&sa, c, r), Some(map[r * 64 + c]));
+        assert_eq!(fast_score_at(&sa, 2, 30), None);
     }
 
     #[test]

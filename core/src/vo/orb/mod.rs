@@ -33,7 +33,10 @@ pub use descriptor::{
 pub use extractor::{
     scratch_len, Keypoint, OrbError, OrbExtractor, OrbParams, EDGE, MIN_LEVEL_SIDE,
 };
-pub use fast::{fast_score_map, for_each_local_maximum, score_from_ring, CIRCLE, RADIUS};
+pub use fast::{
+    fast_score_at, fast_score_map, for_each_local_maximum, score_from_ring, subpixel_peak, CIRCLE,
+    RADIUS,
+};
 pub use grid::{
     cell_store_len, level_budgets, Candidate, CellGrid, CellStore, CELL_FEATURES, MAX_LEVELS, SLOTS,
 };

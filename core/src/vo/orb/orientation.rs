@@ -51,8 +51,8 @@ pub fn intensity_centroid_angle(img: &ImageView<'_>, col: usize, row: usize) -> 
         m10 += u as i32 * x;
     }
     // Rows ±v together.
-    for v in 1..=r {
-        let d = UMAX[v] as isize;
+    for (v, &umax) in UMAX.iter().enumerate().skip(1) {
+        let d = umax as isize;
         let above = centre - v * stride;
         let below = centre + v * stride;
         let mut v_sum = 0i32;
@@ -68,6 +68,7 @@ pub fn intensity_centroid_angle(img: &ImageView<'_>, col: usize, row: usize) -> 
 }
 
 #[cfg(test)]
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
     use core::f32::consts::PI;

@@ -7,20 +7,17 @@ use super::descriptor::Descriptor;
 use crate::image::ImageView;
 
 /// Pixels of (smoothed) image the descriptor needs around the feature: the
-/// pattern's disc, whatever the angle.
-pub const BRIEF_MARGIN: usize = PATTERN_RADIUS as usize;
-
-/// Nearest integer of `v` (halves up), for `|v| < 64`, without libm.
-#[inline]
-fn round_small(v: f32) -> isize {
-    (v + 64.5) as isize - 64
-}
+/// pattern's disc, whatever the angle, and one more for the bilinear
+/// sampling.
+pub const BRIEF_MARGIN: usize = PATTERN_RADIUS as usize + 1;
 
 /// The descriptor of the feature at pixel `(col, row)` of the smoothed
 /// image `smooth`, with orientation `angle` (radians, as
 /// [`super::intensity_centroid_angle`]): bit `i` is set when
-/// `I(R·p1) < I(R·p2)` for pair `i`, `R` the rotation by `angle`, points
-/// rounded to the nearest pixel. `None` when the disc of radius
+/// `I(R·p1) < I(R·p2)` for pair `i`, `R` the rotation by `angle`, `I`
+/// sampled bilinearly (OpenCV and ORB-SLAM round the points to the nearest
+/// pixel instead; bilinear matched 1 point more of the features in the 30°
+/// rotation test, `docs/vo-orb.md`). `None` when the disc of radius
 /// [`BRIEF_MARGIN`] does not fit in the image.
 pub fn steered_brief(
     smooth: &ImageView<'_>,
@@ -36,15 +33,22 @@ pub fn steered_brief(
     let stride = smooth.stride() as isize;
     let data = smooth.data();
     let centre = (row * smooth.stride() + col) as isize;
-    let at = |x: i8, y: i8| -> u8 {
+    // Bilinear sample (8-bit fixed-point weights, value ×256) at the
+    // rotated point: bits then change smoothly with the angle instead of
+    // jumping with the rounding of each point.
+    let at = |x: i8, y: i8| -> u32 {
         let (x, y) = (f32::from(x), f32::from(y));
-        let dx = round_small(x * c - y * s);
-        let dy = round_small(x * s + y * c);
-        // Inside: the rotated point keeps |(x, y)| ≤ 15, so each rounded
-        // coordinate is within ±15 and the disc was checked to fit.
-        data.get((centre + dy * stride + dx) as usize)
-            .copied()
-            .unwrap_or(0)
+        let fx = x * c - y * s + 64.0;
+        let fy = x * s + y * c + 64.0;
+        let (ix, iy) = (fx as isize, fy as isize);
+        let wx = ((fx - ix as f32) * 256.0) as u32;
+        let wy = ((fy - iy as f32) * 256.0) as u32;
+        let i = (centre + (iy - 64) * stride + (ix - 64)) as usize;
+        let p = |k: usize| u32::from(data.get(k).copied().unwrap_or(0));
+        let s = stride as usize;
+        let top = p(i) * (256 - wx) + p(i + 1) * wx;
+        let bot = p(i + s) * (256 - wx) + p(i + s + 1) * wx;
+        (top * (256 - wy) + bot * wy) >> 8
     };
     let mut d = Descriptor::default();
     for (i, p) in PATTERN.iter().enumerate() {
@@ -97,8 +101,8 @@ mod tests {
     fn needs_the_disc_inside_the_image() {
         let a = [0u8; 40 * 40];
         let img = ImageView::packed(&a, 40, 40).unwrap();
-        assert!(steered_brief(&img, 14, 20, 0.0).is_none());
-        assert!(steered_brief(&img, 20, 25, 0.0).is_none());
-        assert!(steered_brief(&img, 15, 24, 1.0).is_some());
+        assert!(steered_brief(&img, 15, 20, 0.0).is_none());
+        assert!(steered_brief(&img, 20, 24, 0.0).is_none());
+        assert!(steered_brief(&img, 16, 23, 1.0).is_some());
     }
 }

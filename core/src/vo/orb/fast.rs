@@ -451,14 +451,15 @@ mod tests {
         }
     }
 
-    #[test]
-    fn subpixel_peak_is_the_parabola_vertex() {
-        // A smoothed bright quadrant with its corner between pixels: the
-        // score's peak moves with a half-pixel shift of the image.
-        let mut a = [20u8; 64 * 64];
-        for r in 30..64 {
-            for c in 30..64 {
-                a[r * 64 + c] = 200;
+    /// Refined peak of a smoothed bright quadrant with its corner at
+    /// `(x0, 30.5)` (antialiased edges).
+    fn refined_corner(x0: f32) -> (f32, f32) {
+        let mut a = [0u8; 64 * 64];
+        for r in 0..64 {
+            for c in 0..64 {
+                let cx = (c as f32 - x0 + 0.5).clamp(0.0, 1.0);
+                let cy = (r as f32 - 30.5 + 0.5).clamp(0.0, 1.0);
+                a[r * 64 + c] = (20.0 + 180.0 * cx * cy) as u8;
             }
         }
         let mut tmp = [0u8; 64 * 64];
@@ -473,20 +474,25 @@ mod tests {
         let mut peak = None;
         for_each_local_maximum(&map, 64, 64, 0..64, 0..64, |c, r, _| peak = Some((c, r)));
         let (c, r) = peak.unwrap();
+        assert_eq!(fast_score_at(&sa, c, r), Some(map[r * 64 + c]));
         let (dx, dy) = subpixel_peak(&sa, c, r);
         assert!(dx.abs() <= 0.5 && dy.abs() <= 0.5);
-        assert!(dx != 0.0 || dy != 0.0);
-        // The same image one pixel to the right: the same offsets.
-        let mut b = [0u8; 64 * 64];
-        for r in 0..64 {
-            for c in 1..64 {
-                b[r * 64 + c] = sa.get(c - 1, r).unwrap();
-            }
-        }
-        let sb = ImageView::packed(&b, 64, 64).unwrap();
-        assert_eq!(subpixel_peak(&sb, c + 1, r), (dx, dy));
-        assert_eq!(fast_score_at(&sa, c, r), Some(map[r * 64 + c]));
-        assert_eq!(fast_score_at(&sa, 2, 30), None);
+        (c as f32 + dx, r as f32 + dy)
+    }
+
+    #[test]
+    fn subpixel_peak_follows_a_sub_pixel_shift() {
+        // Moving the corner right by ½ px moves the refined peak right, and
+        // not down. FAST scores are coarse, so the parabola under-reads the
+        // shift (0.17 px here) where the integer peak would not move at all.
+        let (xa, ya) = refined_corner(30.25);
+        let (xb, yb) = refined_corner(30.75);
+        assert!(xb - xa > 0.05 && xb - xa < 0.75, "{xa} -> {xb}");
+        assert!((yb - ya).abs() < 0.2, "{ya} -> {yb}");
+        let data = [0u8; 64 * 64];
+        let img = ImageView::packed(&data, 64, 64).unwrap();
+        assert_eq!(fast_score_at(&img, 2, 30), None);
+        assert_eq!(subpixel_peak(&img, 30, 30), (0.0, 0.0));
     }
 
     #[test]

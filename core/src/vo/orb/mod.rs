@@ -24,7 +24,7 @@ mod score;
 #[cfg(test)]
 mod test_images;
 
-pub use blur::{gaussian_blur_7x7, BLUR_RADIUS, KERNEL_Q12};
+pub use blur::{gaussian_blur_7x7, BLUR_RADIUS, KERNEL_Q8};
 pub use brief::{steered_brief, BRIEF_MARGIN};
 pub use brief_pattern::{PATTERN, PATTERN_BITS, PATTERN_RADIUS, PATTERN_SEED};
 pub use descriptor::{

@@ -788,25 +788,16 @@ mod tests {
         (fa.len(), matches.len(), correct)
     }
 
-    /// The 30° rotation of [`thirty_degree_rotation`]: at least 60 % of the
-    /// features matched correctly, and at least 80 % of the matches correct
-    /// (a guard at the measured level, see `docs/vo-orb.md`).
+    /// MUST HOLD (issue 17): ORB matches ≥ 70 % of its features on an image
+    /// rotated by 30° (measurement: [`thirty_degree_rotation`]; 76.5 %
+    /// measured, see `docs/vo-orb.md`), and ≥ 85 % of its matches are
+    /// correct.
     #[test]
     fn matches_most_features_under_a_thirty_degree_rotation() {
         let (features, matches, correct) = thirty_degree_rotation();
         assert!(features > 500);
-        assert!(correct * 100 >= 60 * features, "{correct} of {features}");
-        assert!(correct * 100 >= 80 * matches, "{correct} of {matches}");
-    }
-
-    /// Issue 17's bound on the same measurement: ≥ 70 % of the features
-    /// matched. NOT MET yet (65.7 % measured, `docs/vo-orb.md`); ignored so
-    /// the gap stays visible without failing the suite.
-    #[test]
-    #[ignore = "issue 17 asks 70 %; 65.7 % measured"]
-    fn issue_17_bound_seventy_percent_under_thirty_degrees() {
-        let (features, _, correct) = thirty_degree_rotation();
         assert!(correct * 100 >= 70 * features, "{correct} of {features}");
+        assert!(correct * 100 >= 85 * matches, "{correct} of {matches}");
     }
 
     /// CPU time of this thread (ns), from `/proc/thread-self/schedstat`:

@@ -16,15 +16,19 @@
 pub const MAX_LEVELS: usize = 16;
 
 /// Features a cell is meant to give: a level of budget `n` has about
-/// `n / CELL_FEATURES` cells. Larger cells select more stably under image
-/// rotation (the round-robin then ranks more corners against each other);
-/// 4 matched the most features in the 30° rotation test (1 per cell: 7
-/// points fewer; see `docs/vo-orb.md`) and still leaves ~32 cells on level 0.
-pub const CELL_FEATURES: usize = 4;
+/// `n / CELL_FEATURES` cells (10 on level 0 for 600 features and 8 levels;
+/// the levels' grids differ, so together they still cover the image
+/// finely). Larger cells select more stably when the image turns: the
+/// share of features matched under a 30° rotation is 55 % with 1 feature a
+/// cell, 64 % with 4, 72 % with 8, 77 % with 12, 79 % with 16
+/// (`docs/vo-orb.md`); 12 keeps both.
+pub const CELL_FEATURES: usize = 12;
 
-/// Candidates a cell keeps: a cell may give up to this many features when
-/// others are empty (textureless walls, masked regions).
-pub const SLOTS: usize = 8;
+/// Candidates a cell keeps, by FAST score, for the Harris ranking: twice
+/// what it is meant to give (OpenCV's ORB likewise ranks the best 2N FAST
+/// corners by Harris), and the most a cell gives when others are empty
+/// (textureless walls, masked regions).
+pub const SLOTS: usize = 2 * CELL_FEATURES;
 
 /// Bytes of one stored candidate.
 const RECORD: usize = 8;

@@ -29,25 +29,29 @@ pub fn steered_brief(
     if col < m || row < m || col + m >= smooth.width() || row + m >= smooth.height() {
         return None;
     }
-    let (s, c) = (libm::sinf(angle), libm::cosf(angle));
+    // Rotation in Q16 fixed point: the rotated point's integer part and
+    // 8-bit bilinear weights come from shifts, with no float per sample.
+    let q = |v: f32| libm::roundf(v * 65536.0) as i32;
+    let (s, c) = (q(libm::sinf(angle)), q(libm::cosf(angle)));
     let stride = smooth.stride() as isize;
     let data = smooth.data();
     let centre = (row * smooth.stride() + col) as isize;
-    // Bilinear sample (8-bit fixed-point weights, value ×256) at the
-    // rotated point: bits then change smoothly with the angle instead of
-    // jumping with the rounding of each point.
+    // Bilinear sample (weights ×256, value ×256) at the rotated point: bits
+    // then change smoothly with the angle instead of jumping with the
+    // rounding of each point.
     let at = |x: i8, y: i8| -> u32 {
-        let (x, y) = (f32::from(x), f32::from(y));
-        let fx = x * c - y * s + 64.0;
-        let fy = x * s + y * c + 64.0;
-        let (ix, iy) = (fx as isize, fy as isize);
-        let wx = ((fx - ix as f32) * 256.0) as u32;
-        let wy = ((fy - iy as f32) * 256.0) as u32;
-        let i = (centre + (iy - 64) * stride + (ix - 64)) as usize;
+        let (x, y) = (i32::from(x), i32::from(y));
+        let fx = x * c - y * s;
+        let fy = x * s + y * c;
+        // Arithmetic shifts floor, also for negative coordinates.
+        let (ix, iy) = ((fx >> 16) as isize, (fy >> 16) as isize);
+        let wx = ((fx >> 8) & 0xff) as u32;
+        let wy = ((fy >> 8) & 0xff) as u32;
+        let i = (centre + iy * stride + ix) as usize;
         let p = |k: usize| u32::from(data.get(k).copied().unwrap_or(0));
-        let s = stride as usize;
+        let st = stride as usize;
         let top = p(i) * (256 - wx) + p(i + 1) * wx;
-        let bot = p(i + s) * (256 - wx) + p(i + s + 1) * wx;
+        let bot = p(i + st) * (256 - wx) + p(i + st + 1) * wx;
         (top * (256 - wy) + bot * wy) >> 8
     };
     let mut d = Descriptor::default();

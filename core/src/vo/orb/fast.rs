@@ -303,22 +303,33 @@ pub fn for_each_local_maximum(
         ) else {
             return;
         };
-        for c in c0..c1 {
-            let s = mid[c];
-            if s == 0 {
+        // Most of a score map is 0: look at it 16 bytes at a time.
+        let mut start = c0;
+        while start < c1 {
+            let end = (start + 16).min(c1);
+            let chunk = &mid[start..end];
+            if chunk.iter().fold(0u8, |m, &v| m | v) == 0 {
+                start = end;
                 continue;
             }
-            if s > up[c - 1]
-                && s > up[c]
-                && s > up[c + 1]
-                && s > mid[c - 1]
-                && s >= mid[c + 1]
-                && s >= down[c - 1]
-                && s >= down[c]
-                && s >= down[c + 1]
-            {
-                f(c, r, s);
+            for c in start..end {
+                let s = mid[c];
+                if s == 0 {
+                    continue;
+                }
+                if s > up[c - 1]
+                    && s > up[c]
+                    && s > up[c + 1]
+                    && s > mid[c - 1]
+                    && s >= mid[c + 1]
+                    && s >= down[c - 1]
+                    && s >= down[c]
+                    && s >= down[c + 1]
+                {
+                    f(c, r, s);
+                }
             }
+            start = end;
         }
     }
 }

@@ -392,13 +392,17 @@ impl OrbExtractor {
         let Some(mut store) = CellStore::new(bufs.cells, grid.cells()) else {
             return 0;
         };
-        // FAST scores over the region and its one-pixel frame (the frame
-        // only feeds the non-maximum suppression).
+        // FAST at the first threshold over the region and its one-pixel
+        // frame (the frame only feeds the non-maximum suppression), then at
+        // the retry threshold in the cells that found nothing. The map holds
+        // each pixel's exact score where it is a corner, so suppression
+        // among corners of either threshold is what a single pass at that
+        // threshold would give.
         map.fill(0);
         let (x0, x1) = (EDGE - 1, w - EDGE + 1);
         let (y0, y1) = (EDGE - 1, h - EDGE + 1);
-        fast_score_map(level, p.min_threshold, x0..x1, y0..y1, map);
-        for_each_local_maximum(map, w, h, EDGE..w - EDGE, EDGE..h - EDGE, |x, y, s| {
+        fast_score_map(level, p.ini_threshold, x0..x1, y0..y1, map);
+        let offer = |store: &mut CellStore<'_>, x: usize, y: usize, s: u8| {
             if let Some(m) = &mask {
                 if !m.clear(x, y) {
                     return;
@@ -407,7 +411,28 @@ impl OrbExtractor {
             if let Some(cell) = grid.cell_of(x, y) {
                 store.offer(cell, x as u16, y as u16, s);
             }
+        };
+        for_each_local_maximum(map, w, h, EDGE..w - EDGE, EDGE..h - EDGE, |x, y, s| {
+            offer(&mut store, x, y, s)
         });
+        if p.min_threshold < p.ini_threshold {
+            for cell in 0..grid.cells() {
+                if !store.is_empty(cell) {
+                    continue;
+                }
+                let Some((xs, ys)) = grid.cell_rect(cell) else {
+                    continue;
+                };
+                let (fx, fy) = (xs.start - 1..xs.end + 1, ys.start - 1..ys.end + 1);
+                for r in fy.clone() {
+                    if let Some(row) = map.get_mut(r * w + fx.start..r * w + fx.end) {
+                        row.fill(0);
+                    }
+                }
+                fast_score_map(level, p.min_threshold, fx, fy, map);
+                for_each_local_maximum(map, w, h, xs, ys, |x, y, s| offer(&mut store, x, y, s));
+            }
+        }
         store.rank_by(p.ini_threshold, |x, y| {
             harris_response(level, usize::from(x), usize::from(y))
         });
@@ -694,6 +719,40 @@ mod tests {
                     .any(|k| { (k.x as usize) / bw == bx && (k.y as usize) / bh == by }));
             }
         }
+    }
+
+    #[test]
+    fn cells_without_strong_corners_retry_at_the_lower_threshold() {
+        // Left half at 1/4 of the contrast: FAST scores there stay below
+        // the first threshold (20), so only the retry at 7 finds corners.
+        let (w, h) = (480, 320);
+        let mut img = texture(w, h, 21);
+        for r in 0..h {
+            for c in 0..w / 2 {
+                let v = &mut img[r * w + c];
+                *v = 120 + *v / 4;
+            }
+        }
+        let left = |f: &Features| f.iter().filter(|k| k.x < (w / 2) as f32).count();
+        let p = OrbParams::default();
+        let mut with_retry = Features::new();
+        extract(&img, w, h, p, None, &mut with_retry).unwrap();
+        let mut without = Features::new();
+        let no_retry = OrbParams {
+            min_threshold: p.ini_threshold,
+            ..p
+        };
+        extract(&img, w, h, no_retry, None, &mut without).unwrap();
+        assert_eq!(left(&without), 0);
+        assert!(
+            left(&with_retry) * 4 >= with_retry.len(),
+            "{} of {} on the faint half",
+            left(&with_retry),
+            with_retry.len()
+        );
+        // Weak corners never displace strong ones within a cell: the
+        // strong half keeps features too.
+        assert!(with_retry.len() - left(&with_retry) > 200);
     }
 
     #[test]

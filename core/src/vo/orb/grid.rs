@@ -99,6 +99,26 @@ impl CellGrid {
         self.cols * self.rows
     }
 
+    /// Pixels `(columns, rows)` of cell `cell` (half-open, the pixels
+    /// [`Self::cell_of`] puts in it), or `None` past the last cell.
+    pub fn cell_rect(
+        &self,
+        cell: usize,
+    ) -> Option<(core::ops::Range<usize>, core::ops::Range<usize>)> {
+        if cell >= self.cells() {
+            return None;
+        }
+        let (i, j) = (cell % self.cols, cell / self.cols);
+        // First offset d with d·n / len ≥ i: ceil(i·len / n).
+        let first = |i: usize, len: usize, n: usize| (i * len).div_ceil(n);
+        Some((
+            self.x0 + first(i, self.width, self.cols)
+                ..self.x0 + first(i + 1, self.width, self.cols),
+            self.y0 + first(j, self.height, self.rows)
+                ..self.y0 + first(j + 1, self.height, self.rows),
+        ))
+    }
+
     /// Index (row-major) of the cell holding pixel `(x, y)`, or `None`
     /// outside the region.
     #[inline]
@@ -190,6 +210,11 @@ impl<'a> CellStore<'a> {
         for (s, c) in slots.iter().enumerate() {
             self.write(cell, s, *c);
         }
+    }
+
+    /// Whether `cell` holds no candidate.
+    pub fn is_empty(&self, cell: usize) -> bool {
+        self.read(cell, 0).is_none()
     }
 
     /// Offers a corner with FAST score `fast` to `cell`: kept when the cell
@@ -316,6 +341,19 @@ mod tests {
             assert_eq!(g.cell_of(15 + w, 15 + h), Some(g.cells() - 1));
             assert_eq!(g.cell_of(16 + w, 16), None);
             assert_eq!(g.cell_of(15, 16), None);
+            // The rectangles tile the region as cell_of splits it.
+            let mut count = 0;
+            for cell in 0..g.cells() {
+                let (xs, ys) = g.cell_rect(cell).unwrap();
+                for y in ys.clone() {
+                    for x in xs.clone() {
+                        assert_eq!(g.cell_of(x, y), Some(cell));
+                        count += 1;
+                    }
+                }
+            }
+            assert_eq!(count, w * h);
+            assert!(g.cell_rect(g.cells()).is_none());
         }
     }
 

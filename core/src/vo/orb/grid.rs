@@ -19,8 +19,8 @@ pub const MAX_LEVELS: usize = 16;
 /// `n / CELL_FEATURES` cells (10 on level 0 for 600 features and 8 levels;
 /// the levels' grids differ, so together they still cover the image
 /// finely). Larger cells select more stably when the image turns: the
-/// share of features matched under a 30° rotation is 55 % with 1 feature a
-/// cell, 64 % with 4, 72 % with 8, 77 % with 12, 79 % with 16
+/// share of features matched under a 30° rotation is 64 % with 1 feature a
+/// cell, 67 % with 4, 72 % with 8, 76.5 % with 12, 79 % with 16
 /// (`docs/vo-orb.md`); 12 keeps both.
 pub const CELL_FEATURES: usize = 12;
 

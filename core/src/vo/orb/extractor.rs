@@ -227,10 +227,11 @@ fn scratch_parts(width: usize, height: usize, params: &OrbParams, levels: usize)
 }
 
 /// Bytes of scratch [`OrbExtractor::extract`] needs for a `width × height`
-/// image: the pyramid's levels above 0 (≈ 2.27·W·H for factor 1.2 and 8
+/// image: the pyramid's levels above 0 (≈ 2.1·W·H for factor 1.2 and 8
 /// levels), three `W·H` planes (FAST scores and blur temporary, the
-/// smoothed level, the mask's distance map) and `32 · cells` for the
-/// per-cell candidates: ≈ 5.3·W·H, 3.24 MB for 800 × 768.
+/// smoothed level, the mask's distance map) and `8 ·` [`SLOTS`] bytes a
+/// cell for the candidates: ≈ 5.1·W·H (3 132 644 bytes for 800 × 768 and
+/// the default settings).
 pub fn scratch_len(width: usize, height: usize, params: &OrbParams) -> Result<usize, OrbError> {
     let levels = validate(width, height, params)?;
     Ok(scratch_parts(width, height, params, levels).iter().sum())

@@ -108,6 +108,13 @@ pub enum OrbError {
         /// Image height.
         height: usize,
     },
+    /// A side is over 65 535 pixels (positions are stored as `u16`).
+    ImageTooLarge {
+        /// Image width.
+        width: usize,
+        /// Image height.
+        height: usize,
+    },
     /// The mask does not hold `width · height` bytes.
     MaskSize {
         /// Bytes needed.
@@ -188,6 +195,9 @@ fn validate(width: usize, height: usize, params: &OrbParams) -> Result<usize, Or
     }
     if width < MIN_LEVEL_SIDE || height < MIN_LEVEL_SIDE {
         return Err(OrbError::ImageTooSmall { width, height });
+    }
+    if width > usize::from(u16::MAX) || height > usize::from(u16::MAX) {
+        return Err(OrbError::ImageTooLarge { width, height });
     }
     Ok(levels_used(width, height, params))
 }
@@ -778,6 +788,35 @@ mod tests {
         // Without the mask the left half has features.
         extract(&img, w, h, p, None, &mut out).unwrap();
         assert!(out.iter().any(|k| k.x < (w / 2) as f32 - 20.0));
+    }
+
+    #[test]
+    fn strided_views_give_the_same_features() {
+        let (w, h) = (300, 200);
+        let img = texture(w, h, 4);
+        let stride = w + 13;
+        let mut padded = vec![255u8; stride * h];
+        for r in 0..h {
+            padded[r * stride..r * stride + w].copy_from_slice(&img[r * w..(r + 1) * w]);
+        }
+        let p = OrbParams::INDOOR;
+        let mut a = Features::new();
+        extract(&img, w, h, p, None, &mut a).unwrap();
+        let view = ImageView::new(&padded, w, h, stride).unwrap();
+        let mut scratch = vec![0u8; scratch_len(w, h, &p).unwrap()];
+        let mut b = Features::new();
+        OrbExtractor::new(p)
+            .extract(&view, None, &mut scratch, &mut b)
+            .unwrap();
+        assert!(!a.is_empty());
+        assert_eq!(a, b);
+        assert_eq!(
+            scratch_len(70_000, 40, &p),
+            Err(OrbError::ImageTooLarge {
+                width: 70_000,
+                height: 40
+            })
+        );
     }
 
     #[test]

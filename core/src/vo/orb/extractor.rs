@@ -308,6 +308,23 @@ impl OrbExtractor {
         scratch: &mut [u8],
         out: &mut Vec<Keypoint, N>,
     ) -> Result<(), OrbError> {
+        self.extract_where(image, mask, |_, _| true, scratch, out)
+    }
+
+    /// As [`Self::extract`], offering only the corners whose level-0
+    /// position `(x, y)` (pixels, before the sub-pixel refinement) passes
+    /// `accept`: for the tracker's refill, `accept` says "no tracked feature
+    /// near here", and the budget (`params.features`) is the number of
+    /// features wanted. Rejected corners take no cell slot, so the budget
+    /// goes to the corners that pass.
+    pub fn extract_where<const N: usize>(
+        &self,
+        image: &ImageView<'_>,
+        mask: Option<&[u8]>,
+        accept: impl Fn(f32, f32) -> bool,
+        scratch: &mut [u8],
+        out: &mut Vec<Keypoint, N>,
+    ) -> Result<(), OrbError> {
         let p = &self.params;
         let (width, height) = (image.width(), image.height());
         let levels = validate(width, height, p)?;
@@ -374,7 +391,7 @@ impl OrbExtractor {
                 rx,
                 ry,
             };
-            let got = self.extract_level(level, &info, mask_test, bufs, out);
+            let got = self.extract_level(level, &info, mask_test, &accept, bufs, out);
             carry = want - got;
         }
         Ok(())
@@ -387,6 +404,7 @@ impl OrbExtractor {
         level: &ImageView<'_>,
         info: &LevelInfo,
         mask: Option<MaskTest<'_>>,
+        accept: &impl Fn(f32, f32) -> bool,
         bufs: LevelBuffers<'_>,
         out: &mut Vec<Keypoint, N>,
     ) -> usize {
@@ -418,6 +436,13 @@ impl OrbExtractor {
                 if !m.clear(x, y) {
                     return;
                 }
+            }
+            let (x0, y0) = (
+                (x as f32 + 0.5) * info.rx - 0.5,
+                (y as f32 + 0.5) * info.ry - 0.5,
+            );
+            if !accept(x0, y0) {
+                return;
             }
             if let Some(cell) = grid.cell_of(x, y) {
                 store.offer(cell, x as u16, y as u16, s);
@@ -788,6 +813,28 @@ mod tests {
         // Without the mask the left half has features.
         extract(&img, w, h, p, None, &mut out).unwrap();
         assert!(out.iter().any(|k| k.x < (w / 2) as f32 - 20.0));
+    }
+
+    #[test]
+    fn accept_keeps_the_budget_for_the_corners_it_passes() {
+        let (w, h) = (400, 300);
+        let img = texture(w, h, 8);
+        let p = OrbParams {
+            features: 150,
+            ..OrbParams::default()
+        };
+        let view = ImageView::packed(&img, w, h).unwrap();
+        let mut scratch = vec![0u8; scratch_len(w, h, &p).unwrap()];
+        let mut out = Features::new();
+        // Refill only the right half, as if the left were tracked.
+        OrbExtractor::new(p)
+            .extract_where(&view, None, |x, _| x > 200.0, &mut scratch, &mut out)
+            .unwrap();
+        assert!(out.len() >= 140, "{}", out.len());
+        // Sub-pixel refinement moves a feature by at most half a level pixel.
+        assert!(out
+            .iter()
+            .all(|k| k.x > 200.0 - 0.5 * libm::powf(1.2, f32::from(k.level))));
     }
 
     #[test]

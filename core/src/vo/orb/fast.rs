@@ -140,19 +140,44 @@ pub fn fast_score_map(
 /// A batch of 16 byte lanes (one per pixel).
 type Lanes = [u8; BATCH];
 
+// Lane helpers as plain loops over fixed-size arrays (not `array::from_fn`,
+// which the optimiser does not always inline): they become single SIMD
+// instructions.
 #[inline(always)]
 fn vmin(a: &Lanes, b: &Lanes) -> Lanes {
-    core::array::from_fn(|j| a[j].min(b[j]))
+    let mut o = [0u8; BATCH];
+    for j in 0..BATCH {
+        o[j] = a[j].min(b[j]);
+    }
+    o
 }
 
 #[inline(always)]
 fn vmax(a: &Lanes, b: &Lanes) -> Lanes {
-    core::array::from_fn(|j| a[j].max(b[j]))
+    let mut o = [0u8; BATCH];
+    for j in 0..BATCH {
+        o[j] = a[j].max(b[j]);
+    }
+    o
 }
 
 #[inline(always)]
 fn vsub(a: &Lanes, b: &Lanes) -> Lanes {
-    core::array::from_fn(|j| a[j].saturating_sub(b[j]))
+    let mut o = [0u8; BATCH];
+    for j in 0..BATCH {
+        o[j] = a[j].saturating_sub(b[j]);
+    }
+    o
+}
+
+/// 16 bytes of `s` from `start` (zeros past its end).
+#[inline(always)]
+fn load(s: &[u8], start: usize) -> Lanes {
+    let mut o = [0u8; BATCH];
+    if let Some(src) = s.get(start..start + BATCH) {
+        o.copy_from_slice(src);
+    }
+    o
 }
 
 #[inline(always)]
@@ -165,23 +190,20 @@ fn vany(a: &Lanes) -> bool {
 fn run(lines: &[&[u8]; 7], c: usize, k: usize) -> Lanes {
     let (dx, dy) = CIRCLE[k];
     let start = (c as isize + isize::from(dx)) as usize;
-    match lines[(dy + 3) as usize].get(start..start + BATCH) {
-        Some(s) => core::array::from_fn(|j| s[j]),
-        None => [0; BATCH],
-    }
+    load(lines[(dy + 3) as usize], start)
 }
 
 /// FAST scores (0 where not above `t`) of the 16 pixels `c … c + 15` of
 /// the middle row of `lines`. Lane arithmetic is saturating: `v − (p + t)`
 /// is non-zero exactly where a circle pixel is brighter than `p + t`, so
 /// "both brighter" is a `min` and "any" a `max`.
-#[inline]
+#[inline(always)]
 fn batch(lines: &[&[u8]; 7], c: usize, t: u8) -> Lanes {
-    let p: Lanes = match lines[3].get(c..c + BATCH) {
-        Some(s) => core::array::from_fn(|j| s[j]),
-        None => return [0; BATCH],
-    };
-    let hi: Lanes = core::array::from_fn(|j| p[j].saturating_add(t));
+    let p = load(lines[3], c);
+    let mut hi = [0u8; BATCH];
+    for j in 0..BATCH {
+        hi[j] = p[j].saturating_add(t);
+    }
     let lo = vsub(&p, &[t; BATCH]);
     // Compass screen (pixels 1, 5, 9, 13): two neighbouring ones both
     // brighter or both darker.
@@ -217,15 +239,26 @@ fn batch(lines: &[&[u8]; 7], c: usize, t: u8) -> Lanes {
         bright[k + 16] = bright[k];
         dark[k + 16] = dark[k];
     }
-    let best = vmax(&arc_max_min(&bright), &arc_max_min(&dark));
-    core::array::from_fn(|j| if best[j] > t { best[j] } else { 0 })
+    let mut best = vmax(&arc_max_min(&bright), &arc_max_min(&dark));
+    for b in best.iter_mut() {
+        if *b <= t {
+            *b = 0;
+        }
+    }
+    best
 }
 
 /// Lane-wise `max` over the 16 arcs of 9 of the `min` along the arc.
 #[inline(always)]
 fn arc_max_min(side: &[Lanes; 24]) -> Lanes {
-    let m2: [Lanes; 23] = core::array::from_fn(|k| vmin(&side[k], &side[k + 1]));
-    let m4: [Lanes; 21] = core::array::from_fn(|k| vmin(&m2[k], &m2[k + 2]));
+    let mut m2 = [[0u8; BATCH]; 23];
+    for k in 0..23 {
+        m2[k] = vmin(&side[k], &side[k + 1]);
+    }
+    let mut m4 = [[0u8; BATCH]; 21];
+    for k in 0..21 {
+        m4[k] = vmin(&m2[k], &m2[k + 2]);
+    }
     let mut best = [0u8; BATCH];
     for k in 0..16 {
         let m9 = vmin(&vmin(&m4[k], &m4[k + 4]), &side[k + 8]);

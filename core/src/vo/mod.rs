@@ -18,6 +18,7 @@ pub mod odometry;
 mod triangulate;
 pub mod hybrid;
 pub mod klt;
+pub mod orb;
 
 pub use bearing_residual::{bearing_residual, tangent_basis};
 pub use correspondence::{angular_error, Correspondence};

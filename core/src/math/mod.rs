@@ -9,12 +9,14 @@
 mod floor;
 mod ldlt;
 mod least_squares;
+mod rng;
 mod se3;
 mod so3;
 
 pub use floor::floor_f32;
 pub use ldlt::{solve_ldlt, Ldlt};
 pub use least_squares::{NormalEquations, SolverError};
+pub use rng::Rng;
 pub use se3::Se3;
 pub use so3::{hat, So3};
 

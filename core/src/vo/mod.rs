@@ -13,6 +13,8 @@
 
 mod bearing_residual;
 mod correspondence;
+mod p3p;
 
 pub use bearing_residual::{bearing_residual, tangent_basis};
 pub use correspondence::{angular_error, Correspondence};
+pub use p3p::{p3p, P3pSolutions};

@@ -14,9 +14,11 @@
 mod bearing_residual;
 mod correspondence;
 mod p3p;
+mod pose_ba;
 mod ransac;
 
 pub use bearing_residual::{bearing_residual, tangent_basis};
 pub use correspondence::{angular_error, Correspondence};
 pub use p3p::{p3p, P3pSolutions};
+pub use pose_ba::{refine_rig_pose, PoseBaError, PoseBaParams, PoseBaResult, RobustKernel};
 pub use ransac::{classify_inliers, ransac_rig_pose, RansacError, RansacParams, RansacPose};

@@ -14,11 +14,12 @@
 //! round every correspondence (excluded ones included) is classified by its
 //! angle against [`PoseBaParams::inlier_threshold`], and the next round
 //! uses only the inliers, so a correspondence wrongly dropped early can
-//! come back. The last classification is the output.
+//! come back. The rounds stop early when a converged round leaves the
+//! inlier set unchanged. The last classification is the output.
 
 use super::{bearing_residual, tangent_basis, Correspondence};
-use crate::math::{hat, NormalEquations, Se3};
-use nalgebra::{Matrix2x6, Matrix3, Matrix3x6, Vector2};
+use crate::math::{NormalEquations, Se3};
+use nalgebra::{Matrix2x6, Matrix3, Vector2, Vector3};
 
 /// A robust loss `ρ(s)` of the squared residual `s = |r|²`, with `scale`
 /// the residual (radians, ≈ sine of the angle) where it leaves the square.
@@ -154,7 +155,8 @@ pub struct PoseBaResult<const N: usize> {
     pub T_world_rig: Se3,
     /// Levenberg–Marquardt iterations over all rounds (rejected steps count).
     pub iterations: u32,
-    /// Rounds run (fewer than asked when one left under three inliers).
+    /// Rounds run: fewer than asked when a converged round left the inlier
+    /// set unchanged (the next would repeat it) or left under three inliers.
     pub rounds: u32,
     /// Robust cost `½ Σ ρ(|r|²)` of the first round's correspondences at the
     /// initial pose.
@@ -169,40 +171,73 @@ pub struct PoseBaResult<const N: usize> {
     pub inliers_per_camera: [usize; N],
 }
 
-/// Residual and Jacobian (w.r.t. the right perturbation of `T_world_rig`)
-/// of one correspondence; `None` when the point is behind or at the camera
-/// or a value is not finite.
-fn residual_and_jacobian(
-    c: &Correspondence,
-    T_rig_world: &Se3,
-    T_cam_rig: &Se3,
-) -> Option<(Vector2<f64>, Matrix2x6<f64>)> {
-    let p_rig = T_rig_world.transform_point(&c.point);
-    let p_cam = T_cam_rig.transform_point(&p_rig);
-    let basis = tangent_basis(&c.bearing);
-    let (r, dr_dp) = bearing_residual(&basis, &c.bearing, &p_cam)?;
-    // p_rig(δ) = exp(−δ) · p_rig ≈ p_rig − υ + [p_rig]× ω.
-    let mut dp_rig = Matrix3x6::zeros();
-    dp_rig
-        .fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&(-Matrix3::identity()));
-    dp_rig.fixed_view_mut::<3, 3>(0, 3).copy_from(&hat(&p_rig));
-    let jac = dr_dp * T_cam_rig.rotation.matrix() * dp_rig;
-    if r.iter().chain(jac.iter()).all(|v| v.is_finite()) {
-        Some((r, jac))
-    } else {
-        None
-    }
+/// A rig pose prepared for evaluating many correspondences: the transforms
+/// rig ← world and camera ← world of every camera as rotation matrices.
+struct PreparedPose<const N: usize> {
+    r_rig_world: Matrix3<f64>,
+    t_rig_world: Vector3<f64>,
+    r_cam_rig: [Matrix3<f64>; N],
+    t_cam_rig: [Vector3<f64>; N],
+    r_cam_world: [Matrix3<f64>; N],
+    t_cam_world: [Vector3<f64>; N],
 }
 
-/// Squared residual of one correspondence, `None` as in
-/// [`residual_and_jacobian`].
-fn squared_residual(c: &Correspondence, T_rig_world: &Se3, T_cam_rig: &Se3) -> Option<f64> {
-    let p_cam = T_cam_rig.transform_point(&T_rig_world.transform_point(&c.point));
-    let basis = tangent_basis(&c.bearing);
-    let (r, _) = bearing_residual(&basis, &c.bearing, &p_cam)?;
-    let s = r.norm_squared();
-    s.is_finite().then_some(s)
+impl<const N: usize> PreparedPose<N> {
+    fn new(T_cam_rig: &[Se3; N], T_world_rig: &Se3) -> Self {
+        let T_rig_world = T_world_rig.inverse();
+        let T_cam_world: [Se3; N] = core::array::from_fn(|k| T_cam_rig[k].compose(&T_rig_world));
+        Self {
+            r_rig_world: T_rig_world.rotation.matrix(),
+            t_rig_world: T_rig_world.translation,
+            r_cam_rig: core::array::from_fn(|k| T_cam_rig[k].rotation.matrix()),
+            t_cam_rig: core::array::from_fn(|k| T_cam_rig[k].translation),
+            r_cam_world: core::array::from_fn(|k| T_cam_world[k].rotation.matrix()),
+            t_cam_world: core::array::from_fn(|k| T_cam_world[k].translation),
+        }
+    }
+
+    /// `|r|²` of one correspondence (camera index checked by the caller):
+    /// `|b × p|² / |p|²`, the squared norm of [`bearing_residual`] for a unit
+    /// bearing, without its basis; `None` when the point is 90° or more
+    /// from the bearing, at the camera centre, or not finite.
+    fn squared_residual(&self, c: &Correspondence) -> Option<f64> {
+        let p = self.r_cam_world[c.camera] * c.point + self.t_cam_world[c.camera];
+        let n2 = p.norm_squared();
+        if !(c.bearing.dot(&p) > 0.0) || !(n2 > 0.0) {
+            return None;
+        }
+        let s = c.bearing.cross(&p).norm_squared() / n2;
+        s.is_finite().then_some(s)
+    }
+
+    /// Residual [`bearing_residual`] and its Jacobian with respect to the
+    /// right perturbation of `T_world_rig`; `None` as for
+    /// [`PreparedPose::squared_residual`] or when a value is not finite.
+    fn residual_and_jacobian(&self, c: &Correspondence) -> Option<(Vector2<f64>, Matrix2x6<f64>)> {
+        let k = c.camera;
+        let p_rig = self.r_rig_world * c.point + self.t_rig_world;
+        let p_cam = self.r_cam_rig[k] * p_rig + self.t_cam_rig[k];
+        let basis = tangent_basis(&c.bearing);
+        let (r, dr_dp) = bearing_residual(&basis, &c.bearing, &p_cam)?;
+        // p_rig(δ) = exp(−δ) · p_rig ≈ p_rig − υ + [p_rig]× ω, so
+        // ∂r/∂δ = A · [−I | [p_rig]×] with A = ∂r/∂p_cam · R_cam_rig; a row
+        // aᵀ of A gives aᵀ [p_rig]× = (a × p_rig)ᵀ.
+        let a = dr_dp * self.r_cam_rig[k];
+        let mut jac = Matrix2x6::zeros();
+        for row in 0..2 {
+            let ar = Vector3::new(a[(row, 0)], a[(row, 1)], a[(row, 2)]);
+            let rot = ar.cross(&p_rig);
+            for j in 0..3 {
+                jac[(row, j)] = -ar[j];
+                jac[(row, 3 + j)] = rot[j];
+            }
+        }
+        if r.iter().chain(jac.iter()).all(|v| v.is_finite()) {
+            Some((r, jac))
+        } else {
+            None
+        }
+    }
 }
 
 /// Robust cost `½ Σ ρ(|r|²)` over the active correspondences; an invalid
@@ -211,15 +246,12 @@ fn squared_residual(c: &Correspondence, T_rig_world: &Se3, T_cam_rig: &Se3) -> O
 fn cost<const N: usize>(
     correspondences: &[Correspondence],
     active: &[bool],
-    T_cam_rig: &[Se3; N],
-    T_world_rig: &Se3,
+    pose: &PreparedPose<N>,
     kernel: &RobustKernel,
 ) -> f64 {
-    let T_rig_world = T_world_rig.inverse();
     let mut total = 0.0;
     for (c, _) in correspondences.iter().zip(active).filter(|(_, &a)| a) {
-        let s = squared_residual(c, &T_rig_world, &T_cam_rig[c.camera]).unwrap_or(1.0);
-        total += 0.5 * kernel.loss(s);
+        total += 0.5 * kernel.loss(pose.squared_residual(c).unwrap_or(1.0));
     }
     total
 }
@@ -273,13 +305,11 @@ pub fn refine_rig_pose<const N: usize>(
     let T_cam_rig: [Se3; N] = core::array::from_fn(|k| T_rig_cam[k].inverse());
     let kernel = params.kernel;
     let usable = {
-        let T_rig_world = initial.inverse();
+        let prepared = PreparedPose::new(&T_cam_rig, initial);
         correspondences
             .iter()
             .zip(flags.iter())
-            .filter(|(c, &a)| {
-                a && squared_residual(c, &T_rig_world, &T_cam_rig[c.camera]).is_some()
-            })
+            .filter(|(c, &a)| a && prepared.squared_residual(c).is_some())
             .count()
     };
     if usable < 3 {
@@ -289,22 +319,31 @@ pub fn refine_rig_pose<const N: usize>(
     let sin2_threshold = sin_t * sin_t;
 
     let mut pose = *initial;
-    let initial_cost = cost(correspondences, flags, &T_cam_rig, &pose, &kernel);
+    let initial_cost = cost(
+        correspondences,
+        flags,
+        &PreparedPose::new(&T_cam_rig, &pose),
+        &kernel,
+    );
     let mut final_cost = initial_cost;
     let mut iterations = 0u32;
     let mut rounds = 0u32;
     for round in 0..params.rounds {
         rounds += 1;
-        let mut current = cost(correspondences, flags, &T_cam_rig, &pose, &kernel);
+        let mut current = cost(
+            correspondences,
+            flags,
+            &PreparedPose::new(&T_cam_rig, &pose),
+            &kernel,
+        );
         let mut lambda = 1e-4;
         let mut it = 0;
         let mut converged = false;
         while it < params.iterations_per_round && !converged {
-            let T_rig_world = pose.inverse();
+            let prepared = PreparedPose::new(&T_cam_rig, &pose);
             let mut ne = NormalEquations::<6>::new();
             for (c, _) in correspondences.iter().zip(flags.iter()).filter(|(_, &a)| a) {
-                if let Some((r, jac)) = residual_and_jacobian(c, &T_rig_world, &T_cam_rig[c.camera])
-                {
+                if let Some((r, jac)) = prepared.residual_and_jacobian(c) {
                     ne.add(&jac, &r, kernel.weight(r.norm_squared()));
                 }
             }
@@ -321,7 +360,12 @@ pub fn refine_rig_pose<const N: usize>(
                 if let Ok(step) = ne.levenberg_marquardt_step(lambda) {
                     solved = true;
                     let candidate = pose.compose(&Se3::exp(&step));
-                    let c_new = cost(correspondences, flags, &T_cam_rig, &candidate, &kernel);
+                    let c_new = cost(
+                        correspondences,
+                        flags,
+                        &PreparedPose::new(&T_cam_rig, &candidate),
+                        &kernel,
+                    );
                     if c_new <= current {
                         converged = step.norm() < 1e-10 || current - c_new <= 1e-10 * current;
                         pose = candidate;
@@ -339,30 +383,36 @@ pub fn refine_rig_pose<const N: usize>(
             }
             if !accepted {
                 // No step lowers the cost: a minimum, to the damping's reach.
+                converged = true;
                 break;
             }
         }
+        let converged_round = converged;
         final_cost = current;
         // Classify every correspondence at the new pose.
-        let T_rig_world = pose.inverse();
+        let prepared = PreparedPose::new(&T_cam_rig, &pose);
         let mut inliers = 0;
+        let mut changed = false;
         for (c, f) in correspondences.iter().zip(flags.iter_mut()) {
-            *f = matches!(
-                squared_residual(c, &T_rig_world, &T_cam_rig[c.camera]),
+            let inlier = matches!(
+                prepared.squared_residual(c),
                 Some(s) if s <= sin2_threshold
             );
-            inliers += usize::from(*f);
+            changed |= inlier != *f;
+            *f = inlier;
+            inliers += usize::from(inlier);
         }
-        if inliers < 3 {
+        // The same set again would give the same optimum: done.
+        if inliers < 3 || (!changed && converged_round) {
             break;
         }
     }
-    let T_rig_world = pose.inverse();
+    let prepared = PreparedPose::new(&T_cam_rig, &pose);
     let mut inliers_per_camera = [0usize; N];
     let mut sum_sq = 0.0;
     for (c, _) in correspondences.iter().zip(flags.iter()).filter(|(_, &f)| f) {
         inliers_per_camera[c.camera] += 1;
-        sum_sq += squared_residual(c, &T_rig_world, &T_cam_rig[c.camera]).unwrap_or(0.0);
+        sum_sq += prepared.squared_residual(c).unwrap_or(0.0);
     }
     let inliers: usize = inliers_per_camera.iter().sum();
     Ok(PoseBaResult {
@@ -415,8 +465,8 @@ mod tests {
         let T = random_rig_pose(&mut rng);
         let T_cam_rig: [Se3; 4] = core::array::from_fn(|k| rig[k].inverse());
         let mut checked = 0;
-        for k in 0..4 {
-            let T_world_cam = T.compose(&rig[k]);
+        for (k, T_rig_cam) in rig.iter().enumerate() {
+            let T_world_cam = T.compose(T_rig_cam);
             for _ in 0..25 {
                 let b = bearing_in_cone(&mut rng, 110f64.to_radians());
                 let point = T_world_cam.transform_point(&(b * rng.uniform(1.0, 30.0)));
@@ -426,16 +476,23 @@ mod tests {
                     bearing: noisy(&mut rng, &b, 0.05),
                     point,
                 };
-                let Some((_, jac)) = residual_and_jacobian(&c, &T.inverse(), &T_cam_rig[k]) else {
+                let Some((r0, jac)) = PreparedPose::new(&T_cam_rig, &T).residual_and_jacobian(&c)
+                else {
                     continue;
                 };
+                // The basis-free squared residual is |r|².
+                let s = PreparedPose::new(&T_cam_rig, &T)
+                    .squared_residual(&c)
+                    .unwrap();
+                assert!((s - r0.norm_squared()).abs() <= 1e-15);
                 let h = 1e-6;
                 for j in 0..6 {
                     let mut d = Vector6::zeros();
                     d[j] = h;
                     let r = |d: &Vector6<f64>| {
                         let Tp = T.compose(&Se3::exp(d));
-                        residual_and_jacobian(&c, &Tp.inverse(), &T_cam_rig[k])
+                        PreparedPose::new(&T_cam_rig, &Tp)
+                            .residual_and_jacobian(&c)
                             .unwrap()
                             .0
                     };
@@ -496,7 +553,7 @@ mod tests {
             assert_eq!(res.inliers, flags[..n].iter().filter(|&&f| f).count());
             assert!(res.final_cost < res.initial_cost);
             assert!(res.rms_inlier_error < 2e-3);
-            assert_eq!(res.rounds, 4);
+            assert!(res.rounds >= 2 && res.rounds <= 4);
         }
     }
 

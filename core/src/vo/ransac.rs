@@ -26,7 +26,7 @@
 
 use super::{p3p, Correspondence};
 use crate::math::{Rng, Se3};
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
 
 /// Settings of [`ransac_rig_pose`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -142,10 +142,12 @@ fn score<const N: usize>(
 ) -> Score<N> {
     let T_rig_world = T_world_rig.inverse();
     let T_cam_world: [Se3; N] = core::array::from_fn(|k| T_cam_rig[k].compose(&T_rig_world));
+    // Matrices: cheaper than quaternions over thousands of points.
+    let r_cam_world: [Matrix3<f64>; N] = core::array::from_fn(|k| T_cam_world[k].rotation.matrix());
     let mut inliers_per_camera = [0usize; N];
     let mut cost = 0.0;
     for (i, c) in correspondences.iter().enumerate() {
-        let p_cam = T_cam_world[c.camera].transform_point(&c.point);
+        let p_cam = r_cam_world[c.camera] * c.point + T_cam_world[c.camera].translation;
         let e2 = sine_squared(&c.bearing, &p_cam);
         let inlier = matches!(e2, Some(e2) if e2 < sin2_threshold);
         cost += match e2 {

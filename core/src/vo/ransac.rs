@@ -599,6 +599,36 @@ pub(crate) mod tests {
     }
 
     #[test]
+    fn non_finite_correspondences_are_never_inliers() {
+        let rig = four_camera_rig();
+        let mut rng = Rng::new(43);
+        let mut corr = [EMPTY; 4 * 60];
+        let mut truth = [false; 4 * 60];
+        let mut flags = [true; 4 * 60];
+        let T_true = random_rig_pose(&mut rng);
+        let n = scene(&mut rng, &T_true, 60, 1e-3, 0.2, &mut corr, &mut truth);
+        let bad = [0, 7, 61, 130, 200];
+        for (j, &i) in bad.iter().enumerate() {
+            if j % 2 == 0 {
+                corr[i].bearing.x = f64::NAN;
+            } else {
+                corr[i].point.z = f64::INFINITY;
+            }
+        }
+        let params = RansacParams {
+            threshold: 0.01,
+            ..RansacParams::default()
+        };
+        let est = ransac_rig_pose(&corr[..n], &rig, &params, &mut rng, &mut flags).unwrap();
+        let (dr, dt) = pose_error(&est.T_world_rig, &T_true);
+        assert!(dr < 1f64.to_radians() && dt < 0.1, "{dr} rad, {dt} m");
+        assert!(est.cost.is_finite());
+        for i in bad {
+            assert!(!flags[i], "correspondence {i}");
+        }
+    }
+
+    #[test]
     fn the_same_seed_gives_the_same_result() {
         let rig = four_camera_rig();
         let mut rng = Rng::new(31);

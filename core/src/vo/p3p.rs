@@ -29,9 +29,10 @@
 //! * The rotation is built from orthonormal frames of the two triangles, so
 //!   it is a rotation exactly; Newton's method on the six tangent-plane
 //!   residuals of the three bearings then polishes the pose (it removes the
-//!   error a thin triangle's frame carries), and every candidate is checked against the
-//!   input (bearing parallel to `R xᵢ + t`, in front) before it is returned:
-//!   degenerate or non-finite input gives no solution, never a wrong one.
+//!   error a thin triangle's frame carries).
+//! * Every candidate is checked against the input (bearing parallel to
+//!   `R xᵢ + t`, in front) before it is returned: degenerate or non-finite
+//!   input gives no solution, never a wrong one.
 
 use super::{bearing_residual, tangent_basis};
 use crate::math::{hat, Se3, So3};
@@ -688,11 +689,13 @@ mod tests {
     }
 
     #[test]
-    fn symmetric_configuration_with_four_solutions() {
-        // An equilateral triangle seen from its axis, bearings 35° off axis
-        // at 120° spacing: the true pose plus three more (the classic
-        // four-solution case of P3P), every one exact.
-        let r = libm::tan(35f64.to_radians());
+    fn symmetric_configuration_has_its_four_known_solutions() {
+        // An equilateral triangle seen from its axis, bearings 20° off axis
+        // at 120° spacing, so c = cos(angle between bearings) > ½. With
+        // λ₁ = λ₂ = u the equations give λ₃ = u (the truth) or u (2c − 1):
+        // four solutions in closed form, the depths (u, u, u), and
+        // (u, u, u (2c − 1)) with the odd one at each of the three places.
+        let r = libm::tan(20f64.to_radians());
         let mut bearings = [Vector3::zeros(); 3];
         let mut points = [Vector3::zeros(); 3];
         for k in 0..3 {
@@ -707,15 +710,50 @@ mod tests {
             bearings,
             points,
         };
+        assert_eq!(sols.len(), 4);
+        let u = points[0].norm();
+        let c = bearings[0].dot(&bearings[1]);
+        let mut expected = [
+            Vector3::new(u, u, u),
+            Vector3::new(u * (2.0 * c - 1.0), u, u),
+            Vector3::new(u, u * (2.0 * c - 1.0), u),
+            Vector3::new(u, u, u * (2.0 * c - 1.0)),
+        ];
         for s in &sols {
             let (sine, front) = worst_fit(s, &p);
-            assert!(sine <= 1e-9 && front > 0.0);
+            assert!(sine <= 1e-12 && front > 0.0);
+            let depths = Vector3::from_fn(|k, _| s.transform_point(&points[k]).norm());
+            let hit = expected
+                .iter()
+                .position(|e| (e - depths).amax() <= 1e-9 * u)
+                .unwrap_or_else(|| panic!("depths {depths:?} are none of the four"));
+            // Each known solution is met once.
+            expected[hit] = Vector3::repeat(f64::NAN);
         }
         assert!(sols.iter().any(|s| {
             let (dr, dt) = pose_distance(s, &Se3::identity());
             dr <= 1e-9 && dt <= 1e-9
         }));
-        assert!(sols.len() >= 2, "{} solutions", sols.len());
+    }
+
+    #[test]
+    fn symmetric_configuration_past_60_degrees_has_one_solution() {
+        // Bearings 40° off axis: c < ½, so u (2c − 1) < 0 and only the true
+        // pose remains.
+        let r = libm::tan(40f64.to_radians());
+        let mut bearings = [Vector3::zeros(); 3];
+        let mut points = [Vector3::zeros(); 3];
+        for k in 0..3 {
+            let phi = 2.0 * core::f64::consts::PI * k as f64 / 3.0;
+            let d = Vector3::new(r * libm::cos(phi), r * libm::sin(phi), 1.0);
+            bearings[k] = d.normalize();
+            points[k] = d * 4.0;
+        }
+        assert!(bearings[0].dot(&bearings[1]) < 0.5);
+        let sols = p3p(&bearings, &points);
+        assert_eq!(sols.len(), 1);
+        let (dr, dt) = pose_distance(&sols[0], &Se3::identity());
+        assert!(dr <= 1e-9 && dt <= 1e-9);
     }
 
     #[test]

@@ -37,7 +37,9 @@ pub struct RansacParams {
     /// Probability (in `(0, 1)`) of drawing at least one all-inlier sample,
     /// from which the adaptive number of iterations follows.
     pub confidence: f64,
-    /// Upper bound on the number of samples drawn (≥ 1).
+    /// Upper bound on the number of samples drawn (≥ 1). Every camera with
+    /// three correspondences seeds a sample only if this is at least their
+    /// number.
     pub max_iterations: u32,
     /// Inliers a camera needs to count as supporting a hypothesis.
     pub min_camera_inliers: usize,

@@ -26,3 +26,9 @@ pub use depth_prior::{
     point_from_rig_depth, DepthMapError, DepthSample, EquirectDepth, MapEncoding, RigDepth,
 };
 pub use triangulate::{triangulate_midpoint, Triangulated};
+mod p3p;
+mod pose_ba;
+mod ransac;
+pub use p3p::{p3p, P3pSolutions};
+pub use pose_ba::{refine_rig_pose, PoseBaError, PoseBaParams, PoseBaResult, RobustKernel};
+pub use ransac::{classify_inliers, ransac_rig_pose, RansacError, RansacParams, RansacPose};

@@ -13,6 +13,7 @@
 
 mod bearing_residual;
 mod correspondence;
+pub mod local_ba;
 
 pub use bearing_residual::{bearing_residual, tangent_basis};
 pub use correspondence::{angular_error, Correspondence};

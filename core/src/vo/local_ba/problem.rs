@@ -249,10 +249,10 @@ pub struct ScratchLen {
 }
 
 /// Scratch needed for `keyframes` keyframes, `cameras` cameras,
-/// `landmarks` landmarks and `observations` observations: 18 reals per
+/// `landmarks` landmarks and `observations` observations: 24 reals per
 /// observation, 27 per landmark, 55 per keyframe, 12 per camera and 12 per
 /// keyframe and camera, and the dense reduced camera system `(6K)² + 6K` (K keyframes:
-/// sized for all of them free); one index per observation, two per
+/// sized for all of them free); two indices per observation, two per
 /// landmark and one per keyframe.
 pub const fn scratch_len(
     keyframes: usize,
@@ -269,12 +269,13 @@ pub const fn scratch_len(
             + CAMERA_REALS * cameras
             + n * n
             + n,
-        indices: observations + 2 * landmarks + 1 + keyframes,
+        indices: 2 * observations + 2 * landmarks + 1 + keyframes,
     }
 }
 
-/// Reals per observation: the 6 × 3 block `w·J_poseᵀ·J_landmark`.
-pub(crate) const OBS_REALS: usize = 18;
+/// Reals per observation: the 6 × 3 block `w·J_poseᵀ·J_landmark` and the
+/// bearing's 2 × 3 tangent basis.
+pub(crate) const OBS_REALS: usize = 24;
 /// Reals per landmark: `V` (9), gradient (3), `V⁻¹` (9), step (3), backup (3).
 pub(crate) const LANDMARK_REALS: usize = 27;
 /// Reals per keyframe: `U` (36), gradient (6), step (6), backup (7).

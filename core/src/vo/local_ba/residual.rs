@@ -8,7 +8,7 @@
 //! `∂r/∂δ = [−A | A·[p_rig]×]` and `∂r/∂X = ∂r/∂p_cam · R_cam_world`.
 
 use crate::math::{hat, Se3};
-use crate::vo::{bearing_residual, tangent_basis};
+use crate::vo::bearing_residual;
 use nalgebra::{Matrix2x3, Matrix2x6, Matrix3, Vector2, Vector3};
 
 /// A rigid transform as a rotation matrix and a translation, for the inner
@@ -58,17 +58,18 @@ pub(crate) struct Linearisation {
     pub d_landmark: Matrix2x3<f64>,
 }
 
-/// Residual of landmark `X` (world) against `bearing` seen by the camera
-/// whose world → camera transform is `cam_from_world`; `None` when the point
-/// is more than 90° off the bearing or not finite.
+/// Residual of landmark `X` (world) against `bearing` (tangent basis
+/// `basis`, see [`crate::vo::tangent_basis`]) seen by the camera whose
+/// world → camera transform is `cam_from_world`; `None` when the point is
+/// more than 90° off the bearing or not finite.
 pub(crate) fn residual(
     cam_from_world: &RigidMatrix,
     X: &Vector3<f64>,
+    basis: &Matrix2x3<f64>,
     bearing: &Vector3<f64>,
 ) -> Option<Vector2<f64>> {
     let p_cam = cam_from_world.apply(X);
-    let basis = tangent_basis(bearing);
-    bearing_residual(&basis, bearing, &p_cam).map(|(r, _)| r)
+    bearing_residual(basis, bearing, &p_cam).map(|(r, _)| r)
 }
 
 /// [`residual`] with the Jacobians of the keyframe pose and the landmark;
@@ -79,11 +80,11 @@ pub(crate) fn linearise(
     R_cam_rig: &Matrix3<f64>,
     rig_from_cam: &RigidMatrix,
     X: &Vector3<f64>,
+    basis: &Matrix2x3<f64>,
     bearing: &Vector3<f64>,
 ) -> Option<Linearisation> {
     let p_cam = cam_from_world.apply(X);
-    let basis = tangent_basis(bearing);
-    let (r, dr_dp) = bearing_residual(&basis, bearing, &p_cam)?;
+    let (r, dr_dp) = bearing_residual(basis, bearing, &p_cam)?;
     let p_rig = rig_from_cam.apply(&p_cam);
     let a = dr_dp * R_cam_rig;
     let mut d_pose = Matrix2x6::zeros();
@@ -120,6 +121,7 @@ pub(crate) fn behind_cost(delta: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::vo::tangent_basis;
     use nalgebra::Vector6;
 
     fn setup() -> (Se3, Se3, Vector3<f64>, Vector3<f64>) {
@@ -144,7 +146,7 @@ mod tests {
         b: &Vector3<f64>,
     ) -> Vector2<f64> {
         let cw = RigidMatrix::from_se3(&(*T_world_rig * *T_rig_cam).inverse());
-        residual(&cw, X, b).unwrap()
+        residual(&cw, X, &tangent_basis(b), b).unwrap()
     }
 
     #[test]
@@ -153,7 +155,7 @@ mod tests {
         let cw = RigidMatrix::from_se3(&(T_world_rig * T_rig_cam).inverse());
         let rc = RigidMatrix::from_se3(&T_rig_cam);
         let R_cam_rig = rc.rotation.transpose();
-        let lin = linearise(&cw, &R_cam_rig, &rc, &X, &b).unwrap();
+        let lin = linearise(&cw, &R_cam_rig, &rc, &X, &tangent_basis(&b), &b).unwrap();
         assert!((lin.residual - eval(&T_world_rig, &T_rig_cam, &X, &b)).norm() < 1e-15);
         assert!(lin.residual.norm() > 1e-3);
         let h = 1e-6;

@@ -10,7 +10,6 @@
 //! from free keyframes; only the lower block triangle is formed (the LDLᵀ
 //! reads no more).
 
-use super::problem::BaObservation;
 use super::workspace::{Workspace, LM_FREE, NOT_FREE};
 use crate::math::Ldlt;
 use nalgebra::{Matrix3, Matrix6, Matrix6x3, Vector3, Vector6};
@@ -40,12 +39,7 @@ fn range(ws: &Workspace<'_>, j: usize) -> core::ops::Range<usize> {
 /// `ws.reduced` (`6·n_free` square, lower triangle) and `ws.rhs`, and each
 /// free landmark's damped inverse into `ws.lm_vinv`. `false` when a damped
 /// landmark block is not positive definite.
-pub(crate) fn build_reduced_system(
-    observations: &[BaObservation],
-    ws: &mut Workspace<'_>,
-    n_free: usize,
-    lambda: f64,
-) -> bool {
+pub(crate) fn build_reduced_system(ws: &mut Workspace<'_>, n_free: usize, lambda: f64) -> bool {
     let n = 6 * n_free;
     ws.reduced[..n * n].fill(0.0);
     ws.rhs[..n].fill(0.0);
@@ -82,7 +76,7 @@ pub(crate) fn build_reduced_system(
         ws.lm_vinv[9 * j..9 * j + 9].copy_from_slice(vinv.as_slice());
         let g = Vector3::from_column_slice(&ws.lm_g[3 * j..3 * j + 3]);
         for pa in range(ws, j) {
-            let fa = ws.kf_free[observations[ws.order[pa]].keyframe];
+            let fa = ws.obs_free[pa];
             if fa == NOT_FREE {
                 continue;
             }
@@ -93,7 +87,7 @@ pub(crate) fn build_reduced_system(
                 ws.rhs[6 * fa + r] += ry[r];
             }
             for pb in range(ws, j) {
-                let fb = ws.kf_free[observations[ws.order[pb]].keyframe];
+                let fb = ws.obs_free[pb];
                 if fb == NOT_FREE || fb > fa {
                     continue;
                 }
@@ -115,7 +109,7 @@ pub(crate) fn build_reduced_system(
 /// With the pose steps solved in `ws.rhs`, writes every keyframe's step to
 /// `ws.kf_step` and every landmark's to `ws.lm_step` (zero when fixed):
 /// `δl = V⁻¹(−g − Σ W_aᵀ δp_a)`.
-pub(crate) fn back_substitute(observations: &[BaObservation], ws: &mut Workspace<'_>) {
+pub(crate) fn back_substitute(ws: &mut Workspace<'_>) {
     for (k, &f) in ws.kf_free.iter().enumerate() {
         for r in 0..6 {
             ws.kf_step[6 * k + r] = if f == NOT_FREE {
@@ -132,7 +126,7 @@ pub(crate) fn back_substitute(observations: &[BaObservation], ws: &mut Workspace
         }
         let mut t = -Vector3::from_column_slice(&ws.lm_g[3 * j..3 * j + 3]);
         for pa in range(ws, j) {
-            let fa = ws.kf_free[observations[ws.order[pa]].keyframe];
+            let fa = ws.obs_free[pa];
             if fa == NOT_FREE {
                 continue;
             }

@@ -9,7 +9,8 @@ use super::residual::{behind_cost, huber, linearise, residual, RigidMatrix};
 use super::schur::{back_substitute, build_reduced_system, damping};
 use super::workspace::{Workspace, LM_FIXED, LM_FREE, LM_LEFT_FIXED, NOT_FREE};
 use crate::math::{Se3, So3};
-use nalgebra::{Matrix3, Matrix6, Quaternion, UnitQuaternion, Vector3, Vector6};
+use crate::vo::tangent_basis;
+use nalgebra::{Matrix2x3, Matrix3, Matrix6, Quaternion, UnitQuaternion, Vector3, Vector6};
 
 /// Past this damping the loop gives up: no step lowers the cost.
 const MAX_LAMBDA: f64 = 1e16;
@@ -195,6 +196,12 @@ pub(crate) fn prepare(
             ws.lm_state[o.landmark] += 1;
         }
     }
+    for p in 0..active {
+        let o = &problem.observations[ws.order[p]];
+        ws.obs_free[p] = ws.kf_free[o.keyframe];
+        let b = tangent_basis(&o.bearing);
+        ws.obs_basis[6 * p..6 * p + 6].copy_from_slice(b.as_slice());
+    }
     update_pairs(problem, ws);
     // Which landmarks move.
     let cos_min = libm::cos(options.min_parallax);
@@ -270,11 +277,12 @@ fn evaluate_cost(
 ) -> f64 {
     update_pairs(problem, ws);
     let mut sum = 0.0;
-    for &i in &ws.order[..active] {
+    for (p, &i) in ws.order[..active].iter().enumerate() {
         let o = &problem.observations[i];
         let cw = pair(problem, ws, o.keyframe, o.camera);
         let x = &problem.landmarks[o.landmark].position_world;
-        sum += match residual(&cw, x, &o.bearing) {
+        let basis = Matrix2x3::from_column_slice(&ws.obs_basis[6 * p..6 * p + 6]);
+        sum += match residual(&cw, x, &basis, &o.bearing) {
             Some(r) => huber(r.norm_squared(), options.huber_scale).0,
             None => behind_cost(options.huber_scale),
         };
@@ -304,17 +312,19 @@ pub(crate) fn linearise_all(
             let k = o.keyframe;
             let kf_free = ws.kf_free[k] != NOT_FREE;
             let cw = pair(problem, ws, k, o.camera);
+            let basis = Matrix2x3::from_column_slice(&ws.obs_basis[6 * p..6 * p + 6]);
             let w_block = &mut ws.obs_w[18 * p..18 * p + 18];
             w_block.fill(0.0);
             if !kf_free && !lm_free {
-                sum += match residual(&cw, &x, &o.bearing) {
+                sum += match residual(&cw, &x, &basis, &o.bearing) {
                     Some(r) => huber(r.norm_squared(), delta).0,
                     None => behind_cost(delta),
                 };
                 continue;
             }
             let rc = RigidMatrix::read(&ws.cameras[12 * o.camera..12 * o.camera + 12]);
-            let Some(lin) = linearise(&cw, &rc.rotation.transpose(), &rc, &x, &o.bearing) else {
+            let Some(lin) = linearise(&cw, &rc.rotation.transpose(), &rc, &x, &basis, &o.bearing)
+            else {
                 sum += behind_cost(delta);
                 continue;
             };
@@ -370,20 +380,15 @@ fn max_gradient(ws: &Workspace<'_>) -> f64 {
 
 /// Solves for the damped step: reduced system, LDLᵀ, back-substitution.
 /// `false` when the damped system is not positive definite.
-pub(crate) fn compute_step(
-    problem: &LocalBaProblem<'_>,
-    ws: &mut Workspace<'_>,
-    free_keyframes: usize,
-    lambda: f64,
-) -> bool {
-    if !build_reduced_system(problem.observations, ws, free_keyframes, lambda) {
+pub(crate) fn compute_step(ws: &mut Workspace<'_>, free_keyframes: usize, lambda: f64) -> bool {
+    if !build_reduced_system(ws, free_keyframes, lambda) {
         return false;
     }
     let n = 6 * free_keyframes;
     if ldlt_factor(ws.reduced, n).is_err() || ldlt_solve(ws.reduced, n, ws.rhs).is_err() {
         return false;
     }
-    back_substitute(problem.observations, ws);
+    back_substitute(ws);
     true
 }
 
@@ -476,7 +481,7 @@ fn run_levenberg_marquardt(
             break Termination::MaxIterations;
         }
         report.iterations += 1;
-        let accepted = if compute_step(problem, ws, setup.free_keyframes, lambda) {
+        let accepted = if compute_step(ws, setup.free_keyframes, lambda) {
             if max_step(ws) <= options.step_tolerance {
                 break Termination::StepConverged;
             }

@@ -10,6 +10,7 @@ use super::test_scene::{initial_state, make_scene, pose_error, run, Scene, Scene
 use super::workspace::{Workspace, LM_FREE, NOT_FREE};
 use super::*;
 use crate::math::{NormalEquations, Se3};
+use crate::vo::tangent_basis;
 use nalgebra::{Matrix2x6, Vector3};
 use std::format;
 use std::println;
@@ -152,7 +153,15 @@ fn pose_only(scene: &Scene, lms: &[BaLandmark], k: usize, start: &Se3, delta: f6
             let rc = RigidMatrix::from_se3(&scene.T_rig_cam[o.camera]);
             let cw = RigidMatrix::from_se3(&(T * scene.T_rig_cam[o.camera]).inverse());
             let x = lms[o.landmark].position_world;
-            let lin = linearise(&cw, &rc.rotation.transpose(), &rc, &x, &o.bearing).unwrap();
+            let lin = linearise(
+                &cw,
+                &rc.rotation.transpose(),
+                &rc,
+                &x,
+                &tangent_basis(&o.bearing),
+                &o.bearing,
+            )
+            .unwrap();
             let (_, w) = huber(lin.residual.norm_squared(), delta);
             let j: Matrix2x6<f64> = lin.d_pose;
             ne.add(&j, &lin.residual, w);
@@ -242,7 +251,7 @@ fn the_schur_step_equals_the_dense_full_solve() {
     assert_eq!((setup.free_keyframes, setup.free_landmarks), (2, M));
     linearise_all(&problem, &options, &mut ws);
     let lambda = 1e-3;
-    assert!(compute_step(&problem, &mut ws, 2, lambda));
+    assert!(compute_step(&mut ws, 2, lambda));
 
     // The full normal equations, built observation by observation.
     let mut h = nalgebra::SMatrix::<f64, P, P>::zeros();
@@ -253,7 +262,15 @@ fn the_schur_step_equals_the_dense_full_solve() {
         let rc = RigidMatrix::from_se3(&scene.T_rig_cam[o.camera]);
         let cw = RigidMatrix::from_se3(&(kf.T_world_rig * scene.T_rig_cam[o.camera]).inverse());
         let x = problem.landmarks[o.landmark].position_world;
-        let lin = linearise(&cw, &rc.rotation.transpose(), &rc, &x, &o.bearing).unwrap();
+        let lin = linearise(
+            &cw,
+            &rc.rotation.transpose(),
+            &rc,
+            &x,
+            &tangent_basis(&o.bearing),
+            &o.bearing,
+        )
+        .unwrap();
         let (_, w) = huber(lin.residual.norm_squared(), options.huber_scale);
         beyond_huber += usize::from(w < 1.0);
         let mut j = nalgebra::SMatrix::<f64, 2, P>::zeros();
@@ -542,6 +559,7 @@ fn timing_of_a_window_of_the_odometry_size() {
     let options = LocalBaOptions::default();
     let need = scratch_len(10, 4, 1500, scene.observations.len());
     let mut best = f64::INFINITY;
+    let mut best_cpu = f64::INFINITY;
     let mut last = None;
     for round in 0..20 {
         let (mut kfs, mut lms) = initial_state(&scene, round, &[0, 1], 0.5, 0.05, 0.05);
@@ -555,19 +573,40 @@ fn timing_of_a_window_of_the_odometry_size() {
             observations: &scene.observations,
             outliers: &mut outliers,
         };
-        let t = std::time::Instant::now();
+        let (t, cpu) = (std::time::Instant::now(), thread_cpu_ns());
         let report =
             local_bundle_adjustment(&mut problem, &options, &mut reals, &mut indices).unwrap();
         best = best.min(t.elapsed().as_secs_f64());
+        best_cpu = best_cpu.min((thread_cpu_ns() - cpu) as f64 * 1e-9);
         last = Some((report, worst_pose_error(&scene, &kfs)));
     }
     println!(
-        "{} observations, {} landmarks, scratch {} reals + {} indices: best of 20 {:.2} ms\n{:?}",
+        "{} observations, {} landmarks, scratch {} reals + {} indices: best of 20 {:.2} ms \
+         wall, {:.2} ms on the CPU\n{:?}",
         scene.observations.len(),
         scene.points.len(),
         need.reals,
         need.indices,
         best * 1e3,
+        best_cpu * 1e3,
         last
     );
+    // The same start, run to convergence, for reference.
+    let (mut kfs, mut lms) = initial_state(&scene, 19, &[0, 1], 0.5, 0.05, 0.05);
+    let mut outliers = vec![false; scene.observations.len()];
+    let long = LocalBaOptions {
+        max_iterations: 100,
+        ..options
+    };
+    let report = run(&scene, &mut kfs, &mut lms, &mut outliers, &long).unwrap();
+    println!("to convergence: {report:?} {:?}", worst_pose_error(&scene, &kfs));
+}
+
+/// CPU time of this thread (ns), from Linux's `/proc/thread-self/schedstat`:
+/// the machine is shared, so wall time overstates the cost.
+fn thread_cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
 }

@@ -21,6 +21,9 @@ pub(crate) const LM_LEFT_FIXED: usize = 2;
 pub(crate) struct Workspace<'s> {
     /// `w·J_poseᵀ·J_landmark` (6 × 3, column-major) per active observation.
     pub obs_w: &'s mut [f64],
+    /// Tangent basis (2 × 3, column-major) of each active observation's
+    /// bearing.
+    pub obs_basis: &'s mut [f64],
     /// `V = Σ w·J_landmarkᵀ·J_landmark` (3 × 3) per landmark.
     pub lm_v: &'s mut [f64],
     /// Landmark gradient `Σ w·J_landmarkᵀ·r`.
@@ -49,6 +52,8 @@ pub(crate) struct Workspace<'s> {
     pub rhs: &'s mut [f64],
     /// Active observations, grouped by landmark.
     pub order: &'s mut [usize],
+    /// Free position of each active observation's keyframe, or [`NOT_FREE`].
+    pub obs_free: &'s mut [usize],
     /// Landmark `j`'s observations are `order[lm_start[j]..lm_start[j + 1]]`.
     pub lm_start: &'s mut [usize],
     /// `LM_FIXED`, `LM_FREE` or `LM_LEFT_FIXED` per landmark.
@@ -91,7 +96,8 @@ impl<'s> Workspace<'s> {
         let mut r = reals;
         let mut i = indices;
         Ok(Self {
-            obs_w: take(&mut r, OBS_REALS * observations),
+            obs_w: take(&mut r, 18 * observations),
+            obs_basis: take(&mut r, (OBS_REALS - 18) * observations),
             lm_v: take(&mut r, 9 * landmarks),
             lm_g: take(&mut r, 3 * landmarks),
             lm_vinv: take(&mut r, 9 * landmarks),
@@ -106,6 +112,7 @@ impl<'s> Workspace<'s> {
             reduced: take(&mut r, n * n),
             rhs: take(&mut r, n),
             order: take(&mut i, observations),
+            obs_free: take(&mut i, observations),
             lm_start: take(&mut i, landmarks + 1),
             lm_state: take(&mut i, landmarks),
             kf_free: take(&mut i, keyframes),
@@ -133,6 +140,7 @@ mod tests {
         )
         .unwrap();
         let used = ws.obs_w.len()
+            + ws.obs_basis.len()
             + ws.lm_v.len()
             + ws.lm_g.len()
             + ws.lm_vinv.len()
@@ -149,7 +157,11 @@ mod tests {
         assert_eq!(used, need.reals);
         assert_eq!(ws.lm_backup.len(), 3 * m);
         assert_eq!(ws.kf_backup.len(), 7 * k);
-        let iused = ws.order.len() + ws.lm_start.len() + ws.lm_state.len() + ws.kf_free.len();
+        let iused = ws.order.len()
+            + ws.obs_free.len()
+            + ws.lm_start.len()
+            + ws.lm_state.len()
+            + ws.kf_free.len();
         assert_eq!(iused, need.indices);
         assert_eq!(
             Workspace::new(&mut reals[..need.reals - 1], &mut idx, k, c, m, o).err(),

@@ -26,6 +26,27 @@ const MIN_LAMBDA: f64 = 1e-15;
 /// left on return are the best accepted estimate; `problem.outliers` is
 /// rewritten (see [`LocalBaProblem::outliers`]). On an error nothing is
 /// modified.
+///
+/// ```no_run
+/// use omnislam_core::vo::local_ba::*;
+/// # fn window() -> (Vec<omnislam_core::math::Se3>, Vec<BaKeyframe>, Vec<BaLandmark>, Vec<BaObservation>) { unimplemented!() }
+/// let (T_rig_cam, mut keyframes, mut landmarks, observations) = window();
+/// let need = scratch_len(keyframes.len(), T_rig_cam.len(), landmarks.len(), observations.len());
+/// let (mut reals, mut indices) = (vec![0.0; need.reals], vec![0; need.indices]);
+/// let mut outliers = vec![false; observations.len()];
+/// let mut problem = LocalBaProblem {
+///     T_rig_cam: &T_rig_cam,
+///     keyframes: &mut keyframes,
+///     landmarks: &mut landmarks,
+///     observations: &observations,
+///     outliers: &mut outliers,
+/// };
+/// let options = LocalBaOptions::default();
+/// let first = local_bundle_adjustment(&mut problem, &options, &mut reals, &mut indices)?;
+/// // ORB-SLAM's second round: the same call, now without the flagged outliers.
+/// let second = local_bundle_adjustment(&mut problem, &options, &mut reals, &mut indices)?;
+/// # Ok::<(), LocalBaError>(())
+/// ```
 pub fn local_bundle_adjustment(
     problem: &mut LocalBaProblem<'_>,
     options: &LocalBaOptions,
@@ -435,7 +456,10 @@ fn apply_step(problem: &mut LocalBaProblem<'_>, ws: &mut Workspace<'_>) {
         b[4..].copy_from_slice(kf.T_world_rig.translation.as_slice());
         if ws.kf_free[k] != NOT_FREE {
             let d = Vector6::from_column_slice(&ws.kf_step[6 * k..6 * k + 6]);
-            kf.T_world_rig = kf.T_world_rig * Se3::exp(&d);
+            let t = kf.T_world_rig * Se3::exp(&d);
+            // Renormalised, so repeated steps do not drift off the unit sphere.
+            let q = UnitQuaternion::new_normalize(*t.rotation.quaternion().quaternion());
+            kf.T_world_rig = Se3::new(So3::from_quaternion(q), t.translation);
         }
     }
     for (j, lm) in problem.landmarks.iter_mut().enumerate() {

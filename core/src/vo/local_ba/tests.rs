@@ -599,7 +599,10 @@ fn timing_of_a_window_of_the_odometry_size() {
         ..options
     };
     let report = run(&scene, &mut kfs, &mut lms, &mut outliers, &long).unwrap();
-    println!("to convergence: {report:?} {:?}", worst_pose_error(&scene, &kfs));
+    println!(
+        "to convergence: {report:?} {:?}",
+        worst_pose_error(&scene, &kfs)
+    );
 }
 
 /// CPU time of this thread (ns), from Linux's `/proc/thread-self/schedstat`:

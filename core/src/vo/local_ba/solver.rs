@@ -217,9 +217,34 @@ pub(crate) fn prepare(
             ws.lm_state[o.landmark] += 1;
         }
     }
+    // Within a landmark, observations by keyframe (insertion sort, stable:
+    // the lists are short). The observations of one keyframe share one pose,
+    // so their W blocks are summed into the first of them (the run's head)
+    // and the Schur complement pairs keyframes, not observations: the others
+    // get NOT_FREE in obs_free.
+    for j in 0..problem.landmarks.len() {
+        let list = &mut ws.order[ws.lm_start[j]..ws.lm_start[j + 1]];
+        for a in 1..list.len() {
+            let mut b = a;
+            while b > 0
+                && problem.observations[list[b - 1]].keyframe
+                    > problem.observations[list[b]].keyframe
+            {
+                list.swap(b - 1, b);
+                b -= 1;
+            }
+        }
+    }
     for p in 0..active {
         let o = &problem.observations[ws.order[p]];
-        ws.obs_free[p] = ws.kf_free[o.keyframe];
+        let run_head = p == 0
+            || problem.observations[ws.order[p - 1]].landmark != o.landmark
+            || problem.observations[ws.order[p - 1]].keyframe != o.keyframe;
+        ws.obs_free[p] = if run_head {
+            ws.kf_free[o.keyframe]
+        } else {
+            NOT_FREE
+        };
         let b = tangent_basis(&o.bearing);
         ws.obs_basis[6 * p..6 * p + 6].copy_from_slice(b.as_slice());
     }
@@ -328,14 +353,18 @@ pub(crate) fn linearise_all(
         let lm_free = ws.lm_state[j] == LM_FREE;
         let mut v = Matrix3::zeros();
         let mut g = Vector3::zeros();
+        let mut head = 0;
         for p in ws.lm_start[j]..ws.lm_start[j + 1] {
             let o = &problem.observations[ws.order[p]];
             let k = o.keyframe;
             let kf_free = ws.kf_free[k] != NOT_FREE;
+            if ws.obs_free[p] != NOT_FREE {
+                // The first observation of keyframe k: W of the run goes here.
+                head = p;
+                ws.obs_w[18 * p..18 * p + 18].fill(0.0);
+            }
             let cw = pair(problem, ws, k, o.camera);
             let basis = Matrix2x3::from_column_slice(&ws.obs_basis[6 * p..6 * p + 6]);
-            let w_block = &mut ws.obs_w[18 * p..18 * p + 18];
-            w_block.fill(0.0);
             if !kf_free && !lm_free {
                 sum += match residual(&cw, &x, &basis, &o.bearing) {
                     Some(r) => huber(r.norm_squared(), delta).0,
@@ -364,7 +393,12 @@ pub(crate) fn linearise_all(
                 }
                 if lm_free {
                     let wb = jt * lin.d_landmark;
-                    w_block.copy_from_slice(wb.as_slice());
+                    for (dst, src) in ws.obs_w[18 * head..18 * head + 18]
+                        .iter_mut()
+                        .zip(wb.iter())
+                    {
+                        *dst += src;
+                    }
                 }
             }
             if lm_free {

@@ -19,7 +19,9 @@ pub(crate) const LM_LEFT_FIXED: usize = 2;
 /// observation's position in [`Workspace::order`]; per-landmark and
 /// per-keyframe arrays by the landmark and keyframe index.
 pub(crate) struct Workspace<'s> {
-    /// `w·J_poseᵀ·J_landmark` (6 × 3, column-major) per active observation.
+    /// `w·J_poseᵀ·J_landmark` (6 × 3, column-major), summed over the
+    /// observations of one keyframe in one landmark's list and stored at the
+    /// first of them.
     pub obs_w: &'s mut [f64],
     /// Tangent basis (2 × 3, column-major) of each active observation's
     /// bearing.
@@ -52,7 +54,10 @@ pub(crate) struct Workspace<'s> {
     pub rhs: &'s mut [f64],
     /// Active observations, grouped by landmark.
     pub order: &'s mut [usize],
-    /// Free position of each active observation's keyframe, or [`NOT_FREE`].
+    /// Free position of each active observation's keyframe, or [`NOT_FREE`]
+    /// when the keyframe is fixed or the observation is not the first of its
+    /// keyframe in its landmark's list (its `W` block is summed into that
+    /// first one's).
     pub obs_free: &'s mut [usize],
     /// Landmark `j`'s observations are `order[lm_start[j]..lm_start[j + 1]]`.
     pub lm_start: &'s mut [usize],

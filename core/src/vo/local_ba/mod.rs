@@ -12,11 +12,13 @@
 //! angle) under a Huber kernel.
 //!
 //! The solver is Levenberg–Marquardt on the normal equations with the
-//! landmarks' 3 × 3 blocks eliminated by the Schur complement
-//! ([`schur`](self)): the reduced camera system (`6·K_free` square, dense)
+//! landmarks' 3 × 3 blocks eliminated by the Schur complement: the reduced
+//! camera system (`6·K_free` square, dense)
 //! is solved by a slice-based LDLᵀ ([`ldlt_factor`], [`ldlt_solve`]), the
 //! landmark steps follow by back-substitution. Everything lives in the
-//! caller's slices ([`scratch_len`]): nothing large on the stack.
+//! caller's slices ([`scratch_len`]): nothing large on the stack. Entry
+//! point: [`local_bundle_adjustment`]; the design, its figures and how they
+//! were measured are in `docs/vo-local-ba.md`.
 //!
 //! Why xyz landmarks rather than anchored inverse depth: every residual
 //! then touches exactly one pose and one landmark, so the reduced system

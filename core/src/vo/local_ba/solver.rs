@@ -483,7 +483,7 @@ fn max_step(ws: &Workspace<'_>) -> f64 {
 }
 
 /// Saves the state, then applies `T ← T·exp(δ)` and `X ← X + δ`.
-fn apply_step(problem: &mut LocalBaProblem<'_>, ws: &mut Workspace<'_>) {
+pub(crate) fn apply_step(problem: &mut LocalBaProblem<'_>, ws: &mut Workspace<'_>) {
     for (k, kf) in problem.keyframes.iter_mut().enumerate() {
         let b = &mut ws.kf_backup[7 * k..7 * k + 7];
         b[..4].copy_from_slice(kf.T_world_rig.rotation.quaternion().coords.as_slice());
@@ -505,7 +505,7 @@ fn apply_step(problem: &mut LocalBaProblem<'_>, ws: &mut Workspace<'_>) {
 }
 
 /// Puts back the state saved by [`apply_step`].
-fn restore(problem: &mut LocalBaProblem<'_>, ws: &Workspace<'_>) {
+pub(crate) fn restore(problem: &mut LocalBaProblem<'_>, ws: &Workspace<'_>) {
     for (k, kf) in problem.keyframes.iter_mut().enumerate() {
         let b = &ws.kf_backup[7 * k..7 * k + 7];
         let q = Quaternion::new(b[3], b[0], b[1], b[2]);

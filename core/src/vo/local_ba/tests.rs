@@ -5,7 +5,7 @@ extern crate std;
 use super::problem::{BaKeyframe, BaLandmark, BaObservation};
 use super::residual::{huber, linearise, RigidMatrix};
 use super::schur::damped;
-use super::solver::{compute_step, linearise_all, prepare};
+use super::solver::{apply_step, compute_step, linearise_all, prepare, restore};
 use super::test_scene::{initial_state, make_scene, pose_error, run, Scene, SceneSpec};
 use super::workspace::{Workspace, LM_FREE, NOT_FREE};
 use super::*;
@@ -624,4 +624,58 @@ fn thread_cpu_ns() -> u64 {
         .ok()
         .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
         .unwrap_or(0)
+}
+
+#[test]
+fn converges_from_20_degrees_and_2_metres_too() {
+    let scene = make_scene(&window());
+    let (mut kfs, mut lms) = initial_state(&scene, 4, &[0], 20.0, 2.0, 0.3);
+    let (outliers, first, second) = two_rounds(&scene, &mut kfs, &mut lms);
+    let (r, t) = worst_pose_error(&scene, &kfs);
+    println!(
+        "from 20° 2 m: {} + {} iterations, worst pose error {r:.4}° {t:.4} m",
+        first.iterations, second.iterations
+    );
+    assert!(r < 0.05 && t < 0.01, "{r}° {t} m");
+    let pairs = || outliers.iter().zip(&scene.is_outlier);
+    let missed = pairs().filter(|(a, b)| !**a && **b).count();
+    let false_alarms = pairs().filter(|(a, b)| **a && !**b).count();
+    assert_eq!(missed, 0);
+    assert!(
+        false_alarms * 200 < outliers.len(),
+        "{false_alarms} false alarms"
+    );
+}
+
+#[test]
+fn a_rejected_step_restores_the_state_exactly() {
+    let scene = make_scene(&window());
+    let (mut kfs, mut lms) = initial_state(&scene, 4, &[0], 5.0, 0.5, 0.3);
+    let (kb, lb) = (kfs.clone(), lms.clone());
+    let options = LocalBaOptions::default();
+    let n = scene.observations.len();
+    let mut outliers = vec![false; n];
+    let need = scratch_len(kfs.len(), 4, lms.len(), n);
+    let mut reals = vec![0.0; need.reals];
+    let mut indices = vec![0usize; need.indices];
+    let mut problem = LocalBaProblem {
+        T_rig_cam: &scene.T_rig_cam,
+        keyframes: &mut kfs,
+        landmarks: &mut lms,
+        observations: &scene.observations,
+        outliers: &mut outliers,
+    };
+    let mut ws = Workspace::new(&mut reals, &mut indices, kb.len(), 4, lb.len(), n).unwrap();
+    let setup = prepare(&problem, &options, &mut ws).unwrap();
+    linearise_all(&problem, &options, &mut ws);
+    assert!(compute_step(&mut ws, setup.free_keyframes, 1e-3));
+    apply_step(&mut problem, &mut ws);
+    assert_ne!(problem.keyframes[3], kb[3]);
+    assert_ne!(problem.landmarks[3], lb[3]);
+    assert_eq!(problem.keyframes[0], kb[0]);
+    restore(&mut problem, &ws);
+    assert_eq!(
+        (&problem.keyframes[..], &problem.landmarks[..]),
+        (&kb[..], &lb[..])
+    );
 }

@@ -260,17 +260,25 @@ pub const fn scratch_len(
     landmarks: usize,
     observations: usize,
 ) -> ScratchLen {
-    let n = 6 * keyframes;
-    ScratchLen {
-        reals: OBS_REALS * observations
-            + LANDMARK_REALS * landmarks
-            + KEYFRAME_REALS * keyframes
-            + PAIR_REALS * keyframes * cameras
-            + CAMERA_REALS * cameras
-            + n * n
-            + n,
-        indices: 2 * observations + 2 * landmarks + 1 + keyframes,
+    // Saturating: a size past usize::MAX (possible on 32-bit targets) asks
+    // for more scratch than any slice has, so it is a typed error, not a
+    // wrapped length or an overflow panic.
+    const fn mul(a: usize, b: usize) -> usize {
+        a.saturating_mul(b)
     }
+    let n = mul(6, keyframes);
+    let reals = mul(OBS_REALS, observations)
+        .saturating_add(mul(LANDMARK_REALS, landmarks))
+        .saturating_add(mul(KEYFRAME_REALS, keyframes))
+        .saturating_add(mul(PAIR_REALS, mul(keyframes, cameras)))
+        .saturating_add(mul(CAMERA_REALS, cameras))
+        .saturating_add(mul(n, n))
+        .saturating_add(n);
+    let indices = mul(2, observations)
+        .saturating_add(mul(2, landmarks))
+        .saturating_add(1)
+        .saturating_add(keyframes);
+    ScratchLen { reals, indices }
 }
 
 /// Reals per observation: the 6 × 3 block `w·J_poseᵀ·J_landmark` and the

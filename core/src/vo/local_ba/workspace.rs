@@ -168,6 +168,13 @@ mod tests {
             + ws.lm_state.len()
             + ws.kf_free.len();
         assert_eq!(iused, need.indices);
+        // Sizes past usize::MAX saturate: a short-scratch error, not a panic.
+        let huge = scratch_len(usize::MAX / 2, 4, 1, 1);
+        assert_eq!(huge.reals, usize::MAX);
+        assert!(matches!(
+            Workspace::new(&mut reals, &mut idx, usize::MAX / 2, 4, 1, 1),
+            Err(LocalBaError::RealScratchTooShort { .. })
+        ));
         assert_eq!(
             Workspace::new(&mut reals[..need.reals - 1], &mut idx, k, c, m, o).err(),
             Some(LocalBaError::RealScratchTooShort {

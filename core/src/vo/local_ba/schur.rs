@@ -6,9 +6,10 @@
 //! `[U W; Wᵀ V] [δp; δl] = −[b; g]`, `V` block-diagonal (one 3 × 3 block per
 //! landmark). Eliminating `δl = V⁻¹(−g − Wᵀδp)` leaves
 //! `(U − W V⁻¹ Wᵀ) δp = −b + W V⁻¹ g`, dense of side `6·K_free`. Each
-//! landmark adds `W_a V⁻¹ W_bᵀ` for every pair of its observations `a`, `b`
-//! from free keyframes; only the lower block triangle is formed (the LDLᵀ
-//! reads no more).
+//! landmark subtracts `W_a V⁻¹ W_bᵀ` for every pair of free keyframes `a`,
+//! `b` that observe it (`W_a` summed over the cameras of keyframe `a` that
+//! see it); only the lower block triangle is formed (the LDLᵀ reads no
+//! more).
 
 use super::workspace::{Workspace, LM_FREE, NOT_FREE};
 use crate::math::Ldlt;

@@ -45,6 +45,7 @@ const MIN_LAMBDA: f64 = 1e-15;
 /// let first = local_bundle_adjustment(&mut problem, &options, &mut reals, &mut indices)?;
 /// // ORB-SLAM's second round: the same call, now without the flagged outliers.
 /// let second = local_bundle_adjustment(&mut problem, &options, &mut reals, &mut indices)?;
+/// assert_eq!(second.active_observations, observations.len() - first.outliers);
 /// # Ok::<(), LocalBaError>(())
 /// ```
 pub fn local_bundle_adjustment(

@@ -62,6 +62,10 @@ pub(crate) struct Linearisation {
 /// `basis`, see [`crate::vo::tangent_basis`]) seen by the camera whose
 /// world → camera transform is `cam_from_world`; `None` when the point is
 /// more than 90° off the bearing or not finite.
+///
+/// The residual part of [`bearing_residual`], operation for operation (a
+/// test checks they agree bit for bit), without its Jacobian: the cost
+/// evaluation of every trial step needs only this.
 pub(crate) fn residual(
     cam_from_world: &RigidMatrix,
     X: &Vector3<f64>,
@@ -69,7 +73,11 @@ pub(crate) fn residual(
     bearing: &Vector3<f64>,
 ) -> Option<Vector2<f64>> {
     let p_cam = cam_from_world.apply(X);
-    bearing_residual(basis, bearing, &p_cam).map(|(r, _)| r)
+    let norm = p_cam.norm();
+    if !(norm > 0.0) || !norm.is_finite() || bearing.dot(&p_cam) <= 0.0 {
+        return None;
+    }
+    Some(basis * (p_cam / norm))
 }
 
 /// [`residual`] with the Jacobians of the keyframe pose and the landmark;
@@ -182,6 +190,32 @@ mod tests {
                 "landmark column {k}"
             );
         }
+    }
+
+    #[test]
+    fn the_residual_is_bearing_residual_s_bit_for_bit() {
+        let (T_world_rig, T_rig_cam, X, b) = setup();
+        let basis = tangent_basis(&b);
+        let cw = RigidMatrix::from_se3(&(T_world_rig * T_rig_cam).inverse());
+        let mut behind = 0;
+        for k in 0..200 {
+            let s = k as f64;
+            let x = X + Vector3::new(
+                libm::sin(s) * 9.0,
+                libm::cos(1.3 * s) * 9.0,
+                libm::sin(0.7 * s) * 9.0,
+            );
+            let p_cam = cw.apply(&x);
+            let expect = bearing_residual(&basis, &b, &p_cam).map(|(r, _)| r);
+            assert_eq!(residual(&cw, &x, &basis, &b), expect);
+            behind += usize::from(expect.is_none());
+        }
+        assert!(
+            behind > 10 && behind < 190,
+            "both branches: {behind} behind"
+        );
+        let nan = Vector3::new(f64::NAN, 0.0, 0.0);
+        assert_eq!(residual(&cw, &nan, &basis, &b), None);
     }
 
     #[test]

@@ -261,6 +261,15 @@ fn the_schur_step_equals_the_dense_full_solve() {
     let mut ws = Workspace::new(&mut reals, &mut indices, 3, 4, M, n_obs).unwrap();
     let setup = prepare(&problem, &options, &mut ws).unwrap();
     assert_eq!((setup.free_keyframes, setup.free_landmarks), (2, M));
+    // Some landmarks are seen by two cameras of one free keyframe: their W
+    // blocks are summed, which this comparison covers too.
+    let merged = (0..setup.active)
+        .filter(|&p| {
+            let k = scene.observations[ws.order[p]].keyframe;
+            ws.obs_free[p] == NOT_FREE && ws.kf_free[k] != NOT_FREE
+        })
+        .count();
+    assert!(merged > 0);
     linearise_all(&problem, &options, &mut ws);
     let lambda = 1e-3;
     assert!(compute_step(&mut ws, 2, lambda));

@@ -19,6 +19,7 @@ mod triangulate;
 pub mod hybrid;
 pub mod klt;
 pub mod orb;
+pub mod local_ba;
 
 pub use bearing_residual::{bearing_residual, tangent_basis};
 pub use correspondence::{angular_error, Correspondence};

@@ -22,3 +22,4 @@ pub mod io;
 pub mod map;
 pub mod samples;
 pub mod sim;
+pub mod trajectory;

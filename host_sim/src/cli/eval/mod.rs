@@ -4,6 +4,7 @@ use clap::{Args, Subcommand};
 
 pub mod depth;
 pub mod map;
+pub mod traj;
 
 /// Arguments of `omnislam eval`.
 #[derive(Debug, Args)]
@@ -18,6 +19,8 @@ enum Eval {
     Depth(depth::EvalDepthArgs),
     /// A mesh against a ground-truth mesh or surface sample.
     Map(map::EvalMapArgs),
+    /// A trajectory against a ground-truth trajectory (TUM files).
+    Traj(traj::EvalTrajArgs),
 }
 
 /// Runs `omnislam eval`.
@@ -25,5 +28,6 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     match &args.what {
         Eval::Depth(a) => depth::run(a),
         Eval::Map(a) => map::run(a),
+        Eval::Traj(a) => traj::run(a),
     }
 }

@@ -18,7 +18,7 @@
 //! the ATE, are the minimum in every case.
 
 use super::{TrajectoryError, MIN_MATCHED_POSES};
-use nalgebra::{Matrix4, Rotation3, SymmetricEigen, UnitQuaternion};
+use nalgebra::{Matrix4, SymmetricEigen, UnitQuaternion};
 use omnislam_core::math::{Matrix3, Se3, So3, Vector3};
 
 /// The shape of the matched positions, as far as the alignment is
@@ -91,7 +91,7 @@ fn shape(p: &[Vector3<f64>], mean: &Vector3<f64>) -> Degeneracy {
 /// The rotation maximising `tr(Rᵀ C)` for a full-rank problem (Horn 1987):
 /// with `S = Cᵀ` (`S_ab = Σ x_a y_b`), the unit quaternion `(w, x, y, z)`
 /// of the largest eigenvalue of Horn's `N(S)`.
-fn horn_rotation(c: &Matrix3<f64>) -> Matrix3<f64> {
+fn horn_rotation(c: &Matrix3<f64>) -> UnitQuaternion<f64> {
     let s = c.transpose();
     let (sxx, sxy, sxz) = (s[(0, 0)], s[(0, 1)], s[(0, 2)]);
     let (syx, syy, syz) = (s[(1, 0)], s[(1, 1)], s[(1, 2)]);
@@ -106,15 +106,14 @@ fn horn_rotation(c: &Matrix3<f64>) -> Matrix3<f64> {
     let eig = SymmetricEigen::new(n);
     let best = eig.eigenvalues.imax();
     let q = eig.eigenvectors.column(best);
-    let q = UnitQuaternion::new_normalize(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]));
-    q.to_rotation_matrix().into_inner()
+    UnitQuaternion::new_normalize(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
 }
 
 /// The smallest rotation taking the unit vector `from` to the unit vector
 /// `to` (a half turn about a perpendicular axis when they are opposite).
-fn smallest_rotation(from: &Vector3<f64>, to: &Vector3<f64>) -> Matrix3<f64> {
-    if let Some(r) = Rotation3::rotation_between(from, to) {
-        return r.into_inner();
+fn smallest_rotation(from: &Vector3<f64>, to: &Vector3<f64>) -> UnitQuaternion<f64> {
+    if let Some(q) = UnitQuaternion::rotation_between(from, to) {
+        return q;
     }
     // Opposite: any axis perpendicular to `from`.
     let helper = if from.x.abs() < 0.9 {
@@ -123,19 +122,19 @@ fn smallest_rotation(from: &Vector3<f64>, to: &Vector3<f64>) -> Matrix3<f64> {
         Vector3::y()
     };
     let axis = nalgebra::Unit::new_normalize(from.cross(&helper));
-    Rotation3::from_axis_angle(&axis, std::f64::consts::PI).into_inner()
+    UnitQuaternion::from_axis_angle(&axis, std::f64::consts::PI)
 }
 
 /// The rotation maximising `tr(Rᵀ C)` when `C` has rank one, `C = σ u vᵀ`:
 /// the smallest one with `R v = u` (identity when `C` vanishes).
-fn rank_one_rotation(c: &Matrix3<f64>) -> Matrix3<f64> {
+fn rank_one_rotation(c: &Matrix3<f64>) -> UnitQuaternion<f64> {
     let ctc = c.transpose() * c;
     let eig = SymmetricEigen::new(ctc);
     let k = eig.eigenvalues.imax();
     let v = eig.eigenvectors.column(k).into_owned();
     let cv = c * v;
     if !(cv.norm() > 0.0) {
-        return Matrix3::identity();
+        return UnitQuaternion::identity();
     }
     smallest_rotation(&v.normalize(), &cv.normalize())
 }
@@ -174,11 +173,15 @@ pub fn align_umeyama(
     } else {
         Degeneracy::None
     };
-    let r = match degeneracy {
+    // A quaternion, not a matrix: `So3::from_matrix` re-orthonormalises
+    // iteratively from the identity and misses half turns.
+    let q = match degeneracy {
         Degeneracy::None => horn_rotation(&c),
         Degeneracy::Collinear => rank_one_rotation(&c),
-        Degeneracy::Static => Matrix3::identity(),
+        Degeneracy::Static => UnitQuaternion::identity(),
     };
+    let rotation = So3::from_quaternion(q);
+    let r = rotation.matrix();
     let scale = if with_scale {
         for (shape, trajectory) in [(shape_est, "estimate"), (shape_gt, "ground truth")] {
             if shape == Degeneracy::Static {
@@ -190,7 +193,6 @@ pub fn align_umeyama(
     } else {
         1.0
     };
-    let rotation = So3::from_matrix(&r);
     let translation = my - rotation.act(&(mx * scale));
     Ok(Alignment {
         T_gt_est: Se3::new(rotation, translation),
@@ -203,6 +205,7 @@ pub fn align_umeyama(
 mod tests {
     use super::*;
     use omnislam_core::math::Vector6;
+    use std::f64::consts::PI;
 
     fn cloud() -> Vec<Vector3<f64>> {
         // A deterministic spread of points in a 20 m box.
@@ -223,9 +226,10 @@ mod tests {
             [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
             [1.0, -2.0, 3.0, 0.3, -0.2, 0.9],
             [-5.0, 0.5, 2.0, 2.0, 1.0, -0.5],
-            // Nearly a half turn.
-            [0.0, 1.0, 0.0, 0.0, 0.0, 3.14],
-            [0.0, 1.0, 0.0, 3.14159, 0.0, 0.0],
+            // Half turns and nearly.
+            [0.0, 1.0, 0.0, 0.0, 0.0, PI - 1e-3],
+            [0.0, 1.0, 0.0, PI - 1e-6, 0.0, 0.0],
+            [2.0, 0.0, 1.0, 0.0, PI, 0.0],
         ]
         .iter()
         .map(|x| Se3::exp(&Vector6::from_row_slice(x)))

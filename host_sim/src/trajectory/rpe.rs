@@ -12,8 +12,10 @@ pub enum RpePairs {
     /// Every pose `i` starts a segment (KITTI's, `evo_rpe --all_pairs` up
     /// to its nearest-length choice of `j`): overlapping segments.
     Every,
-    /// Segments end to end from pose 0: `i₀ = 0`, `i_{k+1} = j(i_k)`
-    /// (evo's default without `--all_pairs`): disjoint segments.
+    /// Segments end to end from pose 0: `i₀ = 0`, `i_{k+1} = j(i_k)`:
+    /// disjoint segments, the pairs of `evo_rpe --delta_unit m
+    /// --pairs_from_reference` without `--all_pairs` (evo's default measures
+    /// the path along the estimate instead).
     Chained,
 }
 

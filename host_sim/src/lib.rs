@@ -28,3 +28,4 @@ pub mod map;
 pub mod progress;
 pub mod samples;
 pub mod sim;
+pub mod trajectory;

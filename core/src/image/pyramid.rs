@@ -4,9 +4,10 @@
 //!
 //! Level `k` is `round(W / s^k) × round(H / s^k)` pixels, resampled from
 //! level `k − 1` by sampling it bilinearly at `(x + ½)·s' − ½` (`s'` the
-//! exact ratio of the two levels' widths): for `s = 2` this is the mean of
-//! each 2 × 2 block, for `s = 1.2` it is OpenCV's `INTER_LINEAR` resize, which
-//! ORB-SLAM uses. Level 0 is the caller's image itself (not copied).
+//! exact ratio of the two levels' sizes), with 8-bit fixed-point weights as
+//! OpenCV's `INTER_LINEAR` resize (which ORB-SLAM uses for its 1.2 pyramid);
+//! an exact halving (KLT's factor 2 on even sizes) is the rounded mean of
+//! each 2 × 2 block. Level 0 is the caller's image itself (not copied).
 
 use super::{ImageError, ImageView};
 use heapless::Vec;
@@ -183,20 +184,59 @@ impl<'a, const L: usize> Pyramid<'a, L> {
     }
 }
 
-/// Resamples `src` into the packed `w × h` buffer `dst` (bilinear at the
-/// mapped pixel centres, clamped to the image).
+/// Resamples `src` into the packed `w × h` buffer `dst`: bilinear at the
+/// mapped pixel centres, clamped to the image, in 16.16 fixed point with
+/// 8-bit weights (a level is built for every frame of every camera, so no
+/// float per pixel). An exact halving is the rounded mean of each 2 × 2
+/// block.
 fn downsample(src: &ImageView<'_>, dst: &mut [u8], w: usize, h: usize) {
-    let sx = src.width() as f32 / w as f32;
-    let sy = src.height() as f32 / h as f32;
-    let max_c = (src.width() - 1) as f32;
-    let max_r = (src.height() - 1) as f32;
+    if src.width() == 2 * w && src.height() == 2 * h {
+        halve(src, dst, w, h);
+        return;
+    }
+    const ONE: i64 = 1 << 16;
+    let sx = src.width() as f64 / w as f64;
+    let sy = src.height() as f64 / h as f64;
+    let (step_x, step_y) = ((sx * ONE as f64) as i64, (sy * ONE as f64) as i64);
+    let (start_x, start_y) = (
+        ((0.5 * sx - 0.5) * ONE as f64) as i64,
+        ((0.5 * sy - 0.5) * ONE as f64) as i64,
+    );
+    let max_c = (src.width() - 1) as i64;
+    let max_r = (src.height() - 1) as i64;
+    let split = |v: i64, max: i64| -> (usize, usize, u32) {
+        let v = v.clamp(0, max << 16);
+        let i = (v >> 16) as usize;
+        let frac = ((v >> 8) & 0xFF) as u32;
+        (i, (i + 1).min(max as usize), frac)
+    };
     for (r, row) in dst.chunks_exact_mut(w).take(h).enumerate() {
-        let y = ((r as f32 + 0.5) * sy - 0.5).clamp(0.0, max_r);
-        for (c, px) in row.iter_mut().enumerate() {
-            let x = ((c as f32 + 0.5) * sx - 0.5).clamp(0.0, max_c);
-            // Inside by the clamps, so `bilinear` always answers.
-            let v = src.bilinear(x, y).unwrap_or(0.0);
-            *px = libm::roundf(v).clamp(0.0, 255.0) as u8;
+        let (y0, y1, fy) = split(start_y + step_y * r as i64, max_r);
+        let (Some(a), Some(b)) = (src.row(y0), src.row(y1)) else {
+            continue;
+        };
+        let mut x = start_x;
+        for px in row.iter_mut() {
+            let (x0, x1, fx) = split(x, max_c);
+            x += step_x;
+            let (p00, p01) = (u32::from(a[x0]), u32::from(a[x1]));
+            let (p10, p11) = (u32::from(b[x0]), u32::from(b[x1]));
+            let top = p00 * (256 - fx) + p01 * fx;
+            let bottom = p10 * (256 - fx) + p11 * fx;
+            *px = ((top * (256 - fy) + bottom * fy + (1 << 15)) >> 16) as u8;
+        }
+    }
+}
+
+/// The rounded mean of each 2 × 2 block of `src` into `dst` (`w × h`).
+fn halve(src: &ImageView<'_>, dst: &mut [u8], w: usize, h: usize) {
+    for (r, row) in dst.chunks_exact_mut(w).take(h).enumerate() {
+        let (Some(a), Some(b)) = (src.row(2 * r), src.row(2 * r + 1)) else {
+            continue;
+        };
+        for ((px, a), b) in row.iter_mut().zip(a.chunks_exact(2)).zip(b.chunks_exact(2)) {
+            let sum = u16::from(a[0]) + u16::from(a[1]) + u16::from(b[0]) + u16::from(b[1]);
+            *px = ((sum + 2) >> 2) as u8;
         }
     }
 }
@@ -230,6 +270,31 @@ mod tests {
             Pyramid::<3>::from_storage(base, 2.0, 3, &storage[..4]).unwrap_err(),
             PyramidError::StorageTooSmall { needed: 5, got: 4 }
         );
+    }
+
+    #[test]
+    fn fixed_point_resampling_matches_float_bilinear() {
+        // A smooth ramp with a bump, 97 × 61, down by 1.2.
+        let (w, h) = (97usize, 61usize);
+        let data: [u8; 97 * 61] = core::array::from_fn(|i| {
+            let (x, y) = ((i % w) as f32, (i / w) as f32);
+            (x * 1.7 + y * 2.3 + 40.0 * libm::sinf(x * 0.3) * libm::cosf(y * 0.2)).clamp(0.0, 255.0)
+                as u8
+        });
+        let base = ImageView::packed(&data, w, h).unwrap();
+        let mut storage = [0u8; 97 * 61];
+        let p = Pyramid::<2>::build(base, 1.2, 2, &mut storage).unwrap();
+        let l1 = p.level(1).unwrap();
+        let (sx, sy) = (w as f32 / l1.width() as f32, h as f32 / l1.height() as f32);
+        for r in 0..l1.height() {
+            for c in 0..l1.width() {
+                let x = ((c as f32 + 0.5) * sx - 0.5).clamp(0.0, (w - 1) as f32);
+                let y = ((r as f32 + 0.5) * sy - 0.5).clamp(0.0, (h - 1) as f32);
+                let expect = base.bilinear(x, y).unwrap();
+                let got = f32::from(l1.get(c, r).unwrap());
+                assert!((got - expect).abs() <= 1.0, "({c}, {r}): {got} vs {expect}");
+            }
+        }
     }
 
     #[test]

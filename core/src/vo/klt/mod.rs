@@ -8,18 +8,19 @@
 //! a [`KltMask`]. Each frame's octave
 //! [`crate::image::Pyramid`] (factor 2) is built once by the caller and
 //! serves as `next` for one call and `prev` for the following one
-//! ([`octave_levels`] views a buffer a pyramid was built into).
+//! ([`crate::image::Pyramid::from_storage`] views a buffer a pyramid was
+//! built into).
 //! Positions are `[col, row]` pixels of level 0 (centres on integers).
 //!
 //! ```text
 //! per camera, once:   KltMask::build(mask, &mut summary)
 //! per frame t:        Pyramid::build(img_t, 2.0, L, &mut store[t % 2])      (then dropped)
-//!                     prev = octave_levels(img_{t−1}, &store[(t+1) % 2], L)
-//!                     next = octave_levels(img_t, &store[t % 2], L)
-//!                     tracker.track(&prev, &next, Some(&mask), &points, Some(&predicted), &mut out)
+//!                     prev = Pyramid::from_storage(img_{t−1}, 2.0, L, &store[(t+1) % 2])
+//!                     next = Pyramid::from_storage(img_t, 2.0, L, &store[t % 2])
+//!                     tracker.track(prev.levels(), next.levels(), Some(&mask), &points,
+//!                                   Some(&predicted), &mut out)
 //! ```
 
-mod levels;
 mod mask;
 mod params;
 mod patch;
@@ -29,7 +30,6 @@ mod tracker;
 #[cfg(test)]
 mod tests;
 
-pub use levels::octave_levels;
 pub use mask::{KltMask, MASK_BLOCK};
 pub use params::{KltParams, MAX_WINDOW};
 pub use status::{KltError, TrackStatus, TrackedPoint};

@@ -662,31 +662,37 @@ fn a_frame_pyramid_built_once_serves_as_next_then_prev() {
         p.level(3).unwrap().data().to_vec()
     };
     {
-        let l0 = octave_levels::<LEVELS>(view(0), &store_a, LEVELS).unwrap();
-        let l1 = octave_levels::<LEVELS>(view(1), &store_b, LEVELS).unwrap();
-        assert_eq!(l1[3].data(), &built_1[..], "the views are the built levels");
-        t.track(&l0, &l1, None, &pts, None, &mut out).unwrap();
+        let l0 = Pyramid::<LEVELS>::from_storage(view(0), 2.0, LEVELS, &store_a).unwrap();
+        let l1 = Pyramid::<LEVELS>::from_storage(view(1), 2.0, LEVELS, &store_b).unwrap();
+        assert_eq!(
+            l1.level(3).unwrap().data(),
+            &built_1[..],
+            "the views are the built levels"
+        );
+        t.track(l0.levels(), l1.levels(), None, &pts, None, &mut out)
+            .unwrap();
     }
     let mid: Vec<[f32; 2]> = out.iter().map(|o| o.position).collect();
     assert!(out.iter().all(|o| o.status == TrackStatus::Tracked));
     // Frame 2 reuses A; frame 1's levels in B are not rebuilt.
     Pyramid::<LEVELS>::build(view(2), 2.0, LEVELS, &mut store_a).unwrap();
-    let l1 = octave_levels::<LEVELS>(view(1), &store_b, LEVELS).unwrap();
-    let l2 = octave_levels::<LEVELS>(view(2), &store_a, LEVELS).unwrap();
-    t.track(&l1, &l2, None, &mid, None, &mut out).unwrap();
+    let l1 = Pyramid::<LEVELS>::from_storage(view(1), 2.0, LEVELS, &store_b).unwrap();
+    let l2 = Pyramid::<LEVELS>::from_storage(view(2), 2.0, LEVELS, &store_a).unwrap();
+    t.track(l1.levels(), l2.levels(), None, &mid, None, &mut out)
+        .unwrap();
     let (worst, n) = worst_error(&pts, &out, shifts[2]);
     assert_eq!(n, pts.len());
     assert!(worst <= 0.08, "two chained tracks: worst {worst}");
 
     assert_eq!(
-        octave_levels::<2>(view(0), &store_a, 3).unwrap_err(),
+        Pyramid::<2>::from_storage(view(0), 2.0, 3, &store_a).unwrap_err(),
         crate::image::PyramidError::BadLevelCount {
             levels: 3,
             capacity: 2
         }
     );
     assert!(matches!(
-        octave_levels::<LEVELS>(view(0), &store_a[..10], LEVELS),
+        Pyramid::<LEVELS>::from_storage(view(0), 2.0, LEVELS, &store_a[..10]),
         Err(crate::image::PyramidError::StorageTooSmall { .. })
     ));
 }

@@ -35,7 +35,7 @@ struct Scratch {
 /// [`KltParams::levels`] levels) per frame, once: frame `t`'s levels are
 /// `next` in the call that tracks `t−1 → t` and `prev` in the call that
 /// tracks `t → t+1`. The tracker takes the levels as slices of views
-/// (`pyramid.levels()`, or [`super::octave_levels`] over a buffer a pyramid
+/// (`pyramid.levels()`, or those of [`crate::image::Pyramid::from_storage`] over a buffer a pyramid
 /// was built into earlier, which lets a frame loop keep two buffers and
 /// alternate them). It holds only its parameters and scratch memory, so one
 /// tracker can serve every camera in turn.

@@ -37,7 +37,13 @@ impl So3 {
 
     /// Builds a rotation from a rotation matrix (re-orthonormalised).
     pub fn from_matrix(r: &Matrix3<f64>) -> Self {
-        let rot = nalgebra::Rotation3::from_matrix(r);
+        // nalgebra's iteration started from the identity stays there for a
+        // half turn about y (diag(−1, 1, −1)); start it from the quaternion
+        // that Shepperd's method reads off the matrix instead.
+        let guess =
+            UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(*r));
+        let rot =
+            nalgebra::Rotation3::from_matrix_eps(r, f64::EPSILON, 0, guess.to_rotation_matrix());
         Self {
             q: UnitQuaternion::from_rotation_matrix(&rot),
         }
@@ -155,6 +161,22 @@ mod tests {
             Vector3::new(-1.0, 2.0, 0.5),
             Vector3::new(0.0, 0.0, core::f64::consts::PI - 1e-6),
         ]
+    }
+
+    #[test]
+    fn half_turns_are_read_from_their_matrices() {
+        for axis in [
+            Vector3::x(),
+            Vector3::y(),
+            Vector3::z(),
+            Vector3::new(1.0, -2.0, 0.5).normalize(),
+        ] {
+            let r = So3::exp(&(axis * core::f64::consts::PI));
+            let back = So3::from_matrix(&r.matrix());
+            assert!((back.matrix() - r.matrix()).norm() < 1e-12, "{axis:?}");
+        }
+        let half_y = Matrix3::new(-1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0);
+        assert!((So3::from_matrix(&half_y).angle() - core::f64::consts::PI).abs() < 1e-12);
     }
 
     #[test]

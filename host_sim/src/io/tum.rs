@@ -1,7 +1,8 @@
 //! TUM trajectories: one pose per line, `t x y z qx qy qz qw` (rig→world,
 //! metres; the quaternion is Hamilton, `qw` last); `#` starts a comment.
 
-use omnislam_core::math::{Matrix3, Se3, So3, Vector3};
+use nalgebra::{Quaternion, UnitQuaternion};
+use omnislam_core::math::{Se3, So3, Vector3};
 use std::io::Write;
 use std::path::Path;
 
@@ -40,25 +41,15 @@ pub enum TumError {
 /// The fields of a line, in order.
 const FIELDS: [&str; 8] = ["t", "x", "y", "z", "qx", "qy", "qz", "qw"];
 
-/// Rotation matrix of the quaternion `(x, y, z, w)` (normalised here).
+/// Rotation of the quaternion `(x, y, z, w)` (normalised here).
 fn rotation_of(qx: f64, qy: f64, qz: f64, qw: f64) -> Option<So3> {
     let n = (qx * qx + qy * qy + qz * qz + qw * qw).sqrt();
     if !(n > 1e-12 && n.is_finite()) {
         return None;
     }
-    let (x, y, z, w) = (qx / n, qy / n, qz / n, qw / n);
-    let m = Matrix3::new(
-        1.0 - 2.0 * (y * y + z * z),
-        2.0 * (x * y - z * w),
-        2.0 * (x * z + y * w),
-        2.0 * (x * y + z * w),
-        1.0 - 2.0 * (x * x + z * z),
-        2.0 * (y * z - x * w),
-        2.0 * (x * z - y * w),
-        2.0 * (y * z + x * w),
-        1.0 - 2.0 * (x * x + y * y),
-    );
-    Some(So3::from_matrix(&m))
+    Some(So3::from_quaternion(UnitQuaternion::new_unchecked(
+        Quaternion::new(qw / n, qx / n, qy / n, qz / n),
+    )))
 }
 
 /// Parses TUM text (see the module doc); `origin` names it in errors,
@@ -162,6 +153,20 @@ mod tests {
         assert!(parse_tum("0 1 2 3 0 0 0\n", "x").is_err());
         assert!(parse_tum("0 1 2 3 0 0 0 0\n", "x").is_err());
         assert!(parse_tum("0 1 2 a 0 0 0 1\n", "x").is_err());
+    }
+
+    #[test]
+    fn half_turns_read_as_half_turns() {
+        // Heading −z in the simulator's y-down world is `0 1 0 0`; it was read
+        // as a rotation of 0.00027 rad.
+        for q in ["0 1 0 0", "1 0 0 0", "0 0 1 0"] {
+            let p = parse_tum(&format!("0 0 0 0 {q}\n"), "x").unwrap();
+            let angle = p[0].T_world_rig.rotation.angle();
+            assert!(
+                (angle - core::f64::consts::PI).abs() < 1e-12,
+                "{q}: {angle}"
+            );
+        }
     }
 
     #[test]

@@ -45,10 +45,12 @@ pub enum MapEncoding {
 /// An equirectangular map of the rig's surroundings (row-major `W × H`
 /// values on `grid`) read as [`RigDepth`].
 ///
-/// A direction takes the nearest map pixel, and only where its 2 × 2
-/// neighbourhood agrees to within `max_spread` (relative inverse depth):
-/// interpolating across a depth edge would invent a surface between the
-/// foreground and the background.
+/// A direction takes the bilinear interpolation of the inverse depth of its
+/// 2 × 2 neighbourhood, and only where the four agree to within `max_spread`
+/// (relative inverse depth): interpolating across a depth edge would invent
+/// a surface between the foreground and the background. (The nearest pixel
+/// alone is not enough: on the ground seen at a grazing angle, depth changes
+/// by percents from one map pixel to the next.)
 #[derive(Clone, Copy, Debug)]
 pub struct EquirectDepth<'a> {
     grid: EquirectGrid,
@@ -122,18 +124,30 @@ impl RigDepth for EquirectDepth<'_> {
     fn depth_along(&self, dir_rig: &Vector3<f64>) -> Option<DepthSample> {
         let (fx, fy) = self.grid.pixel_of(dir_rig)?;
         let (w, h) = (self.grid.width, self.grid.height);
-        let x0 = libm::floor(fx) as usize % w;
-        let y0 = (libm::floor(fy).max(0.0) as usize).min(h - 1);
+        let (gx, gy) = (libm::floor(fx), libm::floor(fy).max(0.0));
+        let (ax, ay) = (fx - gx, (fy - gy).clamp(0.0, 1.0));
+        let x0 = gx as usize % w;
+        let y0 = (gy as usize).min(h - 1);
         let (x1, y1) = ((x0 + 1) % w, (y0 + 1).min(h - 1));
-        let near_x = if fx - libm::floor(fx) < 0.5 { x0 } else { x1 };
-        let near_y = if fy - libm::floor(fy) < 0.5 { y0 } else { y1 };
-        let inv = self.inverse_depth(near_x, near_y)?;
-        for (x, y) in [(x0, y0), (x1, y0), (x0, y1), (x1, y1)] {
-            let other = self.inverse_depth(x, y)?;
-            if (other - inv).abs() > self.max_spread * inv {
-                return None;
-            }
+        let corners = [
+            self.inverse_depth(x0, y0)?,
+            self.inverse_depth(x1, y0)?,
+            self.inverse_depth(x0, y1)?,
+            self.inverse_depth(x1, y1)?,
+        ];
+        let lo = corners.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = corners.iter().copied().fold(0.0, f64::max);
+        if hi - lo > self.max_spread * lo {
+            return None;
         }
+        // One surface under the four samples: bilinear in inverse depth.
+        let top = corners[0] + (corners[1] - corners[0]) * ax;
+        let bottom = corners[2] + (corners[3] - corners[2]) * ax;
+        let inv = top + (bottom - top) * ay;
+        let (near_x, near_y) = (
+            if ax < 0.5 { x0 } else { x1 },
+            if ay < 0.5 { y0 } else { y1 },
+        );
         let depth = 1.0 / inv;
         if depth > self.max_depth {
             return None;

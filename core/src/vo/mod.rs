@@ -14,22 +14,22 @@
 mod bearing_residual;
 mod correspondence;
 mod depth_prior;
-pub mod odometry;
-mod triangulate;
 pub mod hybrid;
 pub mod klt;
-pub mod orb;
 pub mod local_ba;
+pub mod odometry;
+pub mod orb;
+mod p3p;
+mod pose_ba;
+mod ransac;
+mod triangulate;
 
 pub use bearing_residual::{bearing_residual, tangent_basis};
 pub use correspondence::{angular_error, Correspondence};
 pub use depth_prior::{
     point_from_rig_depth, DepthMapError, DepthSample, EquirectDepth, MapEncoding, RigDepth,
 };
-pub use triangulate::{triangulate_midpoint, Triangulated};
-mod p3p;
-mod pose_ba;
-mod ransac;
 pub use p3p::{p3p, P3pSolutions};
 pub use pose_ba::{refine_rig_pose, PoseBaError, PoseBaParams, PoseBaResult, RobustKernel};
 pub use ransac::{classify_inliers, ransac_rig_pose, RansacError, RansacParams, RansacPose};
+pub use triangulate::{triangulate_midpoint, Triangulated};

@@ -11,6 +11,9 @@
 //! * [`depth`] — spherical-sweep depth on the CPU reference or Vulkan, and
 //!   its evaluation;
 //! * [`map`] — TSDF fusion on the host, PLY meshes, map evaluation;
+//! * [`vo`] — the visual odometry over a dataset (trajectory, keyframes);
+//! * [`trajectory`] — trajectory evaluation (ATE after SE(3) alignment, RPE,
+//!   start-to-end drift), as the `evo` tool defines them;
 //! * [`capture`] — a capture session from the rig's V4L2 cameras into a
 //!   dataset;
 //! * [`progress`] — how the jobs report how far they are;
@@ -29,3 +32,4 @@ pub mod progress;
 pub mod samples;
 pub mod sim;
 pub mod trajectory;
+pub mod vo;

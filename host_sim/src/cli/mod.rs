@@ -12,6 +12,7 @@ mod eval;
 mod map;
 mod progress;
 mod sim;
+mod vo;
 
 /// Omnidirectional localization and dense mapping for a rig of four 220°
 /// fisheye cameras.
@@ -41,6 +42,8 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Time the main stages on this machine.
     Bench(bench::BenchArgs),
+    /// Visual odometry of the rig over a dataset (trajectory, keyframes).
+    Vo(vo::VoArgs),
 }
 
 /// Parses the process arguments and runs the chosen command.
@@ -55,5 +58,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Capture(args) => capture::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Bench(args) => bench::run(args),
+        Command::Vo(args) => vo::run(args),
     }
 }

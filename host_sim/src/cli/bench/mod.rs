@@ -6,6 +6,7 @@ use clap::{Args, Subcommand};
 mod depth;
 mod sim;
 mod tsdf;
+mod vo;
 
 /// Arguments of `omnislam bench`.
 #[derive(Debug, Args)]
@@ -22,6 +23,8 @@ enum Bench {
     Depth(depth::BenchDepthArgs),
     /// TSDF integration (rays/s, ms per frame) and meshing.
     Tsdf(tsdf::BenchTsdfArgs),
+    /// Visual odometry: ms per frame set by stage.
+    Vo(vo::BenchVoArgs),
 }
 
 /// Runs `omnislam bench`.
@@ -30,5 +33,6 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         Bench::Sim(a) => sim::run(a),
         Bench::Depth(a) => depth::run(a),
         Bench::Tsdf(a) => tsdf::run(a),
+        Bench::Vo(a) => vo::run(a),
     }
 }

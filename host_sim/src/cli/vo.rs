@@ -1,0 +1,65 @@
+//! `omnislam vo`: visual odometry of the rig over a dataset (see
+//! [`crate::vo::run_vo`] for what it writes).
+
+use super::progress::Bar;
+use crate::vo::{run_vo, DepthSource, VoJob};
+use clap::Args;
+use std::path::PathBuf;
+
+/// Arguments of `omnislam vo`.
+#[derive(Debug, Args)]
+pub struct VoArgs {
+    /// Dataset folder (OmniMVS layout).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Output folder: trajectory.tum, keyframes.tum, vo.json (created).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Depth given to the odometry: `none` (triangulate, ROVO), `gt` (the
+    /// dataset's ground-truth depth) or an `omnislam depth` output folder
+    /// (frames without a map get none).
+    #[arg(long, default_value = "none")]
+    pub depth: String,
+    /// ORB features per camera (the paper's 600 outdoor, 400 indoor).
+    #[arg(long, default_value_t = 600)]
+    pub features: usize,
+    /// Seed of RANSAC's sampling.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Only the first N frame sets.
+    #[arg(long)]
+    pub frames: Option<usize>,
+}
+
+impl VoArgs {
+    /// The library call these arguments ask for.
+    pub fn job(&self) -> VoJob {
+        VoJob {
+            depth: DepthSource::parse(&self.depth),
+            features: self.features,
+            seed: self.seed,
+            max_frames: self.frames,
+            ..VoJob::new(self.data.clone(), self.out.clone())
+        }
+    }
+}
+
+/// Runs `omnislam vo`.
+pub fn run(args: &VoArgs) -> anyhow::Result<()> {
+    let bar =
+        Bar::new("vo {bar:40} {pos}/{len} frame sets {elapsed_precise} ETA {eta} {msg}").cleared();
+    let summary = run_vo(&args.job(), &bar)?;
+    println!(
+        "{} frame sets: {} tracked, {} lost, {} keyframes (depth: {}); odometry {:.1} ms per frame set",
+        summary.frames,
+        summary.tracked,
+        summary.lost,
+        summary.keyframes,
+        summary.depth,
+        summary.times.odometry_ms / summary.frames.max(1) as f64
+    );
+    for p in &summary.written {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,387 @@
+//! `omnislam vo` as a library call: the odometry over a dataset.
+//!
+//! Each frame set's four fisheye images are warped into hybrid images
+//! (tables built once per camera), their KLT pyramids built, and the core
+//! [`Odometry`] run on them with the frame set's depth map if the
+//! [`DepthSource`] has one. Writes `OUT/trajectory.tum` (one pose per frame
+//! set, `T_world_rig`, with the ground truth's timestamps when the dataset
+//! has `trajectory_gt.tum`, else the frame number as the timestamp),
+//! `OUT/keyframes.tum` and `OUT/vo.json`.
+
+use super::cameras::{HybridFrames, RigTables};
+use super::depth_source::{DepthReader, DepthSource};
+use crate::dataset::Dataset;
+use crate::io::{write_tum, TumPose};
+use crate::progress::Progress;
+use anyhow::{bail, Context};
+use omnislam_core::math::Se3;
+use omnislam_core::vo::local_ba::{BaLandmark, BaObservation};
+use omnislam_core::vo::odometry::{
+    FrameReport, Odometry, OdometryParams, OdometryScratch, StageMicros, TrackingState,
+};
+use omnislam_core::vo::orb::{scratch_len as orb_scratch_len, OrbParams};
+use omnislam_core::vo::{EquirectDepth, RigDepth};
+use serde::Serialize;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Cameras of the rig.
+pub const CAMS: usize = 4;
+/// Tracked features, all cameras together.
+pub const MAX_TRACKS: usize = 4096;
+/// Landmarks.
+pub const MAX_LANDMARKS: usize = 16384;
+/// Keyframes in the local BA window.
+pub const WINDOW: usize = 6;
+/// Observations per keyframe.
+pub const MAX_KF_OBSERVATIONS: usize = 2400;
+/// Levels of the KLT pyramids.
+pub const LEVELS: usize = 4;
+
+/// The odometry this driver runs.
+pub type RigOdometry = Odometry<CAMS, MAX_TRACKS, MAX_LANDMARKS, WINDOW, MAX_KF_OBSERVATIONS>;
+
+/// Settings of one odometry run.
+#[derive(Clone, Debug)]
+pub struct VoJob {
+    /// Dataset folder (OmniMVS layout).
+    pub data: PathBuf,
+    /// Output folder (created).
+    pub out: PathBuf,
+    /// Depth maps given to the odometry.
+    pub depth: DepthSource,
+    /// ORB features per camera.
+    pub features: usize,
+    /// RANSAC seed.
+    pub seed: u64,
+    /// Only the first `n` frame sets (all when `None`).
+    pub max_frames: Option<usize>,
+}
+
+impl VoJob {
+    /// A run of `data` into `out` with the defaults: no depth, 600 features
+    /// per camera, seed 1, every frame set.
+    pub fn new(data: PathBuf, out: PathBuf) -> Self {
+        Self {
+            data,
+            out,
+            depth: DepthSource::None,
+            features: 600,
+            seed: 1,
+            max_frames: None,
+        }
+    }
+}
+
+/// Microseconds since the first call: the clock the core odometry times its
+/// stages with.
+fn host_micros() -> u64 {
+    static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+    START.get_or_init(Instant::now).elapsed().as_micros() as u64
+}
+
+/// Milliseconds spent per stage over a run (host clock).
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct StageTimes {
+    /// Loading the images from disk.
+    pub load_ms: f64,
+    /// Warping the fisheye images into hybrid images and building their
+    /// KLT pyramids.
+    pub warp_ms: f64,
+    /// Loading the depth maps.
+    pub depth_ms: f64,
+    /// The odometry itself (tracking, pose, keyframes, local BA).
+    pub odometry_ms: f64,
+    /// Of which KLT.
+    pub klt_ms: f64,
+    /// Of which RANSAC.
+    pub ransac_ms: f64,
+    /// Of which pose-only BA.
+    pub pose_ba_ms: f64,
+    /// Of which ORB (keyframes).
+    pub orb_ms: f64,
+    /// Of which landmark making and inter-view matching (keyframes).
+    pub matching_ms: f64,
+    /// Of which local BA (keyframes).
+    pub local_ba_ms: f64,
+}
+
+impl StageTimes {
+    /// Adds the core's stage times of one frame set.
+    fn add(&mut self, m: &StageMicros) {
+        self.klt_ms += f64::from(m.klt) / 1e3;
+        self.ransac_ms += f64::from(m.ransac) / 1e3;
+        self.pose_ba_ms += f64::from(m.pose_ba) / 1e3;
+        self.orb_ms += f64::from(m.orb) / 1e3;
+        self.matching_ms += f64::from(m.matching) / 1e3;
+        self.local_ba_ms += f64::from(m.local_ba) / 1e3;
+    }
+
+    /// Every figure divided by `n` (the mean per frame set).
+    pub fn per_frame(&self, n: usize) -> Self {
+        let k = 1.0 / n.max(1) as f64;
+        Self {
+            load_ms: self.load_ms * k,
+            warp_ms: self.warp_ms * k,
+            depth_ms: self.depth_ms * k,
+            odometry_ms: self.odometry_ms * k,
+            klt_ms: self.klt_ms * k,
+            ransac_ms: self.ransac_ms * k,
+            pose_ba_ms: self.pose_ba_ms * k,
+            orb_ms: self.orb_ms * k,
+            matching_ms: self.matching_ms * k,
+            local_ba_ms: self.local_ba_ms * k,
+        }
+    }
+}
+
+/// One frame set's line of `vo.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct FrameRecord {
+    /// Frame number in the dataset.
+    pub frame: u64,
+    /// `initializing`, `tracking` or `lost`.
+    pub state: &'static str,
+    /// Became a keyframe.
+    pub keyframe: bool,
+    /// Had a depth map.
+    pub depth: bool,
+    /// Features tracked per camera.
+    pub tracked: [u16; CAMS],
+    /// Features followed after the frame set, per camera.
+    pub features: [u16; CAMS],
+    /// Pose correspondences per camera.
+    pub correspondences: [u16; CAMS],
+    /// Pose inliers per camera.
+    pub inliers: [u16; CAMS],
+    /// Landmarks in the map.
+    pub landmarks: u32,
+    /// Landmarks made.
+    pub new_landmarks: u32,
+    /// Odometry time, ms.
+    pub odometry_ms: f64,
+}
+
+/// What a run did.
+#[derive(Clone, Debug, Serialize)]
+pub struct VoSummary {
+    /// Frame sets processed.
+    pub frames: usize,
+    /// Frame sets tracked.
+    pub tracked: usize,
+    /// Frame sets lost.
+    pub lost: usize,
+    /// Keyframes made.
+    pub keyframes: usize,
+    /// Depth source.
+    pub depth: String,
+    /// Features per camera.
+    pub features: usize,
+    /// Total time per stage.
+    pub times: StageTimes,
+    /// Per frame set.
+    pub per_frame: Vec<FrameRecord>,
+    /// Files written.
+    #[serde(skip)]
+    pub written: Vec<PathBuf>,
+}
+
+/// Stack of the thread the odometry runs on: the state is a few megabytes
+/// of fixed-capacity arrays, built by value (as on the board, where it sits
+/// in a `static`) before it is boxed.
+const ODOMETRY_STACK: usize = 64 << 20;
+
+/// Runs the odometry over `job.data`, reporting each frame set to `progress`.
+pub fn run_vo(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<VoSummary> {
+    std::thread::scope(|scope| {
+        std::thread::Builder::new()
+            .name("odometry".into())
+            .stack_size(ODOMETRY_STACK)
+            .spawn_scoped(scope, || run_on_this_thread(job, progress))
+            .context("starting the odometry thread")?
+            .join()
+            .map_err(|_| anyhow::anyhow!("the odometry thread panicked"))?
+    })
+}
+
+fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<VoSummary> {
+    let data = Dataset::open(&job.data)?;
+    let depth = DepthReader::open(job.depth.clone(), &data)?;
+    let rig = &data.config;
+    if job.features == 0 || job.features > MAX_TRACKS / CAMS {
+        bail!("--features must be 1 … {}", MAX_TRACKS / CAMS);
+    }
+    let total = job.max_frames.map_or(data.len(), |n| n.min(data.len()));
+    if total == 0 {
+        bail!("{}: no frame sets", job.data.display());
+    }
+    std::fs::create_dir_all(&job.out).with_context(|| format!("creating {}", job.out.display()))?;
+
+    let mut tables = RigTables::new(rig)?;
+    let hybrid = tables.hybrid;
+    let views = tables.views()?;
+    let mut frames = HybridFrames::new(&views);
+    let T_rig_cam: [Se3; CAMS] = core::array::from_fn(|c| rig.cameras[c].T_rig_cam);
+
+    let gt = data.load_gt_trajectory()?;
+    let params = OdometryParams {
+        features_per_camera: job.features,
+        ..OdometryParams::default()
+    };
+    let T_world_start = gt
+        .as_ref()
+        .and_then(|g| g.first())
+        .map_or(Se3::identity(), |p| p.T_world_rig);
+
+    let orb_params = OrbParams {
+        features: job.features,
+        ..params.orb
+    };
+    // One scratch serves every camera: size it for the largest hybrid image.
+    let mut orb_len = 0;
+    for h in &hybrid {
+        let size = h.image_size();
+        let (w, hgt) = (size.width as usize, size.height as usize);
+        let len =
+            orb_scratch_len(w, hgt, &orb_params).map_err(|e| anyhow::anyhow!("ORB: {e:?}"))?;
+        orb_len = orb_len.max(len);
+    }
+    let need = OdometryScratch::required(CAMS, MAX_LANDMARKS, WINDOW, MAX_KF_OBSERVATIONS);
+    let mut orb_scratch = vec![0u8; orb_len];
+    let no_landmark = BaLandmark {
+        position_world: nalgebra::Vector3::zeros(),
+        fixed: true,
+    };
+    let no_observation = BaObservation {
+        keyframe: 0,
+        camera: 0,
+        landmark: 0,
+        bearing: nalgebra::Vector3::z(),
+    };
+    let mut ba_landmarks = vec![no_landmark; need.ba_landmarks];
+    let mut ba_observations = vec![no_observation; need.ba_observations];
+    let mut ba_outliers = vec![false; need.ba_observations];
+    let mut ba_reals = vec![0.0; need.ba_reals];
+    let mut ba_indices = vec![0usize; need.ba_indices];
+
+    let mut odometry: Box<RigOdometry> = Box::new(
+        Odometry::new(params, hybrid, T_rig_cam, T_world_start, job.seed)
+            .map_err(|e| anyhow::anyhow!("odometry: {e:?}"))?
+            .with_clock(host_micros),
+    );
+
+    progress.start(total);
+    let mut times = StageTimes::default();
+    let mut per_frame = Vec::with_capacity(total);
+    let mut trajectory = Vec::with_capacity(total);
+    let mut keyframes = Vec::new();
+    for index in 0..total {
+        let number = data.frames[index];
+        let slot = index % 2;
+        let t = Instant::now();
+        let images = data.load_frame_set(index)?;
+        times.load_ms += ms(t);
+        let t = Instant::now();
+        frames.load(&views, slot, &images);
+        times.warp_ms += ms(t);
+        let (prev, cur) = frames.frames(&views, slot);
+        let t = Instant::now();
+        let map = depth.frame(&data, index, number)?;
+        let view = match &map {
+            Some(m) => Some(
+                EquirectDepth::new(
+                    m.grid,
+                    &m.values,
+                    None,
+                    m.encoding,
+                    params.max_landmark_depth,
+                )
+                .map_err(|e| anyhow::anyhow!("depth map of frame {number}: {e:?}"))?,
+            ),
+            None => None,
+        };
+        times.depth_ms += ms(t);
+        let t = Instant::now();
+        let mut scratch = OdometryScratch {
+            orb: &mut orb_scratch,
+            ba_landmarks: &mut ba_landmarks,
+            ba_observations: &mut ba_observations,
+            ba_outliers: &mut ba_outliers,
+            ba_reals: &mut ba_reals,
+            ba_indices: &mut ba_indices,
+        };
+        let report = odometry.process(
+            &prev,
+            &cur,
+            view.as_ref().map(|v| v as &dyn RigDepth),
+            &mut scratch,
+        );
+        let dt = ms(t);
+        times.odometry_ms += dt;
+        times.add(&report.micros);
+        let stamp = gt
+            .as_ref()
+            .and_then(|g| g.get(index))
+            .map_or(number as f64, |p| p.t);
+        let pose = TumPose {
+            t: stamp,
+            T_world_rig: report.T_world_rig,
+        };
+        trajectory.push(pose);
+        if report.keyframe {
+            keyframes.push(pose);
+        }
+        per_frame.push(record(number, &report, map.is_some(), dt));
+        progress.advance(index + 1, report.state.name());
+    }
+
+    progress.finish();
+    let traj_path = job.out.join("trajectory.tum");
+    let kf_path = job.out.join("keyframes.tum");
+    write_tum(&traj_path, &trajectory)?;
+    write_tum(&kf_path, &keyframes)?;
+    let summary = VoSummary {
+        frames: total,
+        tracked: per_frame
+            .iter()
+            .filter(|f| f.state == TrackingState::Tracking.name())
+            .count(),
+        lost: per_frame
+            .iter()
+            .filter(|f| f.state == TrackingState::Lost.name())
+            .count(),
+        keyframes: keyframes.len(),
+        depth: job.depth.describe(),
+        features: job.features,
+        times,
+        per_frame,
+        written: Vec::new(),
+    };
+    let json_path = job.out.join("vo.json");
+    std::fs::write(&json_path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("writing {}", json_path.display()))?;
+    Ok(VoSummary {
+        written: vec![traj_path, kf_path, json_path],
+        ..summary
+    })
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+fn record(frame: u64, r: &FrameReport<CAMS>, depth: bool, odometry_ms: f64) -> FrameRecord {
+    FrameRecord {
+        frame,
+        state: r.state.name(),
+        keyframe: r.keyframe,
+        depth,
+        tracked: r.tracked,
+        features: r.features,
+        correspondences: r.correspondences,
+        inliers: r.inliers,
+        landmarks: r.landmarks,
+        new_landmarks: r.new_landmarks,
+        odometry_ms,
+    }
+}

@@ -2,27 +2,8 @@
 //! its intensity histogram, over the valid (in-FOV) pixels. Used to compare
 //! rendered frames with the real `sunny_single` sample.
 
+use omnislam_core::vo::orb::CIRCLE;
 use serde::Serialize;
-
-/// Bresenham circle of radius 3 (FAST's 16 pixels), `(dx, dy)`.
-const CIRCLE: [(i32, i32); 16] = [
-    (0, -3),
-    (1, -3),
-    (2, -2),
-    (3, -1),
-    (3, 0),
-    (3, 1),
-    (2, 2),
-    (1, 3),
-    (0, 3),
-    (-1, 3),
-    (-2, 2),
-    (-3, 1),
-    (-3, 0),
-    (-3, -1),
-    (-2, -2),
-    (-1, -3),
-];
 
 /// The figures of one image.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -67,7 +48,8 @@ fn fast_score(img: &[u8], w: usize, x: usize, y: usize, t: i32) -> i32 {
     let p = i32::from(img[y * w + x]);
     let (mut bright, mut dark) = (0u32, 0u32);
     let (mut sb, mut sd) = (0i32, 0i32);
-    for (i, (dx, dy)) in CIRCLE.iter().enumerate() {
+    for (i, &(dx, dy)) in CIRCLE.iter().enumerate() {
+        let (dx, dy) = (i32::from(dx), i32::from(dy));
         let q = i32::from(img[(y as i32 + dy) as usize * w + (x as i32 + dx) as usize]);
         if q > p + t {
             bright |= 1 << i;

@@ -310,7 +310,7 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         report.micros.klt = micros(t0, self.now());
         let T_prev = self.T_world_rig;
         let had_map = !self.landmarks.is_empty();
-        match self.estimate_pose(&T_pred, &mut report) {
+        match self.estimate_pose(&mut report) {
             Some(pose) => {
                 self.T_world_rig = pose;
                 self.state = TrackingState::Tracking;
@@ -322,17 +322,17 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             }
             None => self.state = TrackingState::Initializing,
         }
-        self.velocity = if self.state == TrackingState::Tracking {
-            T_prev.inverse().compose(&self.T_world_rig)
-        } else {
-            Se3::identity()
-        };
-
         self.frames_since_keyframe += 1;
         if self.wants_keyframe() && cur.iter().any(Option::is_some) {
             report.new_landmarks = self.make_keyframe(cur, depth, scratch, &mut report);
             report.keyframe = true;
         }
+        // The motion of this frame set, after the keyframe's refinements.
+        self.velocity = if self.state == TrackingState::Tracking {
+            T_prev.inverse().compose(&self.T_world_rig)
+        } else {
+            Se3::identity()
+        };
         if self.state == TrackingState::Lost && !self.landmarks.is_empty() {
             // The map is made again: the next frame set tracks from it.
             self.state = TrackingState::Initializing;
@@ -459,7 +459,7 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
 
     /// RANSAC and pose-only BA over the tracked landmarks; `None` when too
     /// few agree. Outlier tracks lose their landmark.
-    fn estimate_pose(&mut self, T_pred: &Se3, report: &mut FrameReport<CAMS>) -> Option<Se3> {
+    fn estimate_pose(&mut self, report: &mut FrameReport<CAMS>) -> Option<Se3> {
         self.correspondences.clear();
         self.corr_track.clear();
         for (i, t) in self.tracks.iter().enumerate() {
@@ -490,7 +490,6 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             &mut self.inliers,
         )
         .ok()?;
-        let _ = T_pred;
         let t1 = self.now();
         report.micros.ransac = micros(t0, t1);
         let refined = refine_rig_pose(

@@ -6,7 +6,9 @@
 //! [`DepthSource`] has one. Writes `OUT/trajectory.tum` (one pose per frame
 //! set, `T_world_rig`, with the ground truth's timestamps when the dataset
 //! has `trajectory_gt.tum`, else the frame number as the timestamp),
-//! `OUT/keyframes.tum` and `OUT/vo.json`.
+//! `OUT/keyframes.tum` and `OUT/vo.json`. The trajectory starts at the
+//! ground truth's first pose where the dataset has one (so the two can be
+//! compared without alignment), else at the identity.
 
 use super::cameras::{HybridFrames, RigTables};
 use super::depth_source::{DepthReader, DepthSource};

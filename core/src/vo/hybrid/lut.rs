@@ -328,42 +328,10 @@ mod tests {
     use std::vec;
     use std::vec::Vec;
 
-    /// The built-in rig's lens (`host_sim/src/calib/default_rig.rs`): an OCam
-    /// fit of an equidistant 220° lens, 190 px/rad, on an 800 × 768 sensor.
+    /// The built-in rig's lens: an OCam fit of an equidistant 220° lens,
+    /// 190 px/rad, on an 800 × 768 sensor.
     pub(crate) fn default_lens() -> Camera {
-        Camera::Ocam(
-            Ocam::new(
-                &[
-                    -190.5284418218816,
-                    0.0,
-                    0.002082302690315261,
-                    -3.0951603341525747e-06,
-                    1.1044441970381183e-08,
-                ],
-                &[
-                    298.266214339383,
-                    187.78452426622457,
-                    2.6101541089456677,
-                    19.025515728639164,
-                    17.41592379611536,
-                    0.9804649347781632,
-                    2.3665096181686103,
-                    7.55752959071885,
-                    0.445514858984861,
-                    -4.720702555041986,
-                    -2.7297356414461222,
-                    -0.47625656652114734,
-                ],
-                [383.5, 399.5],
-                [1.0, 0.0, 0.0],
-                ImageSize {
-                    width: 800,
-                    height: 768,
-                },
-                220f64.to_radians(),
-            )
-            .unwrap(),
-        )
+        Camera::Ocam(crate::camera::builtin_lens().unwrap())
     }
 
     /// A smooth grey level as a function of the direction only (unit bearing).

@@ -457,22 +457,30 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         });
     }
 
-    /// RANSAC and pose-only BA over the tracked landmarks; `None` when too
-    /// few agree. Outlier tracks lose their landmark.
-    fn estimate_pose(&mut self, report: &mut FrameReport<CAMS>) -> Option<Se3> {
+    /// The tracks with landmarks as correspondences (and which track each is).
+    fn collect_correspondences(&mut self) {
         self.correspondences.clear();
         self.corr_track.clear();
         for (i, t) in self.tracks.iter().enumerate() {
             let Some(l) = t.landmark.and_then(|id| self.landmarks.get(id)) else {
                 continue;
             };
+            // Capacity: at most T tracks, so at most T of each.
             let _ = self.correspondences.push(Correspondence {
                 camera: usize::from(t.camera),
                 bearing: t.bearing,
                 point: l.point,
             });
             let _ = self.corr_track.push(i as u32);
-            if let Some(n) = report.correspondences.get_mut(usize::from(t.camera)) {
+        }
+    }
+
+    /// RANSAC and pose-only BA over the tracked landmarks; `None` when too
+    /// few agree. Outlier tracks lose their landmark.
+    fn estimate_pose(&mut self, report: &mut FrameReport<CAMS>) -> Option<Se3> {
+        self.collect_correspondences();
+        for c in &self.correspondences {
+            if let Some(n) = report.correspondences.get_mut(c.camera) {
                 *n += 1;
             }
         }
@@ -720,17 +728,7 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
     /// Pose-only BA again from the current pose over the tracked landmarks
     /// (after the keyframe's tracks were snapped to fresh corners).
     fn refine_again(&mut self) {
-        self.correspondences.clear();
-        for t in &self.tracks {
-            let Some(l) = t.landmark.and_then(|id| self.landmarks.get(id)) else {
-                continue;
-            };
-            let _ = self.correspondences.push(Correspondence {
-                camera: usize::from(t.camera),
-                bearing: t.bearing,
-                point: l.point,
-            });
-        }
+        self.collect_correspondences();
         if self.correspondences.len() < self.params.min_inliers {
             return;
         }

@@ -95,6 +95,17 @@ fn accepted(b: &Best, params: &InterViewParams) -> bool {
         && (b.second == u32::MAX || (b.distance as f32) < params.ratio * b.second as f32)
 }
 
+/// The candidate `(index, distance)` of least descriptor distance, when it
+/// passes [`InterViewParams::max_distance`] and Lowe's ratio.
+pub(super) fn best_match(
+    candidates: impl Iterator<Item = (usize, u32)>,
+    params: &InterViewParams,
+) -> Option<usize> {
+    best_of(candidates)
+        .filter(|b| accepted(b, params))
+        .map(|b| b.index)
+}
+
 /// `sin` of the angle between the unit `dir` and the plane of unit normal `n`.
 fn off_plane(n: &Vector3<f64>, dir: &Vector3<f64>) -> f64 {
     n.dot(dir).abs()

@@ -17,6 +17,7 @@
 //!    triangulation), else along their own KLT track once it has parallax;
 //!    the keyframe joins the window and local BA refines the window.
 
+use super::interview::best_match;
 use super::{
     match_along_epipolar, match_by_point, FrameReport, Keyframe, KeyframeObservation, LandmarkId,
     LandmarkOrigin, Landmarks, OdometryParams, StageMicros, Track, TrackingState, ViewRays,
@@ -680,7 +681,7 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
 
     /// Moves each track of camera `c` onto the keypoint of this keyframe
     /// within [`OdometryParams::snap_radius`] whose descriptor is nearest
-    /// its own (Lowe's ratio among them): a corner found afresh sits where
+    /// its own (the inter-view matching's distance and ratio): a corner found afresh sits where
     /// the scene point is, while KLT's position lags behind a patch that
     /// grows or shrinks with the motion. Returns how many moved.
     fn snap_tracks(&mut self, c: usize) -> usize {
@@ -698,24 +699,17 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             .iter_mut()
             .filter(|t| usize::from(t.camera) == c)
         {
-            let (mut best, mut second, mut at) = (u32::MAX, u32::MAX, None);
-            for kp in &self.keypoints {
+            let near = self.keypoints.iter().enumerate().filter(|(_, kp)| {
                 let (dx, dy) = (kp.x - t.pixel[0], kp.y - t.pixel[1]);
-                if dx * dx + dy * dy > r2 {
-                    continue;
-                }
-                let d = kp.descriptor.hamming(&t.descriptor);
-                if d < best {
-                    (second, best, at) = (best, d, Some([kp.x, kp.y]));
-                } else if d < second {
-                    second = d;
-                }
-            }
-            let distinct = second == u32::MAX || (best as f32) < 0.8 * second as f32;
-            let Some(p) = at.filter(|_| best <= self.params.interview.max_distance && distinct)
-            else {
+                dx * dx + dy * dy <= r2
+            });
+            let Some(k) = best_match(
+                near.map(|(k, kp)| (k, kp.descriptor.hamming(&t.descriptor))),
+                &self.params.interview,
+            ) else {
                 continue;
             };
+            let p = [self.keypoints[k].x, self.keypoints[k].y];
             if let Some(b) = hybrid.pixel_to_bearing(f64::from(p[0]), f64::from(p[1])) {
                 t.pixel = p;
                 t.bearing = b;

@@ -476,6 +476,18 @@ fn mask_valid(mask: &ImageView<'_>, p: [f32; 2]) -> bool {
     mask.get(c as usize, r as usize).is_some_and(|v| v != 0)
 }
 
+/// The pixel index `v` clamped to `0 … size − 1` (NaN and negatives give 0).
+fn clamp_index(v: f32, size: usize) -> usize {
+    let last = (size - 1) as f32;
+    if !(v > 0.0) {
+        0
+    } else if v >= last {
+        size - 1
+    } else {
+        v as usize
+    }
+}
+
 /// Whether the mask is valid over the whole footprint of the square of
 /// half-side `radius` (level pixels) around `c` at a level of size `ratio`
 /// × level 0, with the ring [`mask_weights`] adds (level pixels
@@ -484,17 +496,7 @@ fn region_valid(mask: &KltMask<'_>, c: [f32; 2], radius: f32, ratio: [f32; 2]) -
     let range = |x: f32, r: f32, size: usize| -> (usize, usize) {
         let lo = libm::floorf((libm::floorf(x - radius) - 1.0) / r);
         let hi = libm::ceilf((libm::floorf(x + radius) + 3.0) / r) - 1.0;
-        let last = (size - 1) as f32;
-        let clamp = |v: f32| {
-            if !(v > 0.0) {
-                0
-            } else if v >= last {
-                size - 1
-            } else {
-                v as usize
-            }
-        };
-        (clamp(lo), clamp(hi))
+        (clamp_index(lo, size), clamp_index(hi, size))
     };
     let (c0, c1) = range(c[0], ratio[0], mask.view().width());
     let (r0, r1) = range(c[1], ratio[1], mask.view().height());
@@ -521,17 +523,7 @@ fn mask_weights(
         let p = libm::floorf(x);
         let lo = libm::floorf((p - 1.0) / r);
         let hi = libm::ceilf((p + 3.0) / r) - 1.0;
-        let last = (size - 1) as f32;
-        let clamp = |v: f32| {
-            if !(v > 0.0) {
-                0
-            } else if v >= last {
-                size - 1
-            } else {
-                v as usize
-            }
-        };
-        (clamp(lo), clamp(hi))
+        (clamp_index(lo, size), clamp_index(hi, size))
     };
     let mut cols = [(0usize, 0usize); MAX_STRIDE];
     for (i, c) in cols.iter_mut().take(n).enumerate() {

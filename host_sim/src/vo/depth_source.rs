@@ -50,9 +50,13 @@ pub struct FrameDepth {
 }
 
 /// Reads the depth of each frame set of a dataset from a [`DepthSource`].
-pub struct DepthReader {
-    source: DepthSource,
-    meta: Option<DepthMeta>,
+pub enum DepthReader {
+    /// No depth.
+    None,
+    /// The dataset's ground truth.
+    GroundTruth,
+    /// An `omnislam depth` folder and its description.
+    Predicted(PathBuf, DepthMeta),
 }
 
 impl DepthReader {
@@ -60,13 +64,16 @@ impl DepthReader {
     /// `gt` (at least for the first frame set), a predicted folder must hold
     /// a `depth.json`.
     pub fn open(source: DepthSource, data: &Dataset) -> anyhow::Result<Self> {
-        let meta = match &source {
-            DepthSource::Predicted(dir) => Some(DepthMeta::read(dir)?.with_context(|| {
-                format!(
-                    "{}: no depth.json (not an `omnislam depth` output folder)",
-                    dir.display()
-                )
-            })?),
+        Ok(match source {
+            DepthSource::Predicted(dir) => {
+                let meta = DepthMeta::read(&dir)?.with_context(|| {
+                    format!(
+                        "{}: no depth.json (not an `omnislam depth` output folder)",
+                        dir.display()
+                    )
+                })?;
+                Self::Predicted(dir, meta)
+            }
             DepthSource::GroundTruth => {
                 if data.load_gt_inverse_depth(0)?.is_none() {
                     bail!(
@@ -74,11 +81,10 @@ impl DepthReader {
                         data.dir.display()
                     );
                 }
-                None
+                Self::GroundTruth
             }
-            DepthSource::None => None,
-        };
-        Ok(Self { source, meta })
+            DepthSource::None => Self::None,
+        })
     }
 
     /// The depth of frame set `index` (number `number`), `None` when there is none.
@@ -88,16 +94,14 @@ impl DepthReader {
         index: usize,
         number: u64,
     ) -> anyhow::Result<Option<FrameDepth>> {
-        match (&self.source, &self.meta) {
-            (DepthSource::None, _) => Ok(None),
-            (DepthSource::GroundTruth, _) => {
-                Ok(data.load_gt_inverse_depth(index)?.map(|m| FrameDepth {
-                    grid: EquirectGrid::new(m.width, m.height, core::f64::consts::FRAC_PI_4),
-                    values: m.data,
-                    encoding: MapEncoding::InverseDepth,
-                }))
-            }
-            (DepthSource::Predicted(dir), Some(meta)) => {
+        match self {
+            Self::None => Ok(None),
+            Self::GroundTruth => Ok(data.load_gt_inverse_depth(index)?.map(|m| FrameDepth {
+                grid: EquirectGrid::new(m.width, m.height, core::f64::consts::FRAC_PI_4),
+                values: m.data,
+                encoding: MapEncoding::InverseDepth,
+            })),
+            Self::Predicted(dir, meta) => {
                 if !meta.frames.contains(&number) {
                     return Ok(None);
                 }
@@ -111,7 +115,6 @@ impl DepthReader {
                     encoding: MapEncoding::Index(meta.hypotheses()),
                 }))
             }
-            (DepthSource::Predicted(_), None) => Ok(None),
         }
     }
 }

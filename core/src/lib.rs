@@ -14,6 +14,8 @@
 //! * [`sweep`] — equirectangular ray grid and inverse-depth hypotheses.
 //! * [`vo`] — visual odometry of the rig (features, tracking, P3P RANSAC,
 //!   bundle adjustment).
+//! * [`pipeline`] — the system of a run: odometry, depth on the frame sets
+//!   that get it, and their fusion at the estimated poses.
 //! * [`tsdf`] — TSDF fusion of omnidirectional depth (block-hashed voxels,
 //!   ray casting with carving, drop-off weights, observation counts) and
 //!   marching cubes.
@@ -37,6 +39,7 @@
 pub mod camera;
 pub mod image;
 pub mod math;
+pub mod pipeline;
 pub mod sweep;
 pub mod tsdf;
 pub mod vo;

@@ -8,6 +8,7 @@ mod landmarks;
 mod odometry;
 mod params;
 mod report;
+mod step;
 mod track;
 
 pub use interview::{match_along_epipolar, match_by_point, InterViewParams, ViewRays};
@@ -16,4 +17,5 @@ pub use landmarks::{Landmark, LandmarkId, LandmarkOrigin, Landmarks, LandmarksFu
 pub use odometry::{CameraFrame, Odometry, OdometryError, OdometryScratch, ScratchLengths};
 pub use params::{KeyframePolicy, OdometryParams};
 pub use report::{FrameReport, StageMicros, TrackingState};
+pub use step::FrameStep;
 pub use track::Track;

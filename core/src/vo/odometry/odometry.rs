@@ -18,6 +18,7 @@
 //!    the keyframe joins the window and local BA refines the window.
 
 use super::interview::best_match;
+use super::step::FrameStep;
 use super::{
     match_along_epipolar, match_by_point, FrameReport, Keyframe, KeyframeObservation, LandmarkId,
     LandmarkOrigin, Landmarks, OdometryParams, StageMicros, Track, TrackingState, ViewRays,
@@ -236,6 +237,11 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         self.clock.map_or(0, |c| c())
     }
 
+    /// The parameters it runs with.
+    pub fn params(&self) -> &OdometryParams {
+        &self.params
+    }
+
     /// The state after the last frame set.
     pub fn state(&self) -> TrackingState {
         self.state
@@ -269,6 +275,10 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
     /// Processes one frame set: `prev` and `cur` hold each camera's frame of
     /// the previous and of this frame set (`None`: no image from that
     /// camera), `depth` a 360° depth map of this frame set if there is one.
+    ///
+    /// The same as [`Odometry::begin`] followed by [`FrameStep::finish`];
+    /// a caller whose depth map is computed beside the odometry uses those
+    /// two to ask for it only when the frame set becomes a keyframe.
     pub fn process<const L: usize>(
         &mut self,
         prev: &[Option<CameraFrame<'_, L>>; CAMS],
@@ -276,6 +286,18 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         depth: Option<&dyn RigDepth>,
         scratch: &mut OdometryScratch<'_>,
     ) -> FrameReport<CAMS> {
+        self.begin(prev, cur).finish(cur, depth, scratch)
+    }
+
+    /// Starts one frame set: tracks every camera from `prev` into `cur` and
+    /// estimates the pose. The returned step says whether the frame set is
+    /// to become a keyframe (the only case in which a depth map is used)
+    /// and must be finished with [`FrameStep::finish`].
+    pub fn begin<const L: usize>(
+        &mut self,
+        prev: &[Option<CameraFrame<'_, L>>; CAMS],
+        cur: &[Option<CameraFrame<'_, L>>; CAMS],
+    ) -> FrameStep<'_, CAMS, T, M, K, O> {
         self.frame = self.frame.wrapping_add(1);
         let mut report = FrameReport {
             state: self.state,
@@ -324,9 +346,24 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             None => self.state = TrackingState::Initializing,
         }
         self.frames_since_keyframe += 1;
-        if self.wants_keyframe() && cur.iter().any(Option::is_some) {
-            report.new_landmarks = self.make_keyframe(cur, depth, scratch, &mut report);
-            report.keyframe = true;
+        report.keyframe = self.wants_keyframe() && cur.iter().any(Option::is_some);
+        report.state = self.state;
+        report.T_world_rig = self.T_world_rig;
+        FrameStep::new(self, report, T_prev)
+    }
+
+    /// The end of a frame set begun by [`Odometry::begin`]: the keyframe's
+    /// landmarks and local BA where it is one, then the motion model and
+    /// the report.
+    pub(super) fn end(
+        &mut self,
+        mut report: FrameReport<CAMS>,
+        T_prev: Se3,
+        depth: Option<&dyn RigDepth>,
+        scratch: &mut OdometryScratch<'_>,
+    ) -> FrameReport<CAMS> {
+        if report.keyframe {
+            report.new_landmarks = self.make_keyframe(depth, scratch, &mut report);
         }
         // The motion of this frame set, after the keyframe's refinements.
         self.velocity = if self.state == TrackingState::Tracking {
@@ -556,15 +593,15 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             || moved.rotation.angle() > p.max_rotation
     }
 
-    /// Replenishes features, makes landmarks, adds the keyframe and runs
-    /// local BA; returns the number of new landmarks.
-    fn make_keyframe<const L: usize>(
+    /// The part of a keyframe that needs no depth map: tracks too old to
+    /// trust are dropped, ORB features fill the cells tracking left empty
+    /// and the tracks are snapped to their keyframe corners.
+    pub(super) fn prepare_keyframe<const L: usize>(
         &mut self,
         cur: &[Option<CameraFrame<'_, L>>; CAMS],
-        depth: Option<&dyn RigDepth>,
         scratch: &mut OdometryScratch<'_>,
         report: &mut FrameReport<CAMS>,
-    ) -> u32 {
+    ) {
         let t0 = self.now();
         if self.params.max_track_age > 0 {
             self.keep.clear();
@@ -581,8 +618,19 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         if self.state == TrackingState::Tracking && self.params.snap_radius > 0.0 {
             self.refine_again();
         }
+        report.micros.orb = micros(t0, self.now());
+    }
+
+    /// Makes landmarks (from `depth` where given), adds the keyframe and
+    /// runs local BA, after [`Self::prepare_keyframe`]; returns the number
+    /// of new landmarks.
+    fn make_keyframe(
+        &mut self,
+        depth: Option<&dyn RigDepth>,
+        scratch: &mut OdometryScratch<'_>,
+        report: &mut FrameReport<CAMS>,
+    ) -> u32 {
         let t1 = self.now();
-        report.micros.orb = micros(t0, t1);
         let mut made = 0;
         if let Some(map) = depth {
             made += self.landmarks_from_depth(map);

@@ -29,6 +29,7 @@ pub mod depth;
 pub mod io;
 pub mod map;
 pub mod progress;
+pub mod run;
 pub mod samples;
 pub mod sim;
 pub mod trajectory;

@@ -21,7 +21,7 @@
 use super::progress::{Bar, FRAMES};
 use crate::depth::dataset_eval::{evaluate_dataset, DepthEvalParams};
 use crate::depth::{run_dataset, Backend, DepthParams};
-use crate::io::remove_entries;
+use crate::io::OwnedDir;
 use crate::map::dataset::DepthSource;
 use crate::map::{evaluate_mesh_files, fuse_dataset, MapParams};
 use crate::sim::scenes::SceneKind;
@@ -58,40 +58,12 @@ pub struct DemoArgs {
     pub thresholds: Vec<f64>,
 }
 
-/// What a demo writes into its folder.
-const OWN_ENTRIES: [&str; 5] = ["data", "depth", "map", "map_gt", "metrics.json"];
-
-/// The file that marks a folder as a demo's.
-const MARKER: &str = ".omnislam-demo";
-
-/// Makes `out` ready for a run: a former demo's entries are removed (their
-/// files would mix with this run's: more depth maps than poses, frames of
-/// another scene), other files are left alone, and a folder that is not a
-/// demo's but holds an entry of the same name as one is refused (it is
-/// somebody's). Then `out` is marked as a demo's.
-fn prepare_out(out: &Path) -> anyhow::Result<()> {
-    if out.exists() && !out.is_dir() {
-        anyhow::bail!("--out {} exists and is not a folder", out.display());
-    }
-    if out.join(MARKER).is_file() {
-        remove_entries(out, &OWN_ENTRIES).map_err(|(path, e)| {
-            anyhow::Error::new(e).context(format!("removing {}", path.display()))
-        })?;
-    } else if let Some(own) = OWN_ENTRIES.iter().find(|own| out.join(own).exists()) {
-        anyhow::bail!(
-            "--out {} holds `{own}` but is not a demo's folder (no {MARKER}): \
-             choose another --out",
-            out.display()
-        );
-    }
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    std::fs::write(
-        out.join(MARKER),
-        "written by `omnislam demo`, which replaces its own entries here on its next run\n",
-    )
-    .with_context(|| format!("marking {}", out.display()))?;
-    Ok(())
-}
+/// The entries a demo writes into its folder, and its marker.
+const DEMO_DIR: OwnedDir<'static> = OwnedDir {
+    tool: "demo",
+    marker: ".omnislam-demo",
+    entries: &["data", "depth", "map", "map_gt", "metrics.json"],
+};
 
 /// One step's banner on stderr (the steps print their own progress).
 fn banner(step: usize, what: &str) {
@@ -138,7 +110,7 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     {
         anyhow::bail!("--thresholds must be positive metres, got {t}");
     }
-    prepare_out(&args.out)?;
+    DEMO_DIR.prepare(&args.out)?;
     let start = Instant::now();
 
     banner(1, "simulate a sequence of the built-in rig");

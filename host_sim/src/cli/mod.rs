@@ -11,6 +11,7 @@ mod depth;
 mod eval;
 mod map;
 mod progress;
+mod run;
 mod sim;
 mod vo;
 
@@ -44,6 +45,9 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Visual odometry of the rig over a dataset (trajectory, keyframes).
     Vo(vo::VoArgs),
+    /// The system over a dataset: odometry, 360° depth and the TSDF map at
+    /// the estimated poses, with metrics and a report.
+    Run(run::RunArgs),
 }
 
 /// Parses the process arguments and runs the chosen command.
@@ -59,5 +63,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Vo(args) => vo::run(args),
+        Command::Run(args) => run::run(args),
     }
 }

@@ -169,24 +169,7 @@ pub fn run_dataset(
         1.0 / geometry.hypotheses.inv_max,
         ds.config.name()
     ));
-    // The dataset's invalid masks (rig body, other cameras), where its
-    // config names them and the files exist.
-    let invalid = (0..ds.config.cameras.len())
-        .map(|k| ds.load_mask(k))
-        .collect::<Result<Vec<_>, _>>()
-        .context("reading the invalid masks")?;
-    let named = ds
-        .config
-        .cameras
-        .iter()
-        .filter(|c| c.invalid_mask.is_some())
-        .count();
-    let found = invalid.iter().filter(|m| m.is_some()).count();
-    if found < named {
-        progress.message(&format!(
-            "warning: the config names {named} invalid masks, {found} of them are there; the others' cameras are used unmasked"
-        ));
-    }
+    let invalid = load_invalid_masks(&ds, progress)?;
     let mut est =
         DepthEstimator::with_invalid_masks(&rig, geometry, sweep, params.backend, &invalid)?;
     meta.backend = est.backend_name();
@@ -221,6 +204,32 @@ pub fn run_dataset(
     }
     progress.finish();
     Ok(report)
+}
+
+/// The dataset's invalid masks (rig body, other cameras) by camera, where
+/// its config names them and the files exist; a named mask that is missing
+/// is warned about through `progress`.
+pub fn load_invalid_masks(
+    ds: &Dataset,
+    progress: &dyn Progress,
+) -> anyhow::Result<Vec<Option<crate::dataset::GreyImage>>> {
+    let invalid = (0..ds.config.cameras.len())
+        .map(|k| ds.load_mask(k))
+        .collect::<Result<Vec<_>, _>>()
+        .context("reading the invalid masks")?;
+    let named = ds
+        .config
+        .cameras
+        .iter()
+        .filter(|c| c.invalid_mask.is_some())
+        .count();
+    let found = invalid.iter().filter(|m| m.is_some()).count();
+    if found < named {
+        progress.message(&format!(
+            "warning: the config names {named} invalid masks, {found} of them are there; the others' cameras are used unmasked"
+        ));
+    }
+    Ok(invalid)
 }
 
 /// Writes the three files of frame `number`: index TIFF, colour PNG and

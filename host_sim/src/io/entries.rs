@@ -29,3 +29,51 @@ pub fn remove_entries<S: AsRef<str>>(
     }
     Ok(removed)
 }
+
+/// An output folder that a tool owns some entries of: `marker` (a file in
+/// it) says the folder is the tool's, `entries` are what the tool writes.
+#[derive(Clone, Copy, Debug)]
+pub struct OwnedDir<'a> {
+    /// The tool's name for messages (`demo`, `run`).
+    pub tool: &'a str,
+    /// The marker file's name.
+    pub marker: &'a str,
+    /// The entries the tool writes there.
+    pub entries: &'a [&'a str],
+}
+
+impl OwnedDir<'_> {
+    /// Makes `out` ready for a run: a former run's entries are removed
+    /// (their files would mix with this run's: more depth maps than poses,
+    /// frames of another scene), other files are left alone, and a folder
+    /// that is not the tool's but holds an entry of the same name as one is
+    /// refused (it is somebody's). Then `out` is marked as the tool's.
+    pub fn prepare(&self, out: &Path) -> anyhow::Result<()> {
+        use anyhow::Context;
+        let tool = self.tool;
+        if out.exists() && !out.is_dir() {
+            anyhow::bail!("--out {} exists and is not a folder", out.display());
+        }
+        if out.join(self.marker).is_file() {
+            remove_entries(out, self.entries).map_err(|(path, e)| {
+                anyhow::Error::new(e).context(format!("removing {}", path.display()))
+            })?;
+        } else if let Some(own) = self.entries.iter().find(|own| out.join(own).exists()) {
+            anyhow::bail!(
+                "--out {} holds `{own}` but is not a {tool}'s folder (no {}): \
+                 choose another --out",
+                out.display(),
+                self.marker
+            );
+        }
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        std::fs::write(
+            out.join(self.marker),
+            format!(
+                "written by `omnislam {tool}`, which replaces its own entries here on its next run\n"
+            ),
+        )
+        .with_context(|| format!("marking {}", out.display()))?;
+        Ok(())
+    }
+}

@@ -8,6 +8,6 @@ pub mod entries;
 pub mod tiff_f32;
 pub mod tum;
 
-pub use entries::remove_entries;
+pub use entries::{remove_entries, OwnedDir};
 pub use tiff_f32::{read_tiff_f32, write_tiff_f32, MapF32, TiffF32Error};
 pub use tum::{read_tum, write_tum, TumError, TumPose};

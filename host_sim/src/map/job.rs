@@ -107,7 +107,7 @@ pub struct MapReport {
 }
 
 /// The integrator configuration `params` describe, checked.
-fn integrator_config(params: &MapParams) -> anyhow::Result<IntegratorConfig> {
+pub fn integrator_config(params: &MapParams) -> anyhow::Result<IntegratorConfig> {
     if !(params.voxel > 0.0 && params.voxel.is_finite()) {
         bail!("--voxel must be a positive number of metres");
     }
@@ -138,6 +138,15 @@ fn integrator_config(params: &MapParams) -> anyhow::Result<IntegratorConfig> {
         bail!("--max-blocks must be at least 1");
     }
     Ok(cfg)
+}
+
+/// The mesher's filters for `params`: voxels observed more than
+/// [`MapParams::min_obs`] times, with any weight.
+pub fn mesh_config(params: &MapParams) -> MeshConfig {
+    MeshConfig {
+        min_weight: 1e-4,
+        observation_threshold: params.min_obs,
+    }
 }
 
 /// Fuses the depth maps of the dataset `data` at their poses and writes
@@ -224,10 +233,7 @@ pub fn fuse_dataset(
         ));
     }
     let t0 = Instant::now();
-    let mesh = map.mesh(&MeshConfig {
-        min_weight: 1e-4,
-        observation_threshold: params.min_obs,
-    })?;
+    let mesh = map.mesh(&mesh_config(params))?;
     let meshing_ms = t0.elapsed().as_secs_f64() * 1e3;
     let path = out.join("mesh.ply");
     write_ply(&path, &mesh)?;

@@ -2,7 +2,7 @@
 //! lookup tables and masks (built once), and two frame sets of hybrid
 //! images with their KLT pyramids (the current and the previous one).
 
-use super::run::{CAMS, LEVELS};
+use super::setup::{CAMS, LEVELS};
 use crate::calib::RigConfig;
 use crate::dataset::GreyImage;
 use anyhow::bail;

@@ -8,7 +8,12 @@
 mod cameras;
 mod depth_source;
 mod run;
+mod setup;
 
 pub use cameras::{hybrid_for, HybridFrames, RigTables, RigViews};
 pub use depth_source::{DepthReader, DepthSource, FrameDepth};
-pub use run::{run_vo, FrameRecord, RigOdometry, StageTimes, VoJob, VoSummary};
+pub use run::{run_vo, FrameRecord, StageTimes, VoJob, VoSummary};
+pub use setup::{
+    build_odometry, host_micros, odometry_params, on_odometry_thread, start_pose, OdometryBuffers,
+    RigOdometry, CAMS, LEVELS, MAX_KF_OBSERVATIONS, MAX_LANDMARKS, MAX_TRACKS, WINDOW,
+};

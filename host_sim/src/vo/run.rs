@@ -2,7 +2,7 @@
 //!
 //! Each frame set's four fisheye images are warped into hybrid images
 //! (tables built once per camera), their KLT pyramids built, and the core
-//! [`Odometry`] run on them with the frame set's depth map if the
+//! [`omnislam_core::vo::odometry::Odometry`] run on them with the frame set's depth map if the
 //! [`DepthSource`] has one. Writes `OUT/trajectory.tum` (one pose per frame
 //! set, `T_world_rig`, with the ground truth's timestamps when the dataset
 //! has `trajectory_gt.tum`, else the frame number as the timestamp),
@@ -12,36 +12,20 @@
 
 use super::cameras::{HybridFrames, RigTables};
 use super::depth_source::{DepthReader, DepthSource};
+use super::setup::{
+    build_odometry, odometry_params, on_odometry_thread, start_pose, OdometryBuffers, RigOdometry,
+    CAMS,
+};
 use crate::dataset::Dataset;
 use crate::io::{write_tum, TumPose};
 use crate::progress::Progress;
 use anyhow::{bail, Context};
 use omnislam_core::math::Se3;
-use omnislam_core::vo::local_ba::{BaLandmark, BaObservation};
-use omnislam_core::vo::odometry::{
-    FrameReport, Odometry, OdometryParams, OdometryScratch, StageMicros, TrackingState,
-};
-use omnislam_core::vo::orb::{scratch_len as orb_scratch_len, OrbParams};
+use omnislam_core::vo::odometry::{FrameReport, StageMicros, TrackingState};
 use omnislam_core::vo::{EquirectDepth, RigDepth};
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
-
-/// Cameras of the rig.
-pub const CAMS: usize = 4;
-/// Tracked features, all cameras together.
-pub const MAX_TRACKS: usize = 4096;
-/// Landmarks.
-pub const MAX_LANDMARKS: usize = 16384;
-/// Keyframes in the local BA window.
-pub const WINDOW: usize = 6;
-/// Observations per keyframe.
-pub const MAX_KF_OBSERVATIONS: usize = 2400;
-/// Levels of the KLT pyramids.
-pub const LEVELS: usize = 4;
-
-/// The odometry this driver runs.
-pub type RigOdometry = Odometry<CAMS, MAX_TRACKS, MAX_LANDMARKS, WINDOW, MAX_KF_OBSERVATIONS>;
 
 /// Settings of one odometry run.
 #[derive(Clone, Debug)]
@@ -73,13 +57,6 @@ impl VoJob {
             max_frames: None,
         }
     }
-}
-
-/// Microseconds since the first call: the clock the core odometry times its
-/// stages with.
-fn host_micros() -> u64 {
-    static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
-    START.get_or_init(Instant::now).elapsed().as_micros() as u64
 }
 
 /// Milliseconds spent per stage over a run (host clock).
@@ -188,31 +165,16 @@ pub struct VoSummary {
     pub written: Vec<PathBuf>,
 }
 
-/// Stack of the thread the odometry runs on: the state is a few megabytes
-/// of fixed-capacity arrays, built by value (as on the board, where it sits
-/// in a `static`) before it is boxed.
-const ODOMETRY_STACK: usize = 64 << 20;
-
 /// Runs the odometry over `job.data`, reporting each frame set to `progress`.
 pub fn run_vo(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<VoSummary> {
-    std::thread::scope(|scope| {
-        std::thread::Builder::new()
-            .name("odometry".into())
-            .stack_size(ODOMETRY_STACK)
-            .spawn_scoped(scope, || run_on_this_thread(job, progress))
-            .context("starting the odometry thread")?
-            .join()
-            .map_err(|_| anyhow::anyhow!("the odometry thread panicked"))?
-    })
+    on_odometry_thread("odometry", || run_on_this_thread(job, progress))
 }
 
 fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<VoSummary> {
     let data = Dataset::open(&job.data)?;
     let depth = DepthReader::open(job.depth.clone(), &data)?;
     let rig = &data.config;
-    if job.features == 0 || job.features > MAX_TRACKS / CAMS {
-        bail!("--features must be 1 … {}", MAX_TRACKS / CAMS);
-    }
+    let params = odometry_params(job.features)?;
     let total = job.max_frames.map_or(data.len(), |n| n.min(data.len()));
     if total == 0 {
         bail!("{}: no frame sets", job.data.display());
@@ -226,51 +188,15 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
     let T_rig_cam: [Se3; CAMS] = core::array::from_fn(|c| rig.cameras[c].T_rig_cam);
 
     let gt = data.load_gt_trajectory()?;
-    let params = OdometryParams {
-        features_per_camera: job.features,
-        ..OdometryParams::default()
-    };
-    let T_world_start = gt
-        .as_ref()
-        .and_then(|g| g.first())
-        .map_or(Se3::identity(), |p| p.T_world_rig);
-
-    let orb_params = OrbParams {
-        features: job.features,
-        ..params.orb
-    };
-    // One scratch serves every camera: size it for the largest hybrid image.
-    let mut orb_len = 0;
-    for h in &hybrid {
-        let size = h.image_size();
-        let (w, hgt) = (size.width as usize, size.height as usize);
-        let len =
-            orb_scratch_len(w, hgt, &orb_params).map_err(|e| anyhow::anyhow!("ORB: {e:?}"))?;
-        orb_len = orb_len.max(len);
-    }
-    let need = OdometryScratch::required(CAMS, MAX_LANDMARKS, WINDOW, MAX_KF_OBSERVATIONS);
-    let mut orb_scratch = vec![0u8; orb_len];
-    let no_landmark = BaLandmark {
-        position_world: nalgebra::Vector3::zeros(),
-        fixed: true,
-    };
-    let no_observation = BaObservation {
-        keyframe: 0,
-        camera: 0,
-        landmark: 0,
-        bearing: nalgebra::Vector3::z(),
-    };
-    let mut ba_landmarks = vec![no_landmark; need.ba_landmarks];
-    let mut ba_observations = vec![no_observation; need.ba_observations];
-    let mut ba_outliers = vec![false; need.ba_observations];
-    let mut ba_reals = vec![0.0; need.ba_reals];
-    let mut ba_indices = vec![0usize; need.ba_indices];
-
-    let mut odometry: Box<RigOdometry> = Box::new(
-        Odometry::new(params, hybrid, T_rig_cam, T_world_start, job.seed)
-            .map_err(|e| anyhow::anyhow!("odometry: {e:?}"))?
-            .with_clock(host_micros),
-    );
+    let T_world_start = start_pose(gt.as_deref());
+    let mut buffers = OdometryBuffers::new(&hybrid, &params)?;
+    let mut odometry: Box<RigOdometry> = Box::new(build_odometry(
+        &hybrid,
+        T_rig_cam,
+        params,
+        T_world_start,
+        job.seed,
+    )?);
 
     progress.start(total);
     let mut times = StageTimes::default();
@@ -304,14 +230,7 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
         };
         times.depth_ms += ms(t);
         let t = Instant::now();
-        let mut scratch = OdometryScratch {
-            orb: &mut orb_scratch,
-            ba_landmarks: &mut ba_landmarks,
-            ba_observations: &mut ba_observations,
-            ba_outliers: &mut ba_outliers,
-            ba_reals: &mut ba_reals,
-            ba_indices: &mut ba_indices,
-        };
+        let mut scratch = buffers.scratch();
         let report = odometry.process(
             &prev,
             &cur,

@@ -1,41 +1,36 @@
-//! `omnislam demo`: the pipeline as far as it is built, on the built-in
-//! defaults and nothing else: a simulated sequence of the default rig, its
-//! 360° depth by spherical sweeping, a TSDF map fused from that depth (at
-//! the ground-truth poses, until visual odometry exists) and both measured
-//! against the simulator's ground truth.
+//! `omnislam demo`: the system on the built-in defaults and nothing else:
+//! a simulated `urban` sequence of the default rig (`omnislam sim`), then
+//! `omnislam run` on it — visual odometry, 360° depth by spherical
+//! sweeping on the keyframes, the TSDF map fused at the estimated poses —
+//! measured against the simulator's ground truth, which nothing but the
+//! evaluation reads.
 //!
-//! Every step is the job behind the subcommand of the same name, run with
-//! its documented defaults (the options below are passed on, nothing
-//! else), so the demo shows what `omnislam sim`, `depth`, `map` and `eval`
-//! do by themselves. `OUT/`
-//! receives `data/` (the sequence, OmniMVS layout, with `scene_gt.ply`),
-//! `depth/` (index TIFFs, colourised PNGs, `depth.json`), `map/`
-//! (`mesh.ply`, `map.json`: from the estimated depth), `map_gt/` (the same
-//! from the ground-truth depth: the paper's reference map) and
-//! `metrics.json`: `eval depth`, and `eval map` of `map/` against `map_gt/`
-//! (the paper's protocol for the map; `data/scene_gt.ply`, the simulator's
-//! surface sample, is there for `omnislam eval map` too, but it holds every
-//! 4th ground-truth ray, also those beyond the maps' 30 m range, so its
-//! accuracy figures measure its own sparsity more than the map).
+//! Every step is the library call behind the subcommand of the same name,
+//! run with its documented defaults (the options below are passed on,
+//! nothing else), so the demo shows what `omnislam sim` and `omnislam run`
+//! do by themselves. `OUT/` receives `data/` (the sequence, OmniMVS layout,
+//! with its ground truth) and `run/` (what `omnislam run` writes:
+//! `trajectory.tum`, `keyframes.tum`, `depth/`, `mesh.ply`, `run.json`,
+//! `metrics.json`, `map_gt/` — the map of the true depth at the true poses
+//! that the map is measured against — and `report.html`).
 
-use super::progress::{Bar, FRAMES};
-use crate::depth::dataset_eval::{evaluate_dataset, DepthEvalParams};
-use crate::depth::{run_dataset, Backend, DepthParams};
+use super::progress::Bar;
+use super::run::{interrupt_flag, number, print_summary, score, RUN_BAR};
+use crate::depth::Backend;
 use crate::io::OwnedDir;
-use crate::map::dataset::DepthSource;
-use crate::map::{evaluate_mesh_files, fuse_dataset, MapParams};
+use crate::run::{run_system, RunJob};
 use crate::sim::scenes::SceneKind;
 use crate::sim::{simulate, SimParams};
-use anyhow::Context;
 use clap::Args;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// Arguments of `omnislam demo`.
 #[derive(Debug, Args)]
 pub struct DemoArgs {
     /// Output folder. Other files in it stay; the entries a demo writes
-    /// (`data/`, `depth/`, `map/`, `map_gt/`, `metrics.json`) are replaced
+    /// (`data/`, `run/`, and those of former versions: `depth/`, `map/`,
+    /// `map_gt/`, `metrics.json`) are replaced
     /// when the folder is a former demo's (it holds `.omnislam-demo`),
     /// and refused otherwise.
     #[arg(long, default_value = "omnislam-demo")]
@@ -43,8 +38,9 @@ pub struct DemoArgs {
     /// Scene to simulate: urban, indoor or things.
     #[arg(long, default_value = "urban")]
     pub scene: SceneKind,
-    /// Number of frame sets.
-    #[arg(long, default_value_t = 3)]
+    /// Number of frame sets (30: about 15 m of street, enough for the
+    /// trajectory error to mean something).
+    #[arg(long, default_value_t = 30)]
     pub frames: usize,
     /// Random seed of the scene and the camera noise.
     #[arg(long, default_value_t = 1)]
@@ -62,25 +58,18 @@ pub struct DemoArgs {
 const DEMO_DIR: OwnedDir<'static> = OwnedDir {
     tool: "demo",
     marker: ".omnislam-demo",
-    entries: &["data", "depth", "map", "map_gt", "metrics.json"],
+    entries: &["data", "run", "depth", "map", "map_gt", "metrics.json"],
 };
 
 /// One step's banner on stderr (the steps print their own progress).
 fn banner(step: usize, what: &str) {
-    eprintln!("\n== demo step {step}/4: {what}");
-}
-
-/// `metrics[key]` as a number, for the summary.
-fn number(v: &serde_json::Value, path: &[&str]) -> Option<f64> {
-    path.iter().try_fold(v, |v, k| v.get(k))?.as_f64()
+    eprintln!("\n== demo step {step}/2: {what}");
 }
 
 /// Runs `omnislam demo`.
 pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
-    let out = |sub: &str| -> PathBuf { args.out.join(sub) };
-    let (data, depth) = (out("data"), out("depth"));
-    let (map, map_gt) = (out("map"), out("map_gt"));
-    let metrics_path = out("metrics.json");
+    let data = args.out.join("data");
+    let out = args.out.join("run");
     // Every step's parameters first, and what can be checked before any
     // work (nothing of a former run is removed for a typo).
     let sim_params = SimParams {
@@ -88,21 +77,6 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
         ..SimParams::new(args.scene, args.frames)
     };
     sim_params.spec()?;
-    let depth_params = DepthParams {
-        backend: args.backend,
-        ..DepthParams::default()
-    };
-    let map_params = [
-        (DepthSource::Predicted(depth.clone()), &map),
-        (DepthSource::GroundTruth, &map_gt),
-    ]
-    .map(|(source, dir)| {
-        let params = MapParams {
-            depth: source,
-            ..MapParams::default()
-        };
-        (params, dir)
-    });
     if let Some(t) = args
         .thresholds
         .iter()
@@ -110,81 +84,65 @@ pub fn run(args: &DemoArgs) -> anyhow::Result<()> {
     {
         anyhow::bail!("--thresholds must be positive metres, got {t}");
     }
+    let job = RunJob {
+        backend: args.backend,
+        thresholds: args.thresholds.clone(),
+        ..RunJob::new(data.clone(), out.clone())
+    };
     DEMO_DIR.prepare(&args.out)?;
+    let stop = interrupt_flag()?;
     let start = Instant::now();
 
     banner(1, "simulate a sequence of the built-in rig");
     let bar = Bar::new(super::sim::SIM_SETS).with_message(format!("sim {}", args.scene));
     let sim = simulate(&sim_params, &data, &bar)?;
     super::sim::print_report(&sim, args.scene, args.seed);
-    banner(2, "360° depth by spherical sweeping");
-    let report = run_dataset(&data, &depth, &depth_params, &Bar::new(FRAMES))?;
-    super::depth::print_report(&report);
     banner(
-        3,
-        "TSDF maps of the estimated and the ground-truth depth, at the ground-truth poses",
+        2,
+        "the system: odometry, 360° depth on keyframes, TSDF at the estimated poses",
     );
-    for (params, dir) in &map_params {
-        let report = fuse_dataset(&data, dir, params, &Bar::new(FRAMES).cleared())?;
-        super::map::print_report(&report);
-    }
-    banner(4, "evaluate against the simulator's ground truth");
-    let depth_eval = evaluate_dataset(&data, &depth, &DepthEvalParams::default())?;
-    let map_eval = evaluate_mesh_files(
-        &map.join("mesh.ply"),
-        &map_gt.join("mesh.ply"),
-        &args.thresholds,
-    )?;
-    let metrics = serde_json::json!({
-        "depth": serde_json::to_value(depth_eval)?,
-        "map": serde_json::to_value(map_eval)?,
-    });
-    std::fs::write(&metrics_path, serde_json::to_string_pretty(&metrics)?)
-        .with_context(|| format!("writing {}", metrics_path.display()))?;
-    print_summary(args, &metrics, &args.out, start.elapsed().as_secs_f64());
-    Ok(())
-}
-
-/// The demo's result in a few lines on stdout.
-fn print_summary(args: &DemoArgs, metrics: &serde_json::Value, out: &Path, secs: f64) {
-    let pct = |path: &[&str]| {
-        number(metrics, path).map_or_else(|| "–".to_string(), |x| format!("{x:.3} %"))
-    };
+    let summary = run_system(&job, &Bar::new(RUN_BAR), &stop)?;
+    print_summary(&summary);
+    let secs = start.elapsed().as_secs_f64();
     println!(
         "\ndemo: `{}`, {} frame sets (seed {}) in {:.1} s, written to {}",
         args.scene,
-        args.frames,
+        summary.frames,
         args.seed,
         secs,
-        out.display()
+        args.out.display()
     );
+    if let Some(m) = &summary.metrics {
+        let pct = |p: &[&str]| number(m, p).map_or_else(|| "–".into(), |x| format!("{x:.3} %"));
+        println!(
+            "  depth: mean E {}, rays with E > 3 %: {}",
+            pct(&["depth", "metrics", "mean_e"]),
+            pct(&["depth", "metrics", "share_e_gt_3"])
+        );
+        println!(
+            "  trajectory: ATE {} of the path, {} m RMS",
+            pct(&["trajectory", "ate", "rmse_percent_of_path"]),
+            number(m, &["trajectory", "ate", "translation_m", "rmse"])
+                .map_or_else(|| "–".into(), |x| format!("{x:.3}"))
+        );
+        let scores: Vec<String> = args
+            .thresholds
+            .iter()
+            .map(|&t| {
+                format!(
+                    "{t} m: completeness {}, accuracy {}",
+                    score(m, t, "completeness"),
+                    score(m, t, "accuracy")
+                )
+            })
+            .collect();
+        println!(
+            "  map against the map of the true depth at the true poses: {}",
+            scores.join("; ")
+        );
+    }
     println!(
-        "  depth: mean E {}, RMS {}, rays with E > 3 %: {}",
-        pct(&["depth", "metrics", "mean_e"]),
-        pct(&["depth", "metrics", "rms_e"]),
-        pct(&["depth", "metrics", "share_e_gt_3"])
+        "  files: data/ (sequence with ground truth), run/ (trajectory.tum, depth/, mesh.ply, metrics.json, report.html)"
     );
-    let scores = metrics["map"]["scores"]
-        .as_array()
-        .cloned()
-        .unwrap_or_default();
-    let scores: Vec<String> = scores
-        .iter()
-        .map(|s| {
-            let f = |k: &str| s.get(k).and_then(|x| x.as_f64()).unwrap_or(f64::NAN);
-            format!(
-                "{} m: completeness {:.3}, accuracy {:.3}",
-                f("threshold"),
-                f("completeness"),
-                f("accuracy")
-            )
-        })
-        .collect();
-    println!(
-        "  map against the ground-truth-depth map: {}",
-        scores.join("; ")
-    );
-    println!(
-        "  files: data/ (sequence), depth/ (index maps), map/ and map_gt/ (meshes), metrics.json"
-    );
+    Ok(())
 }

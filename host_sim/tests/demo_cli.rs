@@ -1,6 +1,7 @@
 //! `omnislam demo` through the binary: one frame set of the default urban
-//! scene on the CPU backend, end to end (simulate, depth, both maps,
-//! evaluation), and the folder rules: a former demo's entries are replaced,
+//! scene on the CPU backend, end to end (simulate, then the system: depth,
+//! odometry, map, evaluation against the map of the true depth), and the
+//! folder rules: a former demo's entries are replaced,
 //! other files kept, a folder that is not a demo's but holds an entry of a
 //! demo's name refused.
 
@@ -57,16 +58,18 @@ fn demo_runs_the_pipeline_and_replaces_only_its_own_files() {
     assert_eq!(std::fs::read(out.join("keep.txt")).unwrap(), b"mine");
     for f in [
         "data/config.yaml",
-        "depth/00001.tiff",
-        "depth/depth.json",
-        "map/mesh.ply",
-        "map_gt/mesh.ply",
+        "run/depth/00001.tiff",
+        "run/depth/depth.json",
+        "run/mesh.ply",
+        "run/map_gt/mesh.ply",
+        "run/trajectory.tum",
+        "run/run.json",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
 
     let metrics: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("metrics.json")).unwrap()).unwrap();
+        serde_json::from_slice(&std::fs::read(out.join("run/metrics.json")).unwrap()).unwrap();
     let depth = &metrics["depth"]["metrics"];
     assert_eq!(depth["frames"], 1);
     // The urban target (measured 0.36 % on this frame).

@@ -5,9 +5,8 @@
 //! not timed: the odometry is given the dataset's true depth (or none).
 
 use super::super::progress::Bar;
-use crate::sim::{simulate, SceneKind, SimParams};
 use crate::vo::{run_vo, DepthSource, StageTimes, VoJob};
-use anyhow::{bail, Context};
+use anyhow::bail;
 use clap::Args;
 use std::path::PathBuf;
 
@@ -43,17 +42,7 @@ pub fn run(args: &BenchVoArgs) -> anyhow::Result<()> {
         "none" => DepthSource::None,
         other => bail!("--depth must be gt or none, not `{other}`"),
     };
-    let scratch = std::env::temp_dir().join(format!("omnislam-bench-vo-{}", std::process::id()));
-    let data = match &args.data {
-        Some(d) => d.clone(),
-        None => {
-            let data = scratch.join("data");
-            let bar = Bar::new("simulating {bar:30} {pos}/{len} frame sets").cleared();
-            simulate(&SimParams::new(SceneKind::Urban, args.frames), &data, &bar)
-                .context("simulating the benchmark sequence")?;
-            data
-        }
-    };
+    let (data, scratch) = super::sequence("vo", args.data.as_ref(), args.frames)?;
     let job = VoJob {
         depth,
         features: args.features,

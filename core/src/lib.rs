@@ -36,6 +36,7 @@
 
 pub mod camera;
 pub mod image;
+pub mod loop_closure;
 pub mod math;
 pub mod sweep;
 pub mod tsdf;

@@ -26,8 +26,10 @@ const SMALL_ANGLE: f64 = 0.05;
 /// (`[υ; ω]`: metres, then radians); zero when the poses agree with the
 /// measurement.
 ///
-/// The logarithm is [`Se3::log`]'s, evaluated with this module's series
-/// for small angles (see [`se3_log`]).
+/// The logarithm is [`Se3::log`]'s, with the inverse left Jacobian of SO(3)
+/// by its Taylor series below 0.05 rad: [`Se3::log`] switches to its series
+/// only below 1e-6 rad and loses digits just above, where a converging
+/// residual lives.
 pub fn edge_residual(T_world_a: &Se3, T_world_b: &Se3, T_a_b_meas: &Se3) -> Vector6<f64> {
     se3_log(
         &T_a_b_meas

@@ -463,7 +463,9 @@ fn run_graduated(
         }
         stage.max_iterations = options.max_iterations.saturating_sub(report.iterations);
         run_levenberg_marquardt(nodes, edges, &stage, ws, report);
-        if scale <= target || !report.converged() {
+        // A stage that ran out of damping has settled as far as it can: the
+        // next one goes on from there. Out of iterations, stop.
+        if scale <= target || report.termination == Termination::MaxIterations {
             break;
         }
         scale = (0.5 * scale).max(target);

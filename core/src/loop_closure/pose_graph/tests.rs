@@ -175,6 +175,20 @@ fn a_drifting_circle_of_60_keyframes_closes_from_3_5_m_ate_to_under_0_25_m() {
     assert!(before / after > 15.0, "ATE {before} -> {after}");
     assert!(report.final_cost < 0.1 * report.initial_cost);
     assert_eq!(report.free_nodes, 59);
+    // Without false loops the robust solution is the least-squares one: the
+    // ATE left is the model's (a bent odometry), not the kernel's.
+    let (_, mut least_squares, _) = synthetic_loop();
+    let options = PoseGraphOptions {
+        loop_kernel: RobustKernel::None,
+        ..PoseGraphOptions::default()
+    };
+    optimise(&mut least_squares, &edges, &options).unwrap();
+    let shift = max_position_difference(&nodes, &least_squares);
+    std::println!(
+        "least squares on the same graph: ATE {:.3} m, at most {shift:.4} m from the robust one",
+        ate(&least_squares, &truth)
+    );
+    assert!(shift < 0.01, "{shift} m");
     // The optimum: the gradient of the cost is (numerically) zero, so a
     // second run from it stops at once.
     let again = optimise(&mut nodes, &edges, &PoseGraphOptions::default()).unwrap();
@@ -225,12 +239,24 @@ fn a_false_loop_is_ignored_with_the_cauchy_kernel_and_wrecks_the_graph_without()
     };
     optimise(&mut plain, &with_false, &options).unwrap();
     let plain_shift = max_position_difference(&plain, &reference);
+    // Huber bounds the false loop's pull but does not let go of it.
+    let mut huber = nodes.clone();
+    let options = PoseGraphOptions {
+        loop_kernel: RobustKernel::Huber { scale: 3.0 },
+        ..PoseGraphOptions::default()
+    };
+    optimise(&mut huber, &with_false, &options).unwrap();
+    let huber_shift = max_position_difference(&huber, &reference);
     std::println!(
         "false loop 15-45: Cauchy moves the solution by at most {robust_shift:.4} m \
-         (ATE {:.3} m), plain least squares by {plain_shift:.2} m (ATE {:.2} m)",
+         (ATE {:.3} m, {} solves), Huber by {huber_shift:.3} m (ATE {:.3} m), \
+         plain least squares by {plain_shift:.2} m (ATE {:.2} m)",
         ate(&robust, &truth),
+        report.iterations,
+        ate(&huber, &truth),
         ate(&plain, &truth)
     );
+    assert!(robust_shift < huber_shift && huber_shift < plain_shift);
     assert!(robust_shift < 0.02, "Cauchy: {robust_shift} m");
     assert!(plain_shift > 5.0, "plain: {plain_shift} m");
     assert!(ate(&robust, &truth) < 0.25);
@@ -310,6 +336,11 @@ fn a_500_node_route_of_two_and_a_half_laps_with_20_loops_solves_in_its_stated_sc
         dense as f64 * 8e-6
     );
     assert!(need.reals * 10 < dense);
+    std::println!(
+        "caller storage: {} bytes per node, {} bytes per edge",
+        core::mem::size_of::<PoseGraphNode>(),
+        core::mem::size_of::<PoseGraphEdge>()
+    );
     let before = ate(&nodes, &truth);
     let report = optimise(&mut nodes, &edges, &PoseGraphOptions::default()).unwrap();
     let after = ate(&nodes, &truth);
@@ -567,4 +598,31 @@ fn check_options(nodes: &[PoseGraphNode], edges: &[PoseGraphEdge], bad: &PoseGra
         Err(PoseGraphError::BadOptions)
     );
     assert_eq!(n, nodes);
+}
+
+#[test]
+fn with_information_blind_to_the_drift_the_robust_optimum_leaves_the_loop_open() {
+    // 0.01 rad/edge of drift, but every edge claims only the noise
+    // (0.002 rad): closing would cost each odometry edge 5σ, so under the
+    // kernel the loops are the outliers. Least squares closes anyway.
+    let (truth, nodes, mut edges) = synthetic_loop_with_drift(0.01);
+    for e in edges.iter_mut() {
+        e.information = isotropic_information(NOISE_T, NOISE_R);
+    }
+    let before = ate(&nodes, &truth);
+    let mut robust = nodes.clone();
+    optimise(&mut robust, &edges, &PoseGraphOptions::default()).unwrap();
+    let mut least_squares = nodes.clone();
+    let options = PoseGraphOptions {
+        loop_kernel: RobustKernel::None,
+        ..PoseGraphOptions::default()
+    };
+    optimise(&mut least_squares, &edges, &options).unwrap();
+    let (r, l) = (ate(&robust, &truth), ate(&least_squares, &truth));
+    std::println!(
+        "information blind to the drift: ATE {before:.2} m -> graduated Cauchy {r:.2} m, \
+         least squares {l:.3} m"
+    );
+    assert!(r > 0.8 * before, "robust {r} m");
+    assert!(l < 0.5, "least squares {l} m");
 }

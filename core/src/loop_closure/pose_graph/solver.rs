@@ -125,8 +125,7 @@ pub fn optimise_pose_graph(
 
 /// The robust cost `½ Σ ρ(rᵀ Ω r)` of a graph at its current poses, with
 /// the kernels of `options` (the quantity [`optimise_pose_graph`]
-/// minimises). Edges must name existing nodes (edges that do not count
-/// nothing).
+/// minimises). An edge naming a node that does not exist adds nothing.
 pub fn pose_graph_cost(
     nodes: &[PoseGraphNode],
     edges: &[PoseGraphEdge],
@@ -445,7 +444,11 @@ fn run_graduated(
         _ => RobustKernel::Cauchy { scale },
     };
     let mut largest = 0.0_f64;
-    for e in edges.iter().filter(|e| e.kind == EdgeKind::Loop) {
+    // Loops between two fixed nodes cannot move and do not count.
+    for e in edges
+        .iter()
+        .filter(|e| e.kind == EdgeKind::Loop && !(nodes[e.a].fixed && nodes[e.b].fixed))
+    {
         let r = edge_residual(&nodes[e.a].T_world_kf, &nodes[e.b].T_world_kf, &e.T_a_b);
         largest = largest.max(libm::sqrt(r.dot(&(e.information * r))));
     }

@@ -38,6 +38,7 @@
 
 pub mod camera;
 pub mod image;
+pub mod loop_closure;
 pub mod math;
 pub mod pipeline;
 pub mod sweep;

@@ -1,5 +1,5 @@
 //! `omnislam depth` and `omnislam eval depth` through the binary on a tiny
-//! dataset (the synthetic room rendered through the built-in rig, a
+//! dataset (the simulator's box room rendered through the built-in rig, a
 //! 64×16×16 sweep), and the errors on bad input: images of the wrong size
 //! or count, a config that does not match the images, NaN in a map.
 
@@ -31,9 +31,9 @@ fn tiny_dataset(dir: &Path, gw: usize, gh: usize) {
     let rig = config.rig().unwrap();
     let world = SyntheticWorld::demo(5);
     let w = DatasetWriter::create(dir, &config, 1).unwrap();
-    for k in 0..4 {
-        let (width, height, data) = world.render(&rig, k);
-        w.write_image(k, 1, &data, width, height).unwrap();
+    for (k, img) in world.render_images(&rig).iter().enumerate() {
+        w.write_image(k, 1, &img.data, img.width, img.height)
+            .unwrap();
     }
     let grid = omnislam_core::sweep::EquirectGrid::new(gw, gh, std::f64::consts::FRAC_PI_4);
     w.write_gt_inverse_depth(
@@ -112,7 +112,9 @@ fn depth_then_eval_through_the_binary_and_its_errors() {
     assert_eq!(m["frames"], 1);
     assert_eq!(m["rays"], 64 * 16);
     let e = m["mean_e"].as_f64().unwrap();
-    assert!(e.is_finite() && e < 25.0, "mean E {e}");
+    eprintln!("tiny dataset: mean E {e:.3} %");
+    // 5.0 % here; any constant index map scores 10.4–22 % on this room.
+    assert!(e.is_finite() && e < 8.0, "mean E {e}");
     for k in ["share_e_gt_1", "share_e_gt_3", "share_e_gt_5", "rms_e"] {
         assert!(m[k].as_f64().is_some(), "{k}");
     }

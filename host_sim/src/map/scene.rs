@@ -1,25 +1,34 @@
-//! Analytic test worlds for mapping: rectangles, spheres and boxes in the
-//! world frame (metres, y down like the rig), with exact ray casting (to
-//! render ground-truth inverse-depth maps) and exact surface distances and
-//! samples (to score meshes).
+//! A world described by floors, walls, spheres and boxes in `f64` world
+//! coordinates (metres, y down like the rig), for the callers that render
+//! ground-truth inverse depth from such a description (the TSDF benchmark's
+//! street canyon, the `map` command's tests). It is a simulator world: each
+//! shape is one of the simulator's ([`crate::sim::shape::Shape`]), and its
+//! depth maps come from the simulator's ray casting and ground truth
+//! ([`crate::sim::ground_truth::omnidepth`]).
 
 use crate::io::MapF32;
+use crate::sim::ground_truth::omnidepth;
+use crate::sim::scenes::analytic::shapes_world;
+use crate::sim::shape::Shape;
+use crate::sim::World;
+use glam::Vec3;
 use omnislam_core::math::{Se3, Vector3};
 use omnislam_core::sweep::EquirectGrid;
 
 type V3 = Vector3<f64>;
 
-/// One analytic surface.
+/// One surface of an [`AnalyticScene`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum AnalyticShape {
-    /// The rectangle `centre + a·u + b·v`, `a, b ∈ [−1, 1]` (`u ⟂ v` are
-    /// half-extent vectors).
+    /// The rectangle `centre + a·u + b·v`, `a, b ∈ [−1, 1]`, with `u` and
+    /// `v` half-extent vectors along two coordinate axes (the simulator's
+    /// rectangles are axis-aligned).
     Rect {
         /// Centre, metres.
         centre: V3,
         /// First half-extent vector, metres.
         u: V3,
-        /// Second half-extent vector (orthogonal to `u`), metres.
+        /// Second half-extent vector (along another axis than `u`), metres.
         v: V3,
     },
     /// A sphere.
@@ -38,124 +47,28 @@ pub enum AnalyticShape {
     },
 }
 
+/// `v` in the simulator's `f32`.
+fn vec3(v: &V3) -> Vec3 {
+    Vec3::new(v.x as f32, v.y as f32, v.z as f32)
+}
+
 impl AnalyticShape {
-    /// Smallest `t > 0` with `o + t·d` on the surface (`d` unit).
-    pub fn intersect(&self, o: &V3, d: &V3) -> Option<f64> {
-        const EPS: f64 = 1e-9;
+    /// The simulator shape.
+    pub fn shape(&self) -> Shape {
         match *self {
             AnalyticShape::Rect { centre, u, v } => {
-                let n = u.cross(&v);
-                let den = n.dot(d);
-                if den.abs() < 1e-12 {
-                    return None;
-                }
-                let t = n.dot(&(centre - o)) / den;
-                if t <= EPS {
-                    return None;
-                }
-                let r = o + d * t - centre;
-                let (a, b) = (r.dot(&u) / u.norm_squared(), r.dot(&v) / v.norm_squared());
-                (a.abs() <= 1.0 && b.abs() <= 1.0).then_some(t)
+                let half = u.abs() + v.abs();
+                Shape::rect(vec3(&(centre - half)), vec3(&(centre + half)))
             }
-            AnalyticShape::Sphere { centre, radius } => {
-                let oc = o - centre;
-                let b = oc.dot(d);
-                let c = oc.norm_squared() - radius * radius;
-                let disc = b * b - c;
-                if disc < 0.0 {
-                    return None;
-                }
-                let s = disc.sqrt();
-                [-b - s, -b + s].into_iter().find(|&t| t > EPS)
-            }
-            AnalyticShape::Cuboid { min, max } => {
-                let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
-                for k in 0..3 {
-                    if d[k].abs() < 1e-15 {
-                        if o[k] < min[k] || o[k] > max[k] {
-                            return None;
-                        }
-                    } else {
-                        let a = (min[k] - o[k]) / d[k];
-                        let b = (max[k] - o[k]) / d[k];
-                        t0 = t0.max(a.min(b));
-                        t1 = t1.min(a.max(b));
-                    }
-                }
-                if t0 > t1 {
-                    return None;
-                }
-                [t0, t1].into_iter().find(|&t| t > EPS)
-            }
+            AnalyticShape::Sphere { centre, radius } => Shape::Sphere {
+                center: vec3(&centre),
+                radius: radius as f32,
+            },
+            AnalyticShape::Cuboid { min, max } => Shape::Box {
+                min: vec3(&min),
+                max: vec3(&max),
+            },
         }
-    }
-
-    /// Unsigned distance from `p` to the surface, metres.
-    pub fn distance(&self, p: &V3) -> f64 {
-        match *self {
-            AnalyticShape::Rect { centre, u, v } => {
-                let r = p - centre;
-                let a = (r.dot(&u) / u.norm_squared()).clamp(-1.0, 1.0);
-                let b = (r.dot(&v) / v.norm_squared()).clamp(-1.0, 1.0);
-                (r - u * a - v * b).norm()
-            }
-            AnalyticShape::Sphere { centre, radius } => ((p - centre).norm() - radius).abs(),
-            AnalyticShape::Cuboid { min, max } => {
-                let c = (min + max) * 0.5;
-                let h = (max - min) * 0.5;
-                let q = (p - c).abs() - h;
-                let outside = q.map(|x| x.max(0.0)).norm();
-                let inside = q.x.max(q.y).max(q.z).min(0.0);
-                (outside + inside).abs()
-            }
-        }
-    }
-
-    /// Points on the surface about `spacing` metres apart.
-    pub fn sample(&self, spacing: f64) -> Vec<V3> {
-        let mut out = Vec::new();
-        let grid = |centre: V3, u: V3, v: V3, out: &mut Vec<V3>| {
-            let nu = ((2.0 * u.norm() / spacing).ceil() as usize).max(1);
-            let nv = ((2.0 * v.norm() / spacing).ceil() as usize).max(1);
-            for i in 0..=nu {
-                for j in 0..=nv {
-                    let a = -1.0 + 2.0 * i as f64 / nu as f64;
-                    let b = -1.0 + 2.0 * j as f64 / nv as f64;
-                    out.push(centre + u * a + v * b);
-                }
-            }
-        };
-        match *self {
-            AnalyticShape::Rect { centre, u, v } => grid(centre, u, v, &mut out),
-            AnalyticShape::Sphere { centre, radius } => {
-                let n = ((4.0 * std::f64::consts::PI * radius * radius) / (spacing * spacing))
-                    .ceil() as usize;
-                let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
-                for i in 0..n.max(1) {
-                    let y = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
-                    let r = (1.0 - y * y).sqrt();
-                    let th = golden * i as f64;
-                    out.push(centre + V3::new(r * th.cos(), y, r * th.sin()) * radius);
-                }
-            }
-            AnalyticShape::Cuboid { min, max } => {
-                let c = (min + max) * 0.5;
-                let h = (max - min) * 0.5;
-                for k in 0..3 {
-                    let (a, b) = ((k + 1) % 3, (k + 2) % 3);
-                    let mut u = V3::zeros();
-                    u[a] = h[a];
-                    let mut v = V3::zeros();
-                    v[b] = h[b];
-                    for s in [-1.0, 1.0] {
-                        let mut fc = c;
-                        fc[k] += s * h[k];
-                        grid(fc, u, v, &mut out);
-                    }
-                }
-            }
-        }
-        out
     }
 }
 
@@ -167,41 +80,21 @@ pub struct AnalyticScene {
 }
 
 impl AnalyticScene {
-    /// Distance along the unit ray `o + t·d` to the first surface.
-    pub fn cast(&self, o: &V3, d: &V3) -> Option<f64> {
-        self.shapes
-            .iter()
-            .filter_map(|s| s.intersect(o, d))
-            .min_by(f64::total_cmp)
-    }
-
-    /// Unsigned distance from `p` to the nearest surface, metres.
-    pub fn distance(&self, p: &V3) -> f64 {
-        self.shapes
-            .iter()
-            .map(|s| s.distance(p))
-            .fold(f64::INFINITY, f64::min)
+    /// The simulator world of the shapes ([`shapes_world`], object `i` is
+    /// `shapes[i]`).
+    pub fn world(&self) -> World {
+        let shapes: Vec<Shape> = self.shapes.iter().map(AnalyticShape::shape).collect();
+        shapes_world(&shapes, 4.0, 1)
     }
 
     /// Ground-truth inverse depth (1/m, 0 where no surface is hit) on `grid`
     /// seen from `T_world_rig`, as the public datasets store it.
     pub fn render_inverse_depth(&self, grid: &EquirectGrid, T_world_rig: &Se3) -> MapF32 {
-        let o = T_world_rig.translation;
-        let mut m = MapF32::filled(grid.width, grid.height, 0.0);
-        for y in 0..grid.height {
-            for x in 0..grid.width {
-                let d = T_world_rig.transform_vector(&grid.ray(x as f64, y as f64));
-                if let Some(t) = self.cast(&o, &d) {
-                    m.data[y * grid.width + x] = (1.0 / t) as f32;
-                }
-            }
+        MapF32 {
+            width: grid.width,
+            height: grid.height,
+            data: omnidepth(&self.world(), grid, T_world_rig),
         }
-        m
-    }
-
-    /// Points on every surface about `spacing` metres apart.
-    pub fn sample_surface(&self, spacing: f64) -> Vec<V3> {
-        self.shapes.iter().flat_map(|s| s.sample(spacing)).collect()
     }
 
     /// A street canyon around the rig at the origin (y down): a 16 m wide
@@ -256,8 +149,28 @@ mod tests {
     use super::*;
 
     #[test]
-    fn casts_hit_the_surfaces_they_report() {
+    fn the_street_canyon_is_its_shapes_and_its_depth_lies_on_them() {
         let s = AnalyticScene::street_canyon();
+        let world = s.world();
+        // Each described shape is its simulator shape: the ground's
+        // rectangle, a car's box, a tree's sphere.
+        assert_eq!(
+            world.objects[0].shape,
+            Shape::Rect {
+                axis: 1,
+                value: 1.6,
+                lo: [-65.0, -8.0],
+                hi: [25.0, 8.0],
+            }
+        );
+        assert_eq!(
+            world.objects[4].shape,
+            Shape::Box {
+                min: Vec3::new(-6.4, 0.1, -16.0),
+                max: Vec3::new(-4.6, 1.6, -12.0),
+            }
+        );
+        assert_eq!(world.objects.len(), 4 + 5 + 8);
         let g = EquirectGrid::new(64, 16, std::f64::consts::FRAC_PI_4);
         let pose = Se3::identity();
         let m = s.render_inverse_depth(&g, &pose);
@@ -268,15 +181,12 @@ mod tests {
                 if inv > 0.0 {
                     hits += 1;
                     let p = g.ray(x as f64, y as f64) / inv;
-                    assert!(s.distance(&p) < 1e-4 * p.norm().max(1.0), "{p:?}");
+                    let d = world.surface_distance([p.x, p.y, p.z]);
+                    assert!(d < 1e-6 * p.norm().max(1.0), "{p:?}: {d} m off");
                 }
             }
         }
-        assert!(hits > 500);
-        for sh in &s.shapes {
-            for p in sh.sample(0.5) {
-                assert!(sh.distance(&p) < 1e-9);
-            }
-        }
+        // Open sky above the facades: not every ray meets a surface.
+        assert!(hits > 500 && hits < 64 * 16, "{hits} hits");
     }
 }

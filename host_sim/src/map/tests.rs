@@ -1,8 +1,14 @@
-//! Geometry tests of TSDF fusion against analytic worlds.
+//! Geometry tests of TSDF fusion against simulator worlds of a few analytic
+//! shapes (`sim::scenes::analytic`) and the `urban` scene: ground-truth depth
+//! from the simulator's ray casting, errors from its exact surface distances.
 
 use super::fusion::{HostTsdf, Strategy};
 use super::ply::{ply_bytes, Mesh};
-use super::scene::{AnalyticScene, AnalyticShape};
+use crate::sim::ground_truth::{distance_along, omnidepth};
+use crate::sim::scenes::analytic::shapes_world;
+use crate::sim::shape::Shape;
+use crate::sim::World;
+use glam::Vec3;
 use omnislam_core::math::{Se3, Vector3};
 use omnislam_core::sweep::EquirectGrid;
 use omnislam_core::tsdf::{DepthEncoding, FullPolicy, IntegratorConfig, MeshConfig, TsdfError};
@@ -20,20 +26,28 @@ fn at(x: f64, y: f64, z: f64, yaw: f64) -> Se3 {
 /// twice the truncation distance (3v at v ≤ 0.1 m), so the two surfaces'
 /// truncation bands do not overlap — closer than δ, a TSDF cannot hold both
 /// (the voxels between get the floor's and the sphere's distances at once).
-fn plane_and_sphere() -> AnalyticScene {
-    AnalyticScene {
-        shapes: vec![
-            AnalyticShape::Rect {
-                centre: Vector3::new(0.0, 1.6, 0.0),
-                u: Vector3::new(50.0, 0.0, 0.0),
-                v: Vector3::new(0.0, 0.0, 50.0),
-            },
-            AnalyticShape::Sphere {
-                centre: Vector3::new(0.0, 0.0, 3.0),
+fn plane_and_sphere() -> World {
+    shapes_world(
+        &[
+            floor(1.6),
+            Shape::Sphere {
+                center: Vec3::new(0.0, 0.0, 3.0),
                 radius: 1.0,
             },
         ],
-    }
+        4.0,
+        1,
+    )
+}
+
+/// A floor `y` metres below the rig, 100 m × 100 m around it.
+fn floor(y: f32) -> Shape {
+    Shape::rect(Vec3::new(-50.0, y, -50.0), Vec3::new(50.0, y, 50.0))
+}
+
+/// The distance from `q` to the nearest surface of `world`, metres.
+fn distance(world: &World, q: &Vector3<f64>) -> f64 {
+    world.surface_distance([q.x, q.y, q.z])
 }
 
 fn poses() -> Vec<Se3> {
@@ -52,29 +66,24 @@ fn poses() -> Vec<Se3> {
     ]
 }
 
-fn fuse(
-    scene: &AnalyticScene,
-    poses: &[Se3],
-    cfg: IntegratorConfig,
-    strategy: Strategy,
-) -> HostTsdf {
+fn fuse(world: &World, poses: &[Se3], cfg: IntegratorConfig, strategy: Strategy) -> HostTsdf {
     let g = grid();
     let mut map = HostTsdf::new(g, cfg, strategy, 20_000).unwrap();
     for p in poses {
-        let depth = scene.render_inverse_depth(&g, p);
+        let depth = omnidepth(world, &g, p);
         let st = map
-            .integrate(&depth.data, DepthEncoding::InverseDepth, None, p)
+            .integrate(&depth, DepthEncoding::InverseDepth, None, p)
             .unwrap();
         assert_eq!(st.voxels_dropped, 0);
     }
     map
 }
 
-fn errors(scene: &AnalyticScene, mesh: &Mesh) -> Vec<f64> {
+fn errors(world: &World, mesh: &Mesh) -> Vec<f64> {
     let mut e: Vec<f64> = mesh
         .vertices
         .iter()
-        .map(|v| scene.distance(&Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64)))
+        .map(|v| distance(world, &Vector3::new(v[0] as f64, v[1] as f64, v[2] as f64)))
         .collect();
     e.sort_by(f64::total_cmp);
     e
@@ -86,26 +95,23 @@ fn errors(scene: &AnalyticScene, mesh: &Mesh) -> Vec<f64> {
 /// projective TSDF can place exactly. The rest (seen only at grazing
 /// incidence, or not at all, like the cap under the sphere that no rig is
 /// low enough to see) is extrapolated from the truncation band.
-fn well_observed(scene: &AnalyticScene, poses: &[Se3], q: &Vector3<f64>) -> bool {
+fn well_observed(world: &World, poses: &[Se3], q: &Vector3<f64>) -> bool {
     let g = grid();
-    let Some((shape, _)) = scene
-        .shapes
-        .iter()
-        .map(|s| (s, s.distance(q)))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-    else {
+    let Some((object, _, _)) = world.surface_at([q.x, q.y, q.z]) else {
         return false;
     };
-    let (p, n) = match *shape {
-        AnalyticShape::Sphere { centre, radius } => {
+    let (p, n) = match world.objects[object as usize].shape {
+        Shape::Sphere { center, radius } => {
+            let centre = Vector3::new(center.x, center.y, center.z).cast::<f64>();
             let n = (q - centre).normalize();
-            (centre + n * radius, n)
+            (centre + n * f64::from(radius), n)
         }
-        AnalyticShape::Rect { centre, u, v } => {
-            let n = u.cross(&v).normalize();
-            (q - n * n.dot(&(q - centre)), n)
+        Shape::Rect { axis, value, .. } => {
+            let mut p = *q;
+            p[axis] = f64::from(value);
+            (p, Vector3::ith(axis, 1.0))
         }
-        AnalyticShape::Cuboid { .. } => return false,
+        _ => return false,
     };
     poses.iter().any(|pose| {
         let o = pose.translation;
@@ -116,7 +122,8 @@ fn well_observed(scene: &AnalyticScene, poses: &[Se3], q: &Vector3<f64>) -> bool
         let cos = n.dot(&d).abs();
         lat.abs() <= g.max_latitude
             && cos >= omnislam_core::tsdf::MIN_INCIDENCE_COS as f64
-            && scene.cast(&o, &d).is_some_and(|t| t > dist - 0.02)
+            && distance_along(world, [o.x, o.y, o.z], [d.x, d.y, d.z])
+                .is_some_and(|t| t > dist - 0.02)
     })
 }
 
@@ -146,7 +153,7 @@ fn check_within_half_voxel(strategy: Strategy) {
     let (mut seen, mut worst_seen, mut worst_other) = (0usize, 0.0f64, 0.0f64);
     for p in &mesh.vertices {
         let q = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-        let e = scene.distance(&q);
+        let e = distance(&scene, &q);
         if well_observed(&scene, &poses, &q) {
             seen += 1;
             worst_seen = worst_seen.max(e);
@@ -319,26 +326,13 @@ fn carving_removes_an_object_that_left_hybrid() {
 
 fn check_carving_removes_an_object_that_left(strategy: Strategy) {
     let v = 0.1f32;
-    let floor = AnalyticShape::Rect {
-        centre: Vector3::new(0.0, 1.2, 0.0),
-        u: Vector3::new(50.0, 0.0, 0.0),
-        v: Vector3::new(0.0, 0.0, 50.0),
+    let wall = Shape::rect(Vec3::new(-6.0, -3.0, 6.0), Vec3::new(6.0, 3.0, 6.0));
+    let object = Shape::Box {
+        min: Vec3::new(-0.5, -0.5, 2.5),
+        max: Vec3::new(0.5, 0.5, 3.5),
     };
-    let wall = AnalyticShape::Rect {
-        centre: Vector3::new(0.0, 0.0, 6.0),
-        u: Vector3::new(6.0, 0.0, 0.0),
-        v: Vector3::new(0.0, 3.0, 0.0),
-    };
-    let object = AnalyticShape::Cuboid {
-        min: Vector3::new(-0.5, -0.5, 2.5),
-        max: Vector3::new(0.5, 0.5, 3.5),
-    };
-    let with = AnalyticScene {
-        shapes: vec![floor, wall, object],
-    };
-    let without = AnalyticScene {
-        shapes: vec![floor, wall],
-    };
+    let with = shapes_world(&[floor(1.2), wall, object], 4.0, 1);
+    let without = shapes_world(&[floor(1.2), wall], 4.0, 1);
     let mut cfg = IntegratorConfig::new(v);
     cfg.max_ray_length = 10.0;
     let g = grid();
@@ -352,14 +346,14 @@ fn check_carving_removes_an_object_that_left(strategy: Strategy) {
         m.vertices
             .iter()
             .filter(|p| {
-                let q = Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64);
-                object.distance(&q) < 0.1 && without.distance(&q) > 0.3
+                let q = [p[0] as f64, p[1] as f64, p[2] as f64];
+                object.sdf(q).abs() < 0.1 && without.surface_distance(q) > 0.3
             })
             .count()
     };
     for p in &ps {
-        let d = with.render_inverse_depth(&g, p);
-        map.integrate(&d.data, DepthEncoding::InverseDepth, None, p)
+        let d = omnidepth(&with, &g, p);
+        map.integrate(&d, DepthEncoding::InverseDepth, None, p)
             .unwrap();
     }
     let before = near_object(&map.mesh(&MeshConfig::default()).unwrap());
@@ -367,8 +361,8 @@ fn check_carving_removes_an_object_that_left(strategy: Strategy) {
     assert!(before > 200, "object not mapped first ({before} vertices)");
     for i in 0..6 {
         let p = at(0.2 * (i as f64 - 2.5), 0.0, 0.1 * i as f64, 0.05 * i as f64);
-        let d = without.render_inverse_depth(&g, &p);
-        map.integrate(&d.data, DepthEncoding::InverseDepth, None, &p)
+        let d = omnidepth(&without, &g, &p);
+        map.integrate(&d, DepthEncoding::InverseDepth, None, &p)
             .unwrap();
     }
     let mesh = map.mesh(&MeshConfig::default()).unwrap();
@@ -381,7 +375,7 @@ fn check_carving_removes_an_object_that_left(strategy: Strategy) {
     let wall_hits = mesh
         .vertices
         .iter()
-        .filter(|p| wall.distance(&Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64)) < 0.05)
+        .filter(|p| wall.sdf([p[0] as f64, p[1] as f64, p[2] as f64]).abs() < 0.05)
         .count();
     assert!(wall_hits > 500);
     // And a voxel at the object's centre is now free space.
@@ -394,13 +388,13 @@ fn full_store_is_skipped_and_counted_or_an_error() {
     let scene = plane_and_sphere();
     let g = grid();
     let pose = Se3::identity();
-    let depth = scene.render_inverse_depth(&g, &pose);
+    let depth = omnidepth(&scene, &g, &pose);
     let mut cfg = IntegratorConfig::new(0.1);
     cfg.max_ray_length = 8.0;
     // Skip and count: the frame is integrated as far as the store allows.
     let mut small = HostTsdf::new(g, cfg, Strategy::Simple, 50).unwrap();
     let st = small
-        .integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose)
+        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
         .unwrap();
     assert_eq!(small.block_count(), 50);
     assert!(st.voxels_dropped > 0 && st.rays_hit_full > 0);
@@ -409,7 +403,7 @@ fn full_store_is_skipped_and_counted_or_an_error() {
     // Error policy: a typed error, the store stays consistent.
     cfg.full_policy = FullPolicy::Error;
     let mut strict = HostTsdf::new(g, cfg, Strategy::Merged, 50).unwrap();
-    let r = strict.integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose);
+    let r = strict.integrate(&depth, DepthEncoding::InverseDepth, None, &pose);
     assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
     assert_eq!(strict.block_count(), 50);
     strict.mesh(&MeshConfig::default()).unwrap();
@@ -417,20 +411,20 @@ fn full_store_is_skipped_and_counted_or_an_error() {
     cfg.full_policy = FullPolicy::SkipAndCount;
     let mut fast = HostTsdf::new(g, cfg, Strategy::Fast, 50).unwrap();
     let st = fast
-        .integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose)
+        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
         .unwrap();
     assert_eq!(fast.block_count(), 50);
     assert!(st.voxels_dropped > 0 && st.rays_hit_full > 0);
     cfg.full_policy = FullPolicy::Error;
     let mut fast = HostTsdf::new(g, cfg, Strategy::Fast, 50).unwrap();
-    let r = fast.integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose);
+    let r = fast.integrate(&depth, DepthEncoding::InverseDepth, None, &pose);
     assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
     assert_eq!(fast.block_count(), 50);
     // The projective strategy counts blocks, not rays.
     cfg.full_policy = FullPolicy::SkipAndCount;
     let mut proj = HostTsdf::new(g, cfg, Strategy::Projective, 50).unwrap();
     let st = proj
-        .integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose)
+        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
         .unwrap();
     assert_eq!(proj.block_count(), 50);
     assert!(st.voxels_dropped > 0 && st.blocks_hit_full > 0);
@@ -438,7 +432,7 @@ fn full_store_is_skipped_and_counted_or_an_error() {
     proj.mesh(&MeshConfig::default()).unwrap();
     cfg.full_policy = FullPolicy::Error;
     let mut proj = HostTsdf::new(g, cfg, Strategy::Projective, 50).unwrap();
-    let r = proj.integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose);
+    let r = proj.integrate(&depth, DepthEncoding::InverseDepth, None, &pose);
     assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
     assert_eq!(proj.block_count(), 50);
     proj.mesh(&MeshConfig::default()).unwrap();
@@ -446,7 +440,7 @@ fn full_store_is_skipped_and_counted_or_an_error() {
     cfg.full_policy = FullPolicy::SkipAndCount;
     let mut hyb = HostTsdf::new(g, cfg, Strategy::Hybrid, 50).unwrap();
     let st = hyb
-        .integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose)
+        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
         .unwrap();
     assert_eq!(hyb.block_count(), 50);
     assert!(st.voxels_dropped > 0 && (st.blocks_hit_full > 0 || st.rays_hit_full > 0));
@@ -454,7 +448,7 @@ fn full_store_is_skipped_and_counted_or_an_error() {
     hyb.mesh(&MeshConfig::default()).unwrap();
     cfg.full_policy = FullPolicy::Error;
     let mut hyb = HostTsdf::new(g, cfg, Strategy::Hybrid, 50).unwrap();
-    let r = hyb.integrate(&depth.data, DepthEncoding::InverseDepth, None, &pose);
+    let r = hyb.integrate(&depth, DepthEncoding::InverseDepth, None, &pose);
     assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
     assert_eq!(hyb.block_count(), 50);
     hyb.mesh(&MeshConfig::default()).unwrap();
@@ -517,9 +511,9 @@ fn index_encoding_and_confidence() {
     let scene = plane_and_sphere();
     let g = grid();
     let pose = Se3::identity();
-    let inv = scene.render_inverse_depth(&g, &pose);
+    let inv = omnidepth(&scene, &g, &pose);
     let h = InverseDepthHypotheses::from_min_depth(192, 0.5);
-    let idx: Vec<f32> = inv.data.iter().map(|&x| h.index(x as f64) as f32).collect();
+    let idx: Vec<f32> = inv.iter().map(|&x| h.index(x as f64) as f32).collect();
     let mut cfg = IntegratorConfig::new(0.1);
     cfg.max_ray_length = 8.0;
     let mut a = HostTsdf::new(g, cfg, Strategy::Merged, 20_000).unwrap();
@@ -580,7 +574,6 @@ fn check_urban_with_ground_truth(strategy: Strategy) {
     // range, so every sample had the chance to be fused), accuracy against
     // the analytic surface (exact signed distances of the world's shapes).
     use crate::map::evaluate_map;
-    use crate::sim::ground_truth::omnidepth;
     use crate::sim::sequence::{sequence_poses, SequenceSpec};
     use crate::sim::{build_scene, SceneKind, SceneParams};
     let params = SceneParams::new(SceneKind::Urban, 7);
@@ -644,13 +637,7 @@ fn hybrid_split_leaves_no_crack_in_the_floor() {
     // ring 4.8 m out. There the mesh must be closed (every edge shared by
     // two triangles), on the floor, and as complete as the projective
     // strategy's, which projects everything.
-    let scene = AnalyticScene {
-        shapes: vec![AnalyticShape::Rect {
-            centre: Vector3::new(0.0, 1.6, 0.0),
-            u: Vector3::new(50.0, 0.0, 0.0),
-            v: Vector3::new(0.0, 0.0, 50.0),
-        }],
-    };
+    let scene = shapes_world(&[floor(1.6)], 4.0, 1);
     let v = 0.1f32;
     let mut cfg = IntegratorConfig::new(v);
     cfg.max_ray_length = 8.0;

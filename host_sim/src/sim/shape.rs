@@ -1,5 +1,6 @@
 //! Analytic primitives: axis-aligned boxes, capped cylinders along a
-//! coordinate axis, spheres and infinite axis-aligned planes.
+//! coordinate axis, spheres, infinite axis-aligned planes and finite
+//! axis-aligned rectangles.
 //!
 //! Every shape offers a ray intersection in `f32` (the renderer's hot path),
 //! its outward normal and surface coordinates `(u, v)` in metres for the
@@ -112,6 +113,20 @@ pub enum Shape {
         /// Position along the axis (metres).
         value: f32,
     },
+    /// Two-sided rectangle in the plane `p[axis] = value`, spanning
+    /// `lo[i] ..= hi[i]` in the two other coordinates (in the cyclic order
+    /// `axis+1, axis+2`, as a cylinder's `center`): a wall or floor with
+    /// nothing behind it (the test worlds' floors and facades).
+    Rect {
+        /// 0, 1 or 2.
+        axis: usize,
+        /// Position along the axis (metres).
+        value: f32,
+        /// Lower bounds in the two other coordinates (metres).
+        lo: [f32; 2],
+        /// Upper bounds in the two other coordinates (metres).
+        hi: [f32; 2],
+    },
 }
 
 #[inline]
@@ -148,7 +163,47 @@ fn roots(b: f32, c: f32) -> Option<(f32, f32)> {
     Some(if t0 <= t1 { (t0, t1) } else { (t1, t0) })
 }
 
+/// [`Shape::sdf`] of the rectangle `p[axis] = value`, `lo ..= hi` in the
+/// two other coordinates: the distance to its nearest point, signed by the
+/// side of its plane.
+fn rect_sdf(p: [f64; 3], axis: usize, value: f32, lo: [f32; 2], hi: [f32; 2]) -> f64 {
+    let off = p[axis] - f64::from(value);
+    let beyond = |x: f64, lo: f32, hi: f32| (f64::from(lo) - x).max(x - f64::from(hi)).max(0.0);
+    let db = beyond(p[(axis + 1) % 3], lo[0], hi[0]);
+    let dc = beyond(p[(axis + 2) % 3], lo[1], hi[1]);
+    let d = (off * off + db * db + dc * dc).sqrt();
+    if off < 0.0 {
+        -d
+    } else {
+        d
+    }
+}
+
+/// [`Shape::bounds`] of that rectangle: flat along `axis`.
+fn rect_bounds(axis: usize, value: f32, lo: [f32; 2], hi: [f32; 2]) -> (Vec3, Vec3) {
+    let (b, c) = ((axis + 1) % 3, (axis + 2) % 3);
+    let (mut mn, mut mx) = ([value; 3], [value; 3]);
+    (mn[b], mn[c], mx[b], mx[c]) = (lo[0], lo[1], hi[0], hi[1]);
+    (Vec3::from_array(mn), Vec3::from_array(mx))
+}
+
 impl Shape {
+    /// The [`Shape::Rect`] with the corners `min` and `max`: the box
+    /// `min ..= max` flattened along its thinnest axis (for a rectangle
+    /// given by its corners, the axis along which they agree).
+    pub fn rect(min: Vec3, max: Vec3) -> Self {
+        let extent = (max - min).abs().to_array();
+        let axis = (1..3).fold(0, |a, k| if extent[k] < extent[a] { k } else { a });
+        let (lo, hi) = (min.min(max).to_array(), min.max(max).to_array());
+        let (b, c) = ((axis + 1) % 3, (axis + 2) % 3);
+        Shape::Rect {
+            axis,
+            value: 0.5 * (lo[axis] + hi[axis]),
+            lo: [lo[b], lo[c]],
+            hi: [hi[b], hi[c]],
+        }
+    }
+
     /// Nearest hit with `tmin < t < tmax`: `(t, face)`. Faces: a box's
     /// `2·axis + (0 for the min side, 1 for the max side)`; a cylinder's 0
     /// (side), 1 (cap at `lo`), 2 (cap at `hi`); 0 otherwise.
@@ -206,6 +261,20 @@ impl Shape {
             Shape::Plane { axis, value } => {
                 let t = (value - comp(ray.origin, axis)) * comp(ray.inv_dir, axis);
                 (t > tmin && t < tmax).then_some((t, 0))
+            }
+            Shape::Rect {
+                axis,
+                value,
+                lo,
+                hi,
+            } => {
+                let t = (value - comp(ray.origin, axis)) * comp(ray.inv_dir, axis);
+                if !(t > tmin && t < tmax) {
+                    return None;
+                }
+                let p = ray.at(t);
+                let (b, c) = (comp(p, (axis + 1) % 3), comp(p, (axis + 2) % 3));
+                (b >= lo[0] && b <= hi[0] && c >= lo[1] && c <= hi[1]).then_some((t, 0))
             }
             Shape::Cylinder {
                 axis,
@@ -268,7 +337,7 @@ impl Shape {
                 let axis = usize::from(face / 2);
                 Some(unit_axis(axis, if face % 2 == 1 { 1.0 } else { -1.0 }))
             }
-            Shape::Plane { axis, .. } => Some(unit_axis(axis, -1.0)),
+            Shape::Plane { axis, .. } | Shape::Rect { axis, .. } => Some(unit_axis(axis, -1.0)),
             Shape::Cylinder { axis, .. } => match face {
                 1 => Some(unit_axis(axis, -1.0)),
                 2 => Some(unit_axis(axis, 1.0)),
@@ -287,7 +356,7 @@ impl Shape {
                 unit_axis(axis, if face % 2 == 1 { 1.0 } else { -1.0 })
             }
             Shape::Sphere { center, .. } => (p - center).normalize_or_zero(),
-            Shape::Plane { axis, .. } => unit_axis(axis, -1.0),
+            Shape::Plane { axis, .. } | Shape::Rect { axis, .. } => unit_axis(axis, -1.0),
             Shape::Cylinder { axis, center, .. } => match face {
                 1 => unit_axis(axis, -1.0),
                 2 => unit_axis(axis, 1.0),
@@ -315,7 +384,7 @@ impl Shape {
         };
         match *self {
             Shape::Box { .. } => planar(usize::from(face / 2)),
-            Shape::Plane { axis, .. } => planar(axis),
+            Shape::Plane { axis, .. } | Shape::Rect { axis, .. } => planar(axis),
             Shape::Sphere { center, radius } => {
                 let d = p - center;
                 let lon = d.x.atan2(d.z);
@@ -341,7 +410,9 @@ impl Shape {
 
     /// Exact signed distance (metres, `f64`) from `p` to the surface:
     /// negative inside boxes, cylinders and spheres, the signed offset along
-    /// the axis for a plane.
+    /// the axis for a plane, and for a rectangle the distance signed by the
+    /// side of its plane (so that it is the plane's offset in front of the
+    /// rectangle, smooth across it).
     pub fn sdf(&self, p: [f64; 3]) -> f64 {
         let hyp = |a: f64, b: f64| (a * a + b * b).sqrt();
         match *self {
@@ -365,6 +436,12 @@ impl Shape {
                 (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() - f64::from(radius)
             }
             Shape::Plane { axis, value } => p[axis] - f64::from(value),
+            Shape::Rect {
+                axis,
+                value,
+                lo,
+                hi,
+            } => rect_sdf(p, axis, value, lo, hi),
             Shape::Cylinder {
                 axis,
                 center,
@@ -422,7 +499,7 @@ impl Shape {
                     2
                 }
             }
-            Shape::Sphere { .. } | Shape::Plane { .. } => 0,
+            Shape::Sphere { .. } | Shape::Plane { .. } | Shape::Rect { .. } => 0,
         }
     }
 
@@ -432,6 +509,12 @@ impl Shape {
             Shape::Box { min, max } => Some((min, max)),
             Shape::Sphere { center, radius } => Some((center - radius, center + radius)),
             Shape::Plane { .. } => None,
+            Shape::Rect {
+                axis,
+                value,
+                lo,
+                hi,
+            } => Some(rect_bounds(axis, value, lo, hi)),
             Shape::Cylinder {
                 axis,
                 center,
@@ -490,6 +573,12 @@ mod tests {
                 axis: 0,
                 value: 5.0,
             },
+            Shape::Rect {
+                axis: 0,
+                value: 5.0,
+                lo: [-1.0, -1.0],
+                hi: [1.0, 2.0],
+            },
         ];
         for s in &shapes {
             let c = s
@@ -514,5 +603,37 @@ mod tests {
         let (t, face) = room.intersect(&ray, 1e-4, 1e9).unwrap();
         assert!((t - 5.0).abs() < 1e-6 && face == 1);
         assert_eq!(room.normal(ray.at(t), face), Vec3::X);
+    }
+
+    #[test]
+    fn a_rectangle_is_hit_within_its_bounds_from_either_side() {
+        // The floor y = 2 over z ∈ [−1, 3], x ∈ [0, 1].
+        let rect = Shape::Rect {
+            axis: 1,
+            value: 2.0,
+            lo: [-1.0, 0.0],
+            hi: [3.0, 1.0],
+        };
+        for (oy, dy) in [(0.0f32, 1.0f32), (4.0, -1.0)] {
+            let ray = Ray::new(Vec3::new(0.5, oy, 1.0), Vec3::new(0.0, dy, 0.0));
+            let (t, _) = rect.intersect(&ray, 1e-4, 1e9).expect("hit");
+            assert!((t - 2.0).abs() < 1e-6, "{t}");
+        }
+        // Beside it (x = 1.5), and beyond its far end along z.
+        let beside = Ray::new(Vec3::new(1.5, 0.0, 1.0), Vec3::Y);
+        assert!(rect.intersect(&beside, 1e-4, 1e9).is_none());
+        let beyond = Ray::new(Vec3::new(0.5, 0.0, 3.2), Vec3::Y);
+        assert!(rect.intersect(&beyond, 1e-4, 1e9).is_none());
+        // Signed by the side of the plane, the distance to the nearest
+        // point of the rectangle.
+        assert!((rect.sdf([0.5, 1.5, 1.0]) + 0.5).abs() < 1e-12);
+        assert!((rect.sdf([0.5, 3.0, 4.0]) - 2f64.sqrt()).abs() < 1e-12);
+        assert!((rect.sdf([2.0, 2.0, 1.0]) - 1.0).abs() < 1e-12);
+        let (lo, hi) = rect.bounds().unwrap();
+        assert_eq!(
+            (lo, hi),
+            (Vec3::new(0.0, 2.0, -1.0), Vec3::new(1.0, 2.0, 3.0))
+        );
+        assert_eq!(Shape::rect(hi, lo), rect);
     }
 }

@@ -1,8 +1,11 @@
 //! The procedural scenes: `urban` (a street loop around a city block),
 //! `indoor` (a garage with large textureless walls) and `things` (random
 //! objects around the rig, for depth evaluation). Each is a pure function of
-//! its [`SceneParams`], so the same seed builds the same world.
+//! its [`SceneParams`], so the same seed builds the same world. [`analytic`]
+//! holds the small worlds of a few shapes that the depth and map tests and
+//! benchmarks use.
 
+pub mod analytic;
 mod builder;
 mod indoor;
 mod things;

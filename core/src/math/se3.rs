@@ -4,7 +4,7 @@ use super::so3::{hat, So3};
 use nalgebra::{Matrix3, Matrix6, UnitQuaternion, Vector3, Vector6};
 
 /// Below this rotation angle (radians) the left Jacobian uses Taylor expansions.
-const SMALL_ANGLE: f64 = 1e-6;
+const SMALL_ANGLE: f64 = 1e-2;
 
 /// A rigid-body transform `T_a_b`: `p_a = R · p_b + t`.
 ///
@@ -26,10 +26,16 @@ fn left_jacobian(omega: &Vector3<f64>) -> Matrix3<f64> {
     let theta = libm::sqrt(theta2);
     let k = hat(omega);
     let (a, b) = if theta < SMALL_ANGLE {
-        (0.5 - theta2 / 24.0, 1.0 / 6.0 - theta2 / 120.0)
-    } else {
+        let theta4 = theta2 * theta2;
         (
-            (1.0 - libm::cos(theta)) / theta2,
+            0.5 - theta2 / 24.0 + theta4 / 720.0,
+            1.0 / 6.0 - theta2 / 120.0 + theta4 / 5040.0,
+        )
+    } else {
+        // (1 − cos θ)/θ² as 2 sin²(θ/2)/θ²: no cancellation.
+        let h = libm::sin(0.5 * theta);
+        (
+            2.0 * h * h / theta2,
             (theta - libm::sin(theta)) / (theta2 * theta),
         )
     };
@@ -42,7 +48,7 @@ fn left_jacobian_inverse(omega: &Vector3<f64>) -> Matrix3<f64> {
     let theta = libm::sqrt(theta2);
     let k = hat(omega);
     let c = if theta < SMALL_ANGLE {
-        1.0 / 12.0 + theta2 / 720.0
+        1.0 / 12.0 + theta2 / 720.0 + theta2 * theta2 / 30240.0
     } else {
         (1.0 - theta * libm::sin(theta) / (2.0 * (1.0 - libm::cos(theta)))) / theta2
     };
@@ -189,6 +195,24 @@ mod tests {
     fn exp_log_round_trip() {
         for xi in samples() {
             assert_relative_eq!(Se3::exp(&xi).log(), xi, epsilon = 1e-9);
+        }
+    }
+
+    #[test]
+    fn exp_log_round_trip_is_exact_at_every_angle_scale() {
+        // Just above a series switch, (1 − cos θ)/θ² and its like lose
+        // digits to cancellation: a 3.7 m step with a 2 µrad turn came back
+        // 4.4e-5 m off when the switch was at 1e-6 rad.
+        for k in 0..=12 {
+            let theta = 10f64.powi(-k) * 1.7;
+            let axis = Vector3::new(0.3, -0.8, 0.52).normalize() * theta;
+            let xi = Vector6::new(3.7, -1.2, 0.4, axis.x, axis.y, axis.z);
+            let back = Se3::exp(&xi).log();
+            assert!(
+                (back - xi).norm() < 1e-12,
+                "θ = {theta:e}: {:e}",
+                (back - xi).norm()
+            );
         }
     }
 

@@ -15,7 +15,8 @@
 //! pool) beside the odometry and the TSDF integrated on a thread of its own,
 //! on the board a synchronous implementation computes in place. The depth
 //! is requested before the tracking when the schedule knows in advance
-//! (every K-th frame set) and right after it otherwise (every keyframe), and
+//! (every K-th frame set, or a keyframe the odometry's motion foretells)
+//! and right after it otherwise (an unforeseen keyframe), and
 //! waited for only where the odometry needs it, after the keyframe's ORB
 //! features: an asynchronous estimator works beside everything before that.
 

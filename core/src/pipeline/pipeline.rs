@@ -125,7 +125,8 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         I: MapIntegrator,
     {
         let mut micros = PipelineMicros::default();
-        let mut requested = self.schedule.before_tracking(frame);
+        let mut requested = self.schedule.before_tracking(frame)
+            || (self.schedule == DepthSchedule::Keyframes && self.odometry.keyframe_expected());
         if requested {
             depth
                 .request(frame, fisheye)

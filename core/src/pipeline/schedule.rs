@@ -4,8 +4,14 @@
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub enum DepthSchedule {
-    /// Every keyframe (and nothing else): the maps the odometry uses, the
-    /// fewest that serve it. Known only after the frame set is tracked.
+    /// Every keyframe: the maps the odometry uses, the fewest that serve
+    /// it. Known for certain only after the frame set is tracked; the
+    /// pipeline asks ahead, before the tracking, where the odometry expects
+    /// a keyframe from its motion ([`Odometry::keyframe_expected`]), so
+    /// the depth runs beside the tracking too (a frame set that then does
+    /// not become a keyframe still has its map fused).
+    ///
+    /// [`Odometry::keyframe_expected`]: crate::vo::odometry::Odometry::keyframe_expected
     Keyframes,
     /// Every `k`-th frame set (the first, then `k`, `2k`, …), known before
     /// the frame set is tracked, so an asynchronous estimator works beside

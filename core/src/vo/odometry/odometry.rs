@@ -581,14 +581,33 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
 
     /// The keyframe rule ([`super::KeyframePolicy`]).
     fn wants_keyframe(&self) -> bool {
+        let p = &self.params.keyframe;
+        let few_tracked = (self.tracked_landmarks() as f32)
+            < p.min_tracked_ratio * self.landmarks_at_keyframe as f32;
+        self.keyframe_rule(self.frames_since_keyframe, &self.T_world_rig, few_tracked)
+    }
+
+    /// Whether the next frame set is expected to become a keyframe: the
+    /// keyframe rule for a rig that keeps its last motion and a tracking
+    /// that keeps its landmarks (their share, the rule's one part that
+    /// cannot be foreseen, is left out). A system whose depth takes longer
+    /// than a frame set asks for the next frame set's depth ahead on it.
+    pub fn keyframe_expected(&self) -> bool {
+        let next = self.T_world_rig.compose(&self.velocity);
+        self.keyframe_rule(self.frames_since_keyframe + 1, &next, false)
+    }
+
+    /// The keyframe rule for a frame set `frames` after the last keyframe
+    /// at `T_world_rig`, `few_tracked` saying whether too few landmarks
+    /// were tracked.
+    fn keyframe_rule(&self, frames: u32, T_world_rig: &Se3, few_tracked: bool) -> bool {
         if self.window.is_empty() || self.landmarks.is_empty() {
             return true;
         }
         let p = &self.params.keyframe;
-        let moved = self.T_world_keyframe.inverse().compose(&self.T_world_rig);
-        self.frames_since_keyframe >= p.max_frames
-            || (self.tracked_landmarks() as f32)
-                < p.min_tracked_ratio * self.landmarks_at_keyframe as f32
+        let moved = self.T_world_keyframe.inverse().compose(T_world_rig);
+        frames >= p.max_frames
+            || few_tracked
             || moved.translation.norm() > p.max_translation
             || moved.rotation.angle() > p.max_rotation
     }

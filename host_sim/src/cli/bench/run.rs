@@ -33,6 +33,10 @@ pub struct BenchRunArgs {
     /// Print the result as JSON only.
     #[arg(long)]
     pub json: bool,
+    /// Sweep shape and parameters (a smaller sweep shows the overlap where
+    /// the depth takes about as long as the odometry).
+    #[command(flatten)]
+    pub sweep: super::super::depth::SweepOptions,
 }
 
 /// Runs `omnislam bench run`.
@@ -50,6 +54,7 @@ pub fn run(args: &BenchRunArgs) -> anyhow::Result<()> {
         let job = RunJob {
             backend: args.backend,
             schedule,
+            sweep: args.sweep.settings(),
             max_frames: Some(args.frames),
             serial,
             ..RunJob::new(

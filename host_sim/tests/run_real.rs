@@ -21,7 +21,15 @@ fn itbt_sample_runs_to_depth_trajectory_and_mesh() {
     let out = std::env::temp_dir().join(format!("omnislam-run-real-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let output = Command::new(env!("CARGO_BIN_EXE_omnislam"))
-        .args(["run", "--backend", "cpu", "--width", "160", "--height", "40"])
+        .args([
+            "run",
+            "--backend",
+            "cpu",
+            "--width",
+            "160",
+            "--height",
+            "40",
+        ])
         .args(["--ndepth", "48", "--data"])
         .arg(&data)
         .arg("--out")
@@ -36,12 +44,18 @@ fn itbt_sample_runs_to_depth_trajectory_and_mesh() {
     assert_eq!(read_tum(&out.join("trajectory.tum")).unwrap().len(), 3);
     assert!(!read_tum(&out.join("keyframes.tum")).unwrap().is_empty());
     for n in 1..=3 {
-        assert!(out.join(format!("depth/{n:05}.tiff")).is_file(), "frame {n}");
+        assert!(
+            out.join(format!("depth/{n:05}.tiff")).is_file(),
+            "frame {n}"
+        );
         assert!(out.join(format!("depth/{n:05}.png")).is_file(), "frame {n}");
     }
     let mesh = read_ply(&out.join("mesh.ply")).unwrap();
     assert!(!mesh.triangles.is_empty(), "a mesh of the first frame set");
-    assert!(!out.join("metrics.json").exists(), "no ground truth, no metrics");
+    assert!(
+        !out.join("metrics.json").exists(),
+        "no ground truth, no metrics"
+    );
     let run: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
     assert_eq!(run["frames"], 3);

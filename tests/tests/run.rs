@@ -58,12 +58,20 @@ fn sim_then_run_maps_and_localises_within_bounds() {
         summary.frames, summary.tracked, summary.keyframes, summary.beside.fused
     );
 
-    // The first frame set initialises; every other one is tracked, and
-    // every keyframe got a depth map that was fused.
+    // The first frame set initialises; every other one is tracked; every
+    // keyframe got a depth map (asked ahead where its motion foretold it:
+    // a foretold frame set that did not become one has a map too), and
+    // every map was fused.
     assert_eq!(summary.tracked, FRAMES - 1);
     assert!(summary.keyframes >= 3, "{} keyframes", summary.keyframes);
-    assert_eq!(summary.beside.depth_maps, summary.keyframes);
-    assert_eq!(summary.beside.fused, summary.keyframes);
+    let keyframe_maps = summary
+        .per_frame
+        .iter()
+        .filter(|f| f.keyframe && f.depth)
+        .count();
+    assert_eq!(keyframe_maps, summary.keyframes);
+    assert!(summary.beside.depth_maps <= summary.keyframes + 2);
+    assert_eq!(summary.beside.fused, summary.beside.depth_maps);
     // Bounds of the short sequence (measured: see docs/run.md).
     assert!(depth_e > 0.0 && depth_e < 1.0, "depth E {depth_e} %");
     assert!(ate < 0.3, "ATE {ate} % of the path");
@@ -83,7 +91,7 @@ fn sim_then_run_maps_and_localises_within_bounds() {
         serde_json::from_slice(&std::fs::read(out.join("depth/depth.json")).unwrap()).unwrap();
     assert_eq!(
         listed["frames"].as_array().unwrap().len(),
-        summary.keyframes
+        summary.beside.depth_maps
     );
     let run: Value = serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
     assert_eq!(run["frames"], FRAMES);

@@ -125,7 +125,11 @@ pub fn print_report(report: &MapReport) {
 mod tests {
     use super::*;
     use crate::io::{write_tiff_f32, write_tum, MapF32, TumPose};
-    use crate::map::{read_ply, AnalyticScene, AnalyticShape};
+    use crate::map::read_ply;
+    use crate::sim::ground_truth::omnidepth;
+    use crate::sim::scenes::analytic::shapes_world;
+    use crate::sim::shape::Shape;
+    use glam::Vec3;
     use omnislam_core::math::{Se3, Vector3};
     use omnislam_core::sweep::{EquirectGrid, InverseDepthHypotheses};
     use std::path::Path;
@@ -159,19 +163,17 @@ mod tests {
         let _ = std::fs::remove_dir_all(&root);
         let data = root.join("data");
         std::fs::create_dir_all(data.join("omnidepth_gt_640")).unwrap();
-        let scene = AnalyticScene {
-            shapes: vec![
-                AnalyticShape::Rect {
-                    centre: Vector3::new(0.0, 1.6, 0.0),
-                    u: Vector3::new(20.0, 0.0, 0.0),
-                    v: Vector3::new(0.0, 0.0, 20.0),
-                },
-                AnalyticShape::Sphere {
-                    centre: Vector3::new(0.0, 0.0, 3.0),
+        let world = shapes_world(
+            &[
+                Shape::rect(Vec3::new(-20.0, 1.6, -20.0), Vec3::new(20.0, 1.6, 20.0)),
+                Shape::Sphere {
+                    center: Vec3::new(0.0, 0.0, 3.0),
                     radius: 1.0,
                 },
             ],
-        };
+            4.0,
+            1,
+        );
         let grid = EquirectGrid::default();
         let mut poses = Vec::new();
         for i in 0..3 {
@@ -179,7 +181,11 @@ mod tests {
                 &Vector3::new(0.0, 0.1 * i as f64, 0.0),
                 &Vector3::new(0.4 * i as f64, 0.0, 0.2 * i as f64),
             );
-            let inv = scene.render_inverse_depth(&grid, &pose);
+            let inv = MapF32 {
+                width: grid.width,
+                height: grid.height,
+                data: omnidepth(&world, &grid, &pose),
+            };
             let path = data.join(format!("omnidepth_gt_640/{:05}.tiff", i + 1));
             write_tiff_f32(&path, &inv).unwrap();
             poses.push(TumPose {

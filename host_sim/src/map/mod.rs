@@ -1,8 +1,8 @@
 //! Dense mapping on the host: the TSDF map over `Vec`s ([`fusion`]), PLY
-//! meshes ([`ply`]), map evaluation ([`eval`]), analytic test worlds
-//! ([`scene`]), the dataset glue of `omnislam map` ([`dataset`]), and the
-//! jobs: fusion over a dataset ([`job`]) and a mesh file against ground
-//! truth ([`mesh_eval`]).
+//! meshes ([`ply`]), map evaluation ([`eval`]), the dataset glue of
+//! `omnislam map` ([`dataset`]), and the jobs: fusion over a dataset
+//! ([`job`]) and a mesh file against ground truth ([`mesh_eval`]). Its test
+//! worlds are the simulator's ([`crate::sim::scenes::analytic`]).
 #![allow(non_snake_case)] // frame-annotated names such as `T_world_rig`
 
 pub mod dataset;
@@ -11,7 +11,6 @@ pub mod fusion;
 pub mod job;
 pub mod mesh_eval;
 pub mod ply;
-pub mod scene;
 #[cfg(test)]
 mod tests;
 
@@ -20,4 +19,3 @@ pub use fusion::{HostTsdf, Strategy, BLOCK_SIDE};
 pub use job::{fuse_dataset, MapParams, MapReport};
 pub use mesh_eval::{evaluate_mesh_files, DEFAULT_THRESHOLDS};
 pub use ply::{read_ply, write_ply, Mesh, PlyError};
-pub use scene::{AnalyticScene, AnalyticShape};

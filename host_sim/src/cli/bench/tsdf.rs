@@ -1,12 +1,14 @@
 //! `omnislam bench tsdf`: TSDF integration and meshing speed on one core.
 //!
 //! Renders ground-truth inverse depth (640×160, ±45°) of the street canyon
-//! (`map::AnalyticScene::street_canyon`: ranges ~2 m … ∞, open sky) along a 1 m-step
+//! (`sim::scenes::analytic::street_canyon`: ranges ~2 m … ∞, open sky) along a 1 m-step
 //! drive, then times each integration strategy at each voxel size with
 //! carving, clearing and a 30 m maximum range (the setting), and the
 //! mesh extraction after the last frame. Single-threaded by construction.
 
-use crate::map::{AnalyticScene, HostTsdf, Strategy};
+use crate::map::{HostTsdf, Strategy};
+use crate::sim::ground_truth::omnidepth;
+use crate::sim::scenes::analytic::street_canyon;
 use anyhow::bail;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -81,7 +83,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         bail!("--voxels must be positive metres");
     }
     let grid = EquirectGrid::default();
-    let scene = AnalyticScene::street_canyon();
+    let world = street_canyon(1);
     let poses: Vec<Se3> = (0..args.frames)
         .map(|i| {
             Se3::from_axis_angle_translation(
@@ -94,10 +96,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         "rendering {} frames of {}×{} (street canyon)…",
         args.frames, grid.width, grid.height
     );
-    let depths: Vec<Vec<f32>> = poses
-        .iter()
-        .map(|p| scene.render_inverse_depth(&grid, p).data)
-        .collect();
+    let depths: Vec<Vec<f32>> = poses.iter().map(|p| omnidepth(&world, &grid, p)).collect();
     let configs: Vec<(Strategy, f32)> = args
         .voxels
         .iter()

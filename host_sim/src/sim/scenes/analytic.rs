@@ -78,6 +78,37 @@ pub fn box_room(seed: u64) -> World {
     shapes_world(&shapes, 4.0, seed)
 }
 
+/// The TSDF benchmark's street canyon around a rig at the origin (y
+/// down): a 16 m wide street with a ground 1.6 m below the rig, 13.6 m
+/// high facades at x = ±8 m, a cross facade 25 m ahead, parked cars
+/// (boxes) and trees (spheres). The street runs on to 65 m behind the rig
+/// and the sky is open, so ranges span about 2 m … ∞. Textures from `seed`.
+pub fn street_canyon(seed: u64) -> World {
+    let mut shapes = vec![
+        // The ground, the left and right facades, the cross facade.
+        Shape::rect(Vec3::new(-8.0, 1.6, -65.0), Vec3::new(8.0, 1.6, 25.0)),
+        Shape::rect(Vec3::new(-8.0, -12.0, -65.0), Vec3::new(-8.0, 1.6, 25.0)),
+        Shape::rect(Vec3::new(8.0, -12.0, -65.0), Vec3::new(8.0, 1.6, 25.0)),
+        Shape::rect(Vec3::new(-8.0, -12.0, 25.0), Vec3::new(8.0, 1.6, 25.0)),
+    ];
+    for (i, z) in [-14.0, -6.0, 3.0, 12.0, 19.0].into_iter().enumerate() {
+        let x = if i % 2 == 0 { -5.5 } else { 5.5 };
+        shapes.push(Shape::Box {
+            min: Vec3::new(x - 0.9, 0.1, z - 2.0),
+            max: Vec3::new(x + 0.9, 1.6, z + 2.0),
+        });
+    }
+    for z in [-20.0, -8.0, 8.0, 20.0] {
+        for x in [-6.8, 6.8] {
+            shapes.push(Shape::Sphere {
+                center: Vec3::new(x, -3.0, z),
+                radius: 1.1,
+            });
+        }
+    }
+    shapes_world(&shapes, 4.0, seed)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -85,22 +116,35 @@ mod tests {
     use omnislam_core::math::Se3;
     use omnislam_core::sweep::EquirectGrid;
 
+    /// The range (metres) along each ray of a 64 × 16, ±45° grid from the
+    /// origin, row after row, `None` where it meets nothing; each hit is
+    /// checked to lie on a surface of `world`.
+    fn ranges_on_surfaces(world: &World) -> Vec<Option<f64>> {
+        let grid = EquirectGrid::new(64, 16, std::f64::consts::FRAC_PI_4);
+        let inv = omnidepth(world, &grid, &Se3::identity());
+        let pixels = (0..grid.height).flat_map(|y| (0..grid.width).map(move |x| (x, y)));
+        pixels
+            .zip(inv)
+            .map(|((x, y), v)| {
+                let v = f64::from(v);
+                (v > 0.0).then(|| {
+                    let p = grid.ray(x as f64, y as f64) / v;
+                    let d = world.surface_distance([p.x, p.y, p.z]);
+                    assert!(d < 1e-6 * (1.0 + p.norm()), "({x}, {y}): {d} m off");
+                    1.0 / v
+                })
+            })
+            .collect()
+    }
+
     #[test]
     fn the_room_encloses_the_origin_and_its_depth_lies_on_its_surfaces() {
-        let world = box_room(3);
-        let grid = EquirectGrid::new(64, 16, std::f64::consts::FRAC_PI_4);
-        let inv = omnidepth(&world, &grid, &Se3::identity());
+        let ranges = ranges_on_surfaces(&box_room(3));
         let (mut near, mut far) = (f64::INFINITY, 0.0f64);
-        for y in 0..grid.height {
-            for x in 0..grid.width {
-                let v = f64::from(inv[y * grid.width + x]);
-                assert!(v > 0.0, "ray ({x}, {y}) meets nothing");
-                let p = grid.ray(x as f64, y as f64) / v;
-                let d = world.surface_distance([p.x, p.y, p.z]);
-                assert!(d < 1e-6 * (1.0 + p.norm()), "({x}, {y}): {d} m off");
-                near = near.min(1.0 / v);
-                far = far.max(1.0 / v);
-            }
+        for (i, r) in ranges.into_iter().enumerate() {
+            let r = r.unwrap_or_else(|| panic!("ray {i} meets nothing"));
+            near = near.min(r);
+            far = far.max(r);
         }
         // The nearest sphere (1.87 m; no wall within the ±45° band is
         // nearer than 1.5 / sin 45° = 2.12 m) and the far corners are seen.
@@ -111,5 +155,38 @@ mod tests {
             walls[3],
             Shape::rect(Vec3::new(-e, 2.0, -e), Vec3::new(1.0 + e, 2.0, 3.0 + e))
         );
+    }
+
+    #[test]
+    fn the_street_canyon_is_its_shapes_and_its_depth_lies_on_them() {
+        let world = street_canyon(1);
+        // The ground's rectangle, the first car's box, the last tree.
+        assert_eq!(
+            world.objects[0].shape,
+            Shape::Rect {
+                axis: 1,
+                value: 1.6,
+                lo: [-65.0, -8.0],
+                hi: [25.0, 8.0],
+            }
+        );
+        assert_eq!(
+            world.objects[4].shape,
+            Shape::Box {
+                min: Vec3::new(-6.4, 0.1, -16.0),
+                max: Vec3::new(-4.6, 1.6, -12.0),
+            }
+        );
+        assert_eq!(world.objects.len(), 4 + 5 + 8);
+        assert_eq!(
+            world.objects[16].shape,
+            Shape::Sphere {
+                center: Vec3::new(6.8, -3.0, 20.0),
+                radius: 1.1,
+            }
+        );
+        // Open sky above the facades: not every ray meets a surface.
+        let hits = ranges_on_surfaces(&world).iter().flatten().count();
+        assert!(hits > 500 && hits < 64 * 16, "{hits} hits");
     }
 }

@@ -14,6 +14,8 @@
 //! * [`sweep`] — equirectangular ray grid and inverse-depth hypotheses.
 //! * [`vo`] — visual odometry of the rig (features, tracking, P3P RANSAC,
 //!   bundle adjustment).
+//! * [`loop_closure`] — place recognition (vocabulary tree, keyframe
+//!   database) for closing loops.
 //! * [`tsdf`] — TSDF fusion of omnidirectional depth (block-hashed voxels,
 //!   ray casting with carving, drop-off weights, observation counts) and
 //!   marching cubes.
@@ -36,6 +38,7 @@
 
 pub mod camera;
 pub mod image;
+pub mod loop_closure;
 pub mod math;
 pub mod sweep;
 pub mod tsdf;

@@ -12,6 +12,8 @@
 //!   its evaluation;
 //! * [`map`] — TSDF fusion on the host, PLY meshes, map evaluation;
 //! * [`vo`] — the visual odometry over a dataset (trajectory, keyframes);
+//! * [`vocab`] — the place-recognition vocabulary: training, the built-in
+//!   default, recall on simulated revisits;
 //! * [`trajectory`] — trajectory evaluation (ATE after SE(3) alignment, RPE,
 //!   start-to-end drift), as the `evo` tool defines them;
 //! * [`capture`] — a capture session from the rig's V4L2 cameras into a
@@ -33,3 +35,4 @@ pub mod samples;
 pub mod sim;
 pub mod trajectory;
 pub mod vo;
+pub mod vocab;

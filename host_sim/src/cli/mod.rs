@@ -13,6 +13,7 @@ mod map;
 mod progress;
 mod sim;
 mod vo;
+mod vocab;
 
 /// Omnidirectional localization and dense mapping for a rig of four 220°
 /// fisheye cameras.
@@ -44,6 +45,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Visual odometry of the rig over a dataset (trajectory, keyframes).
     Vo(vo::VoArgs),
+    /// Place-recognition vocabulary: train, inspect, evaluate.
+    Vocab(vocab::VocabArgs),
 }
 
 /// Parses the process arguments and runs the chosen command.
@@ -59,5 +62,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Eval(args) => eval::run(args),
         Command::Bench(args) => bench::run(args),
         Command::Vo(args) => vo::run(args),
+        Command::Vocab(args) => vocab::run(args),
     }
 }

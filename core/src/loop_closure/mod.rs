@@ -16,4 +16,7 @@ pub use database::{
     Candidate, ConsistencyError, ConsistencyParams, DatabaseError, IndexEntry, KeyframeDatabase,
     QueryParams, TemporalConsistency,
 };
-pub use vocabulary::{l1_score, BowEntry, BowError, BowVector, Node, Vocabulary, VocabularyError};
+pub use vocabulary::{
+    l1_score, match_by_node, BowEntry, BowError, BowVector, DirectMatchError, Node, Vocabulary,
+    VocabularyError,
+};

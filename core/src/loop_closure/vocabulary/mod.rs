@@ -15,12 +15,14 @@
 //! vectors compare with [`l1_score`]. The **direct index**
 //! ([`Vocabulary::transform_with_direct_index`]) records for each feature
 //! its node a few levels above the leaves, so descriptor matching between
-//! two keyframes can be restricted to features under the same node.
+//! two keyframes can be restricted to features under the same node
+//! ([`match_by_node`]).
 //!
 //! Figures and the choice of `k` and `L`: `docs/loop-closure-vocabulary.md`.
 
 mod bow;
 mod checksum;
+mod direct_match;
 pub mod format;
 mod view;
 
@@ -29,6 +31,7 @@ mod tests;
 
 pub use bow::{l1_score, BowEntry, BowError, BowVector};
 pub use checksum::crc32;
+pub use direct_match::{match_by_node, DirectMatchError};
 pub use format::{
     file_len, write_vocabulary, Node, WriteError, CHECKSUM_LEN, HEADER_LEN, MAGIC, MAX_BRANCHING,
     MAX_DEPTH, NODE_LEN, VERSION,

@@ -13,7 +13,7 @@ pub mod database;
 pub mod vocabulary;
 
 pub use database::{
-    Candidate, ConsistencyError, ConsistencyParams, DatabaseError, IndexEntry, KeyframeDatabase,
+    Candidate, ConsistencyError, ConsistencyParams, DatabaseError, IndexBlock, KeyframeDatabase,
     QueryParams, TemporalConsistency,
 };
 pub use vocabulary::{

@@ -37,10 +37,10 @@ pub struct TrainArgs {
     #[arg(long)]
     pub out: PathBuf,
     /// Branching factor.
-    #[arg(long, default_value_t = 10)]
+    #[arg(long, default_value_t = 8)]
     pub k: usize,
     /// Depth (levels below the root).
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 5)]
     pub levels: usize,
     /// ORB features per camera image.
     #[arg(long, default_value_t = 600)]

@@ -24,5 +24,7 @@ mod tests;
 
 pub use default::{default_vocabulary, DEFAULT_VOCABULARY};
 pub use features::{RigDescriptors, MAX_FEATURES};
-pub use places::{evaluate_places, rig_vectors, PlaceEval, PlaceQuery, PlaceReport, RigBow};
+pub use places::{
+    evaluate_places, rig_vectors, PlaceEval, PlaceQuery, PlaceReport, QueryTimes, RigBow,
+};
 pub use train::{train, TrainJob, TrainReport};

@@ -7,7 +7,7 @@ use super::features::RigDescriptors;
 use crate::dataset::Dataset;
 use crate::progress::Progress;
 use anyhow::Context;
-use omnislam_core::loop_closure::database::{Candidate, IndexEntry, KeyframeDatabase, QueryParams};
+use omnislam_core::loop_closure::database::{Candidate, IndexBlock, KeyframeDatabase, QueryParams};
 use omnislam_core::loop_closure::vocabulary::{BowVector, Vocabulary};
 use omnislam_core::vo::orb::Descriptor;
 use serde::Serialize;
@@ -104,9 +104,9 @@ pub struct PlaceReport {
     /// Mean query time (ms) over the run (the database growing from 0 to
     /// `frames` keyframes).
     pub mean_query_ms: f64,
-    /// Mean and largest query time (ms) with [`TIMING_KEYFRAMES`]
-    /// keyframes in the database ([`query_times`]).
-    pub query_ms_at_1000: (f64, f64),
+    /// Query times with [`TIMING_KEYFRAMES`] keyframes in the database
+    /// ([`query_times`]).
+    pub query_at_1000: QueryTimes,
     /// Per query.
     pub queries: Vec<PlaceQuery>,
 }
@@ -114,23 +114,49 @@ pub struct PlaceReport {
 /// Keyframes in the database of the timing in [`PlaceReport`].
 pub const TIMING_KEYFRAMES: usize = 1000;
 
-/// Mean and largest time (ms) of a query of each of `vectors` against a
-/// database of `keyframes` keyframes made by cycling through `vectors`
-/// (a long run's database, from a short sequence).
+/// Times of a query (ms): wall clock, and time on the CPU (the thread's
+/// run time from `/proc/thread-self/schedstat`, which leaves out the time
+/// other processes of a shared machine took; 0 where it cannot be read).
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct QueryTimes {
+    /// Mean wall-clock time.
+    pub mean_ms: f64,
+    /// Largest wall-clock time.
+    pub max_ms: f64,
+    /// Mean time on the CPU.
+    pub mean_cpu_ms: f64,
+    /// Largest time on the CPU.
+    pub max_cpu_ms: f64,
+}
+
+/// Nanoseconds this thread has run on a CPU (Linux), if readable.
+fn thread_cpu_ns() -> Option<u64> {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
+
+/// Times of a query of each of `vectors` against a database of
+/// `keyframes` keyframes made by cycling through `vectors` (a long run's
+/// database, from a short sequence).
 pub fn query_times(
     vocabulary: &Vocabulary<'_>,
     vectors: &[Box<RigBow>],
     keyframes: usize,
-) -> anyhow::Result<(f64, f64)> {
+) -> anyhow::Result<QueryTimes> {
     if vectors.is_empty() {
-        return Ok((0.0, 0.0));
+        return Ok(QueryTimes::default());
     }
     let keyframes = keyframes.min(MAX_FRAME_SETS);
     let words: usize = (0..keyframes)
         .map(|i| vectors[i % vectors.len()].len())
         .sum();
     let mut heads = vec![0u32; vocabulary.node_count() as usize];
-    let mut entries = vec![IndexEntry::EMPTY; words];
+    let mut entries =
+        vec![IndexBlock::EMPTY; IndexBlock::needed(words, vocabulary.word_count() as usize)];
     let mut db: Box<KeyframeDatabase<'_, MAX_FRAME_SETS>> =
         Box::new(KeyframeDatabase::new(&mut heads, &mut entries));
     for i in 0..keyframes {
@@ -138,15 +164,24 @@ pub fn query_times(
             .map_err(|e| anyhow::anyhow!("database: {e:?}"))?;
     }
     let mut out = Default::default();
-    let (mut total, mut worst) = (0.0f64, 0.0f64);
+    let mut t = QueryTimes::default();
     for v in vectors {
-        let t = Instant::now();
+        let cpu = thread_cpu_ns();
+        let wall = Instant::now();
         db.query::<RIG_WORDS, 64>(v.as_ref(), &QueryParams::new(u32::MAX, 0.0), &mut out);
-        let ms = t.elapsed().as_secs_f64() * 1e3;
-        total += ms;
-        worst = worst.max(ms);
+        let ms = wall.elapsed().as_secs_f64() * 1e3;
+        let cpu_ms = match (cpu, thread_cpu_ns()) {
+            (Some(a), Some(b)) => b.saturating_sub(a) as f64 / 1e6,
+            _ => 0.0,
+        };
+        t.mean_ms += ms;
+        t.max_ms = t.max_ms.max(ms);
+        t.mean_cpu_ms += cpu_ms;
+        t.max_cpu_ms = t.max_cpu_ms.max(cpu_ms);
     }
-    Ok((total / vectors.len() as f64, worst))
+    t.mean_ms /= vectors.len() as f64;
+    t.mean_cpu_ms /= vectors.len() as f64;
+    Ok(t)
 }
 
 /// Queries every frame set of the dataset at `data` (which must have
@@ -170,7 +205,9 @@ pub fn evaluate_places(
     let position = |i: usize| gt[i].T_world_rig.translation;
 
     let mut heads = vec![0u32; vocabulary.node_count() as usize];
-    let mut entries = vec![IndexEntry::EMPTY; vectors.iter().map(|v| v.len()).sum()];
+    let total: usize = vectors.iter().map(|v| v.len()).sum();
+    let mut entries =
+        vec![IndexBlock::EMPTY; IndexBlock::needed(total, vocabulary.word_count() as usize)];
     let mut db: Box<KeyframeDatabase<'_, MAX_FRAME_SETS>> =
         Box::new(KeyframeDatabase::new(&mut heads, &mut entries));
     // The query's fixed-capacity output (the best 64), its type named by
@@ -234,7 +271,7 @@ pub fn evaluate_places(
             .filter_map(|q| q.best.map(|b| f64::from(b.1)))
             .fold(0.0, f64::max),
         mean_query_ms: queries.iter().map(|q| q.query_ms).sum::<f64>() / n.max(1) as f64,
-        query_ms_at_1000: query_times(vocabulary, &vectors, TIMING_KEYFRAMES)?,
+        query_at_1000: query_times(vocabulary, &vectors, TIMING_KEYFRAMES)?,
         queries,
     })
 }

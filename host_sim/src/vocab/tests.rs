@@ -6,7 +6,7 @@ use super::*;
 use crate::progress::Silent;
 use crate::sim::{simulate, SceneKind, SimParams};
 use omnislam_core::loop_closure::database::{
-    Candidate, ConsistencyParams, IndexEntry, KeyframeDatabase, QueryParams, TemporalConsistency,
+    Candidate, ConsistencyParams, IndexBlock, KeyframeDatabase, QueryParams, TemporalConsistency,
 };
 use omnislam_core::loop_closure::vocabulary::{l1_score, Node};
 use std::path::PathBuf;
@@ -52,10 +52,10 @@ fn best_of<'a>(db: &mut KeyframeDatabase<'a, 16>, query: &RigBow, before: u32) -
 #[test]
 fn the_default_vocabulary_checks_and_round_trips() {
     let v = default_vocabulary().unwrap();
-    assert_eq!((v.branching(), v.depth()), (10, 4));
+    assert_eq!((v.branching(), v.depth()), (8, 5));
     assert!(v.word_count() > 1000, "{} words", v.word_count());
     let nodes: Vec<Node> = (0..v.node_count()).map(|i| v.node(i).unwrap()).collect();
-    let bytes = train::encode(10, 4, &nodes).unwrap();
+    let bytes = train::encode(8, 5, &nodes).unwrap();
     assert_eq!(bytes, DEFAULT_VOCABULARY);
 }
 
@@ -64,7 +64,9 @@ fn a_revisit_in_the_same_direction_is_recognised_and_confirmed() {
     let v = route(false);
     let vocabulary = default_vocabulary().unwrap();
     let mut heads = vec![0u32; vocabulary.node_count() as usize];
-    let mut entries = vec![IndexEntry::EMPTY; v.iter().map(|b| b.len()).sum()];
+    let total: usize = v.iter().map(|b| b.len()).sum();
+    let mut entries =
+        vec![IndexBlock::EMPTY; IndexBlock::needed(total, vocabulary.word_count() as usize)];
     let mut db: Box<KeyframeDatabase<'_, 16>> =
         Box::new(KeyframeDatabase::new(&mut heads, &mut entries));
     for (i, b) in v.iter().enumerate().take(9) {
@@ -97,7 +99,9 @@ fn a_revisit_in_the_opposite_direction_is_recognised_but_one_query_is_not_confir
     let v = route(true);
     let vocabulary = default_vocabulary().unwrap();
     let mut heads = vec![0u32; vocabulary.node_count() as usize];
-    let mut entries = vec![IndexEntry::EMPTY; v.iter().map(|b| b.len()).sum()];
+    let total: usize = v.iter().map(|b| b.len()).sum();
+    let mut entries =
+        vec![IndexBlock::EMPTY; IndexBlock::needed(total, vocabulary.word_count() as usize)];
     let mut db: Box<KeyframeDatabase<'_, 16>> =
         Box::new(KeyframeDatabase::new(&mut heads, &mut entries));
     for (i, b) in v.iter().enumerate().take(9) {

@@ -36,14 +36,14 @@ pub struct TrainJob {
 
 impl TrainJob {
     /// Training on `data` into `out` with the shipped vocabulary's
-    /// settings: `k = 10`, `L = 4`, 600 features per camera, seed 1, every
+    /// settings: `k = 8`, `L = 5`, 600 features per camera, seed 1, every
     /// frame set.
     pub fn new(data: Vec<PathBuf>, out: PathBuf) -> Self {
         Self {
             data,
             out,
-            branching: 10,
-            depth: 4,
+            branching: 8,
+            depth: 5,
             features: 600,
             seed: 1,
             stride: 1,

@@ -6,28 +6,42 @@ use heapless::Vec;
 /// End of an index list.
 const NONE: u32 = u32::MAX;
 
-/// One entry of the inverted index: keyframe `slot` has the list's word
-/// with `weight`; `next` is the next entry of the same word's list.
+/// Entries of one [`IndexBlock`]: 16 made a query against 1 000 keyframes
+/// about a third faster than 8 (`docs/loop-closure-vocabulary.md`); each
+/// word wastes at most one partly filled block.
+pub const BLOCK: usize = 16;
+
+/// A block of the inverted index: up to [`BLOCK`] keyframes that have one
+/// word, with the word's weight in each, and the word's next (older)
+/// block. A word's list is a chain of blocks rather than of single entries
+/// so that a query walks memory a block at a time: with 1 000 keyframes
+/// the lists hold over a million entries, far more than the caches.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct IndexEntry {
-    /// The keyframe's slot (order of addition).
-    slot: u32,
-    /// The word's normalised weight in that keyframe.
-    weight: f32,
-    /// Next entry of the list, or `u32::MAX`.
+pub struct IndexBlock {
+    slots: [u32; BLOCK],
+    weights: [f32; BLOCK],
+    len: u32,
     next: u32,
 }
 
-impl IndexEntry {
-    /// An unused entry (to fill the caller's storage with).
+impl IndexBlock {
+    /// An unused block (to fill the caller's storage with).
     pub const EMPTY: Self = Self {
-        slot: NONE,
-        weight: 0.0,
+        slots: [NONE; BLOCK],
+        weights: [0.0; BLOCK],
+        len: 0,
         next: NONE,
     };
+
+    /// Blocks enough for `entries` index entries (words of all keyframes
+    /// together) over a vocabulary of `words` words: each word's chain
+    /// wastes at most one partly filled block.
+    pub const fn needed(entries: usize, words: usize) -> usize {
+        entries.div_ceil(BLOCK) + words
+    }
 }
 
-impl Default for IndexEntry {
+impl Default for IndexBlock {
     fn default() -> Self {
         Self::EMPTY
     }
@@ -42,11 +56,11 @@ pub enum DatabaseError {
         /// The capacity.
         capacity: usize,
     },
-    /// The index's entry storage cannot hold the keyframe's words.
-    EntriesFull {
-        /// Entries the keyframe needs.
+    /// The index's block storage cannot hold the keyframe's words.
+    BlocksFull {
+        /// Blocks the keyframe needs.
         needed: usize,
-        /// Entries still free.
+        /// Blocks still free.
         free: usize,
     },
     /// A word is not below the number of list heads (a vector of another
@@ -119,32 +133,35 @@ struct Keyframe {
 }
 
 /// Keyframes' bag-of-words vectors in an inverted index, up to `K`
-/// keyframes; the list heads and entries are the caller's (`heads` at
+/// keyframes; the list heads and blocks are the caller's (`heads` at
 /// least the vocabulary's node count long, since words are node indices;
-/// `entries` one per word of every keyframe, e.g. 1 000 keyframes × 1 500
-/// words).
+/// `blocks` [`IndexBlock::needed`] for the words of every keyframe, e.g.
+/// 1 000 keyframes × 1 500 words over 32 297 words: 126 047 blocks of 136
+/// bytes).
 #[derive(Debug)]
 pub struct KeyframeDatabase<'a, const K: usize> {
     heads: &'a mut [u32],
-    entries: &'a mut [IndexEntry],
-    used: usize,
+    blocks: &'a mut [IndexBlock],
+    used_blocks: usize,
+    entries: usize,
     keyframes: Vec<Keyframe, K>,
-    accumulated: [f32; K],
-    common: [u32; K],
+    /// Per keyframe slot during a query: the summed `min(x, y)` of the
+    /// common words and their number (one array: one cache line a hit).
+    accumulated: [(f32, u32); K],
 }
 
 impl<'a, const K: usize> KeyframeDatabase<'a, K> {
     /// An empty database over the caller's storage (cleared here).
-    pub fn new(heads: &'a mut [u32], entries: &'a mut [IndexEntry]) -> Self {
+    pub fn new(heads: &'a mut [u32], blocks: &'a mut [IndexBlock]) -> Self {
         heads.fill(NONE);
-        entries.fill(IndexEntry::EMPTY);
+        blocks.fill(IndexBlock::EMPTY);
         Self {
             heads,
-            entries,
-            used: 0,
+            blocks,
+            used_blocks: 0,
+            entries: 0,
             keyframes: Vec::new(),
-            accumulated: [0.0; K],
-            common: [0; K],
+            accumulated: [(0.0, 0); K],
         }
     }
 
@@ -160,11 +177,27 @@ impl<'a, const K: usize> KeyframeDatabase<'a, K> {
 
     /// Index entries in use (the words of all keyframes).
     pub fn entries_used(&self) -> usize {
-        self.used
+        self.entries
+    }
+
+    /// Index blocks in use.
+    pub fn blocks_used(&self) -> usize {
+        self.used_blocks
+    }
+
+    /// Whether `word`'s newest block is absent or full (an entry for it
+    /// takes a new block).
+    fn needs_block(&self, word: u32) -> bool {
+        let head = self.heads.get(word as usize).copied().unwrap_or(NONE);
+        self.blocks
+            .get(head as usize)
+            .is_none_or(|b| b.len as usize >= BLOCK)
     }
 
     /// Adds keyframe `id` (larger than every id before) with its vector
-    /// `bow` (normalised here on the fly, so any positive scale works).
+    /// `bow` (normalised here on the fly, so any positive scale works;
+    /// TF-IDF weights are never negative, and a negative weight counts as
+    /// 0 here and in [`Self::query`]).
     /// Nothing changes when it fails.
     pub fn add<const N: usize>(
         &mut self,
@@ -179,13 +212,6 @@ impl<'a, const K: usize> KeyframeDatabase<'a, K> {
         if self.keyframes.is_full() {
             return Err(DatabaseError::KeyframesFull { capacity: K });
         }
-        let free = self.entries.len() - self.used;
-        if bow.len() > free {
-            return Err(DatabaseError::EntriesFull {
-                needed: bow.len(),
-                free,
-            });
-        }
         if let Some(e) = bow
             .entries()
             .iter()
@@ -196,20 +222,36 @@ impl<'a, const K: usize> KeyframeDatabase<'a, K> {
                 heads: self.heads.len(),
             });
         }
+        let needed = bow
+            .entries()
+            .iter()
+            .filter(|e| self.needs_block(e.word))
+            .count();
+        let free = self.blocks.len() - self.used_blocks;
+        if needed > free {
+            return Err(DatabaseError::BlocksFull { needed, free });
+        }
         let slot = u32::try_from(self.keyframes.len()).map_err(|_| DatabaseError::TooLarge)?;
-        u32::try_from(self.used + bow.len()).map_err(|_| DatabaseError::TooLarge)?;
+        u32::try_from(self.used_blocks + needed).map_err(|_| DatabaseError::TooLarge)?;
         let norm = bow.l1_norm();
         let scale = if norm > 0.0 { 1.0 / norm } else { 0.0 };
         for e in bow.entries() {
-            let at = self.used;
-            let head = &mut self.heads[e.word as usize];
-            self.entries[at] = IndexEntry {
-                slot,
-                weight: e.weight * scale,
-                next: *head,
-            };
-            *head = at as u32;
-            self.used += 1;
+            let w = e.word as usize;
+            if self.needs_block(e.word) {
+                let at = self.used_blocks;
+                self.blocks[at] = IndexBlock {
+                    next: self.heads[w],
+                    ..IndexBlock::EMPTY
+                };
+                self.heads[w] = at as u32;
+                self.used_blocks += 1;
+            }
+            let block = &mut self.blocks[self.heads[w] as usize];
+            let i = block.len as usize;
+            block.slots[i] = slot;
+            block.weights[i] = (e.weight * scale).max(0.0);
+            block.len += 1;
+            self.entries += 1;
         }
         self.keyframes
             .push(Keyframe {
@@ -225,9 +267,10 @@ impl<'a, const K: usize> KeyframeDatabase<'a, K> {
     /// some were left out).
     ///
     /// Scores come from the inverted index alone: for each word of the
-    /// query, the keyframes on its list gain `|x| + |y| − |x − y|`, which
-    /// sums to twice the [`l1_score`](crate::loop_closure::vocabulary::l1_score)
-    /// of the two vectors. A candidate has an id below
+    /// query, the keyframes on its list gain `min(x, y)` (`½(|x| + |y| −
+    /// |x − y|)` for the non-negative TF-IDF weights), which sums to the
+    /// [`l1_score`](crate::loop_closure::vocabulary::l1_score) of the two
+    /// vectors. A candidate has an id below
     /// `params.before_id`, shares at least `params.min_common_ratio` of
     /// the most words any such keyframe shares, and scores at least
     /// `params.min_score`. Cost: the total length of the query words'
@@ -240,29 +283,32 @@ impl<'a, const K: usize> KeyframeDatabase<'a, K> {
     ) -> usize {
         out.clear();
         let n = self.keyframes.len();
-        self.accumulated[..n].fill(0.0);
-        self.common[..n].fill(0);
+        self.accumulated[..n].fill((0.0, 0));
         let norm = bow.l1_norm();
         if !(norm > 0.0) {
             return 0;
         }
         for e in bow.entries() {
-            let x = e.weight / norm;
+            let x = (e.weight / norm).max(0.0);
             let mut at = self.heads.get(e.word as usize).copied().unwrap_or(NONE);
-            while let Some(entry) = self.entries.get(at as usize) {
-                let s = entry.slot as usize;
-                if let (Some(a), Some(c)) = (self.accumulated.get_mut(s), self.common.get_mut(s)) {
-                    let y = entry.weight;
-                    *a += x.abs() + y.abs() - (x - y).abs();
-                    *c += 1;
+            while let Some(block) = self.blocks.get(at as usize) {
+                let n = (block.len as usize).min(BLOCK);
+                for (&s, &y) in block.slots[..n].iter().zip(&block.weights[..n]) {
+                    let s = s as usize;
+                    if let Some((a, c)) = self.accumulated.get_mut(s) {
+                        // ½(|x| + |y| − |x − y|) for the non-negative
+                        // weights of TF-IDF.
+                        *a += x.min(y);
+                        *c += 1;
+                    }
                 }
-                at = entry.next;
+                at = block.next;
             }
         }
         let eligible = |s: usize| self.keyframes[s].id < params.before_id;
         let most_common = (0..n)
             .filter(|&s| eligible(s))
-            .map(|s| self.common[s])
+            .map(|s| self.accumulated[s].1)
             .max()
             .unwrap_or(0);
         if most_common == 0 {
@@ -271,8 +317,8 @@ impl<'a, const K: usize> KeyframeDatabase<'a, K> {
         let min_common = params.min_common_ratio * most_common as f32;
         let mut passed = 0;
         for s in (0..n).filter(|&s| eligible(s)) {
-            let common = self.common[s];
-            let score = (0.5 * self.accumulated[s]).clamp(0.0, 1.0);
+            let (sum, common) = self.accumulated[s];
+            let score = sum.clamp(0.0, 1.0);
             if common == 0 || (common as f32) < min_common || !(score >= params.min_score) {
                 continue;
             }

@@ -6,7 +6,8 @@
 //! pointing at the same place ([`TemporalConsistency`]).
 //!
 //! Memory: the index's list heads (one per vocabulary node) and its
-//! entries (one per word of every keyframe) are caller-lent slices; the
+//! blocks of entries (one entry per word of every keyframe, [`BLOCK`] to
+//! a block) are caller-lent slices; the
 //! keyframes' records and the query's accumulators are fixed arrays of the
 //! keyframe capacity `K`.
 
@@ -17,4 +18,6 @@ mod keyframe_database;
 mod tests;
 
 pub use consistency::{ConsistencyError, ConsistencyParams, ConsistentGroup, TemporalConsistency};
-pub use keyframe_database::{Candidate, DatabaseError, IndexEntry, KeyframeDatabase, QueryParams};
+pub use keyframe_database::{
+    Candidate, DatabaseError, IndexBlock, KeyframeDatabase, QueryParams, BLOCK,
+};

@@ -27,7 +27,7 @@ fn place(p: u32, shift: u32) -> BowVector<64> {
 #[test]
 fn query_scores_equal_the_l1_score_and_rank_the_revisit_first() {
     let mut heads = [0u32; 1000];
-    let mut entries = [IndexEntry::EMPTY; 512];
+    let mut entries = [IndexBlock::EMPTY; 512];
     let mut db: KeyframeDatabase<'_, 16> = KeyframeDatabase::new(&mut heads, &mut entries);
     let stored: [BowVector<64>; 6] = core::array::from_fn(|p| place(p as u32, 0));
     for (id, v) in stored.iter().enumerate() {
@@ -35,6 +35,8 @@ fn query_scores_equal_the_l1_score_and_rank_the_revisit_first() {
     }
     assert_eq!(db.len(), 6);
     assert_eq!(db.entries_used(), 6 * 25);
+    // 5 shared words in one block each, 20 own words of each place.
+    assert_eq!(db.blocks_used(), 5 + 6 * 20);
     assert_eq!(db.words_of(20), Some(25));
     // Place 2 seen again with 4 of its 20 words changed.
     let query = place(2, 4);
@@ -84,7 +86,7 @@ fn query_scores_equal_the_l1_score_and_rank_the_revisit_first() {
 #[test]
 fn additions_fail_with_typed_errors_and_change_nothing() {
     let mut heads = [0u32; 200];
-    let mut entries = [IndexEntry::EMPTY; 60];
+    let mut entries = [IndexBlock::EMPTY; 30];
     let mut db: KeyframeDatabase<'_, 2> = KeyframeDatabase::new(&mut heads, &mut entries);
     db.add(5, &place(0, 0)).unwrap();
     assert_eq!(
@@ -105,18 +107,35 @@ fn additions_fail_with_typed_errors_and_change_nothing() {
     );
     assert_eq!(db.len(), 2);
     let mut heads = [0u32; 200];
-    let mut entries = [IndexEntry::EMPTY; 30];
+    let mut entries = [IndexBlock::EMPTY; 30];
     let mut small: KeyframeDatabase<'_, 4> = KeyframeDatabase::new(&mut heads, &mut entries);
     small.add(1, &place(0, 0)).unwrap();
+    assert_eq!(small.blocks_used(), 25);
+    // Place 1's 20 own words need new blocks; its 5 pool words fit in
+    // place 0's.
     assert_eq!(
         small.add(2, &place(1, 0)),
-        Err(DatabaseError::EntriesFull {
-            needed: 25,
+        Err(DatabaseError::BlocksFull {
+            needed: 20,
             free: 5
         })
     );
     assert_eq!(small.len(), 1);
     assert_eq!(small.entries_used(), 25);
+    // BLOCK + 1 keyframes of one word fill a block and start a second.
+    let mut heads = [0u32; 8];
+    let mut blocks = [IndexBlock::EMPTY; 2];
+    let mut one: KeyframeDatabase<'_, 32> = KeyframeDatabase::new(&mut heads, &mut blocks);
+    let n = BLOCK as u32 + 1;
+    for id in 0..n {
+        one.add(id, &bow(&[5])).unwrap();
+    }
+    assert_eq!((one.blocks_used(), one.entries_used()), (2, n as usize));
+    assert_eq!(core::mem::size_of::<IndexBlock>(), 8 * BLOCK + 8);
+    let mut out: Vec<Candidate, 32> = Vec::new();
+    let all = QueryParams::new(100, 0.0);
+    assert_eq!(one.query(&bow(&[5]), &all, &mut out), n as usize);
+    assert!(out.iter().all(|c| (c.score - 1.0).abs() < 1e-6));
 }
 
 fn candidate(keyframe: u32) -> Candidate {
@@ -166,7 +185,7 @@ fn consistency_accepts_a_place_found_by_consecutive_queries_only() {
 #[test]
 fn database_and_consistency_close_a_revisit_and_reject_a_one_off_match() {
     let mut heads = [0u32; 1000];
-    let mut entries = [IndexEntry::EMPTY; 1024];
+    let mut entries = [IndexBlock::EMPTY; 1024];
     let mut db: KeyframeDatabase<'_, 32> = KeyframeDatabase::new(&mut heads, &mut entries);
     let mut tc: TemporalConsistency<8> = TemporalConsistency::new(ConsistencyParams::default());
     let mut found: Vec<Candidate, 8> = Vec::new();

@@ -95,6 +95,8 @@ pub struct PlaceReport {
     pub recall_at_1: f64,
     /// Of the revisits, the true place among the best 5.
     pub recall_at_5: f64,
+    /// Mean distinct words of a frame set's rig-level vector.
+    pub mean_words: f64,
     /// Mean best score of the queries with a revisit.
     pub mean_score_revisit: f64,
     /// Mean best score of the queries without one.
@@ -264,6 +266,7 @@ pub fn evaluate_places(
         recalled,
         recall_at_1: recalled as f64 / with.len().max(1) as f64,
         recall_at_5: top5 as f64 / with.len().max(1) as f64,
+        mean_words: vectors.iter().map(|v| v.len()).sum::<usize>() as f64 / n.max(1) as f64,
         mean_score_revisit: mean(&with),
         mean_score_new_place: mean(&without),
         max_score_new_place: without

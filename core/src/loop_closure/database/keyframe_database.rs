@@ -15,7 +15,8 @@ pub const BLOCK: usize = 16;
 /// word, with the word's weight in each, and the word's next (older)
 /// block. A word's list is a chain of blocks rather than of single entries
 /// so that a query walks memory a block at a time: with 1 000 keyframes
-/// the lists hold over a million entries, far more than the caches.
+/// of ~1 900 words the lists hold ~1.9 million entries, far more than the
+/// caches.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IndexBlock {
     slots: [u32; BLOCK],
@@ -136,8 +137,8 @@ struct Keyframe {
 /// keyframes; the list heads and blocks are the caller's (`heads` at
 /// least the vocabulary's node count long, since words are node indices;
 /// `blocks` [`IndexBlock::needed`] for the words of every keyframe, e.g.
-/// 1 000 keyframes × 1 500 words over 32 297 words: 126 047 blocks of 136
-/// bytes).
+/// 1 000 keyframes × 1 900 words over 32 297 words: 151 047 blocks of 136
+/// bytes, 20.5 MB).
 #[derive(Debug)]
 pub struct KeyframeDatabase<'a, const K: usize> {
     heads: &'a mut [u32],

@@ -6,7 +6,7 @@
 //! * [`features`] — the rig-level ORB descriptors of a dataset's frame
 //!   sets, extracted from the hybrid images as the odometry does;
 //! * [`kmeans`] — hierarchical k-medians of binary descriptors;
-//! * [`train`] — the training job: descriptors, tree, IDF, file;
+//! * [`mod@train`] — the training job: descriptors, tree, IDF, file;
 //! * [`places`] — recall of true revisits over a simulated sequence.
 //!
 //! The format and the run-time side are in

@@ -9,7 +9,7 @@
 //! | 16 | 4 | depth `L`: levels below the root (1 … [`MAX_DEPTH`]) |
 //! | 20 | 4 | node count `n` (root included) |
 //! | 24 | `n ·` [`NODE_LEN`] | the nodes, root first, breadth first |
-//! | 24 + 44 n | 4 | CRC-32 ([`crc32`](super::crc32)) of every byte before it |
+//! | 24 + 44 n | 4 | CRC-32 ([`crc32`]) of every byte before it |
 //!
 //! A node is its centroid (32 bytes, the [`Descriptor`] bits), its weight
 //! (`f32`: a leaf's inverse document frequency; 0 for inner nodes), the

@@ -16,6 +16,8 @@
 //!   bundle adjustment).
 //! * [`pipeline`] — the system of a run: odometry, depth on the frame sets
 //!   that get it, and their fusion at the estimated poses.
+//! * [`loop_closure`] — place recognition (vocabulary tree, keyframe
+//!   database) and the pose graph for closing loops.
 //! * [`tsdf`] — TSDF fusion of omnidirectional depth (block-hashed voxels,
 //!   ray casting with carving, drop-off weights, observation counts) and
 //!   marching cubes.

@@ -14,6 +14,7 @@ mod progress;
 mod run;
 mod sim;
 mod vo;
+mod vocab;
 
 /// Omnidirectional localization and dense mapping for a rig of four 220°
 /// fisheye cameras.
@@ -48,6 +49,8 @@ enum Command {
     /// The system over a dataset: odometry, 360° depth and the TSDF map at
     /// the estimated poses, with metrics and a report.
     Run(run::RunArgs),
+    /// Place-recognition vocabulary: train, inspect, evaluate.
+    Vocab(vocab::VocabArgs),
 }
 
 /// Parses the process arguments and runs the chosen command.
@@ -64,5 +67,6 @@ pub fn run() -> anyhow::Result<()> {
         Command::Bench(args) => bench::run(args),
         Command::Vo(args) => vo::run(args),
         Command::Run(args) => run::run(args),
+        Command::Vocab(args) => vocab::run(args),
     }
 }

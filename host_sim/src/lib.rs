@@ -17,6 +17,7 @@
 //! * [`capture`] — a capture session from the rig's V4L2 cameras into a
 //!   dataset;
 //! * [`progress`] — how the jobs report how far they are;
+//! * [`report`] — the self-contained HTML report of a run;
 //! * [`cli`] — one file per subcommand, each parsing its options, calling
 //!   the job and printing its result; [`samples`] finds the real samples
 //!   for tests.
@@ -29,6 +30,7 @@ pub mod depth;
 pub mod io;
 pub mod map;
 pub mod progress;
+pub mod report;
 pub mod run;
 pub mod samples;
 pub mod sim;

@@ -233,26 +233,26 @@ fn report_loads_in_headless_chromium() {
     let images = page.matches("<img").count();
     assert_eq!(images, 2 * 5 + 1);
 
-    // Both DOM dumps and the screenshot at once (a few seconds in all).
-    let dirs = ["good", "broken", "shot"].map(|d| work.join(d));
+    // The good page's DOM dump and screenshot in one run, the broken
+    // page's dump beside it (a few seconds in all).
     let shot = work.join("report.png");
-    let [good_dom, broken_dom, _] = std::thread::scope(|s| {
+    let [good_dom, broken_dom] = std::thread::scope(|s| {
         let runs = [
-            (&dirs[0], vec!["--dump-dom".to_string()], &good),
-            (&dirs[1], vec!["--dump-dom".to_string()], &broken),
             (
-                &dirs[2],
+                work.join("good"),
                 vec![
+                    "--dump-dom".to_string(),
                     format!("--screenshot={}", shot.display()),
                     "--window-size=1280,2400".to_string(),
                     "--hide-scrollbars".to_string(),
                 ],
                 &good,
             ),
+            (work.join("broken"), vec!["--dump-dom".to_string()], &broken),
         ]
         .map(|(dir, args, page)| {
             let browser = &browser;
-            s.spawn(move || headless(browser, dir, &args, page))
+            s.spawn(move || headless(browser, &dir, &args, page))
         });
         runs.map(|r| r.join().unwrap())
     });

@@ -3,7 +3,7 @@
 
 use super::data::{DepthImage, DepthPreview, MetricSection, MetricValue, ReportData};
 use super::embed::{data_uri, downscale_grey, encode_png};
-use super::mesh_preview::render_mesh;
+use super::mesh_preview::render_mesh_with_path;
 use super::svg_trajectory::trajectory_svg;
 use super::timing::{stage_table, state_strip};
 use super::{DEPTH_MAX_WIDTH, FISHEYE_WIDTH};
@@ -280,9 +280,10 @@ pub fn page(data: &ReportData) -> String {
     s.push_str("</section>\n");
 
     s.push_str("<section id=\"mesh\"><h2>Mesh</h2>");
+    let path: Vec<[f64; 3]> = data.trajectory.iter().map(|p| p.position).collect();
     match &data.mesh {
         None => s.push_str("<p class=\"none\">no mesh: nothing was fused</p>"),
-        Some(mesh) => match render_mesh(mesh, &data.mesh_view) {
+        Some(mesh) => match render_mesh_with_path(mesh, &data.mesh_view, &path) {
             None => s.push_str("<p class=\"none\">the mesh has no triangle to draw</p>"),
             Some(image) => {
                 s.push_str(&img(
@@ -297,12 +298,12 @@ pub fn page(data: &ReportData) -> String {
                 ));
                 let _ = write!(
                     s,
-                    "<p class=\"muted\">{} vertices, {} triangles ({} drawn); orthographic view from above at {:.0}° looking towards azimuth {:.0}° (0 = +z), coloured by height (the trajectory's ramp), Lambert shading.</p>",
+                    "<p class=\"muted\">{} vertices, {} triangles ({} drawn); orthographic view from above at {:.0}° looking towards azimuth {:.0}° (0 = +z, 90 = +x), coloured by height (the trajectory's ramp), Lambert shading, backs of surfaces left out; the estimated trajectory in black where no surface hides it.</p>",
                     mesh.vertices.len(),
                     mesh.triangles.len(),
                     image.triangles,
                     data.mesh_view.elevation.to_degrees(),
-                    data.mesh_view.azimuth.to_degrees()
+                    image.azimuth.to_degrees()
                 );
             }
         },

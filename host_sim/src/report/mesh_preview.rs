@@ -6,6 +6,9 @@
 //! The view looks down at `elevation` from the horizontal towards the
 //! azimuth `azimuth` (0 = the world's `+z`, positive towards `+x`); the
 //! image's right is horizontal in the world, so the ground stays level.
+//! By default the azimuth is chosen so that the mesh's longest horizontal
+//! extent (its footprint's principal axis) runs across the image, turned
+//! by [`AUTO_TWIST`] so that walls along it are seen at an angle.
 
 use super::svg_trajectory::height_colour;
 use crate::map::Mesh;
@@ -21,8 +24,9 @@ pub struct MeshView {
     /// Image rows.
     pub height: usize,
     /// Direction the view looks towards, radians about the vertical (0 =
-    /// world `+z`, π/2 = world `+x`).
-    pub azimuth: f64,
+    /// world `+z`, π/2 = world `+x`); `None`: chosen from the mesh (see
+    /// the module doc).
+    pub azimuth: Option<f64>,
     /// Angle of the view below the horizontal, radians (π/2 = straight
     /// down).
     pub elevation: f64,
@@ -33,19 +37,27 @@ pub struct MeshView {
     /// `−y`) are left out: a ceiling that would hide a room. `None` keeps
     /// everything.
     pub max_height: Option<f64>,
+    /// Leave out the triangles seen from behind: those whose vertex
+    /// normals (a TSDF mesh's point towards the side its surface was seen
+    /// from) point away from the view on average. A street's near facade
+    /// and a room's ceiling, seen from above, are their backs and no longer
+    /// hide the rest. Ignored for a mesh without normals (every triangle is
+    /// then drawn, lit from both sides).
+    pub cull_back_faces: bool,
 }
 
 impl Default for MeshView {
-    /// 800 × 500, looking towards `+z` turned 30° towards `+x`, 50° down,
-    /// 2 × 2 samples per pixel, nothing left out.
+    /// 800 × 500, the azimuth chosen from the mesh, 50° down, 2 × 2
+    /// samples per pixel, backs culled, nothing left out by height.
     fn default() -> Self {
         Self {
             width: 800,
             height: 500,
-            azimuth: 30f64.to_radians(),
+            azimuth: None,
             elevation: 50f64.to_radians(),
             supersample: 2,
             max_height: None,
+            cull_back_faces: true,
         }
     }
 }
@@ -61,6 +73,37 @@ pub struct MeshImage {
     pub rgb: Vec<u8>,
     /// Triangles drawn (finite, not left out by `max_height`).
     pub triangles: usize,
+    /// The azimuth the view looked towards, radians (as in
+    /// [`MeshView::azimuth`]).
+    pub azimuth: f64,
+}
+
+/// How far the chosen azimuth turns from looking square onto the mesh's
+/// principal axis, radians (30°).
+pub const AUTO_TWIST: f64 = std::f64::consts::PI / 6.0;
+
+/// The azimuth that lays the principal axis of the points' `(x, z)`
+/// footprint (in [`render_mesh`]: the mesh's vertices, each weighing the
+/// same) across the image, turned by [`AUTO_TWIST`]. The axis at
+/// azimuth `θ` (direction `(sin θ, cos θ)` in `(x, z)`) maximises the
+/// variance `sxx sin²θ + 2 sxz sinθ cosθ + szz cos²θ`, at
+/// `tan 2θ = 2 sxz / (szz − sxx)`; the image's right `(cos a, −sin a)` is
+/// along it for `a = θ − π/2`.
+pub fn auto_azimuth<'a>(points: impl IntoIterator<Item = &'a [f32; 3]>) -> f64 {
+    let (mut n, mut mx, mut mz, mut sxx, mut sxz, mut szz) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for p in points {
+        // Welford's update of the means and co-moments.
+        let (x, z) = (f64::from(p[0]), f64::from(p[2]));
+        n += 1.0;
+        let (dx, dz) = (x - mx, z - mz);
+        mx += dx / n;
+        mz += dz / n;
+        sxx += dx * (x - mx);
+        sxz += dx * (z - mz);
+        szz += dz * (z - mz);
+    }
+    let theta = 0.5 * (2.0 * sxz).atan2(szz - sxx);
+    theta - std::f64::consts::FRAC_PI_2 + AUTO_TWIST
 }
 
 /// The orthographic camera: world → `(column, row, depth)` in the
@@ -82,8 +125,7 @@ impl Projection {
         self.axes.map(|a| a[0] * p[0] + a[1] * p[1] + a[2] * p[2])
     }
 
-    fn raster(&self, p: [f32; 3]) -> [f32; 3] {
-        let v = self.view(p);
+    fn raster(&self, v: [f64; 3]) -> [f32; 3] {
         [
             (0.5 * self.size[0] + (v[0] - self.centre[0]) * self.scale) as f32,
             (0.5 * self.size[1] + (v[1] - self.centre[1]) * self.scale) as f32,
@@ -128,12 +170,27 @@ fn quantile(values: &mut [f32], q: f64) -> f32 {
     *v
 }
 
-/// Renders `mesh` as `view` says (see the module doc); `None` when it has
+/// The colour of the trajectory drawn over the mesh.
+pub const PATH_COLOUR: [u8; 3] = [20, 20, 20];
+/// How far behind the surface a point of the path may be and still be
+/// drawn, metres (the path runs at the sensor's height over the ground it
+/// mapped; a wall in front of it hides it).
+pub const PATH_DEPTH_TOLERANCE_M: f32 = 0.25;
+
+/// Renders `mesh` as `view` says, without a path: see
+/// [`render_mesh_with_path`].
+pub fn render_mesh(mesh: &Mesh, view: &MeshView) -> Option<MeshImage> {
+    render_mesh_with_path(mesh, view, &[])
+}
+
+/// Renders `mesh` as `view` says (see the module doc), with `path` (world
+/// points, metres: the trajectory) drawn over it as a 2-pixel line where
+/// no surface hides it (non-finite points break the line); `None` when it has
 /// no triangle to draw (empty, every vertex non-finite, all left out by
-/// `max_height`, or a zero-sized image). The colour ramp spans the 2nd to
+/// `max_height` or as backs, or a zero-sized image). The colour ramp spans the 2nd to
 /// 98th percentile of the drawn vertices' heights (at least 0.1 m), so a
 /// stray fragment does not wash it out.
-pub fn render_mesh(mesh: &Mesh, view: &MeshView) -> Option<MeshImage> {
+pub fn render_mesh_with_path(mesh: &Mesh, view: &MeshView, path: &[[f64; 3]]) -> Option<MeshImage> {
     let ss = view.supersample.max(1);
     let (w, h) = (view.width * ss, view.height * ss);
     if w == 0 || h == 0 {
@@ -141,46 +198,83 @@ pub fn render_mesh(mesh: &Mesh, view: &MeshView) -> Option<MeshImage> {
     }
     let finite = |v: &[f32; 3]| v.iter().all(|c| c.is_finite());
     let vertex = |i: u32| mesh.vertices.get(i as usize).filter(|v| finite(v));
-    let kept: Vec<[&[f32; 3]; 3]> = mesh
+    let azimuth = view.azimuth.unwrap_or_else(|| {
+        let step = mesh.vertices.len() / 100_000 + 1;
+        auto_azimuth(mesh.vertices.iter().step_by(step).filter(|v| finite(v)))
+    });
+    let axes = view_axes(azimuth, view.elevation);
+    let forward = axes[2];
+    let normals = (view.cull_back_faces && mesh.normals.len() == mesh.vertices.len())
+        .then_some(&mesh.normals);
+    let faces_away = |t: &[u32; 3]| {
+        normals.is_some_and(|n| {
+            let along: f64 = t
+                .iter()
+                .map(|&i| {
+                    let n = n[i as usize].map(f64::from);
+                    n[0] * forward[0] + n[1] * forward[1] + n[2] * forward[2]
+                })
+                .sum();
+            along > 0.0
+        })
+    };
+    let kept: Vec<[u32; 3]> = mesh
         .triangles
         .iter()
-        .filter_map(|t| {
-            let v = [vertex(t[0])?, vertex(t[1])?, vertex(t[2])?];
-            let above = |m: f64| v.iter().all(|p| -f64::from(p[1]) > m);
-            (!view.max_height.is_some_and(above)).then_some(v)
+        .filter(|t| {
+            let (Some(a), Some(b), Some(c)) = (vertex(t[0]), vertex(t[1]), vertex(t[2])) else {
+                return false;
+            };
+            let above = |m: f64| [a, b, c].iter().all(|p| -f64::from(p[1]) > m);
+            !view.max_height.is_some_and(above) && !faces_away(t)
         })
+        .copied()
         .collect();
     if kept.is_empty() {
         return None;
     }
+    let mut used = vec![false; mesh.vertices.len()];
+    for t in &kept {
+        for &i in t {
+            used[i as usize] = true;
+        }
+    }
 
-    // Fit the view to the drawn vertices' bounds.
-    let axes = view_axes(view.azimuth, view.elevation);
+    // Fit the view to the drawn vertices' bounds; each vertex is projected
+    // once.
     let mut proj = Projection {
         axes,
         scale: 1.0,
         centre: [0.0; 2],
         size: [w as f64, h as f64],
     };
+    let viewed: Vec<[f64; 3]> = mesh.vertices.iter().map(|&p| proj.view(p)).collect();
     let mut lo = [f64::INFINITY; 2];
     let mut hi = [f64::NEG_INFINITY; 2];
-    let mut heights = Vec::with_capacity(kept.len());
-    for (k, v) in kept.iter().enumerate() {
-        for p in v {
-            let q = proj.view(**p);
-            for a in 0..2 {
-                lo[a] = lo[a].min(q[a]);
-                hi[a] = hi[a].max(q[a]);
-            }
-        }
-        // A sample of heights is enough for the percentiles.
-        if k % (kept.len() / 100_000 + 1) == 0 {
-            heights.push(-v[0][1]);
+    for (q, _) in viewed.iter().zip(&used).filter(|(_, &u)| u) {
+        for a in 0..2 {
+            lo[a] = lo[a].min(q[a]);
+            hi[a] = hi[a].max(q[a]);
         }
     }
     proj.centre = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
     let span = [(hi[0] - lo[0]).max(1e-6), (hi[1] - lo[1]).max(1e-6)];
     proj.scale = 0.92 * (w as f64 / span[0]).min(h as f64 / span[1]);
+    let raster: Vec<[f32; 3]> = viewed.iter().map(|&q| proj.raster(q)).collect();
+    // A sample of the drawn vertices' heights is enough for the
+    // percentiles.
+    let step = mesh.vertices.len() / 100_000 + 1;
+    let mut heights: Vec<f32> = mesh
+        .vertices
+        .iter()
+        .zip(&used)
+        .step_by(step)
+        .filter(|(_, &u)| u)
+        .map(|(p, _)| -p[1])
+        .collect();
+    if heights.is_empty() {
+        heights.push(-mesh.vertices[kept[0][0] as usize][1]);
+    }
     let (h_lo, h_hi) = {
         let (a, b) = (quantile(&mut heights, 0.02), quantile(&mut heights, 0.98));
         let mid = 0.5 * (f64::from(a) + f64::from(b));
@@ -192,7 +286,7 @@ pub fn render_mesh(mesh: &Mesh, view: &MeshView) -> Option<MeshImage> {
     let mut depth = vec![f32::INFINITY; w * h];
     let mut owner = vec![u32::MAX; w * h];
     for (id, v) in kept.iter().enumerate() {
-        let [a, b, c] = v.map(|p| proj.raster(*p));
+        let [a, b, c] = v.map(|i| raster[i as usize]);
         let area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
         if !(area.abs() > 1e-12) {
             continue;
@@ -233,7 +327,7 @@ pub fn render_mesh(mesh: &Mesh, view: &MeshView) -> Option<MeshImage> {
     let mut lambert_of: Vec<Option<f32>> = vec![None; kept.len()];
     let mut lambert = |id: u32| -> f32 {
         *lambert_of[id as usize].get_or_insert_with(|| {
-            let v = kept[id as usize].map(|p| p.map(f64::from));
+            let v = kept[id as usize].map(|i| mesh.vertices[i as usize].map(f64::from));
             let e1 = [0, 1, 2].map(|k| v[1][k] - v[0][k]);
             let e2 = [0, 1, 2].map(|k| v[2][k] - v[0][k]);
             let n = normalise(cross(e1, e2));
@@ -249,6 +343,37 @@ pub fn render_mesh(mesh: &Mesh, view: &MeshView) -> Option<MeshImage> {
         -(r * right[1] + d * down[1] + f64::from(z) * forward[1])
     };
 
+    // The path, depth-tested against the surface, stamped as a square of
+    // 2 output pixels per point along each segment.
+    let mut on_path = vec![false; w * h];
+    let to_raster = |p: &[f64; 3]| {
+        p.iter()
+            .all(|c| c.is_finite())
+            .then(|| proj.raster(proj.view(p.map(|c| c as f32))))
+    };
+    for pair in path.windows(2) {
+        let (Some(a), Some(b)) = (to_raster(&pair[0]), to_raster(&pair[1])) else {
+            continue;
+        };
+        let steps = (b[0] - a[0]).abs().max((b[1] - a[1]).abs()).min(1e5).ceil() as usize + 1;
+        let r = ss as isize;
+        for k in 0..=steps {
+            let f = k as f32 / steps as f32;
+            let q = [0, 1, 2].map(|i| a[i] + f * (b[i] - a[i]));
+            // The 2r × 2r samples whose centres lie nearest the point.
+            let x0 = (q[0] - r as f32).round() as isize;
+            let y0 = (q[1] - r as f32).round() as isize;
+            for y in y0.max(0)..(y0 + 2 * r).min(h as isize) {
+                for x in x0.max(0)..(x0 + 2 * r).min(w as isize) {
+                    let i = y as usize * w + x as usize;
+                    if q[2] <= depth[i] + PATH_DEPTH_TOLERANCE_M {
+                        on_path[i] = true;
+                    }
+                }
+            }
+        }
+    }
+
     // Average the supersamples down.
     let mut rgb = Vec::with_capacity(view.width * view.height * 3);
     let n = (ss * ss) as f32;
@@ -259,7 +384,9 @@ pub fn render_mesh(mesh: &Mesh, view: &MeshView) -> Option<MeshImage> {
                 for sx in 0..ss {
                     let (x, y) = (ox * ss + sx, oy * ss + sy);
                     let id = owner[y * w + x];
-                    let c = if id == u32::MAX {
+                    let c = if on_path[y * w + x] {
+                        PATH_COLOUR.map(f32::from)
+                    } else if id == u32::MAX {
                         BACKGROUND.map(f32::from)
                     } else {
                         let t = (height_at(x, y, depth[y * w + x]) - h_lo) / (h_hi - h_lo);
@@ -279,6 +406,7 @@ pub fn render_mesh(mesh: &Mesh, view: &MeshView) -> Option<MeshImage> {
         height: view.height,
         rgb,
         triangles: kept.len(),
+        azimuth,
     })
 }
 
@@ -300,10 +428,11 @@ mod tests {
         MeshView {
             width,
             height,
-            azimuth: 0.0,
+            azimuth: Some(0.0),
             elevation: std::f64::consts::FRAC_PI_2,
             supersample: 1,
             max_height: None,
+            cull_back_faces: true,
         }
     }
 
@@ -409,5 +538,133 @@ mod tests {
         };
         let img = render_mesh(&line, &MeshView::default()).unwrap();
         assert!(img.rgb.chunks(3).all(|c| c == BACKGROUND));
+    }
+
+    /// The columns and rows the lit pixels of `img` span.
+    fn lit_span(img: &MeshImage) -> (usize, usize) {
+        let lit: Vec<(usize, usize)> = (0..img.height)
+            .flat_map(|r| (0..img.width).map(move |c| (c, r)))
+            .filter(|&(c, r)| pixel(img, c, r) != BACKGROUND)
+            .collect();
+        let span = |f: fn(&(usize, usize)) -> usize| {
+            lit.iter().map(f).max().unwrap() - lit.iter().map(f).min().unwrap() + 1
+        };
+        (span(|p| p.0), span(|p| p.1))
+    }
+
+    #[test]
+    fn the_chosen_azimuth_lays_a_long_mesh_across_the_image() {
+        // A 20 m × 1 m strip along x, along z, and along the diagonal:
+        // each time its length runs across the image (its ends touch the
+        // fitted width, 0.92 of 800 columns), not down it.
+        use std::f32::consts::FRAC_1_SQRT_2;
+        for (axis, degrees) in [
+            ([1.0f32, 0.0], 90.0),
+            ([0.0, 1.0], 0.0),
+            ([FRAC_1_SQRT_2, FRAC_1_SQRT_2], 45.0),
+        ] {
+            let (along, across) = (axis, [-axis[1], axis[0]]);
+            let corner = |a: f32, b: f32| {
+                [
+                    10.0 * a * along[0] + 0.5 * b * across[0],
+                    0.0,
+                    10.0 * a * along[1] + 0.5 * b * across[1],
+                ]
+            };
+            let mesh = Mesh {
+                vertices: vec![
+                    corner(-1.0, -1.0),
+                    corner(1.0, -1.0),
+                    corner(1.0, 1.0),
+                    corner(-1.0, 1.0),
+                ],
+                normals: vec![],
+                triangles: vec![[0, 1, 2], [0, 2, 3]],
+            };
+            let expected = (degrees - 90.0f64).to_radians() + AUTO_TWIST;
+            // The axis has no sign: equal modulo π.
+            let same_axis = |a: f64| {
+                let d = (a - expected).rem_euclid(std::f64::consts::PI);
+                !(1e-3..=std::f64::consts::PI - 1e-3).contains(&d)
+            };
+            let azimuth = auto_azimuth(&mesh.vertices);
+            assert!(same_axis(azimuth), "{axis:?}: {azimuth} vs {expected}");
+            let img = render_mesh(&mesh, &MeshView::default()).unwrap();
+            assert!(
+                same_axis(img.azimuth),
+                "{axis:?}: {} vs {expected}",
+                img.azimuth
+            );
+            let (cols, rows) = lit_span(&img);
+            assert!(cols >= 730 && rows < cols / 2, "{axis:?}: {cols} × {rows}");
+        }
+    }
+
+    #[test]
+    fn backs_are_culled_where_normals_say_so() {
+        // A floor whose normals point up (seen from above: its front) and a
+        // ceiling 2 m above it whose normals point down (its back).
+        let mut mesh = Mesh::default();
+        quad(&mut mesh, [0.0, 4.0], [0.0, 4.0], 0.0);
+        quad(&mut mesh, [0.0, 4.0], [0.0, 4.0], 2.0);
+        let (up, down) = ([0.0, -1.0, 0.0], [0.0, 1.0, 0.0]);
+        mesh.normals = vec![up, up, up, up, down, down, down, down];
+        let culled = render_mesh(&mesh, &top_down(50, 50)).unwrap();
+        assert_eq!(culled.triangles, 2);
+        // The floor is all there is: its own ramp, mid-colour.
+        let mut floor = mesh.clone();
+        floor.vertices.truncate(4);
+        floor.normals.truncate(4);
+        floor.triangles.truncate(2);
+        assert_eq!(
+            culled.rgb,
+            render_mesh(&floor, &top_down(50, 50)).unwrap().rgb
+        );
+        // Without culling, or without normals, the ceiling hides it.
+        let both = MeshView {
+            cull_back_faces: false,
+            ..top_down(50, 50)
+        };
+        assert_eq!(render_mesh(&mesh, &both).unwrap().triangles, 4);
+        mesh.normals.clear();
+        let img = render_mesh(&mesh, &top_down(50, 50)).unwrap();
+        assert_eq!(img.triangles, 4);
+        let ceiling = pixel(&img, 25, 25);
+        assert!(
+            ceiling[0] > ceiling[2],
+            "the high ceiling is red: {ceiling:?}"
+        );
+        // Only backs: nothing to draw.
+        floor.normals = vec![down; 4];
+        assert!(render_mesh(&floor, &top_down(50, 50)).is_none());
+    }
+
+    #[test]
+    fn the_path_shows_where_nothing_hides_it() {
+        // A 4 m floor seen from above, a path 1.5 m over it along x at
+        // z = 2 and one 1 m under it along z at x = 1.
+        let mut mesh = Mesh::default();
+        quad(&mut mesh, [0.0, 4.0], [0.0, 4.0], 0.0);
+        let over = [[0.5, -1.5, 2.0], [3.5, -1.5, 2.0]];
+        let under = [[1.0, 1.0, 0.5], [1.0, 1.0, 3.5]];
+        let view = top_down(100, 100);
+        let plain = render_mesh(&mesh, &view).unwrap();
+        let img = render_mesh_with_path(&mesh, &view, &over).unwrap();
+        // z = 2 is the middle row; x from 0.5 to 3.5 m is columns 15…84.
+        assert_eq!(pixel(&img, 50, 50), PATH_COLOUR);
+        assert_eq!(pixel(&img, 20, 49), PATH_COLOUR);
+        assert_eq!(pixel(&img, 50, 30), pixel(&plain, 50, 30));
+        assert_eq!(pixel(&img, 90, 50), pixel(&plain, 90, 50));
+        let dark = img.rgb.chunks(3).filter(|c| *c == PATH_COLOUR).count();
+        assert!((2 * 68..=2 * 74).contains(&dark), "{dark} path pixels");
+        // Under the floor: hidden.
+        let hidden = render_mesh_with_path(&mesh, &view, &under).unwrap();
+        assert_eq!(hidden.rgb, plain.rgb);
+        // A non-finite point breaks the line instead of drawing it.
+        let broken = [over[0], [f64::NAN, 0.0, 0.0], over[1]];
+        assert_eq!(
+            render_mesh_with_path(&mesh, &view, &broken).unwrap().rgb,
+            plain.rgb
+        );
     }
 }

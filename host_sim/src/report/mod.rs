@@ -29,7 +29,7 @@ pub use data::{
     DepthImage, DepthPreview, MetricRow, MetricSection, MetricValue, ReportData, ReportPose,
     TrackingState,
 };
-pub use mesh_preview::{render_mesh, MeshImage, MeshView};
+pub use mesh_preview::{render_mesh, render_mesh_with_path, MeshImage, MeshView};
 
 use anyhow::Context;
 use std::path::Path;

@@ -359,7 +359,7 @@ pub fn trajectory_svg(trajectory: &[ReportPose], ground_truth: Option<&[[f64; 3]
             hex(height_colour(t))
         );
     }
-    let tick = nice_step((hi - lo) / 4.0);
+    let tick = nice_step((hi - lo) / 5.0);
     let _ = write!(
         s,
         r##"</linearGradient></defs><g class="colour-bar"><text x="{cx:.1}" y="{:.1}" fill="#333">height (m)</text><rect x="{cx:.1}" y="{cy:.1}" width="14" height="{ch:.1}" fill="url(#height-ramp)" stroke="#999"/>"##,

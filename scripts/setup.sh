@@ -3,6 +3,8 @@
 #   - a Rust toolchain (rustup) when `cargo` is missing;
 #   - apt: glslc and spirv-tools (build.rs compiles and validates the compute shaders),
 #     libvulkan1 and mesa-vulkan-drivers (lavapipe, the CPU Vulkan driver the GPU tests use);
+#   - apt: chromium (the headless browser host_sim/tests/report_browser.rs and
+#     scripts/check-report.sh open report.html in);
 #   - rustup: rustfmt, clippy and the bare-metal targets the no_std core is built for.
 # The HIL script (tests/hil/run-hil.sh) installs its own packages (qemu-system-x86, …).
 set -euo pipefail
@@ -33,6 +35,7 @@ if ! command -v cargo >/dev/null 2>&1; then
 fi
 
 apt_install glslc spirv-tools libvulkan1 mesa-vulkan-drivers
+apt_install chromium
 
 installed_components=$(rustup component list --installed)
 for c in rustfmt clippy; do

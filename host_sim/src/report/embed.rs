@@ -34,13 +34,10 @@ pub fn data_uri(mime: &str, bytes: &[u8]) -> String {
     format!("data:{mime};base64,{}", base64(bytes))
 }
 
-/// Images of more pixels than this are compressed at the default level,
-/// smaller ones at the best: the best level saves ~15 % on the fisheye
-/// images for little time, but ~2 % on the mesh preview for 4× the time.
-pub const BEST_COMPRESSION_MAX_PIXELS: usize = 256 * 1024;
-
 /// The PNG of `width × height` pixels `pixels` of `colour` (`L8` grey or
-/// `Rgb8`), compressed as [`BEST_COMPRESSION_MAX_PIXELS`] says.
+/// `Rgb8`), at the default compression level (the best level makes the
+/// example report 0.6 % smaller and its mesh preview 4× slower to encode:
+/// `docs/report.md`).
 pub fn encode_png(
     pixels: &[u8],
     width: usize,
@@ -48,17 +45,8 @@ pub fn encode_png(
     colour: ExtendedColorType,
 ) -> anyhow::Result<Vec<u8>> {
     let mut png = Vec::new();
-    let level = if width * height > BEST_COMPRESSION_MAX_PIXELS {
-        CompressionType::Default
-    } else {
-        CompressionType::Best
-    };
-    PngEncoder::new_with_quality(&mut png, level, FilterType::Adaptive).write_image(
-        pixels,
-        width as u32,
-        height as u32,
-        colour,
-    )?;
+    PngEncoder::new_with_quality(&mut png, CompressionType::Default, FilterType::Adaptive)
+        .write_image(pixels, width as u32, height as u32, colour)?;
     Ok(png)
 }
 

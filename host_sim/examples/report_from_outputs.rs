@@ -12,8 +12,8 @@ use omnislam_sim::io::depth_output::DepthMeta;
 use omnislam_sim::io::read_tum;
 use omnislam_sim::map::read_ply;
 use omnislam_sim::report::{
-    write_report, DepthImage, DepthPreview, MetricRow, MetricSection, ReportData, ReportPose,
-    TrackingState,
+    tracking_state_from_name, write_report, DepthImage, DepthPreview, MetricRow, MetricSection,
+    ReportData, ReportPose, TrackingState,
 };
 use std::path::PathBuf;
 use std::time::Instant;
@@ -67,11 +67,10 @@ fn main() -> anyhow::Result<()> {
         .enumerate()
         .map(|(i, pose)| {
             let f = per_frame.get(i);
-            let state = match f.and_then(|f| f["state"].as_str()) {
-                Some("lost") => TrackingState::Lost,
-                Some("initializing") => TrackingState::Initializing,
-                _ => TrackingState::Tracking,
-            };
+            let state = f
+                .and_then(|f| f["state"].as_str())
+                .and_then(tracking_state_from_name)
+                .unwrap_or(TrackingState::Tracking);
             let p = pose.T_world_rig.translation;
             ReportPose {
                 t: pose.t,

@@ -44,6 +44,19 @@ pub struct ReportData {
     pub notes: Vec<String>,
 }
 
+/// The tracking state named `name` as [`TrackingState::name`] writes it
+/// (`initializing`, `tracking`, `lost`; e.g. from `run.json`), `None` for
+/// any other string.
+pub fn tracking_state_from_name(name: &str) -> Option<TrackingState> {
+    [
+        TrackingState::Initializing,
+        TrackingState::Tracking,
+        TrackingState::Lost,
+    ]
+    .into_iter()
+    .find(|s| s.name() == name)
+}
+
 /// One frame set's estimated pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ReportPose {
@@ -142,5 +155,23 @@ impl MetricRow {
             value: MetricValue::Text(value.into()),
             unit: unit.into(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn state_names_round_trip() {
+        for state in [
+            TrackingState::Initializing,
+            TrackingState::Tracking,
+            TrackingState::Lost,
+        ] {
+            assert_eq!(tracking_state_from_name(state.name()), Some(state));
+        }
+        assert_eq!(tracking_state_from_name("Tracking"), None);
+        assert_eq!(tracking_state_from_name(""), None);
     }
 }

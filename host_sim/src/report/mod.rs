@@ -26,8 +26,8 @@ pub mod svg_trajectory;
 pub mod timing;
 
 pub use data::{
-    DepthImage, DepthPreview, MetricRow, MetricSection, MetricValue, ReportData, ReportPose,
-    TrackingState,
+    tracking_state_from_name, DepthImage, DepthPreview, MetricRow, MetricSection, MetricValue,
+    ReportData, ReportPose, TrackingState,
 };
 pub use mesh_preview::{render_mesh, render_mesh_with_path, MeshImage, MeshView};
 

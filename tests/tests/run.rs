@@ -97,5 +97,27 @@ fn sim_then_run_maps_and_localises_within_bounds() {
     assert_eq!(run["frames"], FRAMES);
     assert_eq!(run["interrupted"], false);
     assert!(out.join("metrics.json").is_file());
+    report_loads_in_a_browser(&out.join("report.html"));
     let _ = std::fs::remove_dir_all(&root);
+}
+
+/// The run's `report.html` passes `scripts/check-report.sh` (headless
+/// Chromium: every image decoded, no script or resource error); skipped
+/// loudly without Chromium, a failure under `CI=true`.
+fn report_loads_in_a_browser(report: &std::path::Path) {
+    let script =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/check-report.sh");
+    let out = std::process::Command::new("bash")
+        .arg(&script)
+        .arg(report)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    match out.status.code() {
+        Some(0) => {}
+        Some(2) if stderr.contains("no chromium") => {
+            omnislam_sim::samples::skip(&format!("the run's report in a browser: {stderr}"));
+        }
+        _ => panic!("{}: {stderr}", report.display()),
+    }
 }

@@ -11,10 +11,12 @@ mod depth_worker;
 mod job;
 mod map_worker;
 mod metrics;
+mod report;
 mod system;
 
 pub use depth_worker::{DepthWork, DepthWorker, SweepSetup};
 pub use job::{BesideWork, FrameLine, RunJob, RunSummary, StageMs};
 pub use map_worker::{MapWork, MapWorker};
 pub use metrics::{evaluate_run, REFERENCE_DIR};
+pub use report::write_run_report;
 pub use system::{run_system, RigPipeline, RUN_DIR};

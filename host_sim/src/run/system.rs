@@ -16,6 +16,7 @@ use super::depth_worker::{DepthWorker, SweepSetup};
 use super::job::{BesideWork, FrameLine, RunJob, RunSummary, StageMs};
 use super::map_worker::MapWorker;
 use super::metrics::{evaluate_run, REFERENCE_DIR};
+use super::report::write_run_report;
 use crate::dataset::Dataset;
 use crate::depth::frame_of;
 use crate::depth::job::load_invalid_masks;
@@ -330,11 +331,11 @@ fn run_on_this_thread(
         }
         _ => None,
     };
-    let summary = RunSummary {
-        wall_s: started.elapsed().as_secs_f64(),
-        metrics,
-        ..summary
-    };
+    let mut summary = RunSummary { metrics, ..summary };
+    progress.message("writing the report");
+    write_run_report(job, &data, &summary, &trajectory, gt.as_deref(), mesh)?;
+    written.push(job.out.join("report.html"));
+    summary.wall_s = started.elapsed().as_secs_f64();
     let path = job.out.join("run.json");
     std::fs::write(&path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("writing {}", path.display()))?;

@@ -20,13 +20,14 @@ use super::report::write_run_report;
 use crate::dataset::Dataset;
 use crate::depth::frame_of;
 use crate::depth::job::load_invalid_masks;
-use crate::io::{write_tum, OwnedDir, TumPose};
+use crate::io::{write_tum, OwnedDir};
 use crate::map::job::{integrator_config, mesh_config};
 use crate::map::{write_ply, HostTsdf};
 use crate::progress::Progress;
 use crate::vo::{
     build_odometry, host_micros, odometry_params, on_odometry_thread, start_pose, HybridFrames,
-    OdometryBuffers, RigTables, CAMS, MAX_KF_OBSERVATIONS, MAX_LANDMARKS, MAX_TRACKS, WINDOW,
+    OdometryBuffers, RigTables, Trajectories, CAMS, MAX_KF_OBSERVATIONS, MAX_LANDMARKS, MAX_TRACKS,
+    WINDOW,
 };
 use anyhow::{bail, Context};
 use omnislam_core::math::Se3;
@@ -156,8 +157,7 @@ fn run_on_this_thread(
     progress.start(total);
     let loop_start = Instant::now();
     let (mut load_ms, mut warp_ms) = (0.0, 0.0);
-    let mut trajectory = Vec::with_capacity(total);
-    let mut keyframes = Vec::new();
+    let mut poses = Trajectories::default();
     let mut per_frame = Vec::with_capacity(total);
     let mut fused = Vec::new();
     let mut interrupted = false;
@@ -190,18 +190,13 @@ fn run_on_this_thread(
             .map_err(host_error)
             .with_context(|| format!("frame {number}"))?;
         let report = &outcome.report;
-        let stamp = gt
-            .as_ref()
-            .and_then(|g| g.get(index))
-            .map_or(number as f64, |p| p.t);
-        let pose = TumPose {
-            t: stamp,
-            T_world_rig: report.T_world_rig,
-        };
-        trajectory.push(pose);
-        if report.keyframe {
-            keyframes.push(pose);
-        }
+        poses.push(
+            gt.as_deref(),
+            index,
+            number,
+            report.T_world_rig,
+            report.keyframe,
+        );
         if outcome.fused {
             fused.push(index);
         }
@@ -226,6 +221,10 @@ fn run_on_this_thread(
         );
     }
     progress.finish();
+    let Trajectories {
+        frames: trajectory,
+        keyframes,
+    } = poses;
     let loop_s = loop_start.elapsed().as_secs_f64();
     let done = per_frame.len();
     if interrupted {

@@ -15,5 +15,6 @@ pub use depth_source::{DepthReader, DepthSource, FrameDepth};
 pub use run::{run_vo, FrameRecord, StageTimes, VoJob, VoSummary};
 pub use setup::{
     build_odometry, host_micros, odometry_params, on_odometry_thread, start_pose, OdometryBuffers,
-    RigOdometry, CAMS, LEVELS, MAX_KF_OBSERVATIONS, MAX_LANDMARKS, MAX_TRACKS, WINDOW,
+    RigOdometry, Trajectories, CAMS, LEVELS, MAX_KF_OBSERVATIONS, MAX_LANDMARKS, MAX_TRACKS,
+    WINDOW,
 };

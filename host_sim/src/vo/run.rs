@@ -14,10 +14,10 @@ use super::cameras::{HybridFrames, RigTables};
 use super::depth_source::{DepthReader, DepthSource};
 use super::setup::{
     build_odometry, odometry_params, on_odometry_thread, start_pose, OdometryBuffers, RigOdometry,
-    CAMS,
+    Trajectories, CAMS,
 };
 use crate::dataset::Dataset;
-use crate::io::{write_tum, TumPose};
+use crate::io::write_tum;
 use crate::progress::Progress;
 use anyhow::{bail, Context};
 use omnislam_core::math::Se3;
@@ -201,8 +201,7 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
     progress.start(total);
     let mut times = StageTimes::default();
     let mut per_frame = Vec::with_capacity(total);
-    let mut trajectory = Vec::with_capacity(total);
-    let mut keyframes = Vec::new();
+    let mut poses = Trajectories::default();
     for index in 0..total {
         let number = data.frames[index];
         let slot = index % 2;
@@ -240,23 +239,22 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
         let dt = ms(t);
         times.odometry_ms += dt;
         times.add(&report.micros);
-        let stamp = gt
-            .as_ref()
-            .and_then(|g| g.get(index))
-            .map_or(number as f64, |p| p.t);
-        let pose = TumPose {
-            t: stamp,
-            T_world_rig: report.T_world_rig,
-        };
-        trajectory.push(pose);
-        if report.keyframe {
-            keyframes.push(pose);
-        }
+        poses.push(
+            gt.as_deref(),
+            index,
+            number,
+            report.T_world_rig,
+            report.keyframe,
+        );
         per_frame.push(record(number, &report, map.is_some(), dt));
         progress.advance(index + 1, report.state.name());
     }
 
     progress.finish();
+    let Trajectories {
+        frames: trajectory,
+        keyframes,
+    } = poses;
     let traj_path = job.out.join("trajectory.tum");
     let kf_path = job.out.join("keyframes.tum");
     write_tum(&traj_path, &trajectory)?;

@@ -51,6 +51,36 @@ pub fn start_pose(gt: Option<&[TumPose]>) -> Se3 {
         .map_or(Se3::identity(), |p| p.T_world_rig)
 }
 
+/// The trajectories a run writes: every frame set's pose and the
+/// keyframes', stamped with the ground truth's timestamps where the dataset
+/// has them, else with the frame number.
+#[derive(Clone, Debug, Default)]
+pub struct Trajectories {
+    /// One pose per frame set.
+    pub frames: Vec<TumPose>,
+    /// The keyframes' poses.
+    pub keyframes: Vec<TumPose>,
+}
+
+impl Trajectories {
+    /// Records frame set `index` (number `number`) at `T_world_rig`.
+    pub fn push(
+        &mut self,
+        gt: Option<&[TumPose]>,
+        index: usize,
+        number: u64,
+        T_world_rig: Se3,
+        keyframe: bool,
+    ) {
+        let t = gt.and_then(|g| g.get(index)).map_or(number as f64, |p| p.t);
+        let pose = TumPose { t, T_world_rig };
+        self.frames.push(pose);
+        if keyframe {
+            self.keyframes.push(pose);
+        }
+    }
+}
+
 /// Builds the odometry of a rig of `hybrid` images and `T_rig_cam`
 /// extrinsics at `T_world_start`, RANSAC seeded by `seed`, timed by the
 /// host clock.

@@ -125,16 +125,20 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         I: MapIntegrator,
     {
         let mut micros = PipelineMicros::default();
+        let clock = self.clock;
+        let now = || clock.map_or(0, |c| c());
         let mut requested = self.schedule.before_tracking(frame)
             || (self.schedule == DepthSchedule::Keyframes && self.odometry.keyframe_expected());
+        let t = now();
         if requested {
             depth
                 .request(frame, fisheye)
                 .map_err(PipelineError::Depth)?;
         }
+        // Time spent in the estimator's calls is time spent waiting for
+        // depth (an estimator that computes in `request` waits there).
+        micros.depth_wait = now().saturating_sub(t);
         let max_depth = self.odometry.params().max_landmark_depth;
-        let clock = self.clock;
-        let now = || clock.map_or(0, |c| c());
 
         let t0 = now();
         let mut step = self.odometry.begin(prev, cur);
@@ -146,9 +150,11 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
                 .map_err(PipelineError::Depth)?;
             requested = true;
         }
+        let t1b = now();
+        micros.depth_wait += t1b.saturating_sub(t1);
         step.prepare_keyframe(cur, scratch);
         let t2 = now();
-        micros.keyframe_features = t2.saturating_sub(t1);
+        micros.keyframe_features = t2.saturating_sub(t1b);
 
         let map_ref = if requested {
             Some(depth.receive(frame).map_err(PipelineError::Depth)?)
@@ -156,7 +162,7 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             None
         };
         let t3 = now();
-        micros.depth_wait = t3.saturating_sub(t2);
+        micros.depth_wait += t3.saturating_sub(t2);
         let view = match &map_ref {
             Some(m) => Some(
                 EquirectDepth::new(

@@ -13,7 +13,9 @@ pub struct PipelineMicros {
     pub tracking: u64,
     /// The keyframe's ORB features (beside an asynchronous depth).
     pub keyframe_features: u64,
-    /// Waiting for the depth map (zero when it was ready).
+    /// Waiting for the depth map: the time spent in the estimator's calls
+    /// (zero when an asynchronous estimator had it ready; the whole
+    /// estimate for a synchronous one).
     pub depth_wait: u64,
     /// The keyframe's landmarks and local BA.
     pub keyframe: u64,

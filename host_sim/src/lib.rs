@@ -29,6 +29,7 @@ pub mod cli;
 pub mod dataset;
 pub mod depth;
 pub mod io;
+pub mod loop_closing;
 pub mod map;
 pub mod progress;
 pub mod run;

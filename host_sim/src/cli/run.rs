@@ -48,9 +48,23 @@ pub struct RunArgs {
     /// beside it (the throughput baseline).
     #[arg(long)]
     pub serial: bool,
+    /// Loop closing after the run: `on` writes `trajectory_closed.tum`,
+    /// `loops.json` and `mesh_closed.ply` (the global map at the closed
+    /// poses); `trajectory.tum` stays the odometry's.
+    #[arg(long, value_enum, default_value_t = OnOff::Off)]
+    pub loop_closing: OnOff,
     /// Sweep shape and parameters.
     #[command(flatten)]
     pub sweep: SweepOptions,
+}
+
+/// A switch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum OnOff {
+    /// On.
+    On,
+    /// Off.
+    Off,
 }
 
 /// `keyframe` or a positive number of frame sets.
@@ -78,6 +92,7 @@ impl RunArgs {
             seed: self.seed,
             max_frames: self.frames,
             serial: self.serial,
+            loop_closing: self.loop_closing == OnOff::On,
             ..RunJob::new(self.data.clone(), self.out.clone())
         }
     }

@@ -37,6 +37,9 @@ pub struct RunJob {
     pub thresholds: Vec<f64>,
     /// Depth maps shown in the report; default 4.
     pub previews: usize,
+    /// Close loops after the run (`trajectory_closed.tum`, `loops.json`,
+    /// `mesh_closed.ply`, see [`crate::loop_closing`]); default off.
+    pub loop_closing: bool,
 }
 
 impl RunJob {
@@ -56,6 +59,7 @@ impl RunJob {
             serial: false,
             thresholds: vec![0.1, 0.2, 0.3],
             previews: 4,
+            loop_closing: false,
         }
     }
 
@@ -186,4 +190,7 @@ pub struct RunSummary {
     /// The metrics, when the dataset has ground truth.
     #[serde(skip)]
     pub metrics: Option<serde_json::Value>,
+    /// Loop closing, when it was on.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub loop_closing: Option<crate::loop_closing::LoopClosingSummary>,
 }

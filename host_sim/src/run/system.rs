@@ -20,6 +20,7 @@ use crate::dataset::Dataset;
 use crate::depth::frame_of;
 use crate::depth::job::load_invalid_masks;
 use crate::io::{write_tum, OwnedDir, TumPose};
+use crate::loop_closing::{LoopCloser, RunEnd, LOOP_CLOSING_FILES};
 use crate::map::job::{integrator_config, mesh_config};
 use crate::map::{write_ply, HostTsdf};
 use crate::progress::Progress;
@@ -50,6 +51,9 @@ pub const RUN_DIR: OwnedDir<'static> = OwnedDir {
         "metrics.json",
         REFERENCE_DIR,
         "report.html",
+        LOOP_CLOSING_FILES[0],
+        LOOP_CLOSING_FILES[1],
+        LOOP_CLOSING_FILES[2],
     ],
 };
 
@@ -160,6 +164,7 @@ fn run_on_this_thread(
     let mut per_frame = Vec::with_capacity(total);
     let mut fused = Vec::new();
     let mut interrupted = false;
+    let mut loop_closer = job.loop_closing.then(LoopCloser::new);
     for index in 0..total {
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
@@ -200,6 +205,9 @@ fn run_on_this_thread(
         trajectory.push(pose);
         if report.keyframe {
             keyframes.push(pose);
+            if let Some(lc) = loop_closer.as_mut() {
+                lc.on_keyframe(index, pipeline.odometry());
+            }
         }
         if outcome.fused {
             fused.push(index);
@@ -260,6 +268,28 @@ fn run_on_this_thread(
         ));
     }
 
+    let loop_closing = match loop_closer {
+        Some(lc) => {
+            progress.message(&format!(
+                "closing loops over {} keyframes",
+                lc.keyframes().len()
+            ));
+            let summary = lc.finish(&RunEnd {
+                out: &job.out,
+                trajectory: &trajectory,
+                fused: &fused,
+                numbers: &data.frames,
+                gt: gt.as_deref(),
+                T_rig_cam,
+                map: map_params.clone(),
+                seed: job.seed,
+            })?;
+            written.extend(summary.written.iter().cloned());
+            Some(summary)
+        }
+        None => None,
+    };
+
     let count = |s: TrackingState| per_frame.iter().filter(|f| f.state == s.name()).count();
     let per = |us: u64| us as f64 / 1e3 / done.max(1) as f64;
     let t: PipelineMicros = pipeline.status().total;
@@ -317,11 +347,15 @@ fn run_on_this_thread(
         per_frame,
         written: Vec::new(),
         metrics: None,
+        loop_closing,
     };
 
     let metrics = match &gt {
         Some(gt) if !trajectory.is_empty() => {
-            let m = evaluate_run(job, &data, gt, &trajectory, &fused, progress)?;
+            let mut m = evaluate_run(job, &data, gt, &trajectory, &fused, progress)?;
+            if let Some(lc) = &summary.loop_closing {
+                crate::loop_closing::add_closed_metrics(&mut m, &lc.trajectory, gt);
+            }
             let path = job.out.join("metrics.json");
             std::fs::write(&path, serde_json::to_string_pretty(&m)?)
                 .with_context(|| format!("writing {}", path.display()))?;

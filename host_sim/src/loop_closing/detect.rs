@@ -1,0 +1,231 @@
+//! The loop detector over the captured keyframes: rig-level bag-of-words
+//! query of the keyframe database, a reference score from the keyframe's
+//! previous neighbour, temporal consistency, and the circular-shift
+//! geometric check.
+
+use super::LoopKeyframe;
+use crate::vo::CAMS;
+use crate::vocab::places::RIG_WORDS;
+use crate::vocab::{default_vocabulary, rig_vectors, RigBow};
+use nalgebra::Vector3;
+use omnislam_core::loop_closure::{
+    check_loop, l1_score, CandidateFeature, ConsistencyParams, GeometricCheckParams, IndexBlock,
+    KeyframeDatabase, QueryFeature, QueryParams, TemporalConsistency,
+};
+use omnislam_core::math::{Rng, Se3};
+use omnislam_core::vo::Correspondence;
+use serde::Serialize;
+use std::time::Instant;
+
+/// Most keyframes the detector's database holds.
+pub const MAX_KEYFRAMES: usize = 4096;
+/// Candidates kept per query.
+const CANDIDATES: usize = 8;
+
+/// Settings of [`detect_loops`].
+#[derive(Clone, Copy, Debug)]
+pub struct DetectParams {
+    /// The query's last `recent` keyframes are never candidates.
+    pub recent: u32,
+    /// A candidate scores at least this fraction of the score between the
+    /// query and its previous keyframe.
+    pub reference_ratio: f32,
+    /// Temporal consistency of the candidates.
+    pub consistency: ConsistencyParams,
+    /// The geometric check.
+    pub check: GeometricCheckParams,
+    /// Seed of the geometric check's RANSAC.
+    pub seed: u64,
+}
+
+impl Default for DetectParams {
+    /// 10 recent keyframes excluded, half the neighbour's score, groups of
+    /// ±3 keyframes confirmed by 2 consecutive queries, the core's check.
+    fn default() -> Self {
+        Self {
+            recent: 10,
+            reference_ratio: 0.5,
+            consistency: ConsistencyParams {
+                span: 3,
+                required: 2,
+                max_gap: 1,
+            },
+            check: GeometricCheckParams::default(),
+            seed: 1,
+        }
+    }
+}
+
+/// An accepted loop: the query keyframe seen again at the candidate.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct LoopEdge {
+    /// Index of the query keyframe (among the keyframes).
+    pub query: usize,
+    /// Index of the candidate keyframe.
+    pub candidate: usize,
+    /// Frame set of the query keyframe.
+    pub query_frame: usize,
+    /// Frame set of the candidate keyframe.
+    pub candidate_frame: usize,
+    /// Circular shift: query camera `c` saw what candidate camera
+    /// `(c + shift) mod 4` saw.
+    pub shift: usize,
+    /// Inliers of the refined pose, all cameras.
+    pub inliers: usize,
+    /// Inliers per query camera.
+    pub inliers_per_camera: [usize; CAMS],
+    /// Bag-of-words L1 score of the pair.
+    pub score: f32,
+    /// The query rig in the candidate rig's frame (query → candidate).
+    #[serde(skip)]
+    pub T_cand_query: Se3,
+}
+
+/// What [`detect_loops`] found.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Detection {
+    /// Accepted loops, in query order.
+    pub loops: Vec<LoopEdge>,
+    /// Keyframes queried (those with `recent` keyframes before them).
+    pub queries: usize,
+    /// Candidates that passed temporal consistency and were checked.
+    pub checked: usize,
+    /// Of those, rejected by the geometric check.
+    pub rejected: usize,
+    /// Mean database query time, ms.
+    pub query_ms: f64,
+    /// Mean geometric check time per checked candidate, ms.
+    pub check_ms: f64,
+}
+
+/// Detects loops among `keyframes` (in order), each query seeing only the
+/// keyframes before it. `T_rig_cam` are the rig's cam→rig poses.
+pub fn detect_loops(
+    keyframes: &[LoopKeyframe],
+    T_rig_cam: &[Se3; CAMS],
+    params: &DetectParams,
+) -> anyhow::Result<Detection> {
+    anyhow::ensure!(
+        keyframes.len() <= MAX_KEYFRAMES,
+        "{} keyframes, the loop detector holds {MAX_KEYFRAMES}",
+        keyframes.len()
+    );
+    let vocabulary = default_vocabulary().map_err(|e| anyhow::anyhow!("vocabulary: {e:?}"))?;
+    let documents: Vec<_> = keyframes.iter().map(LoopKeyframe::descriptors).collect();
+    let bows: Vec<Box<RigBow>> = rig_vectors(&vocabulary, &documents)?;
+    let mut heads = vec![0u32; vocabulary.node_count() as usize];
+    let total: usize = bows.iter().map(|b| b.len()).sum();
+    let mut blocks =
+        vec![IndexBlock::EMPTY; IndexBlock::needed(total, vocabulary.word_count() as usize)];
+    let mut db: Box<KeyframeDatabase<'_, MAX_KEYFRAMES>> =
+        Box::new(KeyframeDatabase::new(&mut heads, &mut blocks));
+    let mut consistency: TemporalConsistency<32> = TemporalConsistency::new(params.consistency);
+    let mut rng = Rng::new(params.seed);
+    let mut out = Detection::default();
+    let (mut query_s, mut check_s) = (0.0, 0.0);
+    for (i, bow) in bows.iter().enumerate() {
+        let id = i as u32;
+        if id > params.recent {
+            let reference = l1_score(bow.as_ref(), bows[i - 1].as_ref());
+            let t = Instant::now();
+            let mut candidates = Default::default();
+            db.query::<RIG_WORDS, CANDIDATES>(
+                bow,
+                &QueryParams::new(id - params.recent, reference * params.reference_ratio),
+                &mut candidates,
+            );
+            query_s += t.elapsed().as_secs_f64();
+            if std::env::var_os("OMNISLAM_LC_DEBUG").is_some() {
+                let all: &[omnislam_core::loop_closure::Candidate] = &candidates;
+                let mut probe = Default::default();
+                db.query::<RIG_WORDS, CANDIDATES>(
+                    bow,
+                    &QueryParams::new(id - params.recent, 0.0),
+                    &mut probe,
+                );
+                let probe: &[omnislam_core::loop_closure::Candidate] = &probe;
+                eprintln!(
+                    "LC q{i} f{} ref {reference:.3} cands {:?} unfiltered {:?}",
+                    keyframes[i].frame,
+                    all.iter()
+                        .map(|c| (c.keyframe, keyframes[c.keyframe as usize].frame, c.score))
+                        .collect::<Vec<_>>(),
+                    probe
+                        .iter()
+                        .take(3)
+                        .map(|c| (c.keyframe, keyframes[c.keyframe as usize].frame, c.score))
+                        .collect::<Vec<_>>()
+                );
+            }
+            out.queries += 1;
+            let mut accepted = Default::default();
+            consistency
+                .update::<CANDIDATES>(id, &candidates, &mut accepted)
+                .map_err(|e| anyhow::anyhow!("temporal consistency: {e:?}"))?;
+            for c in accepted.iter() {
+                let cand = &keyframes[c.keyframe as usize];
+                let t = Instant::now();
+                let result = check_pair(&keyframes[i], cand, T_rig_cam, &params.check, &mut rng)?;
+                check_s += t.elapsed().as_secs_f64();
+                out.checked += 1;
+                match result {
+                    Some(m) => {
+                        out.loops.push(LoopEdge {
+                            query: i,
+                            candidate: c.keyframe as usize,
+                            query_frame: keyframes[i].frame,
+                            candidate_frame: cand.frame,
+                            shift: m.shift,
+                            inliers: m.inliers,
+                            inliers_per_camera: m.inliers_per_camera,
+                            score: c.score,
+                            T_cand_query: m.T_cand_query,
+                        });
+                        break;
+                    }
+                    None => out.rejected += 1,
+                }
+            }
+        }
+        db.add(id, bow.as_ref())
+            .map_err(|e| anyhow::anyhow!("keyframe database, keyframe {i}: {e:?}"))?;
+    }
+    out.query_ms = query_s * 1e3 / out.queries.max(1) as f64;
+    out.check_ms = check_s * 1e3 / out.checked.max(1) as f64;
+    Ok(out)
+}
+
+/// The geometric check of `query` against `candidate`: the accepted
+/// shift's support, or `None`.
+pub fn check_pair(
+    query: &LoopKeyframe,
+    candidate: &LoopKeyframe,
+    T_rig_cam: &[Se3; CAMS],
+    params: &GeometricCheckParams,
+    rng: &mut Rng,
+) -> anyhow::Result<Option<omnislam_core::loop_closure::LoopMatch<CAMS>>> {
+    let q: [&[QueryFeature]; CAMS] = core::array::from_fn(|c| query.query[c].as_slice());
+    let k: [&[CandidateFeature]; CAMS] =
+        core::array::from_fn(|c| candidate.candidate[c].as_slice());
+    let n = query.features();
+    let mut correspondences = vec![
+        Correspondence {
+            camera: 0,
+            bearing: Vector3::z(),
+            point: Vector3::zeros(),
+        };
+        n
+    ];
+    let mut flags = vec![false; n];
+    let outcome = check_loop(
+        &q,
+        &k,
+        T_rig_cam,
+        params,
+        rng,
+        &mut correspondences,
+        &mut flags,
+    )
+    .map_err(|e| anyhow::anyhow!("geometric check: {e:?}"))?;
+    Ok(outcome.accepted_match().copied())
+}

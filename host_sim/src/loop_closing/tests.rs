@@ -1,0 +1,79 @@
+//! The pose graph of the loop closer on a drifting circle, and each frame
+//! set's keyframe.
+
+use super::close::frame_keyframes;
+use super::*;
+use nalgebra::Vector3;
+use omnislam_core::math::Se3;
+
+#[test]
+fn every_frame_belongs_to_the_last_keyframe_at_or_before_it() {
+    assert_eq!(frame_keyframes(7, &[0, 3, 4]), vec![0, 0, 0, 1, 2, 2, 2]);
+    // Frames before the first keyframe go with it.
+    assert_eq!(frame_keyframes(3, &[1, 2]), vec![0, 0, 1]);
+}
+
+/// A 40-keyframe circle of radius 10 m (true poses) and the odometry's
+/// estimate of it, whose every step turns 0.01 rad too far.
+fn drifting_circle() -> (Vec<Se3>, Vec<Se3>) {
+    let n = 40;
+    let step_angle = std::f64::consts::TAU / n as f64;
+    let chord = 2.0 * 10.0 * (step_angle / 2.0).sin();
+    let step = |bias: f64| {
+        Se3::from_axis_angle_translation(
+            &(Vector3::y() * (step_angle + bias)),
+            &Vector3::new(0.0, 0.0, chord),
+        )
+    };
+    let (mut truth, mut est) = (vec![Se3::identity()], vec![Se3::identity()]);
+    for _ in 1..n {
+        truth.push(truth.last().unwrap().compose(&step(0.0)));
+        est.push(est.last().unwrap().compose(&step(0.01)));
+    }
+    (truth, est)
+}
+
+fn loop_edge(query: usize, candidate: usize, truth: &[Se3]) -> LoopEdge {
+    LoopEdge {
+        query,
+        candidate,
+        query_frame: query,
+        candidate_frame: candidate,
+        shift: 0,
+        inliers: 100,
+        inliers_per_camera: [25; 4],
+        score: 0.1,
+        T_cand_query: truth[candidate].inverse().compose(&truth[query]),
+    }
+}
+
+fn ate(a: &[Se3], b: &[Se3]) -> f64 {
+    let s: f64 = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| (x.translation - y.translation).norm_squared())
+        .sum();
+    (s / a.len() as f64).sqrt()
+}
+
+#[test]
+fn a_true_loop_pulls_the_drifting_circle_closed() {
+    let (truth, est) = drifting_circle();
+    let loops = [loop_edge(39, 0, &truth), loop_edge(38, 1, &truth)];
+    // Two frames per keyframe, the second half a step on.
+    let frames: Vec<Se3> = est.iter().flat_map(|&k| [k, k]).collect();
+    let frame_kf: Vec<usize> = (0..frames.len()).map(|f| f / 2).collect();
+    let closed =
+        close_trajectory(&est, &loops, &frames, &frame_kf, &GraphParams::default()).unwrap();
+    assert!(closed.converged);
+    let open = ate(&est, &truth);
+    let after = ate(&closed.keyframes, &truth);
+    assert!(after < open / 3.0, "ATE {open} m open, {after} m closed");
+    // The frames moved with their keyframes.
+    for (f, &k) in frame_kf.iter().enumerate() {
+        let d = closed.frames[f].translation - closed.keyframes[k].translation;
+        assert!(d.norm() < 1e-9);
+    }
+    // The first keyframe is the gauge.
+    assert!(closed.keyframes[0].translation.norm() < 1e-12);
+}

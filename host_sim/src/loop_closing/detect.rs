@@ -13,7 +13,7 @@ use omnislam_core::loop_closure::{
     KeyframeDatabase, QueryFeature, QueryParams, TemporalConsistency,
 };
 use omnislam_core::math::{Rng, Se3};
-use omnislam_core::vo::Correspondence;
+use omnislam_core::vo::{Correspondence, RansacParams};
 use serde::Serialize;
 use std::time::Instant;
 
@@ -25,11 +25,24 @@ const CANDIDATES: usize = 8;
 /// Settings of [`detect_loops`].
 #[derive(Clone, Copy, Debug)]
 pub struct DetectParams {
-    /// The query's last `recent` keyframes are never candidates.
+    /// The query's last `recent` keyframes are never candidates …
     pub recent: u32,
+    /// … nor those less than this far back along the odometry's path (m):
+    /// a street seen ahead stays in the 220° views for tens of metres, its
+    /// features tracked with their descriptors, so keyframes just behind
+    /// score higher than any revisit.
+    pub recent_path_m: f64,
     /// A candidate scores at least this fraction of the score between the
-    /// query and its previous keyframe.
+    /// query and its previous keyframe (which shares the features tracked
+    /// between them, descriptors and all, so the fraction is small) …
     pub reference_ratio: f32,
+    /// … and at least this L1 score.
+    pub min_score: f32,
+    /// A loop is a revisit of a place: a checked pose farther than this
+    /// (m) from the candidate is rejected (on a straight street the check
+    /// otherwise accepts keyframes 50 m back from far, poorly triangulated
+    /// landmarks, with metres of error).
+    pub max_distance_m: f64,
     /// Temporal consistency of the candidates.
     pub consistency: ConsistencyParams,
     /// The geometric check.
@@ -39,18 +52,33 @@ pub struct DetectParams {
 }
 
 impl Default for DetectParams {
-    /// 10 recent keyframes excluded, half the neighbour's score, groups of
-    /// ±3 keyframes confirmed by 2 consecutive queries, the core's check.
+    /// The last 10 keyframes and 60 m of path excluded, a tenth of the
+    /// neighbour's score and at least 0.04, groups of
+    /// ±3 keyframes confirmed by 2 consecutive queries, the core's check
+    /// accepting 15 inliers over 2 cameras of 4 (revisits of the
+    /// simulator's street match only 50–130 of ~700 features, see
+    /// `docs/loop-closure.md`), loops at most 15 m long.
     fn default() -> Self {
         Self {
             recent: 10,
-            reference_ratio: 0.5,
+            recent_path_m: 60.0,
+            reference_ratio: 0.1,
+            min_score: 0.04,
+            max_distance_m: 15.0,
             consistency: ConsistencyParams {
                 span: 3,
                 required: 2,
                 max_gap: 1,
             },
-            check: GeometricCheckParams::default(),
+            check: GeometricCheckParams {
+                min_inliers: 15,
+                min_cameras: 2,
+                ransac: RansacParams {
+                    min_camera_inliers: 4,
+                    ..GeometricCheckParams::default().ransac
+                },
+                ..GeometricCheckParams::default()
+            },
             seed: 1,
         }
     }
@@ -86,7 +114,7 @@ pub struct LoopEdge {
 pub struct Detection {
     /// Accepted loops, in query order.
     pub loops: Vec<LoopEdge>,
-    /// Keyframes queried (those with `recent` keyframes before them).
+    /// Keyframes queried (those with a keyframe before the recent ones).
     pub queries: usize,
     /// Candidates that passed temporal consistency and were checked.
     pub checked: usize,
@@ -122,41 +150,31 @@ pub fn detect_loops(
     let mut consistency: TemporalConsistency<32> = TemporalConsistency::new(params.consistency);
     let mut rng = Rng::new(params.seed);
     let mut out = Detection::default();
+    // Path length of the odometry at each keyframe.
+    let mut path = Vec::with_capacity(keyframes.len());
+    let mut length = 0.0;
+    for (i, k) in keyframes.iter().enumerate() {
+        if i > 0 {
+            length += (k.T_world_rig.translation - keyframes[i - 1].T_world_rig.translation).norm();
+        }
+        path.push(length);
+    }
     let (mut query_s, mut check_s) = (0.0, 0.0);
     for (i, bow) in bows.iter().enumerate() {
         let id = i as u32;
-        if id > params.recent {
+        let before = (path.partition_point(|&p| p <= path[i] - params.recent_path_m) as u32)
+            .min(id.saturating_sub(params.recent));
+        if before > 0 {
             let reference = l1_score(bow.as_ref(), bows[i - 1].as_ref());
+            let min_score = (reference * params.reference_ratio).max(params.min_score);
             let t = Instant::now();
             let mut candidates = Default::default();
             db.query::<RIG_WORDS, CANDIDATES>(
                 bow,
-                &QueryParams::new(id - params.recent, reference * params.reference_ratio),
+                &QueryParams::new(before, min_score),
                 &mut candidates,
             );
             query_s += t.elapsed().as_secs_f64();
-            if std::env::var_os("OMNISLAM_LC_DEBUG").is_some() {
-                let all: &[omnislam_core::loop_closure::Candidate] = &candidates;
-                let mut probe = Default::default();
-                db.query::<RIG_WORDS, CANDIDATES>(
-                    bow,
-                    &QueryParams::new(id - params.recent, 0.0),
-                    &mut probe,
-                );
-                let probe: &[omnislam_core::loop_closure::Candidate] = &probe;
-                eprintln!(
-                    "LC q{i} f{} ref {reference:.3} cands {:?} unfiltered {:?}",
-                    keyframes[i].frame,
-                    all.iter()
-                        .map(|c| (c.keyframe, keyframes[c.keyframe as usize].frame, c.score))
-                        .collect::<Vec<_>>(),
-                    probe
-                        .iter()
-                        .take(3)
-                        .map(|c| (c.keyframe, keyframes[c.keyframe as usize].frame, c.score))
-                        .collect::<Vec<_>>()
-                );
-            }
             out.queries += 1;
             let mut accepted = Default::default();
             consistency
@@ -168,7 +186,8 @@ pub fn detect_loops(
                 let result = check_pair(&keyframes[i], cand, T_rig_cam, &params.check, &mut rng)?;
                 check_s += t.elapsed().as_secs_f64();
                 out.checked += 1;
-                match result {
+                match result.filter(|m| m.T_cand_query.translation.norm() <= params.max_distance_m)
+                {
                     Some(m) => {
                         out.loops.push(LoopEdge {
                             query: i,

@@ -77,3 +77,59 @@ fn a_true_loop_pulls_the_drifting_circle_closed() {
     // The first keyframe is the gauge.
     assert!(closed.keyframes[0].translation.norm() < 1e-12);
 }
+
+/// The wiring of `omnislam run --loop-closing on`, over 16 m of street
+/// (shorter than the detector's 60 m path exclusion, so nothing is
+/// queried): every output is written, and with no loop the closed
+/// trajectory is the odometry's.
+#[test]
+fn a_run_without_revisits_closes_no_loop_and_writes_its_outputs() {
+    use crate::depth::{Backend, SweepSettings};
+    use crate::io::read_tum;
+    use crate::progress::Silent;
+    use crate::run::{run_system, RunJob};
+    use crate::sim::{simulate, SceneKind, SimParams};
+    use std::sync::atomic::AtomicBool;
+
+    let root = std::env::temp_dir().join(format!("omnislam-lc-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let (data, out) = (root.join("data"), root.join("out"));
+    let sim = SimParams {
+        supersample: 1,
+        write_ply: false,
+        ..SimParams::new(SceneKind::Urban, 16)
+    };
+    simulate(&sim, &data, &Silent).unwrap();
+    let job = RunJob {
+        backend: Backend::Cpu,
+        sweep: SweepSettings {
+            width: 320,
+            height: 80,
+            ndepth: 48,
+            ..SweepSettings::default()
+        },
+        loop_closing: true,
+        ..RunJob::new(data, out.clone())
+    };
+    let summary = run_system(&job, &Silent, &AtomicBool::new(false)).unwrap();
+    let lc = summary.loop_closing.as_ref().expect("loop closing ran");
+    assert_eq!(lc.keyframes, summary.keyframes);
+    assert!(lc.features_per_keyframe > 100.0, "{lc:?}");
+    assert!(lc.detection.loops.is_empty(), "{:?}", lc.detection.loops);
+    for f in LOOP_CLOSING_FILES {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let open = read_tum(&out.join("trajectory.tum")).unwrap();
+    let closed = read_tum(&out.join("trajectory_closed.tum")).unwrap();
+    assert_eq!(open, closed);
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert!(
+        metrics["trajectory_closed"]["ate"].is_object(),
+        "{metrics:#}"
+    );
+    let run: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    assert!(run["loop_closing"]["detection"]["queries"].is_number());
+    let _ = std::fs::remove_dir_all(&root);
+}

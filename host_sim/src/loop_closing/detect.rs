@@ -53,11 +53,11 @@ pub struct DetectParams {
 
 impl Default for DetectParams {
     /// The last 10 keyframes and 60 m of path excluded, a tenth of the
-    /// neighbour's score and at least 0.04, groups of
-    /// ±3 keyframes confirmed by 2 consecutive queries, the core's check
-    /// accepting 15 inliers over 2 cameras of 4 (revisits of the
-    /// simulator's street match only 50–130 of ~700 features, see
-    /// `docs/loop-closure.md`), loops at most 15 m long.
+    /// neighbour's score and at least 0.04, groups of ±3 keyframes
+    /// confirmed by 2 consecutive queries, the core's check matching at
+    /// ratio 0.9 and 80 bits and accepting 15 inliers over 2 cameras of 4
+    /// (revisits of the simulator's street match only 50–130 of ~700
+    /// features, see `docs/loop-closure.md`), loops at most 15 m long.
     fn default() -> Self {
         Self {
             recent: 10,
@@ -71,6 +71,8 @@ impl Default for DetectParams {
                 max_gap: 1,
             },
             check: GeometricCheckParams {
+                ratio: 0.9,
+                max_distance: 80,
                 min_inliers: 15,
                 min_cameras: 2,
                 ransac: RansacParams {

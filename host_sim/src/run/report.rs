@@ -80,7 +80,45 @@ fn metric_sections(m: &Value, thresholds: &[f64]) -> Vec<MetricSection> {
         title: "Map against the map of the true depth at the true poses".into(),
         rows: map_rows,
     };
-    vec![depth, trajectory, map]
+    let mut sections = vec![depth, trajectory, map];
+    if m.get("trajectory_closed").is_some() {
+        let t = "trajectory_closed";
+        sections.push(MetricSection {
+            title: "Trajectory after loop closing (SE(3)-aligned)".into(),
+            rows: vec![
+                row("ATE RMS", &[t, "ate", "translation_m", "rmse"], "m", t),
+                row("ATE / path", &[t, "ate", "rmse_percent_of_path"], "%", t),
+            ],
+        });
+    }
+    sections
+}
+
+/// The loop-closing table: what was searched and every loop accepted.
+fn loop_section(summary: &RunSummary) -> Option<MetricSection> {
+    let lc = summary.loop_closing.as_ref()?;
+    let d = &lc.detection;
+    let count = |name: &str, n: usize| MetricRow::text(name, n.to_string(), "");
+    let mut rows = vec![
+        count("keyframes", lc.keyframes),
+        count("queries", d.queries),
+        count("candidates checked", d.checked),
+        count("loops accepted", d.loops.len()),
+    ];
+    for l in &d.loops {
+        rows.push(MetricRow::text(
+            format!("frame set {} ↔ {}", l.query_frame, l.candidate_frame),
+            format!(
+                "shift {}, {} inliers, score {:.3}",
+                l.shift, l.inliers, l.score
+            ),
+            "",
+        ));
+    }
+    Some(MetricSection {
+        title: "Loop closing".into(),
+        rows,
+    })
 }
 
 /// Writes `job.out/report.html` for the run `summary` of `ds`.
@@ -171,7 +209,10 @@ pub fn write_run_report(
         metrics: summary
             .metrics
             .as_ref()
-            .map_or_else(Vec::new, |m| metric_sections(m, &job.thresholds)),
+            .map_or_else(Vec::new, |m| metric_sections(m, &job.thresholds))
+            .into_iter()
+            .chain(loop_section(summary))
+            .collect(),
         stages,
         notes: vec![
             format!(

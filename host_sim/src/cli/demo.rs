@@ -15,10 +15,10 @@
 //! that the map is measured against — and `report.html`).
 
 use super::progress::Bar;
-use super::run::{interrupt_flag, number, print_summary, score, RUN_BAR};
+use super::run::{interrupt_flag, print_summary, score, RUN_BAR};
 use crate::depth::Backend;
 use crate::io::OwnedDir;
-use crate::run::{run_system, RunJob};
+use crate::run::{number, run_system, RunJob};
 use crate::sim::scenes::SceneKind;
 use crate::sim::{simulate, SimParams};
 use clap::Args;

@@ -6,7 +6,7 @@
 use super::depth::SweepOptions;
 use super::progress::Bar;
 use crate::depth::Backend;
-use crate::run::{run_system, RunJob, RunSummary};
+use crate::run::{number, run_system, RunJob, RunSummary};
 use anyhow::Context;
 use clap::Args;
 use omnislam_core::pipeline::DepthSchedule;
@@ -121,11 +121,6 @@ pub fn run(args: &RunArgs) -> anyhow::Result<()> {
     let summary = run_system(&args.job(), &Bar::new(RUN_BAR), &stop)?;
     print_summary(&summary);
     Ok(())
-}
-
-/// `metrics[path]` as a number.
-pub fn number(v: &serde_json::Value, path: &[&str]) -> Option<f64> {
-    path.iter().try_fold(v, |v, k| v.get(k))?.as_f64()
 }
 
 /// The run's result in a few lines on stdout.

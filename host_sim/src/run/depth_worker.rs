@@ -170,12 +170,9 @@ impl DepthWorker {
         Ok(done)
     }
 
-    /// Stops the thread (after the map in progress, if any).
-    pub fn stop(mut self) -> DepthWork {
-        self.jobs = None;
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
-        }
+    /// Stops the thread (after the map in progress, if any: dropping the
+    /// worker joins it) and returns the time spent.
+    pub fn stop(self) -> DepthWork {
         self.work
     }
 }

@@ -104,6 +104,23 @@ pub struct StageMs {
     pub frame: f64,
 }
 
+impl StageMs {
+    /// The stages with the names the tables of `bench run` and the report
+    /// show, in pipeline order, the wall clock last.
+    pub fn rows(&self) -> [(&'static str, f64); 8] {
+        [
+            ("load images", self.load),
+            ("hybrid warp + pyramids", self.warp),
+            ("tracking (KLT, RANSAC, pose BA)", self.tracking),
+            ("keyframe ORB", self.keyframe_features),
+            ("waiting for depth", self.depth_wait),
+            ("keyframe landmarks + local BA", self.keyframe),
+            ("queueing the TSDF", self.integration_queue),
+            ("frame set (wall clock)", self.frame),
+        ]
+    }
+}
+
 /// Work done beside the odometry, per run.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct BesideWork {

@@ -17,6 +17,12 @@ use omnislam_core::tsdf::DepthEncoding;
 use serde_json::{json, Value};
 use std::path::Path;
 
+/// `v[path[0]][path[1]]…` as a number, `None` where it is missing or not
+/// a number (how the CLI and the report read `metrics.json`).
+pub fn number(v: &Value, path: &[&str]) -> Option<f64> {
+    path.iter().try_fold(v, |v, k| v.get(k))?.as_f64()
+}
+
 /// The reference map's folder inside `OUT`.
 pub const REFERENCE_DIR: &str = "map_gt";
 

@@ -17,6 +17,6 @@ mod system;
 pub use depth_worker::{DepthWork, DepthWorker, SweepSetup};
 pub use job::{BesideWork, FrameLine, RunJob, RunSummary, StageMs};
 pub use map_worker::{MapWork, MapWorker};
-pub use metrics::{evaluate_run, REFERENCE_DIR};
+pub use metrics::{evaluate_run, number, REFERENCE_DIR};
 pub use report::write_run_report;
 pub use system::{run_system, RigPipeline, RUN_DIR};

@@ -2,7 +2,7 @@
 //! the run computed (its trajectory and states, a few depth maps beside
 //! their images, the mesh, the metrics, the time per stage).
 
-use super::{RunJob, RunSummary};
+use super::{number, RunJob, RunSummary};
 use crate::dataset::Dataset;
 use crate::io::depth_output::colour_path;
 use crate::io::TumPose;
@@ -13,11 +13,6 @@ use crate::report::{
     ReportPose, TrackingState,
 };
 use serde_json::Value;
-
-/// `v[path]` as a number.
-fn number(v: &Value, path: &[&str]) -> Option<f64> {
-    path.iter().try_fold(v, |v, k| v.get(k))?.as_f64()
-}
 
 /// The metric tables of `metrics.json` (a metric that could not be
 /// computed shows its reason).
@@ -162,21 +157,13 @@ pub fn write_run_report(
             ),
         });
     }
-    let s = &summary.stages_ms;
     let b = &summary.beside;
-    let stages = [
-        ("load images", s.load),
-        ("hybrid warp + pyramids", s.warp),
-        ("tracking (KLT, RANSAC, pose BA)", s.tracking),
-        ("keyframe ORB", s.keyframe_features),
-        ("waiting for depth", s.depth_wait),
-        ("keyframe landmarks + local BA", s.keyframe),
-        ("queueing the TSDF", s.integration_queue),
-        ("frame set (wall clock)", s.frame),
-    ]
-    .into_iter()
-    .map(|(n, v)| (n.to_string(), v))
-    .collect();
+    let stages = summary
+        .stages_ms
+        .rows()
+        .into_iter()
+        .map(|(n, v)| (n.to_string(), v))
+        .collect();
     let data = ReportData {
         title: format!("omnislam run: {}", job.data.display()),
         data_path: job.data.display().to_string(),

@@ -80,7 +80,7 @@ pub fn run(args: &BenchRunArgs) -> anyhow::Result<()> {
     let out = serde_json::json!({
         "frames": beside.frames,
         "backend": beside.backend,
-        "depth_every": RunJob { schedule, ..RunJob::new(data, scratch) }.schedule_name(),
+        "depth_every": beside.settings["depth_every"],
         "beside": entry(beside),
         "serial": entry(serial),
         "speed_up": beside.frames_per_second / serial.frames_per_second.max(1e-9),
@@ -97,12 +97,13 @@ pub fn run(args: &BenchRunArgs) -> anyhow::Result<()> {
         beside.backend
     );
     println!("  {:<34} {:>9} {:>9}", "stage", "beside", "serial");
-    for (name, f) in STAGES {
-        println!(
-            "  {name:<34} {:9.1} {:9.1}",
-            f(&beside.stages_ms),
-            f(&serial.stages_ms)
-        );
+    for ((name, a), (_, b)) in beside
+        .stages_ms
+        .rows()
+        .into_iter()
+        .zip(serial.stages_ms.rows())
+    {
+        println!("  {name:<34} {a:9.1} {b:9.1}");
     }
     for (name, a, b) in [
         (
@@ -127,16 +128,3 @@ pub fn run(args: &BenchRunArgs) -> anyhow::Result<()> {
     );
     Ok(())
 }
-
-/// The rows of the stage table.
-type Stage = (&'static str, fn(&crate::run::StageMs) -> f64);
-const STAGES: [Stage; 8] = [
-    ("load images", |s| s.load),
-    ("hybrid warp + pyramids", |s| s.warp),
-    ("tracking (KLT, RANSAC, pose BA)", |s| s.tracking),
-    ("keyframe ORB", |s| s.keyframe_features),
-    ("waiting for depth", |s| s.depth_wait),
-    ("keyframe landmarks + local BA", |s| s.keyframe),
-    ("queueing the TSDF", |s| s.integration_queue),
-    ("frame set (wall clock)", |s| s.frame),
-];

@@ -3,7 +3,8 @@
 //! true depth and without depth, and its trajectory measured against the
 //! ground truth (`trajectory::evaluate`); then the same sequence with black,
 //! noise and missing frames, which must be reported states, never a panic
-//! or a hole in the trajectory.
+//! or a hole in the trajectory; and a sudden turn of the rig, which the
+//! recovery by descriptor matching must ride through.
 //!
 //! The full figures (300 frame sets) come from `omnislam vo` and `omnislam
 //! eval traj` and are in `docs/vo.md`; the bounds here are those of a short
@@ -11,7 +12,7 @@
 
 use omnislam_sim::io::read_tum;
 use omnislam_sim::progress::Silent;
-use omnislam_sim::sim::{simulate, SceneKind, SimParams};
+use omnislam_sim::sim::{simulate, Jolt, SceneKind, SimParams};
 use omnislam_sim::trajectory::{evaluate, EvalOptions, TrajReport};
 use omnislam_sim::vo::{run_vo, DepthSource, VoJob, VoSummary};
 use omnislam_tests::scratch_dir;
@@ -21,11 +22,15 @@ use std::path::Path;
 const FRAMES: usize = 16;
 
 fn odometry(data: &Path, out: &Path, depth: DepthSource) -> (VoSummary, TrajReport) {
-    let job = VoJob {
+    odometry_of(&VoJob {
         depth,
         ..VoJob::new(data.to_path_buf(), out.to_path_buf())
-    };
-    let summary = run_vo(&job, &Silent).unwrap();
+    })
+}
+
+fn odometry_of(job: &VoJob) -> (VoSummary, TrajReport) {
+    let (data, out) = (&job.data, &job.out);
+    let summary = run_vo(job, &Silent).unwrap();
     let est = read_tum(&out.join("trajectory.tum")).unwrap();
     let gt = read_tum(&data.join("trajectory_gt.tum")).unwrap();
     assert_eq!(est.len(), gt.len(), "one pose per frame set");
@@ -122,4 +127,52 @@ fn black_noise_and_missing_frames_are_states() {
     assert_ne!(states[4], "tracking", "a frame set of noise is not tracked");
     assert_eq!(&states[6..], ["tracking"; 4], "three cameras carry on");
     assert_eq!(summary.per_frame[7].inliers[1], 0, "camera 2 is dark");
+}
+
+#[test]
+fn a_sudden_turn_is_recovered_by_descriptor_matching() {
+    // 16 m of street with the rig turned 30° about its vertical axis at
+    // frame set 10: KLT, started where the constant-velocity prediction
+    // puts the features, loses most of them there (and again at frame set
+    // 11, where the prediction repeats the turn that does not come).
+    let root = scratch_dir("vo-jolt");
+    let data = root.join("data");
+    let sim = SimParams {
+        jolt: Some(Jolt {
+            frame: 10,
+            degrees: 30.0,
+        }),
+        supersample: 1,
+        write_ply: false,
+        ..SimParams::new(SceneKind::Urban, FRAMES)
+    };
+    simulate(&sim, &data, &Silent).unwrap();
+    let job = |name: &str, recovery: bool| VoJob {
+        depth: DepthSource::GroundTruth,
+        recovery,
+        ..VoJob::new(data.clone(), root.join(name))
+    };
+    let (with, with_report) = odometry_of(&job("on", true));
+    let (without, without_report) = odometry_of(&job("off", false));
+    for (name, s, r) in [
+        ("recovery", &with, &with_report),
+        ("no recovery", &without, &without_report),
+    ] {
+        eprintln!(
+            "{name}: {} tracked, {} lost, {} recovered, ATE {:.3} m",
+            s.tracked, s.lost, s.recovered, r.ate.translation_m.rmse
+        );
+    }
+    // Measured: recovered at frame sets 11 and 12 (1-based), ATE 0.013 m;
+    // without the recovery the turn is lost and the map restarted from the
+    // pose before it: ATE 0.79 m.
+    assert_eq!(with.tracked, FRAMES - 1);
+    assert_eq!(with.lost, 0);
+    assert!(with.per_frame[10].recovered, "the turn is recovered");
+    assert!(with_report.ate.translation_m.rmse < 0.05, "{with_report:?}");
+    assert_eq!(without.recovered, 0);
+    assert!(
+        without_report.ate.translation_m.rmse > 4.0 * with_report.ate.translation_m.rmse,
+        "the recovery is what carries the turn: {without_report:?}"
+    );
 }

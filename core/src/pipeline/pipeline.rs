@@ -141,7 +141,7 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         let max_depth = self.odometry.params().max_landmark_depth;
 
         let t0 = now();
-        let mut step = self.odometry.begin(prev, cur);
+        let mut step = self.odometry.begin(prev, cur, scratch);
         let t1 = now();
         micros.tracking = t1.saturating_sub(t0);
         if !requested && self.schedule.after_tracking(step.keyframe_due()) {

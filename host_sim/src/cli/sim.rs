@@ -4,7 +4,7 @@
 
 use super::progress::Bar;
 use crate::sim::scenes::SceneKind;
-use crate::sim::{simulate, SimParams, SimReport};
+use crate::sim::{simulate, Jolt, SimParams, SimReport};
 use clap::Args;
 use std::path::PathBuf;
 
@@ -39,6 +39,11 @@ pub struct SimArgs {
     /// After one loop, U-turn and revisit the route in the opposite direction.
     #[arg(long)]
     pub revisit: bool,
+    /// A sudden turn of the rig about its vertical axis from frame set
+    /// FRAME (0-based) on, DEGREES on top of the route's heading (a jolted
+    /// hand-held rig, a swerve): `--jolt 10:30`.
+    #[arg(long, value_name = "FRAME:DEGREES", value_parser = parse_jolt)]
+    pub jolt: Option<Jolt>,
     /// Sub-samples per pixel side (anti-aliasing; 2 = 2×2).
     #[arg(long, default_value_t = 2)]
     pub supersample: usize,
@@ -79,6 +84,7 @@ impl SimArgs {
             step: self.step,
             loop_length: self.loop_length,
             revisit: self.revisit,
+            jolt: self.jolt,
             supersample: self.supersample,
             ideal: self.ideal,
             full_shading: self.full_shading,
@@ -87,6 +93,25 @@ impl SimArgs {
             force: self.force,
         }
     }
+}
+
+/// Parses `FRAME:DEGREES` of `--jolt`.
+fn parse_jolt(text: &str) -> Result<Jolt, String> {
+    let (frame, degrees) = text
+        .split_once(':')
+        .ok_or_else(|| format!("expected FRAME:DEGREES (for instance 10:30), got {text:?}"))?;
+    let frame = frame
+        .trim()
+        .parse()
+        .map_err(|e| format!("frame {frame:?}: {e}"))?;
+    let degrees: f64 = degrees
+        .trim()
+        .parse()
+        .map_err(|e| format!("degrees {degrees:?}: {e}"))?;
+    if !degrees.is_finite() {
+        return Err(format!("degrees must be finite, got {degrees}"));
+    }
+    Ok(Jolt { frame, degrees })
 }
 
 /// Runs `omnislam sim`.

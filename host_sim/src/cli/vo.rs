@@ -29,6 +29,10 @@ pub struct VoArgs {
     /// Only the first N frame sets.
     #[arg(long)]
     pub frames: Option<usize>,
+    /// Recover the tracks by descriptor matching when KLT loses most of
+    /// them (`off` only to measure what the recovery does).
+    #[arg(long, default_value = "on", value_parser = ["on", "off"])]
+    pub recovery: String,
 }
 
 impl VoArgs {
@@ -39,6 +43,7 @@ impl VoArgs {
             features: self.features,
             seed: self.seed,
             max_frames: self.frames,
+            recovery: self.recovery == "on",
             ..VoJob::new(self.data.clone(), self.out.clone())
         }
     }
@@ -50,11 +55,12 @@ pub fn run(args: &VoArgs) -> anyhow::Result<()> {
         Bar::new("vo {bar:40} {pos}/{len} frame sets {elapsed_precise} ETA {eta} {msg}").cleared();
     let summary = run_vo(&args.job(), &bar)?;
     println!(
-        "{} frame sets: {} tracked, {} lost, {} keyframes (depth: {}); odometry {:.1} ms per frame set",
+        "{} frame sets: {} tracked, {} lost, {} keyframes, {} recovered (depth: {}); odometry {:.1} ms per frame set",
         summary.frames,
         summary.tracked,
         summary.lost,
         summary.keyframes,
+        summary.recovered,
         summary.depth,
         summary.times.odometry_ms / summary.frames.max(1) as f64
     );

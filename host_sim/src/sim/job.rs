@@ -5,7 +5,7 @@
 
 use super::render::RenderOptions;
 use super::scenes::{SceneKind, SceneParams};
-use super::sequence::{generate, remove_written_entries, SequenceSpec};
+use super::sequence::{generate, remove_written_entries, Jolt, SequenceSpec};
 use crate::calib::load_rig;
 use crate::progress::Progress;
 use anyhow::{bail, Context};
@@ -37,6 +37,8 @@ pub struct SimParams {
     /// After one loop, U-turn and revisit the route in the opposite
     /// direction; default off.
     pub revisit: bool,
+    /// A sudden turn of the rig from one frame set on; default none.
+    pub jolt: Option<Jolt>,
     /// Sub-samples per pixel side (1 … 8); default 2.
     pub supersample: usize,
     /// Render without camera effects (gain spread, vignetting, noise);
@@ -67,6 +69,7 @@ impl SimParams {
             step: None,
             loop_length: None,
             revisit: false,
+            jolt: None,
             supersample: 2,
             ideal: false,
             full_shading: false,
@@ -99,6 +102,17 @@ impl SimParams {
         let mut spec = SequenceSpec::new(scene, self.frames);
         spec.step = self.step;
         spec.revisit = self.revisit;
+        if let Some(jolt) = self.jolt {
+            if jolt.frame >= self.frames || !(jolt.degrees.abs() <= 180.0) {
+                bail!(
+                    "--jolt must name a frame set below {} and a turn of at most 180°, got {}:{}",
+                    self.frames,
+                    jolt.frame,
+                    jolt.degrees
+                );
+            }
+        }
+        spec.jolt = self.jolt;
         spec.write_ply = self.write_ply;
         spec.render = if self.ideal {
             RenderOptions {

@@ -32,4 +32,5 @@ pub use job::{simulate, SimParams, SimReport};
 pub use rays::RigRays;
 pub use render::{render_rig, RenderOptions};
 pub use scenes::{build as build_scene, Scene, SceneKind, SceneParams};
+pub use sequence::Jolt;
 pub use world::World;

@@ -12,6 +12,7 @@ use crate::dataset::{
     DatasetError, DatasetWriter, GT_DEPTH_DIR, GT_TRAJECTORY, SCENE_JSON, WRITER_IMG_FMT,
 };
 use crate::io::{remove_entries, MapF32, TumPose};
+use nalgebra::Vector3;
 use omnislam_core::math::Se3;
 use omnislam_core::sweep::EquirectGrid;
 use rayon::prelude::*;
@@ -79,6 +80,17 @@ pub fn remove_written_entries(out: &Path, rig: &RigConfig) -> Result<Vec<PathBuf
     remove_entries(out, &names).map_err(|(path, source)| DatasetError::Io { path, source })
 }
 
+/// A sudden turn of the rig about its vertical axis, on top of the route's
+/// heading from one frame set on (a hand-held rig jolted, a car swerving):
+/// the motion a constant-velocity prediction cannot foresee.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Jolt {
+    /// Index (0-based) of the first frame set turned.
+    pub frame: usize,
+    /// The turn, degrees (positive: about the rig's +y, which points down).
+    pub degrees: f64,
+}
+
 /// What to generate.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct SequenceSpec {
@@ -91,6 +103,8 @@ pub struct SequenceSpec {
     pub step: Option<f64>,
     /// After one loop, U-turn and revisit in the opposite direction.
     pub revisit: bool,
+    /// A sudden turn of the rig (none by default).
+    pub jolt: Option<Jolt>,
     /// Time between frames (seconds; the TUM timestamps are `i · dt`).
     pub frame_interval: f64,
     /// Sampling and camera effects.
@@ -113,6 +127,7 @@ impl SequenceSpec {
             frames,
             step: None,
             revisit: false,
+            jolt: None,
             frame_interval: 0.1,
             render: RenderOptions::realistic(scene.seed),
             gt_width: 640,
@@ -135,9 +150,19 @@ impl SequenceSpec {
 /// The poses `(time, T_world_rig)` of the sequence in `scene`.
 pub fn sequence_poses(scene: &Scene, spec: &SequenceSpec) -> Vec<(f64, Se3)> {
     let step = spec.step.unwrap_or(scene.default_step);
-    scene
+    let mut poses = scene
         .route
-        .poses(spec.frames, step, spec.revisit, spec.frame_interval)
+        .poses(spec.frames, step, spec.revisit, spec.frame_interval);
+    if let Some(jolt) = spec.jolt {
+        let turn = Se3::from_axis_angle_translation(
+            &(Vector3::y() * jolt.degrees.to_radians()),
+            &Vector3::zeros(),
+        );
+        for (_, T_world_rig) in poses.iter_mut().skip(jolt.frame) {
+            *T_world_rig = T_world_rig.compose(&turn);
+        }
+    }
+    poses
 }
 
 /// Writes the sequence into `out`, calling `progress(frames_done)` after
@@ -220,6 +245,7 @@ pub fn describe(scene: &Scene, spec: &SequenceSpec, rig: &RigConfig) -> serde_js
         "frames": spec.frames,
         "step_m": spec.step.unwrap_or(scene.default_step),
         "revisit": spec.revisit,
+        "jolt": spec.jolt,
         "frame_interval_s": spec.frame_interval,
         "route": scene.route,
         "route_loop_length_m": scene.route.loop_length(),

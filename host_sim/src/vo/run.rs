@@ -42,11 +42,15 @@ pub struct VoJob {
     pub seed: u64,
     /// Only the first `n` frame sets (all when `None`).
     pub max_frames: Option<usize>,
+    /// Recover the tracks by descriptor matching when KLT loses most of
+    /// them (`OdometryParams::recovery_share`); off only to measure what
+    /// the recovery does.
+    pub recovery: bool,
 }
 
 impl VoJob {
     /// A run of `data` into `out` with the defaults: no depth, 600 features
-    /// per camera, seed 1, every frame set.
+    /// per camera, seed 1, every frame set, recovery on.
     pub fn new(data: PathBuf, out: PathBuf) -> Self {
         Self {
             data,
@@ -55,6 +59,7 @@ impl VoJob {
             features: 600,
             seed: 1,
             max_frames: None,
+            recovery: true,
         }
     }
 }
@@ -137,6 +142,9 @@ pub struct FrameRecord {
     pub landmarks: u32,
     /// Landmarks made.
     pub new_landmarks: u32,
+    /// KLT lost most tracks and tracked again from a pose recovered by
+    /// descriptor matching.
+    pub recovered: bool,
     /// Odometry time, ms.
     pub odometry_ms: f64,
 }
@@ -156,6 +164,8 @@ pub struct VoSummary {
     pub depth: String,
     /// Features per camera.
     pub features: usize,
+    /// Frame sets whose tracks were recovered by descriptor matching.
+    pub recovered: usize,
     /// Total time per stage.
     pub times: StageTimes,
     /// Per frame set.
@@ -174,7 +184,10 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
     let data = Dataset::open(&job.data)?;
     let depth = DepthReader::open(job.depth.clone(), &data)?;
     let rig = &data.config;
-    let params = odometry_params(job.features)?;
+    let mut params = odometry_params(job.features)?;
+    if !job.recovery {
+        params.recovery_share = 0.0;
+    }
     let total = job.max_frames.map_or(data.len(), |n| n.min(data.len()));
     if total == 0 {
         bail!("{}: no frame sets", job.data.display());
@@ -272,6 +285,7 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
         keyframes: keyframes.len(),
         depth: job.depth.describe(),
         features: job.features,
+        recovered: per_frame.iter().filter(|f| f.recovered).count(),
         times,
         per_frame,
         written: Vec::new(),
@@ -301,6 +315,7 @@ fn record(frame: u64, r: &FrameReport<CAMS>, depth: bool, odometry_ms: f64) -> F
         inliers: r.inliers,
         landmarks: r.landmarks,
         new_landmarks: r.new_landmarks,
+        recovered: r.recovered,
         odometry_ms,
     }
 }

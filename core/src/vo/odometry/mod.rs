@@ -7,6 +7,7 @@ mod landmarks;
 #[allow(clippy::module_inception)]
 mod odometry;
 mod params;
+mod recovery;
 mod report;
 mod step;
 mod track;

@@ -4,7 +4,10 @@
 //! 1. **Track**: every feature is followed by pyramidal KLT from the previous
 //!    hybrid image of its camera, starting from where the constant-velocity
 //!    prediction of the pose puts its landmark (or, without one, its ray at
-//!    infinity); forward–backward failures are dropped.
+//!    infinity); forward–backward failures are dropped. When most tracks
+//!    with a landmark fail (a turn the prediction did not foresee), their
+//!    descriptors matched to fresh ORB features give a pose to track again
+//!    from (`recovery.rs`).
 //! 2. **Pose**: the tracked features with landmarks are 2D–3D
 //!    correspondences of all cameras; multi-view P3P RANSAC finds the pose and
 //!    its inliers, pose-only BA refines it. Too few inliers is a loss: the
@@ -127,20 +130,20 @@ pub struct Odometry<
     const K: usize,
     const O: usize,
 > {
-    params: OdometryParams,
-    hybrid: [HybridProjection; CAMS],
-    T_rig_cam: [Se3; CAMS],
+    pub(super) params: OdometryParams,
+    pub(super) hybrid: [HybridProjection; CAMS],
+    pub(super) T_rig_cam: [Se3; CAMS],
     klt: KltTracker,
-    orb: OrbExtractor,
-    rng: Rng,
+    pub(super) orb: OrbExtractor,
+    pub(super) rng: Rng,
     clock: Option<fn() -> u64>,
     state: TrackingState,
     frame: u32,
     T_world_rig: Se3,
     /// Motion of the last frame set, `T_prev_cur` (rig frame).
     velocity: Se3,
-    tracks: heapless::Vec<Track, T>,
-    landmarks: Landmarks<M>,
+    pub(super) tracks: heapless::Vec<Track, T>,
+    pub(super) landmarks: Landmarks<M>,
     window: heapless::Deque<Keyframe<O>, K>,
     frames_since_keyframe: u32,
     landmarks_at_keyframe: usize,
@@ -150,9 +153,9 @@ pub struct Odometry<
     guesses: heapless::Vec<[f32; 2], T>,
     klt_out: heapless::Vec<TrackedPoint, T>,
     keep: heapless::Vec<bool, T>,
-    correspondences: heapless::Vec<Correspondence, T>,
+    pub(super) correspondences: heapless::Vec<Correspondence, T>,
     corr_track: heapless::Vec<u32, T>,
-    inliers: heapless::Vec<bool, T>,
+    pub(super) inliers: heapless::Vec<bool, T>,
     dirs_a: heapless::Vec<Vector3<f64>, T>,
     dirs_b: heapless::Vec<Vector3<f64>, T>,
     index_a: heapless::Vec<u32, T>,
@@ -161,7 +164,10 @@ pub struct Odometry<
     guided: heapless::Vec<Option<usize>, T>,
     points_a: heapless::Vec<Option<Vector3<f64>>, T>,
     local_index: heapless::Vec<u32, M>,
-    keypoints: heapless::Vec<Keypoint, T>,
+    pub(super) keypoints: heapless::Vec<Keypoint, T>,
+    /// Each track's pixel in the previous frame set (a recovery tracks again
+    /// from there).
+    prev_pixels: heapless::Vec<[f32; 2], T>,
 }
 
 /// Microseconds from `a` to `b`, saturating.
@@ -223,6 +229,7 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             points_a: heapless::Vec::new(),
             local_index: heapless::Vec::new(),
             keypoints: heapless::Vec::new(),
+            prev_pixels: heapless::Vec::new(),
         })
     }
 
@@ -286,17 +293,21 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         depth: Option<&dyn RigDepth>,
         scratch: &mut OdometryScratch<'_>,
     ) -> FrameReport<CAMS> {
-        self.begin(prev, cur).finish(cur, depth, scratch)
+        self.begin(prev, cur, scratch).finish(cur, depth, scratch)
     }
 
     /// Starts one frame set: tracks every camera from `prev` into `cur` and
-    /// estimates the pose. The returned step says whether the frame set is
-    /// to become a keyframe (the only case in which a depth map is used)
-    /// and must be finished with [`FrameStep::finish`].
+    /// estimates the pose (recovering it by descriptor matching when the
+    /// tracking lost most landmarks, see
+    /// [`OdometryParams::recovery_share`]; `scratch` serves that
+    /// recovery's ORB). The returned step says whether the frame set is to
+    /// become a keyframe (the only case in which a depth map is used) and
+    /// must be finished with [`FrameStep::finish`].
     pub fn begin<const L: usize>(
         &mut self,
         prev: &[Option<CameraFrame<'_, L>>; CAMS],
         cur: &[Option<CameraFrame<'_, L>>; CAMS],
+        scratch: &mut OdometryScratch<'_>,
     ) -> FrameStep<'_, CAMS, T, M, K, O> {
         self.frame = self.frame.wrapping_add(1);
         let mut report = FrameReport {
@@ -310,10 +321,21 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             landmarks: 0,
             new_landmarks: 0,
             camera_missing: [false; CAMS],
+            recovered: false,
             micros: StageMicros::default(),
         };
         let t0 = self.now();
         let T_pred = self.T_world_rig.compose(&self.velocity);
+        let landmarks_before = self.tracked_landmarks();
+        // Tracks KLT loses are marked here and removed after the pose (a
+        // recovery may still find them).
+        self.keep.clear();
+        let _ = self.keep.resize(self.tracks.len(), true);
+        self.prev_pixels.clear();
+        for t in &self.tracks {
+            // Capacity: at most T tracks.
+            let _ = self.prev_pixels.push(t.pixel);
+        }
         for c in 0..CAMS {
             let pair = (
                 prev.get(c).and_then(Option::as_ref),
@@ -331,6 +353,33 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         }
 
         report.micros.klt = micros(t0, self.now());
+        if landmarks_before > 0
+            && (self.kept_landmarks() as f32) < self.params.recovery_share * landmarks_before as f32
+        {
+            let t = self.now();
+            if let Some(T_recovered) = self.recovered_prediction(cur, scratch) {
+                // KLT again, from where the tracks were, towards the
+                // recovered pose.
+                for (t, p) in self.tracks.iter_mut().zip(&self.prev_pixels) {
+                    t.pixel = *p;
+                }
+                self.keep.iter_mut().for_each(|k| *k = true);
+                for c in 0..CAMS {
+                    match (
+                        prev.get(c).and_then(Option::as_ref),
+                        cur.get(c).and_then(Option::as_ref),
+                    ) {
+                        (Some(p), Some(n)) => {
+                            report.tracked[c] = self.track_camera(c, p, n, &T_recovered) as u16
+                        }
+                        _ => self.drop_camera(c),
+                    }
+                }
+                report.recovered = true;
+            }
+            report.micros.recovery = micros(t, self.now());
+        }
+        self.remove_unkept();
         let T_prev = self.T_world_rig;
         let had_map = !self.landmarks.is_empty();
         match self.estimate_pose(&mut report) {
@@ -389,7 +438,8 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
     }
 
     /// Tracks camera `c`'s features from `prev` into `cur`; returns how many
-    /// were tracked. Lost features release their landmarks.
+    /// were tracked. Lost features are marked in `keep` (the caller removes
+    /// them, releasing their landmarks).
     fn track_camera<const L: usize>(
         &mut self,
         c: usize,
@@ -444,8 +494,6 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         if ok.is_err() {
             self.klt_out.iter_mut().for_each(|r| *r = rejected);
         }
-        self.keep.clear();
-        let _ = self.keep.resize(self.tracks.len(), true);
         let mut tracked = 0;
         for (k, r) in self.klt_out.iter().enumerate() {
             let i = self.index_a[k] as usize;
@@ -462,20 +510,21 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
                     t.age += 1;
                     tracked += 1;
                 }
-                None => self.keep[i] = false,
+                None => {
+                    if let Some(k) = self.keep.get_mut(i) {
+                        *k = false;
+                    }
+                }
             }
         }
-        self.remove_unkept();
         tracked
     }
 
-    /// Drops every track of camera `c` (its image is missing).
+    /// Marks every track of camera `c` for removal (its image is missing).
     fn drop_camera(&mut self, c: usize) {
-        self.keep.clear();
-        for t in &self.tracks {
-            let _ = self.keep.push(usize::from(t.camera) != c);
+        for (t, k) in self.tracks.iter().zip(self.keep.iter_mut()) {
+            *k &= usize::from(t.camera) != c;
         }
-        self.remove_unkept();
     }
 
     /// Removes the tracks whose `keep` flag is false, releasing their landmarks.
@@ -577,6 +626,15 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
 
     fn tracked_landmarks(&self) -> usize {
         self.tracks.iter().filter(|t| t.landmark.is_some()).count()
+    }
+
+    /// Tracks with a landmark that `keep` still keeps.
+    fn kept_landmarks(&self) -> usize {
+        self.tracks
+            .iter()
+            .zip(self.keep.iter())
+            .filter(|(t, &k)| k && t.landmark.is_some())
+            .count()
     }
 
     /// The keyframe rule ([`super::KeyframePolicy`]).
@@ -776,9 +834,9 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             ) else {
                 continue;
             };
-            let p = [self.keypoints[k].x, self.keypoints[k].y];
-            if let Some(b) = hybrid.pixel_to_bearing(f64::from(p[0]), f64::from(p[1])) {
-                t.pixel = p;
+            let kp = &self.keypoints[k];
+            if let Some(b) = hybrid.pixel_to_bearing(f64::from(kp.x), f64::from(kp.y)) {
+                t.pixel = [kp.x, kp.y];
                 t.bearing = b;
                 moved += 1;
             }

@@ -75,6 +75,11 @@ pub struct OdometryParams {
     pub fix_depth_landmarks: bool,
     /// Largest angular error of a new landmark in the views that made it, radians.
     pub max_new_landmark_error: f64,
+    /// When KLT keeps fewer than this share of the tracks with a landmark
+    /// (a turn the constant-velocity prediction did not foresee), the
+    /// tracks are matched again by descriptor to fresh ORB features and the
+    /// pose found from those matches (0 = never).
+    pub recovery_share: f32,
 }
 
 impl Default for OdometryParams {
@@ -100,6 +105,7 @@ impl Default for OdometryParams {
             max_track_age: 0,
             snap_radius: 3.0,
             max_new_landmark_error: 0.5f64.to_radians(),
+            recovery_share: 0.5,
         }
     }
 }

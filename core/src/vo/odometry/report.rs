@@ -44,6 +44,8 @@ pub struct StageMicros {
     pub matching: u32,
     /// Local bundle adjustment (keyframes only).
     pub local_ba: u32,
+    /// Recovery of the tracks by descriptor matching (when KLT lost most).
+    pub recovery: u32,
 }
 
 /// Per-frame-set figures of the odometry.
@@ -70,6 +72,9 @@ pub struct FrameReport<const CAMS: usize> {
     pub new_landmarks: u32,
     /// The camera's image was missing or had no usable content.
     pub camera_missing: [bool; CAMS],
+    /// KLT lost most tracks and they were found again by descriptor
+    /// matching ([`super::OdometryParams::recovery_share`]).
+    pub recovered: bool,
     /// Time per stage.
     pub micros: StageMicros,
 }

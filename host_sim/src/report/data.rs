@@ -26,6 +26,12 @@ pub struct ReportData {
     /// trajectory is in), drawn beside the estimate; `None` without ground
     /// truth.
     pub ground_truth: Option<Vec<[f64; 3]>>,
+    /// Rig positions after loop closing (world, metres), one per frame set;
+    /// `None` when loop closing did not run.
+    pub closed_trajectory: Option<Vec<[f64; 3]>>,
+    /// Accepted loops as pairs of frame-set indices (query, candidate) into
+    /// the trajectory.
+    pub loops: Vec<[usize; 2]>,
     /// A few frame sets' images beside their depth maps.
     pub depth_previews: Vec<DepthPreview>,
     /// The fused mesh (world frame, metres), rendered to a preview image;

@@ -4,7 +4,7 @@
 use super::data::{DepthImage, DepthPreview, MetricSection, MetricValue, ReportData};
 use super::embed::{data_uri, downscale_grey, encode_png};
 use super::mesh_preview::render_mesh_with_path;
-use super::svg_trajectory::trajectory_svg;
+use super::svg_trajectory::{trajectory_svg_with_loops, LoopOverlay};
 use super::timing::{stage_table, state_strip};
 use super::{DEPTH_MAX_WIDTH, FISHEYE_WIDTH};
 use image::ExtendedColorType;
@@ -262,9 +262,13 @@ pub fn page(data: &ReportData) -> String {
     s.push_str("</section>\n");
 
     s.push_str("<section id=\"trajectory\"><h2>Trajectory (top view)</h2>");
-    s.push_str(&trajectory_svg(
+    s.push_str(&trajectory_svg_with_loops(
         &data.trajectory,
         data.ground_truth.as_deref(),
+        &LoopOverlay {
+            closed: data.closed_trajectory.clone(),
+            loops: data.loops.clone(),
+        },
     ));
     s.push_str(&trajectory_summary(data));
     s.push_str("</section>\n");

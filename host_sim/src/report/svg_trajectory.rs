@@ -2,7 +2,9 @@
 //! the estimate as a polyline coloured by height, the ground truth beside
 //! it as a thin grey line, keyframes as dots, start and end marked, lost
 //! frame sets as red crosses, on a metre grid with a scale bar and a
-//! colour bar.
+//! colour bar; after loop closing, the closed trajectory as a thin blue
+//! line and every accepted loop as a dashed magenta link between its two
+//! frame sets.
 //!
 //! The view looks down the world's `+y` (the rig frame is y-down, so this
 //! is from above): world `x` is to the right, world `z` up the page, one
@@ -173,6 +175,29 @@ fn push_points(out: &mut String, points: &[(f64, f64)]) {
 /// with `ground_truth` beside it (see the module doc). Non-finite
 /// positions are left out; with no finite pose the figure says so.
 pub fn trajectory_svg(trajectory: &[ReportPose], ground_truth: Option<&[[f64; 3]]>) -> String {
+    trajectory_svg_with_loops(trajectory, ground_truth, &LoopOverlay::default())
+}
+
+/// What loop closing adds to the top view.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LoopOverlay {
+    /// Rig positions after loop closing (world, metres), one per frame set
+    /// like the trajectory; `None` when loop closing did not run.
+    pub closed: Option<Vec<[f64; 3]>>,
+    /// Accepted loops as pairs of frame-set indices into the trajectory
+    /// (query, candidate).
+    pub loops: Vec<[usize; 2]>,
+}
+
+/// [`trajectory_svg`] with the closed trajectory and the loops of
+/// `overlay` drawn over it (loops link the closed positions where there
+/// are any, else the estimate's; a loop naming a frame set outside the
+/// trajectory is left out).
+pub fn trajectory_svg_with_loops(
+    trajectory: &[ReportPose],
+    ground_truth: Option<&[[f64; 3]]>,
+    overlay: &LoopOverlay,
+) -> String {
     let finite = |p: &[f64; 3]| p.iter().all(|c| c.is_finite());
     let est: Vec<&ReportPose> = trajectory.iter().filter(|p| finite(&p.position)).collect();
     let gt: Vec<[f64; 3]> = ground_truth
@@ -181,7 +206,20 @@ pub fn trajectory_svg(trajectory: &[ReportPose], ground_truth: Option<&[[f64; 3]
         .copied()
         .filter(finite)
         .collect();
-    let view = TopView::fit(est.iter().map(|p| p.position).chain(gt.iter().copied()));
+    let closed: Vec<[f64; 3]> = overlay
+        .closed
+        .as_deref()
+        .unwrap_or(&[])
+        .iter()
+        .copied()
+        .filter(finite)
+        .collect();
+    let view = TopView::fit(
+        est.iter()
+            .map(|p| p.position)
+            .chain(gt.iter().copied())
+            .chain(closed.iter().copied()),
+    );
     let (lo, hi) = height_range(est.iter().map(|p| -p.position[1]));
     let [left, top, pw, ph] = view.plot;
     let fh = view.figure_height();
@@ -286,6 +324,33 @@ pub fn trajectory_svg(trajectory: &[ReportPose], ground_truth: Option<&[[f64; 3]
     }
     s.push_str("</g>");
 
+    // After loop closing: the closed trajectory and the loops.
+    if closed.len() > 1 {
+        s.push_str(r##"<polyline class="closed" fill="none" stroke="#1f5fbf" stroke-width="1.4" points=""##);
+        let pts: Vec<(f64, f64)> = closed.iter().map(|&p| view.to_svg(p)).collect();
+        push_points(&mut s, &pts);
+        s.push_str("\"/>");
+    }
+    let at = |i: usize| -> Option<[f64; 3]> {
+        match overlay.closed.as_deref() {
+            Some(c) => c.get(i).copied(),
+            None => trajectory.get(i).map(|p| p.position),
+        }
+        .filter(finite)
+    };
+    s.push_str(r##"<g class="loops" stroke="#c0c" stroke-width="1.6" fill="#c0c">"##);
+    for &[q, c] in &overlay.loops {
+        let (Some(a), Some(b)) = (at(q), at(c)) else {
+            continue;
+        };
+        let ((xa, ya), (xb, yb)) = (view.to_svg(a), view.to_svg(b));
+        let _ = write!(
+            s,
+            r#"<g class="loop"><title>loop: frame set {q} → {c}</title><line x1="{xa:.1}" y1="{ya:.1}" x2="{xb:.1}" y2="{yb:.1}" stroke-dasharray="4 3"/><circle cx="{xa:.1}" cy="{ya:.1}" r="2.6"/><circle cx="{xb:.1}" cy="{yb:.1}" r="2.6"/></g>"#
+        );
+    }
+    s.push_str("</g>");
+
     // Keyframes, lost frame sets, start and end.
     s.push_str(r##"<g class="keyframes" fill="#fff" stroke="#222" stroke-width="0.8">"##);
     for (p, &(x, y)) in est.iter().zip(&pts) {
@@ -346,6 +411,19 @@ pub fn trajectory_svg(trajectory: &[ReportPose], ground_truth: Option<&[[f64; 3]
         lx + 368.0,
         by + 4.0,
     );
+    if overlay.closed.is_some() {
+        let x = lx + 402.0;
+        let _ = write!(
+            s,
+            r##"<g class="legend-loops" fill="#333"><path d="M{x:.1},{by}h24" stroke="#1f5fbf" stroke-width="1.4"/><text x="{:.1}" y="{:.1}">closed</text><path d="M{:.1},{by}h24" stroke="#c0c" stroke-width="1.6" stroke-dasharray="4 3"/><text x="{:.1}" y="{:.1}">loop ({})</text></g>"##,
+            x + 28.0,
+            by + 4.0,
+            x + 70.0,
+            x + 98.0,
+            by + 4.0,
+            overlay.loops.len()
+        );
+    }
 
     // Colour bar: height, low at the bottom.
     let cx = left + pw + 22.0;
@@ -464,6 +542,53 @@ mod tests {
         approx::assert_relative_eq!(view.scale, view.plot[2] / 1.1);
         assert!(trajectory_svg(&[], None).contains("no poses"));
         assert!(trajectory_svg(&one, None).contains("class=\"start\""));
+    }
+
+    #[test]
+    fn loops_link_the_closed_positions_of_their_frame_sets() {
+        // A 10 m square driven once, closed 1 m to the left of the estimate.
+        let poses: Vec<ReportPose> = (0..40)
+            .map(|i| {
+                let t = i as f64 / 10.0;
+                let (x, z) = match i / 10 {
+                    0 => (t * 10.0, 0.0),
+                    1 => (10.0, (t - 1.0) * 10.0),
+                    2 => ((3.0 - t) * 10.0, 10.0),
+                    _ => (0.0, (4.0 - t) * 10.0),
+                };
+                pose(x, 0.0, z)
+            })
+            .collect();
+        let closed: Vec<[f64; 3]> = poses
+            .iter()
+            .map(|p| [p.position[0] - 1.0, 0.0, p.position[2]])
+            .collect();
+        let overlay = LoopOverlay {
+            closed: Some(closed.clone()),
+            loops: vec![[39, 0], [38, 1], [40, 0]],
+        };
+        let svg = trajectory_svg_with_loops(&poses, None, &overlay);
+        let view = TopView::fit(
+            poses
+                .iter()
+                .map(|p| p.position)
+                .chain(closed.iter().copied()),
+        );
+        let (x, y) = view.to_svg(closed[39]);
+        assert!(
+            svg.contains(&format!("x1=\"{x:.1}\" y1=\"{y:.1}\"")),
+            "{svg}"
+        );
+        assert_eq!(
+            svg.matches("class=\"loop\"").count(),
+            2,
+            "frame set 40 is not in the trajectory"
+        );
+        assert!(svg.contains("class=\"closed\""));
+        assert!(svg.contains("loop (3)"));
+        // Without loop closing, none of it.
+        let plain = trajectory_svg(&poses, None);
+        assert!(!plain.contains("class=\"closed\"") && !plain.contains("class=\"loop\""));
     }
 
     #[test]

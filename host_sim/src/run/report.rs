@@ -190,6 +190,19 @@ pub fn write_run_report(
                 .map(|p| p.T_world_rig.translation.into())
                 .collect()
         }),
+        closed_trajectory: summary.loop_closing.as_ref().map(|lc| {
+            lc.trajectory
+                .iter()
+                .map(|p| p.T_world_rig.translation.into())
+                .collect()
+        }),
+        loops: summary.loop_closing.as_ref().map_or_else(Vec::new, |lc| {
+            lc.detection
+                .loops
+                .iter()
+                .map(|l| [l.query_frame, l.candidate_frame])
+                .collect()
+        }),
         depth_previews,
         mesh: Some(mesh),
         mesh_view: MeshView::default(),

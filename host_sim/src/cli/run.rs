@@ -51,7 +51,7 @@ pub struct RunArgs {
     /// Loop closing after the run: `on` writes `trajectory_closed.tum`,
     /// `loops.json` and `mesh_closed.ply` (the global map at the closed
     /// poses); `trajectory.tum` stays the odometry's.
-    #[arg(long, value_enum, default_value_t = OnOff::Off)]
+    #[arg(long, value_enum, default_value_t = OnOff::On)]
     pub loop_closing: OnOff,
     /// Sweep shape and parameters.
     #[command(flatten)]

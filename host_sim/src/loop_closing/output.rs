@@ -165,7 +165,15 @@ impl LoopCloser {
         written.push(path);
         let t = Instant::now();
         let path = end.out.join(LOOP_CLOSING_FILES[2]);
-        rebuild_map(end, &closed, &path)?;
+        let run_mesh = end.out.join("mesh.ply");
+        if graph.is_none() && run_mesh.is_file() {
+            // No loop: the closed poses are the odometry's, and so is the
+            // global map (the run's own, fused at those poses).
+            std::fs::copy(&run_mesh, &path)
+                .with_context(|| format!("copying {} to {}", run_mesh.display(), path.display()))?;
+        } else {
+            rebuild_map(end, &closed, &path)?;
+        }
         written.push(path);
         let map_ms = t.elapsed().as_secs_f64() * 1e3;
         let n = self.keyframes.len();

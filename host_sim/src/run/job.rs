@@ -38,7 +38,9 @@ pub struct RunJob {
     /// Depth maps shown in the report; default 4.
     pub previews: usize,
     /// Close loops after the run (`trajectory_closed.tum`, `loops.json`,
-    /// `mesh_closed.ply`, see [`crate::loop_closing`]); default off.
+    /// `mesh_closed.ply`, see [`crate::loop_closing`]); default on (it
+    /// measured better on every revisit route and found no false loop on
+    /// the routes without one, `docs/loop-closure.md`).
     pub loop_closing: bool,
 }
 
@@ -59,7 +61,7 @@ impl RunJob {
             serial: false,
             thresholds: vec![0.1, 0.2, 0.3],
             previews: 4,
-            loop_closing: false,
+            loop_closing: true,
         }
     }
 

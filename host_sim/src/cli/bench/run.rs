@@ -57,6 +57,8 @@ pub fn run(args: &BenchRunArgs) -> anyhow::Result<()> {
             sweep: args.sweep.settings(),
             max_frames: Some(args.frames),
             serial,
+            // The loop closer runs after the frame sets: not what is timed.
+            loop_closing: false,
             ..RunJob::new(
                 data.clone(),
                 scratch.join(if serial { "serial" } else { "beside" }),

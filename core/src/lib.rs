@@ -12,6 +12,7 @@
 //!   [`camera::Camera`] and the multi-camera [`camera::Rig`].
 //! * [`image`] — borrowed 8-bit grey image views.
 //! * [`sweep`] — equirectangular ray grid and inverse-depth hypotheses.
+//! * [`nn`] — the learned depth networks' layers (CPU reference).
 //! * [`vo`] — visual odometry of the rig (features, tracking, P3P RANSAC,
 //!   bundle adjustment).
 //! * [`pipeline`] — the system of a run: odometry, depth on the frame sets
@@ -42,6 +43,7 @@ pub mod camera;
 pub mod image;
 pub mod loop_closure;
 pub mod math;
+pub mod nn;
 pub mod pipeline;
 pub mod sweep;
 pub mod tsdf;

@@ -33,7 +33,11 @@ pub mod eval;
 pub mod gpu;
 pub mod job;
 pub mod masks;
+pub mod net_cpu;
+pub mod net_fixture;
+pub mod net_weights;
 pub mod photometric;
+pub mod safetensors;
 pub mod synthetic;
 pub mod tables;
 

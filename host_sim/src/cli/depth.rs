@@ -8,6 +8,8 @@
 
 use super::progress::{Bar, FRAMES};
 use crate::dataset::FrameSelection;
+use crate::depth::net_depth::{DepthMethod, WeightsSource};
+use crate::depth::net_job::{run_dataset_network, NetJobParams, NetJobReport};
 use crate::depth::{run_dataset, Backend, DepthParams, DepthReport, SweepSettings};
 use clap::Args;
 use omnislam_core::sweep::{SweepGeometry, SweepParams};
@@ -166,6 +168,15 @@ pub struct DepthArgs {
     /// Vulkan driver exists) or `cpu`.
     #[arg(long, value_enum, default_value_t = Backend::Vulkan)]
     pub backend: Backend,
+    /// Depth method: the classical sweep, or a network (`tiny`, `small`,
+    /// `omnimvs`: Tiny+, Small+, OmniMVS+; they need `--weights` and run on
+    /// the CPU; grid and `--ndepth` multiples of 32).
+    #[arg(long, value_enum, default_value_t = DepthMethod::Classical)]
+    pub method: DepthMethod,
+    /// The network's weights: a safetensors file (`training/omnimvs/export.py`),
+    /// or `random:SEED` (random weights, for timing only).
+    #[arg(long)]
+    pub weights: Option<String>,
     /// Sweep shape and parameters.
     #[command(flatten)]
     pub sweep: SweepOptions,
@@ -173,12 +184,38 @@ pub struct DepthArgs {
 
 /// Runs `omnislam depth`.
 pub fn run(args: &DepthArgs) -> anyhow::Result<()> {
+    let frames = args
+        .frames
+        .as_deref()
+        .map(FrameSelection::parse)
+        .transpose()?;
+    if args.method != DepthMethod::Classical {
+        let Some(weights) = args.weights.as_deref() else {
+            anyhow::bail!(
+                "--method {} needs --weights FILE (a safetensors export) or --weights random:SEED",
+                args.method.name()
+            );
+        };
+        if args.backend == Backend::Vulkan {
+            eprintln!(
+                "warning: the networks run on the CPU reference only (no Vulkan kernels yet)"
+            );
+        }
+        let params = NetJobParams {
+            frames,
+            method: args.method,
+            weights: WeightsSource::parse(weights)?,
+            sweep: args.sweep.settings(),
+        };
+        let report = run_dataset_network(&args.data, &args.out, &params, &Bar::new(FRAMES))?;
+        print_network_report(&report);
+        return Ok(());
+    }
+    if args.weights.is_some() {
+        anyhow::bail!("--weights is for --method tiny|small|omnimvs");
+    }
     let params = DepthParams {
-        frames: args
-            .frames
-            .as_deref()
-            .map(FrameSelection::parse)
-            .transpose()?,
+        frames,
         backend: args.backend,
         sweep: args.sweep.settings(),
     };
@@ -200,5 +237,22 @@ pub fn print_report(report: &DepthReport) {
         mean.cost,
         mean.sgm,
         mean.regression
+    );
+}
+
+/// The one-line summary of a network depth run on stderr.
+pub fn print_network_report(report: &NetJobReport) {
+    let n = report.frames.len().max(1) as f64;
+    let t = &report.times;
+    eprintln!(
+        "wrote {} depth maps to {} ({:.2} s/frame: features {:.3}, sweep {:.3}, encoder {:.3}, decoder {:.3}, regression {:.3})",
+        report.frames.len(),
+        report.out.display(),
+        t.total() / n,
+        t.features / n,
+        t.sweep / n,
+        t.encoder / n,
+        t.decoder / n,
+        t.regression / n
     );
 }

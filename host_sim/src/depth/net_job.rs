@@ -1,0 +1,124 @@
+//! Depth over a dataset by a learned network: [`super::job::run_dataset`]'s
+//! job with [`super::net_depth::NetworkDepth`] in place of the sweep, the
+//! same output (`NNNNN.tiff` index maps, colour and confidence PNGs,
+//! `depth.json`), `depth.json`'s `params` naming the method, the weights
+//! and their parameter count, so that a folder of one network's maps is
+//! never continued with another's.
+
+use super::job::{load_invalid_masks, write_frame};
+use super::net_cpu::NetStageTimes;
+use super::net_depth::{DepthMethod, NetworkDepth, WeightsSource};
+use super::{frame_of, SweepSettings};
+use crate::dataset::{select_frames, Dataset, FrameSelection};
+use crate::io::depth_output::DepthMeta;
+use crate::progress::Progress;
+use anyhow::Context;
+use std::path::{Path, PathBuf};
+
+/// What [`run_dataset_network`] computes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NetJobParams {
+    /// Frames to process; `None`: all.
+    pub frames: Option<FrameSelection>,
+    /// The network (not [`DepthMethod::Classical`]).
+    pub method: DepthMethod,
+    /// Its weights.
+    pub weights: WeightsSource,
+    /// Grid and hypotheses (the classical parameters are not used).
+    pub sweep: SweepSettings,
+}
+
+/// What [`run_dataset_network`] did.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NetJobReport {
+    /// The folder written.
+    pub out: PathBuf,
+    /// Numbers of the frames computed, in order.
+    pub frames: Vec<u64>,
+    /// Seconds per stage, summed over those frames.
+    pub times: NetStageTimes,
+}
+
+/// `depth.json`'s `params` of a network run.
+pub fn network_params_json(
+    method: DepthMethod,
+    weights: &WeightsSource,
+    ch: usize,
+    parameters: usize,
+) -> serde_json::Value {
+    serde_json::json!({
+        "method": method.name(),
+        "weights": weights.describe(),
+        "channels": ch,
+        "parameters": parameters,
+    })
+}
+
+/// Estimates the depth of the selected frame sets of `data` into `out` with
+/// the network of `params` (on the CPU).
+pub fn run_dataset_network(
+    data: &Path,
+    out: &Path,
+    params: &NetJobParams,
+    progress: &dyn Progress,
+) -> anyhow::Result<NetJobReport> {
+    let size = params.method.network().ok_or_else(|| {
+        anyhow::anyhow!("the classical sweep is `omnislam depth --method classical`")
+    })?;
+    let weights = params
+        .weights
+        .load(size)
+        .with_context(|| format!("loading the weights {}", params.weights.describe()))?;
+    let ds =
+        Dataset::open(data).with_context(|| format!("opening the dataset {}", data.display()))?;
+    let rig = ds.config.rig()?;
+    let selected = select_frames(params.frames.as_ref(), &ds.frames)?;
+    let geometry = params.sweep.geometry(ds.config.min_depth)?;
+    let mut meta = DepthMeta::new(&geometry, &params.sweep.params, "cpu".into(), data);
+    meta.params = network_params_json(
+        params.method,
+        &params.weights,
+        weights.channels,
+        weights.parameters,
+    );
+    meta.continue_in(out)?;
+    progress.message(&format!(
+        "preparing {} ({} parameters) at {}x{}x{} for {}",
+        params.method.name(),
+        weights.parameters,
+        geometry.grid.width,
+        geometry.grid.height,
+        geometry.hypotheses.count,
+        ds.config.name()
+    ));
+    let invalid = load_invalid_masks(&ds, progress)?;
+    let net = NetworkDepth::new(&rig, geometry, weights, &invalid)?;
+    progress.start(selected.len());
+    let mut report = NetJobReport {
+        out: out.to_path_buf(),
+        frames: Vec::with_capacity(selected.len()),
+        times: NetStageTimes::default(),
+    };
+    for &i in &selected {
+        let number = ds.frames[i];
+        let images = ds
+            .load_frame_set(i)
+            .with_context(|| format!("loading frame {number}"))?;
+        let frame = frame_of(&images)?;
+        let (map, t) = net
+            .estimate(&frame)
+            .with_context(|| format!("depth of frame {number}"))?;
+        write_frame(out, number, &map, geometry.hypotheses.count)?;
+        meta.add_frame(out, number)?;
+        let s = &mut report.times;
+        s.features += t.features;
+        s.sweep += t.sweep;
+        s.encoder += t.encoder;
+        s.decoder += t.decoder;
+        s.regression += t.regression;
+        report.frames.push(number);
+        progress.advance(report.frames.len(), &format!("{:.2} s/frame", t.total()));
+    }
+    progress.finish();
+    Ok(report)
+}

@@ -35,6 +35,7 @@ pub mod commands;
 pub mod context;
 mod error;
 pub mod kernel;
+pub mod nn;
 pub mod shaders;
 pub mod sweep;
 

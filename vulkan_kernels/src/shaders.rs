@@ -33,3 +33,11 @@ pub const EDGE_GUIDE: &[u8] = spirv!("edge_guide");
 pub const SGM_PATH: &[u8] = spirv!("sgm_path");
 /// Soft-argmin regression.
 pub const REGRESS: &[u8] = spirv!("regress");
+/// Network layer: 2D convolution with bias and epilogue.
+pub const NN_CONV2D: &[u8] = spirv!("nn_conv2d");
+/// Network layer: 3D convolution with bias and epilogue.
+pub const NN_CONV3D: &[u8] = spirv!("nn_conv3d");
+/// Network layer: 3D transposed convolution with bias and epilogue.
+pub const NN_DECONV3D: &[u8] = spirv!("nn_deconv3d");
+/// Network layer: a camera's features sampled on one sweep sphere.
+pub const NN_FEATURE_SWEEP: &[u8] = spirv!("nn_feature_sweep");

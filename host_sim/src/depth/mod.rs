@@ -36,6 +36,7 @@ pub mod masks;
 pub mod net_cpu;
 pub mod net_depth;
 pub mod net_fixture;
+pub mod net_gpu;
 pub mod net_job;
 pub mod net_weights;
 pub mod photometric;

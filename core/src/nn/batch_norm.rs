@@ -71,9 +71,9 @@ pub fn fold_batch_norm(
         });
     }
     let taps = weight.len() / (groups * out);
-    for o in 0..out {
+    for (o, b) in bias.iter_mut().enumerate() {
         let a = bn.weight[o] / libm::sqrtf(bn.running_var[o] + bn.eps);
-        bias[o] = a * (bias[o] - bn.running_mean[o]) + bn.bias[o];
+        *b = a * (*b - bn.running_mean[o]) + bn.bias[o];
         for g in 0..groups {
             let start = (g * out + o) * taps;
             weight[start..start + taps].iter_mut().for_each(|w| *w *= a);

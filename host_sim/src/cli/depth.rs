@@ -169,8 +169,8 @@ pub struct DepthArgs {
     #[arg(long, value_enum, default_value_t = Backend::Vulkan)]
     pub backend: Backend,
     /// Depth method: the classical sweep, or a network (`tiny`, `small`,
-    /// `omnimvs`: Tiny+, Small+, OmniMVS+; they need `--weights` and run on
-    /// the CPU; grid and `--ndepth` multiples of 32).
+    /// `omnimvs`: Tiny+, Small+, OmniMVS+; they need `--weights`; grid and
+    /// `--ndepth` multiples of 32).
     #[arg(long, value_enum, default_value_t = DepthMethod::Classical)]
     pub method: DepthMethod,
     /// The network's weights: a safetensors file (`training/omnimvs/export.py`),
@@ -206,6 +206,7 @@ pub fn run(args: &DepthArgs) -> anyhow::Result<()> {
             method: args.method,
             weights: WeightsSource::parse(weights)?,
             sweep: args.sweep.settings(),
+            backend: args.backend,
         };
         let report = run_dataset_network(&args.data, &args.out, &params, &Bar::new(FRAMES))?;
         print_network_report(&report);

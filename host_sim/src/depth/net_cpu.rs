@@ -96,7 +96,7 @@ pub struct NetOutput {
 }
 
 /// The largest buffers of a forward pass (name, bytes), largest first, and
-/// the peak bytes held at once.
+/// the peak bytes held at once (the lookup tables included).
 pub fn memory_plan(
     ch: usize,
     input_w: usize,
@@ -129,11 +129,12 @@ pub fn memory_plan(
             sphere * threads,
         ),
     ];
-    list.sort_by(|a, b| b.1.cmp(&a.1));
+    list.sort_by_key(|b| std::cmp::Reverse(b.1));
+    let tables = CAMERAS as u64 * (out.count / 2 * out.width * out.height * 2) as u64 * f;
     let sweep = features + ch * v * f + 4 * ch * v * f + sphere * threads;
     let level1 = 6 * ch * v * f;
     let decoder = 4 * ch * v * f + 8 * v * f;
-    (list, sweep.max(level1).max(decoder))
+    (list, tables + sweep.max(level1).max(decoder))
 }
 
 /// `MemAvailable` of `/proc/meminfo` in bytes, if readable.

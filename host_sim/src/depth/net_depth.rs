@@ -6,8 +6,10 @@
 
 use super::masks::{check_frame, sweep_masks, CameraMask};
 use super::net_cpu::{available_memory, check_memory, forward, NetError, NetInput, NetStageTimes};
+use super::net_gpu::GpuNet;
 use super::net_weights::{NetWeights, WeightsError};
 use super::tables::masked_lookup_tables;
+use super::Backend;
 use super::{DepthError, DepthMap, Frame, CAMERAS};
 use crate::dataset::GreyImage;
 use omnislam_core::camera::Rig;
@@ -115,6 +117,8 @@ pub fn network_spheres(geometry: &SweepGeometry) -> SweepGeometry {
 /// A network ready to estimate depth for one rig.
 pub struct NetworkDepth {
     weights: NetWeights,
+    /// The weights on the GPU, when the Vulkan backend runs.
+    gpu: Option<GpuNet>,
     geometry: SweepGeometry,
     /// Per camera: `N/2 × H × W × 2` lookup table.
     tables: Vec<Vec<f32>>,
@@ -123,12 +127,25 @@ pub struct NetworkDepth {
 
 impl NetworkDepth {
     /// Prepares `weights` for `rig` at `geometry` (`W`, `H`, `N` multiples
-    /// of 32) with the dataset's invalid masks (or an empty slice).
+    /// of 32) with the dataset's invalid masks (or an empty slice) on the
+    /// CPU.
     pub fn new(
         rig: &Rig<CAMERAS>,
         geometry: SweepGeometry,
         weights: NetWeights,
         invalid: &[Option<GreyImage>],
+    ) -> Result<Self, DepthError> {
+        Self::on(rig, geometry, weights, invalid, Backend::Cpu)
+    }
+
+    /// [`NetworkDepth::new`] on `backend`; Vulkan failures fall back to the
+    /// CPU with a warning.
+    pub fn on(
+        rig: &Rig<CAMERAS>,
+        geometry: SweepGeometry,
+        weights: NetWeights,
+        invalid: &[Option<GreyImage>],
+        backend: Backend,
     ) -> Result<Self, DepthError> {
         let (w, h, n) = (
             geometry.grid.width,
@@ -139,12 +156,32 @@ impl NetworkDepth {
             .map_err(|_| DepthError::Sweep(omnislam_core::sweep::SweepError::BadDims))?;
         let (masks, masked) = sweep_masks(rig, invalid)?;
         let tables = masked_lookup_tables(rig, &network_spheres(&geometry), &masks, masked)?;
+        let gpu = match backend {
+            Backend::Cpu => None,
+            Backend::Vulkan => match GpuNet::new(&weights, None) {
+                Ok(g) => Some(g),
+                Err(e) => {
+                    log::warn!("Vulkan backend unavailable ({e}); falling back to the CPU");
+                    eprintln!("warning: Vulkan backend unavailable ({e}); using the CPU reference");
+                    None
+                }
+            },
+        };
         Ok(Self {
             weights,
+            gpu,
             geometry,
             tables,
             masks,
         })
+    }
+
+    /// `cpu` or `vulkan (<device>)`.
+    pub fn backend_name(&self) -> String {
+        match &self.gpu {
+            None => "cpu".into(),
+            Some(g) => format!("vulkan ({})", g.device_name()),
+        }
     }
 
     /// The weights' channel width and parameter count.
@@ -177,10 +214,17 @@ impl NetworkDepth {
             tables: core::array::from_fn(|k| self.tables[k].as_slice()),
             output: self.geometry.dims(),
         };
-        if let Some(avail) = available_memory() {
+        let avail = match &self.gpu {
+            Some(g) => Some(g.memory_bytes()),
+            None => available_memory(),
+        };
+        if let Some(avail) = avail {
             check_memory(self.weights.channels, &input, avail)?;
         }
-        let out = forward(&self.weights, &input, |_, _| {})?;
+        let out = match &self.gpu {
+            Some(g) => g.forward(&input, None)?,
+            None => forward(&self.weights, &input, |_, _| {})?,
+        };
         Ok((
             DepthMap {
                 width: self.geometry.grid.width,

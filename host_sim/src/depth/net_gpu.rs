@@ -26,6 +26,9 @@ impl From<VkError> for NetError {
     }
 }
 
+/// What receives a stage's output: its reference name and its entries.
+pub type StageObserver<'a> = dyn FnMut(&str, &[f32]) + 'a;
+
 /// A network's weights on a Vulkan device with its kernels.
 pub struct GpuNet {
     ctx: Context,
@@ -83,6 +86,17 @@ impl GpuNet {
         self.ctx.name()
     }
 
+    /// Bytes of the device's largest memory heap (the forward pass's
+    /// buffers must fit it; lavapipe's is the host's memory).
+    pub fn memory_bytes(&self) -> u64 {
+        let p = self.ctx.device().memory_properties();
+        p.memory_heaps[..p.memory_heap_count as usize]
+            .iter()
+            .map(|h| h.size)
+            .max()
+            .unwrap_or(0)
+    }
+
     fn layer(&self, name: &str) -> Result<&GpuLayer, NetError> {
         self.layers
             .get(name)
@@ -100,7 +114,7 @@ impl GpuNet {
     pub fn forward(
         &self,
         input: &NetInput<'_>,
-        mut observe: Option<&mut dyn FnMut(&str, &[f32])>,
+        mut observe: Option<&mut StageObserver<'_>>,
     ) -> Result<NetOutput, NetError> {
         let ch = self.ch;
         let out = input.output;
@@ -235,11 +249,16 @@ impl GpuNet {
             Ok((y, os))
         };
         let (x, s) = run3(&mut cmds, "cost.fusion", &volume, vshape, GpuEpilogue::Relu)?;
+        // Submitted before the largest buffers go (their dispatches done).
+        cmds.submit()?;
+        drop(volume);
         seen(&mut observe, &mut cmds, "fusion", &x, s.len())?;
         let (mut level, mut s) = run3(&mut cmds, "cost.conv1", &x, s, GpuEpilogue::Relu)?;
         seen(&mut observe, &mut cmds, "level1", &level, s.len())?;
         let mut skips: Vec<(Buffer, Shape3d)> = Vec::with_capacity(5);
-        let mut keep = vec![volume, x];
+        cmds.submit()?;
+        drop(x);
+        let mut keep = Vec::new();
         for i in 0..5 {
             if i > 0 {
                 let (next, ns) = run3(
@@ -358,7 +377,7 @@ impl GpuNet {
 /// With an observer: submits the recorded work and hands it `len` floats
 /// of `b` as stage `name`.
 fn seen(
-    observe: &mut Option<&mut dyn FnMut(&str, &[f32])>,
+    observe: &mut Option<&mut StageObserver<'_>>,
     cmds: &mut Commands,
     name: &str,
     b: &Buffer,

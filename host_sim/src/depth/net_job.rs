@@ -8,7 +8,7 @@
 use super::job::{load_invalid_masks, write_frame};
 use super::net_cpu::NetStageTimes;
 use super::net_depth::{DepthMethod, NetworkDepth, WeightsSource};
-use super::{frame_of, SweepSettings};
+use super::{frame_of, Backend, SweepSettings};
 use crate::dataset::{select_frames, Dataset, FrameSelection};
 use crate::io::depth_output::DepthMeta;
 use crate::progress::Progress;
@@ -26,6 +26,8 @@ pub struct NetJobParams {
     pub weights: WeightsSource,
     /// Grid and hypotheses (the classical parameters are not used).
     pub sweep: SweepSettings,
+    /// Vulkan (falling back to the CPU with a warning) or the CPU.
+    pub backend: Backend,
 }
 
 /// What [`run_dataset_network`] did.
@@ -55,7 +57,7 @@ pub fn network_params_json(
 }
 
 /// Estimates the depth of the selected frame sets of `data` into `out` with
-/// the network of `params` (on the CPU).
+/// the network of `params`.
 pub fn run_dataset_network(
     data: &Path,
     out: &Path,
@@ -74,7 +76,7 @@ pub fn run_dataset_network(
     let rig = ds.config.rig()?;
     let selected = select_frames(params.frames.as_ref(), &ds.frames)?;
     let geometry = params.sweep.geometry(ds.config.min_depth)?;
-    let mut meta = DepthMeta::new(&geometry, &params.sweep.params, "cpu".into(), data);
+    let mut meta = DepthMeta::new(&geometry, &params.sweep.params, String::new(), data);
     meta.params = network_params_json(
         params.method,
         &params.weights,
@@ -92,7 +94,9 @@ pub fn run_dataset_network(
         ds.config.name()
     ));
     let invalid = load_invalid_masks(&ds, progress)?;
-    let net = NetworkDepth::new(&rig, geometry, weights, &invalid)?;
+    let net = NetworkDepth::on(&rig, geometry, weights, &invalid, params.backend)?;
+    meta.backend = net.backend_name();
+    progress.message(&format!("backend: {}", meta.backend));
     progress.start(selected.len());
     let mut report = NetJobReport {
         out: out.to_path_buf(),

@@ -11,6 +11,8 @@ use crate::cli::depth::SweepOptions;
 use crate::dataset::{Dataset, GreyImage};
 use crate::depth::eval::MetricsAccumulator;
 use crate::depth::gpu::VulkanSweep;
+use crate::depth::net_cpu::{memory_plan, NetStageTimes};
+use crate::depth::net_depth::{DepthMethod, NetworkDepth, WeightsSource};
 use crate::depth::synthetic::SyntheticWorld;
 use crate::depth::{frame_of, CpuSweep, DepthError, DepthMap, StageTimes};
 use anyhow::Context;
@@ -46,6 +48,14 @@ pub struct BenchDepthArgs {
     /// Print the result as JSON only.
     #[arg(long)]
     pub json: bool,
+    /// Depth method: the classical sweep, or a network (`tiny`, `small`,
+    /// `omnimvs`), timed per stage on `--backend cpu` or `vulkan`.
+    #[arg(long, value_enum, default_value_t = DepthMethod::Classical)]
+    pub method: DepthMethod,
+    /// The network's weights (safetensors, or `random:SEED`; default
+    /// `random:1`: timing does not depend on the values).
+    #[arg(long)]
+    pub weights: Option<String>,
     /// Sweep shape and parameters.
     #[command(flatten)]
     pub sweep: SweepOptions,
@@ -150,6 +160,9 @@ pub fn run(args: &BenchDepthArgs) -> anyhow::Result<()> {
         (images, gt)
     };
     let frame = frame_of(&images)?;
+    if args.method != DepthMethod::Classical {
+        return run_network(args, &rig, geometry, &frame);
+    }
     let sizes: Vec<String> = images
         .iter()
         .map(|i| format!("{}x{}", i.width, i.height))
@@ -280,6 +293,108 @@ pub fn run(args: &BenchDepthArgs) -> anyhow::Result<()> {
     println!("(seconds; lookup is once per rig, not part of a frame)");
     if let Some(d) = gpu_cpu {
         println!("GPU-CPU index maps: mean |difference| {d:.4} index");
+    }
+    Ok(())
+}
+
+/// `bench depth --method tiny|small|omnimvs --backend cpu|vulkan`: the
+/// network's stages (tables once, then a warm-up frame and `--repeat` timed frames), its
+/// largest buffers and the process's peak resident memory.
+fn run_network(
+    args: &BenchDepthArgs,
+    rig: &omnislam_core::camera::Rig<{ crate::depth::CAMERAS }>,
+    geometry: omnislam_core::sweep::SweepGeometry,
+    frame: &crate::depth::Frame<'_>,
+) -> anyhow::Result<()> {
+    let size = args
+        .method
+        .network()
+        .ok_or_else(|| anyhow::anyhow!("not a network"))?;
+    let backend = match args.backend {
+        Which::Cpu => crate::depth::Backend::Cpu,
+        Which::Vulkan => crate::depth::Backend::Vulkan,
+        Which::Both => anyhow::bail!(
+            "bench depth --method {} times one backend: --backend cpu or vulkan",
+            args.method.name()
+        ),
+    };
+    let source = WeightsSource::parse(args.weights.as_deref().unwrap_or("random:1"))?;
+    let weights = source.load(size)?;
+    let (ch, params) = (weights.channels, weights.parameters);
+    let t0 = Instant::now();
+    let net = NetworkDepth::on(rig, geometry, weights, &[], backend)?;
+    let lookup_s = t0.elapsed().as_secs_f64();
+    let backend_name = net.backend_name();
+    let (_, _) = net.estimate(frame)?;
+    let mut sum = NetStageTimes::default();
+    let mut best = f64::INFINITY;
+    for _ in 0..args.repeat {
+        let (_, t) = net.estimate(frame)?;
+        sum.features += t.features;
+        sum.sweep += t.sweep;
+        sum.encoder += t.encoder;
+        sum.decoder += t.decoder;
+        sum.regression += t.regression;
+        best = best.min(t.total());
+    }
+    let n = args.repeat as f64;
+    let mean = NetStageTimes {
+        features: sum.features / n,
+        sweep: sum.sweep / n,
+        encoder: sum.encoder / n,
+        decoder: sum.decoder / n,
+        regression: sum.regression / n,
+    };
+    let (iw, ih) = (frame[0].width(), frame[0].height());
+    let (buffers, peak) = memory_plan(ch, iw, ih, geometry.dims());
+    let peak_rss = std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            let l = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+            l.split_whitespace().nth(1)?.parse::<u64>().ok()
+        });
+    let mib = |b: u64| b as f64 / f64::from(1 << 20);
+    let out = serde_json::json!({
+        "method": args.method.name(),
+        "weights": source.describe(),
+        "channels": ch,
+        "parameters": params,
+        "shape": format!("{}x{}x{}", geometry.grid.width, geometry.grid.height, geometry.hypotheses.count),
+        "images": format!("4 x {iw}x{ih}"),
+        "backend": backend_name,
+        "threads": rayon::current_num_threads(),
+        "repeat": args.repeat,
+        "lookup_s": lookup_s,
+        "mean": mean,
+        "mean_frame_s": mean.total(),
+        "best_frame_s": best,
+        "planned_peak_mib": mib(peak),
+        "peak_rss_mib": peak_rss.map(|k| k as f64 / 1024.0),
+        "buffers_mib": buffers.iter().map(|(n, b)| (n.clone(), mib(*b))).collect::<Vec<_>>(),
+    });
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
+    }
+    println!(
+        "{} ({params} parameters, {}) at {} from 4 x {iw}x{ih}, {backend_name}, {} rayon threads, mean of {} frames after a warm-up",
+        args.method.name(),
+        source.describe(),
+        out["shape"].as_str().unwrap_or(""),
+        rayon::current_num_threads(),
+        args.repeat
+    );
+    println!(
+        "lookup {lookup_s:.3} s | features {:.3} | sweep {:.3} | encoder {:.3} | decoder {:.3} | regression {:.3} | frame {:.3} s (best {best:.3})",
+        mean.features, mean.sweep, mean.encoder, mean.decoder, mean.regression, mean.total()
+    );
+    println!(
+        "planned peak {:.0} MiB, measured peak RSS {} MiB; largest buffers:",
+        mib(peak),
+        peak_rss.map_or("?".into(), |k| format!("{:.0}", k as f64 / 1024.0))
+    );
+    for (name, b) in buffers.iter().take(4) {
+        println!("  {:>8.1} MiB  {name}", mib(*b));
     }
     Ok(())
 }

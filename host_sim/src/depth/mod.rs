@@ -33,7 +33,14 @@ pub mod eval;
 pub mod gpu;
 pub mod job;
 pub mod masks;
+pub mod net_cpu;
+pub mod net_depth;
+pub mod net_fixture;
+pub mod net_gpu;
+pub mod net_job;
+pub mod net_weights;
 pub mod photometric;
+pub mod safetensors;
 pub mod synthetic;
 pub mod tables;
 

@@ -21,8 +21,12 @@ pub struct GraphParams {
     pub odometry_sigma_rad: f64,
     /// … plus this much per metre between the two keyframes (rad/m).
     pub odometry_sigma_rad_per_m: f64,
-    /// Loop edge translation σ (m).
+    /// Loop edge translation σ: this much (m) …
     pub loop_sigma_m: f64,
+    /// … plus this fraction of the loop's length (the distance between the
+    /// two rigs: the check's landmarks, triangulated from the candidate,
+    /// are seen from farther away and at a wider angle).
+    pub loop_sigma_per_m: f64,
     /// Loop edge rotation σ (rad).
     pub loop_sigma_rad: f64,
 }
@@ -30,7 +34,8 @@ pub struct GraphParams {
 impl Default for GraphParams {
     /// Odometry 2 cm + 3 % of the step, 0.002 rad + 0.003 rad/m (honest
     /// about the drift the odometry makes on the simulator's routes, see
-    /// `docs/loop-closure.md`); loops 5 cm and 0.005 rad.
+    /// `docs/loop-closure.md`); loops 5 cm + 2 % of their length and
+    /// 0.005 rad.
     fn default() -> Self {
         Self {
             odometry_sigma_m: 0.02,
@@ -38,6 +43,7 @@ impl Default for GraphParams {
             odometry_sigma_rad: 0.002,
             odometry_sigma_rad_per_m: 0.003,
             loop_sigma_m: 0.05,
+            loop_sigma_per_m: 0.02,
             loop_sigma_rad: 0.005,
         }
     }
@@ -107,7 +113,10 @@ pub fn close_trajectory(
             a: l.candidate,
             b: l.query,
             T_a_b: l.T_cand_query,
-            information: isotropic_information(params.loop_sigma_m, params.loop_sigma_rad),
+            information: isotropic_information(
+                params.loop_sigma_m + params.loop_sigma_per_m * l.T_cand_query.translation.norm(),
+                params.loop_sigma_rad,
+            ),
         });
     }
     let need = scratch_len(&nodes, &edges).map_err(|e| anyhow::anyhow!("pose graph: {e:?}"))?;

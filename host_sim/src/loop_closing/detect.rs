@@ -57,14 +57,14 @@ impl Default for DetectParams {
     /// confirmed by 2 consecutive queries, the core's check matching at
     /// ratio 0.9 and 80 bits and accepting 15 inliers over 2 cameras of 4
     /// (revisits of the simulator's street match only 50–130 of ~700
-    /// features, see `docs/loop-closure.md`), loops at most 15 m long.
+    /// features, see `docs/loop-closure.md`), loops at most 10 m long.
     fn default() -> Self {
         Self {
             recent: 10,
             recent_path_m: 60.0,
             reference_ratio: 0.1,
             min_score: 0.04,
-            max_distance_m: 15.0,
+            max_distance_m: 10.0,
             consistency: ConsistencyParams {
                 span: 3,
                 required: 2,

@@ -43,6 +43,7 @@ pub struct BlockStore<'a, const S: usize> {
     table: &'a mut [TableSlot],
     len: usize,
     stamp: u16,
+    epoch: u32,
 }
 
 /// What a [`BlockStore`] keeps besides its two slices: enough to
@@ -53,6 +54,8 @@ pub struct StoreState {
     pub len: usize,
     /// Frame stamp of the last integration (see [`Voxel::stamp`]).
     pub stamp: u16,
+    /// Number of integration frames so far (see [`BlockStore::epoch`]).
+    pub epoch: u32,
 }
 
 impl<'a, const S: usize> BlockStore<'a, S> {
@@ -67,6 +70,7 @@ impl<'a, const S: usize> BlockStore<'a, S> {
             table,
             len: 0,
             stamp: 0,
+            epoch: 0,
         })
     }
 
@@ -110,6 +114,7 @@ impl<'a, const S: usize> BlockStore<'a, S> {
             table,
             len: state.len,
             stamp: state.stamp,
+            epoch: state.epoch,
         };
         let mut used = 0usize;
         for (slot, e) in store.table.iter().enumerate() {
@@ -136,12 +141,25 @@ impl<'a, const S: usize> BlockStore<'a, S> {
         StoreState {
             len: self.len,
             stamp: self.stamp,
+            epoch: self.epoch,
         }
+    }
+
+    /// Number of integration frames started so far ([`BlockStore::next_stamp`]
+    /// calls, wrapping): blocks record the epoch of the frame that last
+    /// changed them in [`Block::changed`].
+    #[inline]
+    pub fn epoch(&self) -> u32 {
+        self.epoch
     }
 
     /// Starts a new integration frame: returns the next frame stamp
     /// (wrapping, never 0).
     pub fn next_stamp(&mut self) -> u16 {
+        self.epoch = match self.epoch.wrapping_add(1) {
+            0 => 1,
+            n => n,
+        };
         self.stamp = match self.stamp.wrapping_add(1) {
             0 => 1,
             n => n,
@@ -250,11 +268,12 @@ impl<'a, const S: usize> BlockStore<'a, S> {
         self.find(b).map(|p| &self.blocks[p])
     }
 
-    /// The voxel with global index `g`, if its block is allocated.
+    /// The value of the voxel with global index `g` (its block's held
+    /// carve applied, see [`Block::value`]), if its block is allocated.
     #[inline]
-    pub fn voxel(&self, g: GlobalVoxelIndex) -> Option<&Voxel> {
+    pub fn voxel(&self, g: GlobalVoxelIndex) -> Option<Voxel> {
         let (b, l) = split_global::<S>(g);
-        self.get(b)?.voxel(l)
+        self.get(b)?.value(l)
     }
 }
 
@@ -296,12 +315,19 @@ mod tests {
             store.next_stamp();
             store.state()
         };
-        assert_eq!(state, StoreState { len: 2, stamp: 1 });
+        assert_eq!(
+            state,
+            StoreState {
+                len: 2,
+                stamp: 1,
+                epoch: 1
+            }
+        );
         {
             let store = BlockStore::resume(&mut blocks, &mut table, state).unwrap();
             assert_eq!(store.find([-1, 2, 3]), Some(1));
         }
-        let bad = StoreState { len: 1, stamp: 1 };
+        let bad = StoreState { len: 1, ..state };
         assert!(BlockStore::resume(&mut blocks, &mut table, bad).is_err());
     }
 

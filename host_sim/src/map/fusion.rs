@@ -179,12 +179,15 @@ impl HostTsdf {
         self.blocks[..self.state.len]
             .iter()
             .map(|b| {
-                b.voxels
-                    .iter()
-                    .flatten()
-                    .flatten()
-                    .filter(|v| v.is_observed())
-                    .count()
+                let mut n = 0;
+                for z in 0..BLOCK_SIDE {
+                    for y in 0..BLOCK_SIDE {
+                        for x in 0..BLOCK_SIDE {
+                            n += b.value([x, y, z]).is_some_and(|v| v.is_observed()) as usize;
+                        }
+                    }
+                }
+                n
             })
             .sum()
     }
@@ -194,7 +197,7 @@ impl HostTsdf {
         let v = self.cfg.voxel_size as f64;
         let g = p.map(|c| (c / v).floor() as i32);
         let store = BlockStore::resume(&mut self.blocks, &mut self.table, self.state).ok()?;
-        store.voxel(g).copied()
+        store.voxel(g)
     }
 
     /// Extracts the mesh (marching cubes over all blocks, filters `mc`).

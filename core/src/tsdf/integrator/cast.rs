@@ -173,6 +173,7 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
         if remaining == 0 {
             return Ok(());
         }
+        let steps = remaining;
         let cfg = self.cfg;
         let (v, delta, max_weight) = (cfg.voxel_size, cfg.truncation, cfg.max_weight);
         let stop_after = cfg.carving_stop_after;
@@ -200,6 +201,8 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
         let mut have_block = false;
         let mut block_index: BlockIndex = [0; 3];
         let mut block: Option<&mut Block<S>> = None;
+        let mut carved_now = 0u8;
+        let epoch = self.store.epoch();
         let result = 'walk: loop {
             'voxel: {
                 if qx + qy + qz < split2 {
@@ -260,6 +263,26 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
                         Err(e) if full_is_error => break 'walk Err(e),
                         Err(_) => None,
                     };
+                    // A block carved whole in this frame (lazy free space)
+                    // counts as updated for fast carving's collisions and
+                    // is written out only when a voxel of it needs its own
+                    // update.
+                    carved_now = 0;
+                    if let Some(blk) = block.as_deref_mut() {
+                        blk.changed = epoch;
+                        for (o, f) in blk.free.iter().enumerate() {
+                            if stop_after > 0 && f.is_held() && f.stamp == stamp {
+                                carved_now |= 1 << o;
+                            }
+                        }
+                        if carved_now != 0xff {
+                            for o in 0..8 {
+                                if carved_now & (1 << o) == 0 {
+                                    blk.materialise_octant(o);
+                                }
+                            }
+                        }
+                    }
                 }
                 let Some(blk) = block.as_deref_mut() else {
                     stats.voxels_dropped += 1;
@@ -269,6 +292,23 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
                     }
                     break 'voxel;
                 };
+                if carved_now != 0 {
+                    let o = Block::<S>::octant(l);
+                    if carved_now & (1 << o) != 0 {
+                        if carving {
+                            collisions += 1;
+                            if collisions >= stop_after {
+                                break 'walk Ok(());
+                            }
+                            break 'voxel;
+                        }
+                        blk.materialise_octant(o);
+                        carved_now &= !(1 << o);
+                    }
+                }
+                if d < 0.0 {
+                    blk.surface = true;
+                }
                 let Some(voxel) = blk.voxel_mut(l) else {
                     break 'voxel;
                 };
@@ -314,6 +354,8 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
             }
         };
         stats.voxel_updates += updates;
+        // Every voxel visited, the one a walk stopped at included.
+        stats.ray_steps += u64::from(steps - remaining + (remaining > 0) as u32);
         result
     }
 }
@@ -383,6 +425,7 @@ mod tests {
         let stamp = caster.stamp;
         let spread2 = spread * spread;
         for g in walk {
+            stats.ray_steps += 1;
             let c = [
                 (g[0] as f32 + 0.5) * v - origin[0],
                 (g[1] as f32 + 0.5) * v - origin[1],

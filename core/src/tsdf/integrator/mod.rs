@@ -72,6 +72,12 @@ pub struct IntegrationStats {
     /// Cubes of voxels the projective strategy updated voxel by voxel
     /// (those with at least one update).
     pub cells_projected: u32,
+    /// Of [`IntegrationStats::cells_carved`], the whole blocks carved with
+    /// one held update ([`Block::carve_all`](crate::tsdf::Block::carve_all),
+    /// lazy free space) instead of voxel by voxel.
+    pub blocks_carved_whole: u32,
+    /// Voxels the rays' walks visited (updated or not).
+    pub ray_steps: u64,
 }
 
 /// An integration strategy. Every strategy takes the same input and applies
@@ -538,7 +544,12 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
             }
             return Ok(None);
         };
-        Ok(self.store.block_mut(pos).and_then(|blk| blk.voxel_mut(l)))
+        let epoch = self.store.epoch();
+        Ok(self.store.block_mut(pos).and_then(|blk| {
+            blk.changed = epoch;
+            blk.materialise();
+            blk.voxel_mut(l)
+        }))
     }
 
     /// The point `origin + t·dir` (world frame, metres) in voxel units, as

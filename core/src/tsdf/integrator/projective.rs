@@ -7,7 +7,7 @@ use super::{
     IntegrationStats, Integrator, RayCaster, GUARD_RADIUS, STRIP_WIDTH,
 };
 use crate::math::{floor_f32, Se3};
-use crate::tsdf::block::split_global;
+use crate::tsdf::block::{split_global, Block};
 use crate::tsdf::block_store::BlockStore;
 use crate::tsdf::config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
 use crate::tsdf::error::TsdfError;
@@ -518,9 +518,11 @@ impl<const S: usize> Fuser<'_, '_, S> {
                         stats.voxels_dropped += (m * m * m) as u64;
                         continue;
                     };
+                    let epoch = self.store.epoch();
                     let Some(block) = self.store.block_mut(pos) else {
                         continue;
                     };
+                    block.changed = epoch;
                     let x0 = [0, 1, 2].map(|k| (g[k] as f32 + 0.5) * v - o[k]);
                     // Far from the rig every voxel of the cube gets the floor
                     // weight `f_min`: `fan/t2 ≤ fan/t2_lo ≤ f_min` for every
@@ -541,8 +543,31 @@ impl<const S: usize> Fuser<'_, '_, S> {
                         .max(min_t2)
                         // Below every voxel's own (differently rounded) t2.
                         * (1.0 - 1e-5);
+                    // Whole blocks and octants: one carve held for all
+                    // their voxels (lazy free space), with the weight of
+                    // the cube's centre (`f_min` for all of them far away).
+                    if m == S || 2 * m == S {
+                        let f = if fan / t2_lo <= f_min {
+                            f_min
+                        } else {
+                            let h = 0.5 * (m - 1) as f32 * v;
+                            let c = x0.map(|x| x + h);
+                            carve_weight(c[0], c[1] * c[1] + c[2] * c[2], min_t2, fan, f_min)
+                        };
+                        let obs = round_count(f);
+                        if m == S {
+                            block.carve_all(delta, f, cap, obs, stamp);
+                        } else {
+                            block.carve_octant(Block::<S>::octant(l), delta, f, cap, obs, stamp);
+                        }
+                        stats.voxel_updates += (m * m * m) as u64;
+                        stats.cells_carved += 1;
+                        stats.blocks_carved_whole += 1;
+                        continue;
+                    }
                     if fan / t2_lo <= f_min {
                         let obs = round_count(f_min);
+                        block.materialise();
                         for plane in &mut block.voxels[l[2]..l[2] + m] {
                             for row in &mut plane[l[1]..l[1] + m] {
                                 for voxel in &mut row[l[0]..l[0] + m] {
@@ -554,6 +579,7 @@ impl<const S: usize> Fuser<'_, '_, S> {
                         stats.cells_carved += 1;
                         continue;
                     }
+                    block.materialise();
                     for (k, plane) in block.voxels[l[2]..l[2] + m].iter_mut().enumerate() {
                         let dz = x0[2] + k as f32 * v;
                         for (j, row) in plane[l[1]..l[1] + m].iter_mut().enumerate() {
@@ -628,6 +654,7 @@ impl<const S: usize> Fuser<'_, '_, S> {
         let m = size.min(LEAF);
         let mut upd = [(0.0f32, 0.0f32, 0u16); LEAF * LEAF * LEAF];
         let mut n = 0u64;
+        let mut negative = false;
         for k in 0..m {
             for j in 0..m {
                 for i in 0..m {
@@ -694,7 +721,9 @@ impl<const S: usize> Fuser<'_, '_, S> {
                         }
                     }
                     if sw > 0.0 {
-                        *u = (swd / sw, sw, so.min(u16::MAX as u32) as u16);
+                        let d = swd / sw;
+                        negative |= d < 0.0;
+                        *u = (d, sw, so.min(u16::MAX as u32) as u16);
                         n += 1;
                     }
                 }
@@ -708,9 +737,13 @@ impl<const S: usize> Fuser<'_, '_, S> {
             stats.voxels_dropped += n;
             return Ok(());
         };
+        let epoch = self.store.epoch();
         let Some(block) = self.store.block_mut(pos) else {
             return Ok(());
         };
+        block.changed = epoch;
+        block.materialise();
+        block.surface |= negative;
         for (k, plane) in block.voxels[l[2]..l[2] + m].iter_mut().enumerate() {
             for (j, row) in plane[l[1]..l[1] + m].iter_mut().enumerate() {
                 for (i, voxel) in row[l[0]..l[0] + m].iter_mut().enumerate() {

@@ -158,6 +158,11 @@ pub fn extract_mesh<const S: usize>(
                 b[2] + ((k >> 2) & 1) as i32,
             ]);
         }
+        // Only a cell with a negative corner holds a surface, and only
+        // blocks marked `surface` hold negative voxels.
+        if !nbr.iter().flatten().any(|n| n.surface) {
+            continue;
+        }
         for z in 0..S {
             for y in 0..S {
                 'cell: for x in 0..S {
@@ -170,8 +175,9 @@ pub fn extract_mesh<const S: usize>(
                         let Some(nb) = nbr[which] else {
                             continue 'cell;
                         };
-                        let v = &nb.voxels[l[2] % S][l[1] % S][l[0] % S];
-                        if !passes(v) {
+                        let mut v = nb.voxels[l[2] % S][l[1] % S][l[0] % S];
+                        nb.free[Block::<S>::octant([l[0] % S, l[1] % S, l[2] % S])].apply(&mut v);
+                        if !passes(&v) {
                             continue 'cell;
                         }
                         *dc = v.distance;

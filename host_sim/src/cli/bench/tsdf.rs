@@ -68,6 +68,10 @@ struct BenchRow {
     /// voxel, per frame (`IntegrationStats::cells_carved`, `cells_projected`).
     cells_carved_per_frame: f64,
     cells_projected_per_frame: f64,
+    /// Whole blocks carved with one held update (lazy free space), per frame.
+    blocks_carved_whole_per_frame: f64,
+    /// Voxels visited by the rays' walks, per frame.
+    ray_steps_per_frame: f64,
     blocks: usize,
     voxels_dropped: u64,
     meshing_ms: f64,
@@ -124,7 +128,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         let (mut total, mut worst, mut pixels, mut cast, mut updates) =
             (0.0, 0.0f64, 0u64, 0u64, 0u64);
         let mut cpu_total = Some(0.0f64);
-        let (mut carved, mut projected) = (0u64, 0u64);
+        let (mut carved, mut projected, mut whole, mut steps) = (0u64, 0u64, 0u64, 0u64);
         for (d, p) in depths.iter().zip(&poses) {
             let c0 = thread_cpu_seconds();
             let t0 = Instant::now();
@@ -141,6 +145,8 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             updates += st.voxel_updates;
             carved += st.cells_carved as u64;
             projected += st.cells_projected as u64;
+            whole += st.blocks_carved_whole as u64;
+            steps += st.ray_steps;
             dropped += st.voxels_dropped;
             bar.inc(1);
         }
@@ -164,6 +170,8 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             voxel_updates_per_frame: updates as f64 / n,
             cells_carved_per_frame: carved as f64 / n,
             cells_projected_per_frame: projected as f64 / n,
+            blocks_carved_whole_per_frame: whole as f64 / n,
+            ray_steps_per_frame: steps as f64 / n,
             blocks: map.block_count(),
             voxels_dropped: dropped,
             meshing_ms,

@@ -7,9 +7,11 @@
 //! * [`config`], [`weight`] — integration parameters and the linear drop-off.
 //! * [`frame`] — the input: an equirectangular inverse-depth (index) map and
 //!   its precomputed rays.
-//! * [`integrator`] — ray casting (or voxel projection) with carving; strategies
-//!   [`SimpleIntegrator`], [`MergedIntegrator`], [`FastIntegrator`],
-//!   [`ProjectiveIntegrator`] and [`HybridIntegrator`] behind [`Integrator`].
+//! * [`integrator`] — ray casting (and voxel projection) with carving;
+//!   strategies [`SimpleIntegrator`] (the reference), [`MergedIntegrator`]
+//!   (the paper's baseline) and [`HybridIntegrator`] (the fastest: free
+//!   space carved lazily per block octant) behind [`Integrator`], named by
+//!   [`Strategy`].
 //! * [`mesh`] — marching cubes with welded vertices into caller buffers.
 //!
 //! Frames: the map lives in the world frame; a depth map is in the rig frame
@@ -28,14 +30,14 @@ pub mod mesh;
 pub mod voxel;
 pub mod weight;
 
-pub use block::{Block, BlockIndex, GlobalVoxelIndex};
+pub use block::{Block, BlockIndex, FreeSpace, GlobalVoxelIndex};
 pub use block_store::{BlockStore, StoreState, TableSlot};
 pub use config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
 pub use error::TsdfError;
 pub use frame::{DepthEncoding, DepthFrame, RayTable};
 pub use integrator::{
-    FastIntegrator, HybridIntegrator, IntegrationStats, Integrator, MergeSlot, MergedIntegrator,
-    ProjectiveIntegrator, ProjectivePixel, SimpleIntegrator, FAST_STOP_AFTER,
+    HybridIntegrator, IntegrationStats, Integrator, MergeSlot, MergedIntegrator, ProjectivePixel,
+    SimpleIntegrator, Strategy, StrategyScratch, FAST_STOP_AFTER,
 };
 pub use mesh::{extract_mesh, MeshBuffers, MeshConfig, MeshCounts, MeshVertex, WeldSlot};
 pub use voxel::Voxel;

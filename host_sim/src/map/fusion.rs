@@ -5,10 +5,9 @@ use super::ply::Mesh;
 use omnislam_core::math::Se3;
 use omnislam_core::sweep::EquirectGrid;
 use omnislam_core::tsdf::{
-    extract_mesh, Block, BlockStore, DepthEncoding, DepthFrame, FastIntegrator, HybridIntegrator,
-    IntegrationStats, Integrator, IntegratorConfig, MergeSlot, MergedIntegrator, MeshBuffers,
-    MeshConfig, MeshVertex, ProjectiveIntegrator, ProjectivePixel, RayTable, SimpleIntegrator,
-    StoreState, TableSlot, TsdfError, Voxel, WeldSlot, DEFAULT_BLOCK_SIDE,
+    extract_mesh, Block, BlockStore, DepthEncoding, DepthFrame, IntegrationStats, IntegratorConfig,
+    MergeSlot, MeshBuffers, MeshConfig, MeshVertex, ProjectivePixel, RayTable, StoreState,
+    StrategyScratch, TableSlot, TsdfError, Voxel, WeldSlot, DEFAULT_BLOCK_SIDE,
 };
 
 /// Block side of the host maps.
@@ -17,23 +16,30 @@ pub const BLOCK_SIDE: usize = DEFAULT_BLOCK_SIDE;
 /// The host's block type.
 pub type HostBlock = Block<BLOCK_SIDE>;
 
-/// Which integrator to use (results agree to within a voxel; see the benchmark).
+/// Which integrator to use: the command-line and report face of the core's
+/// [`omnislam_core::tsdf::Strategy`] (results agree to within a voxel; see
+/// `docs/tsdf.md`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 pub enum Strategy {
-    /// One ray per pixel.
+    /// One ray per pixel (the reference).
     Simple,
     /// One ray per end voxel to the mean point (Voxblox's merged integrator).
     Merged,
-    /// One ray per pixel with carving de-duplicated within a frame
-    /// (Voxblox's fast integrator idea; see `FastIntegrator`).
-    Fast,
-    /// No rays: every voxel within reach looks up the pixels whose cones
-    /// hold it, free space is carved cube by cube (see
-    /// `ProjectiveIntegrator`; slower than fast on the street canyon).
-    Projective,
-    /// The projective strategy's bulk carving of whole cubes, then one
-    /// ray per pixel with fast carving for the rest (see `HybridIntegrator`).
+    /// Free space carved lazily cube by cube by projection, then one ray
+    /// per pixel with fast carving for the rest (see `HybridIntegrator`).
     Hybrid,
+}
+
+impl Strategy {
+    /// The core's strategy.
+    pub fn core(self) -> omnislam_core::tsdf::Strategy {
+        use omnislam_core::tsdf::Strategy as S;
+        match self {
+            Strategy::Simple => S::Simple,
+            Strategy::Merged => S::Merged,
+            Strategy::Hybrid => S::Hybrid,
+        }
+    }
 }
 
 /// A TSDF map with its storage: a fixed block capacity chosen at creation.
@@ -45,7 +51,6 @@ pub struct HostTsdf {
     table: Vec<TableSlot>,
     state: StoreState,
     merge: Vec<MergeSlot>,
-    ranges: Vec<f32>,
     pixels: Vec<ProjectivePixel>,
     pyramid: Vec<[f32; 2]>,
     columns: Vec<[f32; 2]>,
@@ -66,28 +71,7 @@ impl HostTsdf {
         let mut blocks = vec![HostBlock::EMPTY; max_blocks];
         let mut table = vec![TableSlot::EMPTY; (max_blocks + 1).next_power_of_two() * 2];
         let state = BlockStore::new(&mut blocks, &mut table)?.state();
-        let merge = match strategy {
-            Strategy::Merged => vec![MergeSlot::EMPTY; (grid.len() * 2).next_power_of_two().max(8)],
-            Strategy::Simple | Strategy::Fast | Strategy::Projective | Strategy::Hybrid => {
-                Vec::new()
-            }
-        };
-        let ranges = match strategy {
-            Strategy::Fast => vec![0.0; FastIntegrator::scratch_len(grid.width, grid.height)],
-            Strategy::Simple | Strategy::Merged | Strategy::Projective | Strategy::Hybrid => {
-                Vec::new()
-            }
-        };
-        let (pixels, pyramid) = match strategy {
-            Strategy::Projective | Strategy::Hybrid => (
-                vec![
-                    ProjectivePixel::EMPTY;
-                    ProjectiveIntegrator::pixels_len(grid.width, grid.height)
-                ],
-                vec![[0.0; 2]; ProjectiveIntegrator::pyramid_len(grid.width, grid.height)],
-            ),
-            Strategy::Simple | Strategy::Merged | Strategy::Fast => (Vec::new(), Vec::new()),
-        };
+        let [merge, pixels, pyramid] = strategy.core().scratch_lens(grid.width, grid.height);
         Ok(Self {
             grid,
             cfg,
@@ -95,10 +79,9 @@ impl HostTsdf {
             blocks,
             table,
             state,
-            merge,
-            ranges,
-            pixels,
-            pyramid,
+            merge: vec![MergeSlot::EMPTY; merge],
+            pixels: vec![ProjectivePixel::EMPTY; pixels],
+            pyramid: vec![[0.0; 2]; pyramid],
             columns: vec![[0.0; 2]; grid.width],
             rows: vec![[0.0; 2]; grid.height],
         })
@@ -130,36 +113,19 @@ impl HostTsdf {
             encoding,
             confidence,
         };
-        let result = match self.strategy {
-            Strategy::Simple => {
-                let mut integ = SimpleIntegrator::new(self.cfg)?;
-                Integrator::<BLOCK_SIDE>::integrate(
-                    &mut integ,
-                    &mut store,
-                    &frame,
-                    &rays,
-                    T_world_rig,
-                )
-            }
-            Strategy::Merged => {
-                let mut integ = MergedIntegrator::new(self.cfg, &mut self.merge)?;
-                integ.integrate(&mut store, &frame, &rays, T_world_rig)
-            }
-            Strategy::Fast => {
-                let mut integ = FastIntegrator::new(self.cfg, &mut self.ranges)?;
-                integ.integrate(&mut store, &frame, &rays, T_world_rig)
-            }
-            Strategy::Projective => {
-                let mut integ =
-                    ProjectiveIntegrator::new(self.cfg, &mut self.pixels, &mut self.pyramid)?;
-                integ.integrate(&mut store, &frame, &rays, T_world_rig)
-            }
-            Strategy::Hybrid => {
-                let mut integ =
-                    HybridIntegrator::new(self.cfg, &mut self.pixels, &mut self.pyramid)?;
-                integ.integrate(&mut store, &frame, &rays, T_world_rig)
-            }
+        let mut scratch = StrategyScratch {
+            merge: &mut self.merge,
+            pixels: &mut self.pixels,
+            pyramid: &mut self.pyramid,
         };
+        let result = self.strategy.core().integrate(
+            self.cfg,
+            &mut scratch,
+            &mut store,
+            &frame,
+            &rays,
+            T_world_rig,
+        );
         self.state = store.state();
         result
     }

@@ -215,16 +215,6 @@ fn plane_and_sphere_mesh_within_half_voxel_merged() {
 }
 
 #[test]
-fn plane_and_sphere_mesh_within_half_voxel_fast() {
-    check_within_half_voxel(Strategy::Fast);
-}
-
-#[test]
-fn plane_and_sphere_mesh_within_half_voxel_projective() {
-    check_within_half_voxel(Strategy::Projective);
-}
-
-#[test]
 fn plane_and_sphere_mesh_within_half_voxel_hybrid() {
     check_within_half_voxel(Strategy::Hybrid);
 }
@@ -235,18 +225,8 @@ fn mesh_is_watertight_on_the_sphere() {
 }
 
 #[test]
-fn mesh_is_watertight_on_the_sphere_fast() {
-    check_watertight_on_the_sphere(Strategy::Fast);
-}
-
-#[test]
 fn mesh_is_watertight_on_the_sphere_simple() {
     check_watertight_on_the_sphere(Strategy::Simple);
-}
-
-#[test]
-fn mesh_is_watertight_on_the_sphere_projective() {
-    check_watertight_on_the_sphere(Strategy::Projective);
 }
 
 #[test]
@@ -305,18 +285,8 @@ fn carving_removes_an_object_that_left() {
 }
 
 #[test]
-fn carving_removes_an_object_that_left_fast() {
-    check_carving_removes_an_object_that_left(Strategy::Fast);
-}
-
-#[test]
 fn carving_removes_an_object_that_left_simple() {
     check_carving_removes_an_object_that_left(Strategy::Simple);
-}
-
-#[test]
-fn carving_removes_an_object_that_left_projective() {
-    check_carving_removes_an_object_that_left(Strategy::Projective);
 }
 
 #[test]
@@ -407,35 +377,6 @@ fn full_store_is_skipped_and_counted_or_an_error() {
     assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
     assert_eq!(strict.block_count(), 50);
     strict.mesh(&MeshConfig::default()).unwrap();
-    // The fast strategy (pixel rays and near super-rays) likewise.
-    cfg.full_policy = FullPolicy::SkipAndCount;
-    let mut fast = HostTsdf::new(g, cfg, Strategy::Fast, 50).unwrap();
-    let st = fast
-        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
-        .unwrap();
-    assert_eq!(fast.block_count(), 50);
-    assert!(st.voxels_dropped > 0 && st.rays_hit_full > 0);
-    cfg.full_policy = FullPolicy::Error;
-    let mut fast = HostTsdf::new(g, cfg, Strategy::Fast, 50).unwrap();
-    let r = fast.integrate(&depth, DepthEncoding::InverseDepth, None, &pose);
-    assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
-    assert_eq!(fast.block_count(), 50);
-    // The projective strategy counts blocks, not rays.
-    cfg.full_policy = FullPolicy::SkipAndCount;
-    let mut proj = HostTsdf::new(g, cfg, Strategy::Projective, 50).unwrap();
-    let st = proj
-        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
-        .unwrap();
-    assert_eq!(proj.block_count(), 50);
-    assert!(st.voxels_dropped > 0 && st.blocks_hit_full > 0);
-    assert!(st.voxel_updates > 0);
-    proj.mesh(&MeshConfig::default()).unwrap();
-    cfg.full_policy = FullPolicy::Error;
-    let mut proj = HostTsdf::new(g, cfg, Strategy::Projective, 50).unwrap();
-    let r = proj.integrate(&depth, DepthEncoding::InverseDepth, None, &pose);
-    assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
-    assert_eq!(proj.block_count(), 50);
-    proj.mesh(&MeshConfig::default()).unwrap();
     // The hybrid strategy: cubes carved whole count blocks, rays count rays.
     cfg.full_policy = FullPolicy::SkipAndCount;
     let mut hyb = HostTsdf::new(g, cfg, Strategy::Hybrid, 50).unwrap();
@@ -471,26 +412,6 @@ fn same_input_gives_identical_ply() {
     );
     assert!(a.len() > 10_000);
     assert!(a == b);
-    let fast = || {
-        ply_bytes(
-            &fuse(&scene, &poses()[..3], cfg, Strategy::Fast)
-                .mesh(&MeshConfig::default())
-                .unwrap(),
-        )
-    };
-    let (c, d) = (fast(), fast());
-    assert!(c.len() > 10_000);
-    assert!(c == d);
-    let projective = || {
-        ply_bytes(
-            &fuse(&scene, &poses()[..3], cfg, Strategy::Projective)
-                .mesh(&MeshConfig::default())
-                .unwrap(),
-        )
-    };
-    let (e, f) = (projective(), projective());
-    assert!(e.len() > 10_000);
-    assert!(e == f);
     let hybrid = || {
         ply_bytes(
             &fuse(&scene, &poses()[..3], cfg, Strategy::Hybrid)
@@ -548,18 +469,8 @@ fn urban_with_ground_truth_is_complete_and_accurate() {
 }
 
 #[test]
-fn urban_with_ground_truth_is_complete_and_accurate_fast() {
-    check_urban_with_ground_truth(Strategy::Fast);
-}
-
-#[test]
 fn urban_with_ground_truth_is_complete_and_accurate_simple() {
     check_urban_with_ground_truth(Strategy::Simple);
-}
-
-#[test]
-fn urban_with_ground_truth_is_complete_and_accurate_projective() {
-    check_urban_with_ground_truth(Strategy::Projective);
 }
 
 #[test]
@@ -635,8 +546,8 @@ fn hybrid_split_leaves_no_crack_in_the_floor() {
     // `v/(2α)` (5.1 m at v = 0.1 m on the default grid) and leaves the rest
     // to the rays: the floor 1.6 m below the rig crosses that distance on a
     // ring 4.8 m out. There the mesh must be closed (every edge shared by
-    // two triangles), on the floor, and as complete as the projective
-    // strategy's, which projects everything.
+    // two triangles), on the floor, and as complete as the simple
+    // strategy's, which casts rays everywhere.
     let scene = shapes_world(&[floor(1.6)], 4.0, 1);
     let v = 0.1f32;
     let mut cfg = IntegratorConfig::new(v);
@@ -658,13 +569,13 @@ fn hybrid_split_leaves_no_crack_in_the_floor() {
         (mesh, ring)
     };
     let (mesh, ring) = ring_of(Strategy::Hybrid);
-    let (_, ring_projective) = ring_of(Strategy::Projective);
+    let (_, ring_simple) = ring_of(Strategy::Simple);
     assert!(ring.len() > 1000, "{} ring vertices", ring.len());
     assert!(
-        ring.len() as f64 >= 0.97 * ring_projective.len() as f64,
-        "hybrid {} ring vertices, projective {}",
+        ring.len() as f64 >= 0.97 * ring_simple.len() as f64,
+        "hybrid {} ring vertices, simple {}",
         ring.len(),
-        ring_projective.len()
+        ring_simple.len()
     );
     for &i in &ring {
         let p = mesh.vertices[i];

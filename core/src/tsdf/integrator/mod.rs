@@ -6,32 +6,38 @@
 //! `d = |P−O| − ((P−O)/|P−O|)·(X−O)`, drop-off weight, running average,
 //! weight cap, carving and the full-store policy (`RayCaster`).
 //! Strategies, one per file, all behind [`Integrator`]:
-//! [`SimpleIntegrator`] (one ray per pixel), [`MergedIntegrator`] (one
-//! ray per end voxel, to the mean of its points, weighted by their number),
-//! [`FastIntegrator`] (one ray per pixel, carving de-duplicated within a
-//! frame), [`ProjectiveIntegrator`] (no rays: every voxel within reach
-//! looks up its pixel, whole blocks of free space are carved at once) and
-//! [`HybridIntegrator`] (the projective bulk carving, then fast rays for
-//! the rest).
+//! [`SimpleIntegrator`] (one ray per pixel: the reference),
+//! [`MergedIntegrator`] (one ray per end voxel, to the mean of its points,
+//! weighted by their number: Voxblox's merged integrator, the paper's
+//! baseline) and [`HybridIntegrator`] (free space carved lazily cube by
+//! cube by projection, then one ray per pixel with fast carving for the
+//! rest: the fastest). [`Strategy`] names them and sizes their scratch.
 
 mod cast;
-mod fast;
+mod hybrid;
 mod merged;
-mod projective;
+mod projection;
 mod ray_caster;
 mod simple;
+mod strategy;
 
-pub use fast::{FastIntegrator, FAST_STOP_AFTER};
+pub use hybrid::{HybridIntegrator, FAST_STOP_AFTER};
 pub use merged::{MergeSlot, MergedIntegrator};
-pub use projective::{HybridIntegrator, ProjectiveIntegrator, ProjectivePixel};
+pub use projection::ProjectivePixel;
 pub use ray_caster::RayWalk;
 pub use simple::SimpleIntegrator;
+pub use strategy::{Strategy, StrategyScratch};
 
-use super::block::{split_global, BlockIndex, GlobalVoxelIndex};
+use super::block::BlockIndex;
+#[cfg(test)]
+use super::block::{split_global, GlobalVoxelIndex};
 use super::block_store::BlockStore;
-use super::config::{FullPolicy, IntegratorConfig, MIN_INCIDENCE_COS};
+#[cfg(test)]
+use super::config::FullPolicy;
+use super::config::{IntegratorConfig, MIN_INCIDENCE_COS};
 use super::error::TsdfError;
 use super::frame::{DepthFrame, RayTable};
+#[cfg(test)]
 use super::voxel::Voxel;
 use crate::math::Se3;
 
@@ -455,8 +461,11 @@ pub(crate) struct RayCaster<'c, 's, 'a, const S: usize> {
     store: &'c mut BlockStore<'a, S>,
     cfg: &'s IntegratorConfig,
     stamp: u16,
+    /// The one-block cache of the test reference's `voxel_mut`.
+    #[cfg(test)]
     cache_block: BlockIndex,
     /// `None`: no cached block; `Some(None)`: the cached block could not be allocated.
+    #[cfg(test)]
     cache_pos: Option<Option<usize>>,
     /// Recently used blocks, direct-mapped by the low 2 bits of each block
     /// index component (a 4×4×4 neighbourhood never collides): positions
@@ -487,7 +496,9 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
             store,
             cfg,
             stamp,
+            #[cfg(test)]
             cache_block: [0; 3],
+            #[cfg(test)]
             cache_pos: None,
             recent: [([0; 3], u32::MAX); RECENT_SLOTS],
             inv_voxel,
@@ -515,6 +526,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
     /// allocated under [`FullPolicy::Skip`] (counted in `stats`: the voxel
     /// as dropped, the ray once as having hit a full store via `hit_full`);
     /// `Err` under [`FullPolicy::Error`].
+    #[cfg(test)]
     #[inline]
     fn voxel_mut(
         &mut self,
@@ -565,6 +577,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
 
     /// Sets where the next [`RayCaster::cast`]s stop carving (metres from
     /// the rig, ≥ 0).
+    #[cfg(test)]
     #[inline]
     pub(crate) fn set_near(&mut self, near: f32) {
         self.near = near;
@@ -580,66 +593,5 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
         self.split2 = split * split;
         self.near = self.near.max(split - 2.0 * self.cfg.voxel_size);
         self.near
-    }
-
-    /// Carves free space along the unit `dir` from `origin` between `t_hi`
-    /// and `t_lo` metres (walked from `t_hi` down), for a ray that stands
-    /// for the cone of half-angle `spread` (radians) and `count` pixels of
-    /// total weight `rho`: every voxel whose centre lies in the cone (at
-    /// `t > 0`) and was not updated in this frame gets `+δ` with weight
-    /// `F·rho` and `round(F·count)` observations, `F` as in
-    /// [`RayCaster::cast`]. The caller has checked that every pixel of the
-    /// cone carves this whole segment (no surface or silhouette within it).
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn carve_segment(
-        &mut self,
-        origin: [f32; 3],
-        dir: [f32; 3],
-        t_lo: f32,
-        t_hi: f32,
-        spread: f32,
-        rho: f32,
-        count: u32,
-        stats: &mut IntegrationStats,
-    ) -> Result<(), TsdfError> {
-        let cfg = self.cfg;
-        let v = cfg.voxel_size;
-        let delta = cfg.truncation;
-        let fan = fan_out(v, spread);
-        let cone2 = spread * spread;
-        let at = |t: f32| self.voxel_point(origin, dir, t);
-        let walk = RayWalk::new(at(t_hi), at(t_lo.min(t_hi)), self.max_voxels);
-        stats.rays_cast += 1;
-        let mut hit_full = false;
-        let stamp = self.stamp;
-        for g in walk {
-            let c = [
-                (g[0] as f32 + 0.5) * v - origin[0],
-                (g[1] as f32 + 0.5) * v - origin[1],
-                (g[2] as f32 + 0.5) * v - origin[2],
-            ];
-            let t = dot3(dir, c);
-            let t2 = t * t;
-            if !(t > 0.0) || dot3(c, c) - t2 > cone2 * t2 {
-                continue;
-            }
-            let f = if fan > t2 { fan / t2 } else { 1.0 };
-            let w = rho * f;
-            let Some(voxel) = self.voxel_mut(g, stats, &mut hit_full)? else {
-                continue;
-            };
-            if voxel.stamp == stamp {
-                continue;
-            }
-            voxel.update(
-                delta,
-                w,
-                cfg.max_weight,
-                round_count(f * count as f32),
-                stamp,
-            );
-            stats.voxel_updates += 1;
-        }
-        Ok(())
     }
 }

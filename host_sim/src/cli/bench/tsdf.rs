@@ -34,12 +34,12 @@ pub struct BenchTsdfArgs {
         long,
         value_enum,
         value_delimiter = ',',
-        default_value = "hybrid,fast,merged,simple"
+        default_value = "hybrid,merged,simple"
     )]
     pub strategies: Vec<Strategy>,
     /// Fast carving: stop a ray after this many voxels in a row already
     /// updated in the frame (0: off for simple and merged, the default of
-    /// `FAST_STOP_AFTER` for fast and hybrid).
+    /// `FAST_STOP_AFTER` for hybrid).
     #[arg(long, default_value_t = 0)]
     pub carving_stop_after: u16,
     /// Do not clear free space along rays beyond the maximum range (sky);
@@ -64,7 +64,7 @@ struct BenchRow {
     pixel_rays_per_s: f64,
     rays_cast_per_frame: f64,
     voxel_updates_per_frame: f64,
-    /// Projective strategy: cubes of voxels carved whole / updated voxel by
+    /// Hybrid strategy: cubes of voxels carved whole / updated voxel by
     /// voxel, per frame (`IntegrationStats::cells_carved`, `cells_projected`).
     cells_carved_per_frame: f64,
     cells_projected_per_frame: f64,
@@ -158,7 +158,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             strategy,
             voxel_size: v,
             carving_stop_after: match (strategy, args.carving_stop_after) {
-                (Strategy::Fast | Strategy::Hybrid, 0) => FAST_STOP_AFTER,
+                (Strategy::Hybrid, 0) => FAST_STOP_AFTER,
                 (_, n) => n,
             },
             frames: args.frames,

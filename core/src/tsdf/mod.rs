@@ -39,7 +39,10 @@ pub use integrator::{
     HybridIntegrator, IntegrationStats, Integrator, MergeSlot, MergedIntegrator, ProjectivePixel,
     SimpleIntegrator, Strategy, StrategyScratch, FAST_STOP_AFTER,
 };
-pub use mesh::{extract_mesh, MeshBuffers, MeshConfig, MeshCounts, MeshVertex, WeldSlot};
+pub use mesh::{
+    extract_mesh, mesh_block, CellTriangle, EdgeVertex, MeshAssembler, MeshBuffers, MeshConfig,
+    MeshCounts, MeshVertex, WeldSlot,
+};
 pub use voxel::Voxel;
 
 /// Block side used by omnislam's host tools: 8 voxels (1.2 m at 0.15 m).

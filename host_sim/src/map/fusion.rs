@@ -166,6 +166,15 @@ impl HostTsdf {
         store.voxel(g)
     }
 
+    /// Runs `f` on the block store (read-only).
+    pub fn with_store<R>(
+        &mut self,
+        f: impl FnOnce(&BlockStore<'_, BLOCK_SIDE>) -> R,
+    ) -> Result<R, TsdfError> {
+        let store = BlockStore::resume(&mut self.blocks, &mut self.table, self.state)?;
+        Ok(f(&store))
+    }
+
     /// Extracts the mesh (marching cubes over all blocks, filters `mc`).
     pub fn mesh(&mut self, mc: &MeshConfig) -> Result<Mesh, TsdfError> {
         let v = self.cfg.voxel_size;

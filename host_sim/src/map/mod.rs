@@ -1,4 +1,5 @@
-//! Dense mapping on the host: the TSDF map over `Vec`s ([`fusion`]), PLY
+//! Dense mapping on the host: the TSDF map over `Vec`s ([`fusion`]) and
+//! its incremental meshing ([`incremental`]), PLY
 //! meshes ([`ply`]), map evaluation ([`eval`]), the dataset glue of
 //! `omnislam map` ([`dataset`]), and the jobs: fusion over a dataset
 //! ([`job`]) and a mesh file against ground truth ([`mesh_eval`]). Its test
@@ -8,6 +9,7 @@
 pub mod dataset;
 pub mod eval;
 pub mod fusion;
+pub mod incremental;
 pub mod job;
 pub mod mesh_eval;
 pub mod ply;
@@ -16,6 +18,7 @@ mod tests;
 
 pub use eval::{evaluate_map, MapEvaluation, ThresholdScore};
 pub use fusion::{HostTsdf, Strategy, BLOCK_SIDE};
+pub use incremental::{IncrementalMesher, IncrementalStats};
 pub use job::{fuse_dataset, MapParams, MapReport};
 pub use mesh_eval::{evaluate_mesh_files, DEFAULT_THRESHOLDS};
 pub use ply::{read_ply, write_ply, Mesh, PlyError};

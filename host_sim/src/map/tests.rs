@@ -3,6 +3,7 @@
 //! from the simulator's ray casting, errors from its exact surface distances.
 
 use super::fusion::{HostTsdf, Strategy};
+use super::incremental::IncrementalMesher;
 use super::ply::{ply_bytes, Mesh};
 use crate::sim::ground_truth::{distance_along, omnidepth};
 use crate::sim::scenes::analytic::shapes_world;
@@ -604,4 +605,48 @@ fn hybrid_split_leaves_no_crack_in_the_floor() {
             );
         }
     }
+}
+
+/// The incremental mesher after each frame gives the full re-mesh's mesh
+/// bit for bit, re-meshes nothing when nothing changed, and after one
+/// more frame re-meshes only the blocks that frame changed and those
+/// reading them.
+#[test]
+fn incremental_mesh_equals_a_full_re_mesh() {
+    let scene = plane_and_sphere();
+    let g = grid();
+    let mut cfg = IntegratorConfig::new(0.1);
+    cfg.max_ray_length = 8.0;
+    let mut map = HostTsdf::new(g, cfg, Strategy::Hybrid, 40_000).unwrap();
+    let mut mesher = IncrementalMesher::new(MeshConfig::default());
+    for p in &poses()[..4] {
+        let depth = omnidepth(&scene, &g, p);
+        map.integrate(&depth, DepthEncoding::InverseDepth, None, p)
+            .unwrap();
+        let inc = mesher.update(&mut map).unwrap();
+        let full = map.mesh(&MeshConfig::default()).unwrap();
+        assert!(full.triangles.len() > 1000);
+        assert!(inc == full, "incremental mesh differs from the full one");
+        let st = mesher.stats();
+        assert!(st.blocks_remeshed <= 8 * st.blocks_changed);
+    }
+    mesher.update(&mut map).unwrap();
+    assert_eq!(mesher.stats().blocks_remeshed, 0);
+    // One more frame from a rig near the sphere, with a short range:
+    // only the blocks within its reach change and are re-meshed.
+    let p = at(0.0, 0.0, 1.5, 0.0);
+    let mut short = HostTsdf::new(g, cfg, Strategy::Hybrid, 40_000).unwrap();
+    let depth = omnidepth(&scene, &g, &p);
+    short
+        .integrate(&depth, DepthEncoding::InverseDepth, None, &p)
+        .unwrap();
+    map.integrate(&depth, DepthEncoding::InverseDepth, None, &p)
+        .unwrap();
+    let inc = mesher.update(&mut map).unwrap();
+    assert!(inc == map.mesh(&MeshConfig::default()).unwrap());
+    let st = mesher.stats();
+    // The frame changed the blocks it reached (as many as it allocates in
+    // an empty map) and no others.
+    assert_eq!(st.blocks_changed, short.block_count(), "{st:?}");
+    assert!(st.blocks_changed < st.blocks_total, "{st:?}");
 }

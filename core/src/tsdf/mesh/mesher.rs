@@ -80,8 +80,7 @@ pub struct MeshCounts {
 }
 
 struct Welder<'w> {
-    table: &'w mut [WeldSlot],
-    used: usize,
+    table: &'w [WeldSlot],
 }
 
 impl Welder<'_> {
@@ -103,10 +102,244 @@ impl Welder<'_> {
     }
 }
 
+/// One corner of a [`CellTriangle`]: the voxel-grid edge it lies on
+/// (`key` the global index of the edge's lower voxel, `axis` 0/1/2) and
+/// its position (metres, world frame). Vertices on the same edge are one.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EdgeVertex {
+    /// Global voxel index of the edge's lower end.
+    pub key: [i32; 3],
+    /// Axis of the edge (0 = x, 1 = y, 2 = z).
+    pub axis: u8,
+    /// Where the interpolated distance crosses zero (metres, world frame).
+    pub position: [f32; 3],
+}
+
+/// A triangle of one cell before welding: its corners, counter-clockwise
+/// seen from free space, and its area normal (twice the area, towards
+/// free space; zero for a degenerate triangle, which adds its vertices but
+/// no triangle).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CellTriangle {
+    /// The corners.
+    pub corners: [EdgeVertex; 3],
+    /// Cross product of the edges (zero: degenerate).
+    pub normal: [f32; 3],
+}
+
+/// Runs marching cubes over the cells of the block at position `pos` of
+/// `store` (the cells whose lower corner lies in it, reading its +x, +y,
+/// +z neighbours for the cells on its border) whose eight corner voxels
+/// pass `cfg`, in z, y, x order, and hands each triangle to `emit`. A block
+/// is skipped when neither it nor those neighbours hold a negative voxel
+/// ([`Block::surface`]): no cell of it can then hold a surface. The result
+/// depends only on the values of these blocks' voxels.
+pub fn mesh_block<const S: usize, E>(
+    store: &BlockStore<'_, S>,
+    pos: usize,
+    voxel_size: f32,
+    cfg: &MeshConfig,
+    mut emit: E,
+) -> Result<(), TsdfError>
+where
+    E: FnMut(&CellTriangle) -> Result<(), TsdfError>,
+{
+    let Some(block) = store.block(pos) else {
+        return Ok(());
+    };
+    let s = S as i32;
+    let passes = |v: &Voxel| {
+        v.weight >= cfg.min_weight && v.weight > 0.0 && v.observations > cfg.observation_threshold
+    };
+    let b: BlockIndex = block.index;
+    // Neighbours at +x, +y, +z offsets (index = dx | dy<<1 | dz<<2).
+    let mut nbr: [Option<&Block<S>>; 8] = [None; 8];
+    nbr[0] = Some(block);
+    for (k, n) in nbr.iter_mut().enumerate().skip(1) {
+        *n = store.get([
+            b[0] + (k & 1) as i32,
+            b[1] + ((k >> 1) & 1) as i32,
+            b[2] + ((k >> 2) & 1) as i32,
+        ]);
+    }
+    // Only a cell with a negative corner holds a surface, and only
+    // blocks marked `surface` hold negative voxels.
+    if !nbr.iter().flatten().any(|n| n.surface) {
+        return Ok(());
+    }
+    for z in 0..S {
+        for y in 0..S {
+            'cell: for x in 0..S {
+                let mut d = [0.0f32; 8];
+                for (c, dc) in d.iter_mut().enumerate() {
+                    let l = [x + (c & 1), y + ((c >> 1) & 1), z + ((c >> 2) & 1)];
+                    let which = (l[0] >= S) as usize
+                        | ((l[1] >= S) as usize) << 1
+                        | ((l[2] >= S) as usize) << 2;
+                    let Some(nb) = nbr[which] else {
+                        continue 'cell;
+                    };
+                    let Some(v) = nb.value([l[0] % S, l[1] % S, l[2] % S]) else {
+                        continue 'cell;
+                    };
+                    if !passes(&v) {
+                        continue 'cell;
+                    }
+                    *dc = v.distance;
+                }
+                let pattern = cell_pattern(&d);
+                let tris = cell_triangles(pattern);
+                if tris.is_empty() {
+                    continue;
+                }
+                let g0 = [
+                    b[0] * s + x as i32,
+                    b[1] * s + y as i32,
+                    b[2] * s + z as i32,
+                ];
+                let grad = cell_gradient(&d);
+                for t in tris {
+                    let mut tri = CellTriangle::default();
+                    for (corner, &e) in tri.corners.iter_mut().zip(t) {
+                        let (lo, _, axis) = EDGES[e as usize];
+                        let key = [
+                            g0[0] + (lo & 1) as i32,
+                            g0[1] + ((lo >> 1) & 1) as i32,
+                            g0[2] + ((lo >> 2) & 1) as i32,
+                        ];
+                        let mut p = key.map(|c| (c as f32 + 0.5) * voxel_size);
+                        p[axis as usize] += edge_crossing(&d, e as usize) * voxel_size;
+                        *corner = EdgeVertex {
+                            key,
+                            axis,
+                            position: p,
+                        };
+                    }
+                    let pos = tri.corners.map(|c| c.position);
+                    let n = cross(sub(pos[1], pos[0]), sub(pos[2], pos[0]));
+                    if n != [0.0; 3] && dot(n, grad) < 0.0 {
+                        tri.corners.swap(1, 2);
+                        tri.normal = n.map(|c| -c);
+                    } else {
+                        tri.normal = n;
+                    }
+                    emit(&tri)?;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Welds [`CellTriangle`]s into a mesh in caller buffers: vertices on the
+/// same voxel-grid edge are shared (numbered in order of first use),
+/// triangles kept in the order added, vertex normals the sum of the
+/// adjacent triangles' area normals, unit length after
+/// [`MeshAssembler::finish`]. Adding the triangles of the same blocks in
+/// the same order gives the same mesh, bit for bit.
+pub struct MeshAssembler<'b, 'm> {
+    buf: &'b mut MeshBuffers<'m>,
+    welder_used: usize,
+    weld_capacity: usize,
+    nv: usize,
+    nt: usize,
+}
+
+impl<'b, 'm> MeshAssembler<'b, 'm> {
+    /// An empty mesh over `buf` (its welding table, length a power of
+    /// two, is reset; `buf.order` is not used).
+    pub fn new(buf: &'b mut MeshBuffers<'m>) -> Result<Self, TsdfError> {
+        if !buf.weld.len().is_power_of_two() || buf.weld.len() < 2 {
+            return Err(TsdfError::ScratchTooSmall {
+                needed: 2,
+                provided: buf.weld.len(),
+            });
+        }
+        buf.weld.fill(WeldSlot::EMPTY);
+        let weld_capacity = buf.weld.len() / 8 * 7;
+        Ok(Self {
+            buf,
+            welder_used: 0,
+            weld_capacity,
+            nv: 0,
+            nt: 0,
+        })
+    }
+
+    /// Adds one triangle (its vertices first, then, unless degenerate, the
+    /// triangle and its normal).
+    pub fn add(&mut self, tri: &CellTriangle) -> Result<(), TsdfError> {
+        let mut ids = [0u32; 3];
+        for (id, c) in ids.iter_mut().zip(&tri.corners) {
+            let welder = Welder {
+                table: &*self.buf.weld,
+            };
+            *id = match welder.find(c.key, c.axis) {
+                Ok(id) => id,
+                Err(slot) => {
+                    if self.nv >= self.buf.vertices.len() {
+                        return Err(TsdfError::VerticesFull {
+                            capacity: self.buf.vertices.len(),
+                        });
+                    }
+                    if self.welder_used >= self.weld_capacity {
+                        return Err(TsdfError::WeldTableFull {
+                            capacity: self.weld_capacity,
+                        });
+                    }
+                    self.buf.weld[slot] = WeldSlot {
+                        key: c.key,
+                        axis: c.axis,
+                        vertex: self.nv as u32,
+                    };
+                    self.welder_used += 1;
+                    self.buf.vertices[self.nv] = MeshVertex {
+                        position: c.position,
+                        normal: [0.0; 3],
+                    };
+                    self.nv += 1;
+                    (self.nv - 1) as u32
+                }
+            };
+        }
+        if tri.normal == [0.0; 3] {
+            return Ok(());
+        }
+        if self.nt >= self.buf.triangles.len() {
+            return Err(TsdfError::TrianglesFull {
+                capacity: self.buf.triangles.len(),
+            });
+        }
+        self.buf.triangles[self.nt] = ids;
+        self.nt += 1;
+        for &id in &ids {
+            let vn = &mut self.buf.vertices[id as usize].normal;
+            for (acc, c) in vn.iter_mut().zip(tri.normal) {
+                *acc += c;
+            }
+        }
+        Ok(())
+    }
+
+    /// Normalises the vertex normals and returns the mesh's sizes.
+    pub fn finish(self) -> MeshCounts {
+        for v in self.buf.vertices[..self.nv].iter_mut() {
+            let l = libm::sqrtf(dot(v.normal, v.normal));
+            if l > 0.0 {
+                v.normal = v.normal.map(|c| c / l);
+            }
+        }
+        MeshCounts {
+            vertices: self.nv,
+            triangles: self.nt,
+        }
+    }
+}
+
 /// Runs marching cubes over every cell of `store` (voxel size `voxel_size`
-/// metres) whose eight corner voxels pass `cfg`, reading neighbour blocks for
-/// cells on block borders. Blocks are visited sorted by block index and cells
-/// in z, y, x order, so the output depends only on the voxel contents.
+/// metres) whose eight corner voxels pass `cfg` ([`mesh_block`] per block),
+/// blocks sorted by block index, and welds the triangles
+/// ([`MeshAssembler`]), so the output depends only on the voxel contents.
 /// Vertices on the same voxel-grid edge are shared; normals are
 /// area-weighted and oriented towards free space (positive distance).
 pub fn extract_mesh<const S: usize>(
@@ -122,156 +355,25 @@ pub fn extract_mesh<const S: usize>(
             provided: buf.order.len(),
         });
     }
-    if !buf.weld.len().is_power_of_two() || buf.weld.len() < 2 {
-        return Err(TsdfError::ScratchTooSmall {
-            needed: 2,
-            provided: buf.weld.len(),
-        });
-    }
-    buf.weld.fill(WeldSlot::EMPTY);
-    let order = &mut buf.order[..blocks.len()];
-    for (i, o) in order.iter_mut().enumerate() {
-        *o = i as u32;
-    }
-    order.sort_unstable_by_key(|&i| blocks[i as usize].index);
-    let weld_capacity = buf.weld.len() / 8 * 7;
-    let mut welder = Welder {
-        table: &mut *buf.weld,
-        used: 0,
-    };
-    let mut nv = 0usize;
-    let mut nt = 0usize;
-    let s = S as i32;
-    let passes = |v: &Voxel| {
-        v.weight >= cfg.min_weight && v.weight > 0.0 && v.observations > cfg.observation_threshold
-    };
-    for &bi in order.iter() {
-        let block = &blocks[bi as usize];
-        let b: BlockIndex = block.index;
-        // Neighbours at +x, +y, +z offsets (index = dx | dy<<1 | dz<<2).
-        let mut nbr: [Option<&Block<S>>; 8] = [None; 8];
-        nbr[0] = Some(block);
-        for (k, n) in nbr.iter_mut().enumerate().skip(1) {
-            *n = store.get([
-                b[0] + (k & 1) as i32,
-                b[1] + ((k >> 1) & 1) as i32,
-                b[2] + ((k >> 2) & 1) as i32,
-            ]);
+    let n = blocks.len();
+    {
+        let order = &mut buf.order[..n];
+        for (i, o) in order.iter_mut().enumerate() {
+            *o = i as u32;
         }
-        // Only a cell with a negative corner holds a surface, and only
-        // blocks marked `surface` hold negative voxels.
-        if !nbr.iter().flatten().any(|n| n.surface) {
-            continue;
-        }
-        for z in 0..S {
-            for y in 0..S {
-                'cell: for x in 0..S {
-                    let mut d = [0.0f32; 8];
-                    for (c, dc) in d.iter_mut().enumerate() {
-                        let l = [x + (c & 1), y + ((c >> 1) & 1), z + ((c >> 2) & 1)];
-                        let which = (l[0] >= S) as usize
-                            | ((l[1] >= S) as usize) << 1
-                            | ((l[2] >= S) as usize) << 2;
-                        let Some(nb) = nbr[which] else {
-                            continue 'cell;
-                        };
-                        let mut v = nb.voxels[l[2] % S][l[1] % S][l[0] % S];
-                        nb.free[Block::<S>::octant([l[0] % S, l[1] % S, l[2] % S])].apply(&mut v);
-                        if !passes(&v) {
-                            continue 'cell;
-                        }
-                        *dc = v.distance;
-                    }
-                    let pattern = cell_pattern(&d);
-                    let tris = cell_triangles(pattern);
-                    if tris.is_empty() {
-                        continue;
-                    }
-                    let g0 = [
-                        b[0] * s + x as i32,
-                        b[1] * s + y as i32,
-                        b[2] * s + z as i32,
-                    ];
-                    let grad = cell_gradient(&d);
-                    for t in tris {
-                        let mut ids = [0u32; 3];
-                        let mut pos = [[0.0f32; 3]; 3];
-                        for (k, &e) in t.iter().enumerate() {
-                            let (lo, _, axis) = EDGES[e as usize];
-                            let key = [
-                                g0[0] + (lo & 1) as i32,
-                                g0[1] + ((lo >> 1) & 1) as i32,
-                                g0[2] + ((lo >> 2) & 1) as i32,
-                            ];
-                            let mut p = key.map(|c| (c as f32 + 0.5) * voxel_size);
-                            p[axis as usize] += edge_crossing(&d, e as usize) * voxel_size;
-                            pos[k] = p;
-                            ids[k] = match welder.find(key, axis) {
-                                Ok(id) => id,
-                                Err(slot) => {
-                                    if nv >= buf.vertices.len() {
-                                        return Err(TsdfError::VerticesFull {
-                                            capacity: buf.vertices.len(),
-                                        });
-                                    }
-                                    if welder.used >= weld_capacity {
-                                        return Err(TsdfError::WeldTableFull {
-                                            capacity: weld_capacity,
-                                        });
-                                    }
-                                    welder.table[slot] = WeldSlot {
-                                        key,
-                                        axis,
-                                        vertex: nv as u32,
-                                    };
-                                    welder.used += 1;
-                                    buf.vertices[nv] = MeshVertex {
-                                        position: p,
-                                        normal: [0.0; 3],
-                                    };
-                                    nv += 1;
-                                    (nv - 1) as u32
-                                }
-                            };
-                        }
-                        let u = sub(pos[1], pos[0]);
-                        let w = sub(pos[2], pos[0]);
-                        let mut n = cross(u, w);
-                        if n == [0.0; 3] {
-                            continue;
-                        }
-                        if dot(n, grad) < 0.0 {
-                            ids.swap(1, 2);
-                            n = n.map(|c| -c);
-                        }
-                        if nt >= buf.triangles.len() {
-                            return Err(TsdfError::TrianglesFull {
-                                capacity: buf.triangles.len(),
-                            });
-                        }
-                        buf.triangles[nt] = ids;
-                        nt += 1;
-                        for &id in &ids {
-                            let vn = &mut buf.vertices[id as usize].normal;
-                            for (acc, c) in vn.iter_mut().zip(n) {
-                                *acc += c;
-                            }
-                        }
-                    }
-                }
-            }
-        }
+        order.sort_unstable_by_key(|&i| blocks[i as usize].index);
     }
-    for v in buf.vertices[..nv].iter_mut() {
-        let l = libm::sqrtf(dot(v.normal, v.normal));
-        if l > 0.0 {
-            v.normal = v.normal.map(|c| c / l);
+    // The order leaves the buffers while the assembler holds them.
+    let order = core::mem::take(&mut buf.order);
+    let result = (|| {
+        let mut asm = MeshAssembler::new(buf)?;
+        for &bi in order[..n].iter() {
+            mesh_block(store, bi as usize, voxel_size, cfg, |t| asm.add(t))?;
         }
-    }
-    Ok(MeshCounts {
-        vertices: nv,
-        triangles: nt,
-    })
+        Ok(asm.finish())
+    })();
+    buf.order = order;
+    result
 }
 
 #[inline]

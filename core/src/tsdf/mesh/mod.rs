@@ -3,11 +3,15 @@
 //! * [`tables`] — the case table, derived at compile time from the cube's
 //!   topology.
 //! * [`marching_cubes`] — one cell: pattern, edge crossings, gradient.
-//! * [`mesher`] — all blocks, welded vertices, normals, observation and
-//!   weight filters, caller-provided buffers.
+//! * [`mesher`] — one block's cells ([`mesh_block`]), welded vertices and
+//!   normals ([`MeshAssembler`]), all blocks ([`extract_mesh`]),
+//!   observation and weight filters, caller-provided buffers.
 
 pub mod marching_cubes;
 pub mod mesher;
 pub mod tables;
 
-pub use mesher::{extract_mesh, MeshBuffers, MeshConfig, MeshCounts, MeshVertex, WeldSlot};
+pub use mesher::{
+    extract_mesh, mesh_block, CellTriangle, EdgeVertex, MeshAssembler, MeshBuffers, MeshConfig,
+    MeshCounts, MeshVertex, WeldSlot,
+};

@@ -4,9 +4,10 @@
 //! (`sim::scenes::analytic::street_canyon`: ranges ~2 m … ∞, open sky) along a 1 m-step
 //! drive, then times each integration strategy at each voxel size with
 //! carving, clearing and a 30 m maximum range (the setting), and the
-//! mesh extraction after the last frame. Single-threaded by construction.
+//! mesh extraction after the last frame, full and incremental (the blocks
+//! changed by the last frame only). Single-threaded by construction.
 
-use crate::map::{HostTsdf, Strategy};
+use crate::map::{HostTsdf, IncrementalMesher, IncrementalStats, Strategy};
 use crate::sim::ground_truth::omnidepth;
 use crate::sim::scenes::analytic::street_canyon;
 use anyhow::bail;
@@ -74,8 +75,15 @@ struct BenchRow {
     ray_steps_per_frame: f64,
     blocks: usize,
     voxels_dropped: u64,
+    /// Full mesh after the last frame (marching cubes over every block).
     meshing_ms: f64,
     vertices: usize,
+    /// Incremental re-mesh after the last frame (the mesher updated after
+    /// the frame before): its time, what it re-meshed, and whether its mesh
+    /// equals the full one.
+    incremental_meshing_ms: f64,
+    incremental: IncrementalStats,
+    incremental_equals_full: bool,
 }
 
 /// Runs `omnislam bench tsdf`.
@@ -129,7 +137,12 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             (0.0, 0.0f64, 0u64, 0u64, 0u64);
         let mut cpu_total = Some(0.0f64);
         let (mut carved, mut projected, mut whole, mut steps) = (0u64, 0u64, 0u64, 0u64);
-        for (d, p) in depths.iter().zip(&poses) {
+        let mut mesher = IncrementalMesher::new(MeshConfig::default());
+        for (i, (d, p)) in depths.iter().zip(&poses).enumerate() {
+            if i + 1 == depths.len() {
+                // The mesh before the last frame, untimed.
+                mesher.update(&mut map)?;
+            }
             let c0 = thread_cpu_seconds();
             let t0 = Instant::now();
             let st = map.integrate(d, DepthEncoding::InverseDepth, None, p)?;
@@ -150,6 +163,9 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             dropped += st.voxels_dropped;
             bar.inc(1);
         }
+        let t0 = Instant::now();
+        let incremental_mesh = mesher.update(&mut map)?;
+        let incremental_meshing_ms = t0.elapsed().as_secs_f64() * 1e3;
         let t0 = Instant::now();
         let mesh = map.mesh(&MeshConfig::default())?;
         let meshing_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -176,6 +192,9 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             voxels_dropped: dropped,
             meshing_ms,
             vertices: mesh.vertices.len(),
+            incremental_meshing_ms,
+            incremental: mesher.stats(),
+            incremental_equals_full: incremental_mesh == mesh,
         });
     }
     bar.finish_and_clear();

@@ -355,48 +355,6 @@ fn check_carving_removes_an_object_that_left(strategy: Strategy) {
 }
 
 #[test]
-fn full_store_is_skipped_and_counted_or_an_error() {
-    let scene = plane_and_sphere();
-    let g = grid();
-    let pose = Se3::identity();
-    let depth = omnidepth(&scene, &g, &pose);
-    let mut cfg = IntegratorConfig::new(0.1);
-    cfg.max_ray_length = 8.0;
-    // Skip and count: the frame is integrated as far as the store allows.
-    let mut small = HostTsdf::new(g, cfg, Strategy::Simple, 50).unwrap();
-    let st = small
-        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
-        .unwrap();
-    assert_eq!(small.block_count(), 50);
-    assert!(st.voxels_dropped > 0 && st.rays_hit_full > 0);
-    assert!(st.voxel_updates > 0);
-    small.mesh(&MeshConfig::default()).unwrap();
-    // Error policy: a typed error, the store stays consistent.
-    cfg.full_policy = FullPolicy::Error;
-    let mut strict = HostTsdf::new(g, cfg, Strategy::Merged, 50).unwrap();
-    let r = strict.integrate(&depth, DepthEncoding::InverseDepth, None, &pose);
-    assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
-    assert_eq!(strict.block_count(), 50);
-    strict.mesh(&MeshConfig::default()).unwrap();
-    // The hybrid strategy: cubes carved whole count blocks, rays count rays.
-    cfg.full_policy = FullPolicy::SkipAndCount;
-    let mut hyb = HostTsdf::new(g, cfg, Strategy::Hybrid, 50).unwrap();
-    let st = hyb
-        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
-        .unwrap();
-    assert_eq!(hyb.block_count(), 50);
-    assert!(st.voxels_dropped > 0 && (st.blocks_hit_full > 0 || st.rays_hit_full > 0));
-    assert!(st.voxel_updates > 0);
-    hyb.mesh(&MeshConfig::default()).unwrap();
-    cfg.full_policy = FullPolicy::Error;
-    let mut hyb = HostTsdf::new(g, cfg, Strategy::Hybrid, 50).unwrap();
-    let r = hyb.integrate(&depth, DepthEncoding::InverseDepth, None, &pose);
-    assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
-    assert_eq!(hyb.block_count(), 50);
-    hyb.mesh(&MeshConfig::default()).unwrap();
-}
-
-#[test]
 fn same_input_gives_identical_ply() {
     let scene = plane_and_sphere();
     let mut cfg = IntegratorConfig::new(0.15);

@@ -20,6 +20,8 @@ mod projection;
 mod ray_caster;
 mod simple;
 mod strategy;
+#[cfg(test)]
+mod tests;
 
 pub use hybrid::{HybridIntegrator, FAST_STOP_AFTER};
 pub use merged::{MergeSlot, MergedIntegrator};

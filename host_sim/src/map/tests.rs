@@ -12,7 +12,7 @@ use crate::sim::World;
 use glam::Vec3;
 use omnislam_core::math::{Se3, Vector3};
 use omnislam_core::sweep::EquirectGrid;
-use omnislam_core::tsdf::{DepthEncoding, FullPolicy, IntegratorConfig, MeshConfig, TsdfError};
+use omnislam_core::tsdf::{DepthEncoding, IntegratorConfig, MeshConfig};
 
 fn grid() -> EquirectGrid {
     EquirectGrid::default()

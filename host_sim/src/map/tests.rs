@@ -3,6 +3,7 @@
 //! from the simulator's ray casting, errors from its exact surface distances.
 
 use super::fusion::{HostTsdf, Strategy};
+use super::incremental::IncrementalMesher;
 use super::ply::{ply_bytes, Mesh};
 use crate::sim::ground_truth::{distance_along, omnidepth};
 use crate::sim::scenes::analytic::shapes_world;
@@ -11,7 +12,7 @@ use crate::sim::World;
 use glam::Vec3;
 use omnislam_core::math::{Se3, Vector3};
 use omnislam_core::sweep::EquirectGrid;
-use omnislam_core::tsdf::{DepthEncoding, FullPolicy, IntegratorConfig, MeshConfig, TsdfError};
+use omnislam_core::tsdf::{DepthEncoding, IntegratorConfig, MeshConfig};
 
 fn grid() -> EquirectGrid {
     EquirectGrid::default()
@@ -215,16 +216,6 @@ fn plane_and_sphere_mesh_within_half_voxel_merged() {
 }
 
 #[test]
-fn plane_and_sphere_mesh_within_half_voxel_fast() {
-    check_within_half_voxel(Strategy::Fast);
-}
-
-#[test]
-fn plane_and_sphere_mesh_within_half_voxel_projective() {
-    check_within_half_voxel(Strategy::Projective);
-}
-
-#[test]
 fn plane_and_sphere_mesh_within_half_voxel_hybrid() {
     check_within_half_voxel(Strategy::Hybrid);
 }
@@ -235,18 +226,8 @@ fn mesh_is_watertight_on_the_sphere() {
 }
 
 #[test]
-fn mesh_is_watertight_on_the_sphere_fast() {
-    check_watertight_on_the_sphere(Strategy::Fast);
-}
-
-#[test]
 fn mesh_is_watertight_on_the_sphere_simple() {
     check_watertight_on_the_sphere(Strategy::Simple);
-}
-
-#[test]
-fn mesh_is_watertight_on_the_sphere_projective() {
-    check_watertight_on_the_sphere(Strategy::Projective);
 }
 
 #[test]
@@ -305,18 +286,8 @@ fn carving_removes_an_object_that_left() {
 }
 
 #[test]
-fn carving_removes_an_object_that_left_fast() {
-    check_carving_removes_an_object_that_left(Strategy::Fast);
-}
-
-#[test]
 fn carving_removes_an_object_that_left_simple() {
     check_carving_removes_an_object_that_left(Strategy::Simple);
-}
-
-#[test]
-fn carving_removes_an_object_that_left_projective() {
-    check_carving_removes_an_object_that_left(Strategy::Projective);
 }
 
 #[test]
@@ -384,77 +355,6 @@ fn check_carving_removes_an_object_that_left(strategy: Strategy) {
 }
 
 #[test]
-fn full_store_is_skipped_and_counted_or_an_error() {
-    let scene = plane_and_sphere();
-    let g = grid();
-    let pose = Se3::identity();
-    let depth = omnidepth(&scene, &g, &pose);
-    let mut cfg = IntegratorConfig::new(0.1);
-    cfg.max_ray_length = 8.0;
-    // Skip and count: the frame is integrated as far as the store allows.
-    let mut small = HostTsdf::new(g, cfg, Strategy::Simple, 50).unwrap();
-    let st = small
-        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
-        .unwrap();
-    assert_eq!(small.block_count(), 50);
-    assert!(st.voxels_dropped > 0 && st.rays_hit_full > 0);
-    assert!(st.voxel_updates > 0);
-    small.mesh(&MeshConfig::default()).unwrap();
-    // Error policy: a typed error, the store stays consistent.
-    cfg.full_policy = FullPolicy::Error;
-    let mut strict = HostTsdf::new(g, cfg, Strategy::Merged, 50).unwrap();
-    let r = strict.integrate(&depth, DepthEncoding::InverseDepth, None, &pose);
-    assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
-    assert_eq!(strict.block_count(), 50);
-    strict.mesh(&MeshConfig::default()).unwrap();
-    // The fast strategy (pixel rays and near super-rays) likewise.
-    cfg.full_policy = FullPolicy::SkipAndCount;
-    let mut fast = HostTsdf::new(g, cfg, Strategy::Fast, 50).unwrap();
-    let st = fast
-        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
-        .unwrap();
-    assert_eq!(fast.block_count(), 50);
-    assert!(st.voxels_dropped > 0 && st.rays_hit_full > 0);
-    cfg.full_policy = FullPolicy::Error;
-    let mut fast = HostTsdf::new(g, cfg, Strategy::Fast, 50).unwrap();
-    let r = fast.integrate(&depth, DepthEncoding::InverseDepth, None, &pose);
-    assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
-    assert_eq!(fast.block_count(), 50);
-    // The projective strategy counts blocks, not rays.
-    cfg.full_policy = FullPolicy::SkipAndCount;
-    let mut proj = HostTsdf::new(g, cfg, Strategy::Projective, 50).unwrap();
-    let st = proj
-        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
-        .unwrap();
-    assert_eq!(proj.block_count(), 50);
-    assert!(st.voxels_dropped > 0 && st.blocks_hit_full > 0);
-    assert!(st.voxel_updates > 0);
-    proj.mesh(&MeshConfig::default()).unwrap();
-    cfg.full_policy = FullPolicy::Error;
-    let mut proj = HostTsdf::new(g, cfg, Strategy::Projective, 50).unwrap();
-    let r = proj.integrate(&depth, DepthEncoding::InverseDepth, None, &pose);
-    assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
-    assert_eq!(proj.block_count(), 50);
-    proj.mesh(&MeshConfig::default()).unwrap();
-    // The hybrid strategy: cubes carved whole count blocks, rays count rays.
-    cfg.full_policy = FullPolicy::SkipAndCount;
-    let mut hyb = HostTsdf::new(g, cfg, Strategy::Hybrid, 50).unwrap();
-    let st = hyb
-        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
-        .unwrap();
-    assert_eq!(hyb.block_count(), 50);
-    assert!(st.voxels_dropped > 0 && (st.blocks_hit_full > 0 || st.rays_hit_full > 0));
-    assert!(st.voxel_updates > 0);
-    hyb.mesh(&MeshConfig::default()).unwrap();
-    cfg.full_policy = FullPolicy::Error;
-    let mut hyb = HostTsdf::new(g, cfg, Strategy::Hybrid, 50).unwrap();
-    let r = hyb.integrate(&depth, DepthEncoding::InverseDepth, None, &pose);
-    assert_eq!(r, Err(TsdfError::StoreFull { capacity: 50 }));
-    assert_eq!(hyb.block_count(), 50);
-    hyb.mesh(&MeshConfig::default()).unwrap();
-}
-
-#[test]
 fn same_input_gives_identical_ply() {
     let scene = plane_and_sphere();
     let mut cfg = IntegratorConfig::new(0.15);
@@ -471,26 +371,6 @@ fn same_input_gives_identical_ply() {
     );
     assert!(a.len() > 10_000);
     assert!(a == b);
-    let fast = || {
-        ply_bytes(
-            &fuse(&scene, &poses()[..3], cfg, Strategy::Fast)
-                .mesh(&MeshConfig::default())
-                .unwrap(),
-        )
-    };
-    let (c, d) = (fast(), fast());
-    assert!(c.len() > 10_000);
-    assert!(c == d);
-    let projective = || {
-        ply_bytes(
-            &fuse(&scene, &poses()[..3], cfg, Strategy::Projective)
-                .mesh(&MeshConfig::default())
-                .unwrap(),
-        )
-    };
-    let (e, f) = (projective(), projective());
-    assert!(e.len() > 10_000);
-    assert!(e == f);
     let hybrid = || {
         ply_bytes(
             &fuse(&scene, &poses()[..3], cfg, Strategy::Hybrid)
@@ -548,18 +428,8 @@ fn urban_with_ground_truth_is_complete_and_accurate() {
 }
 
 #[test]
-fn urban_with_ground_truth_is_complete_and_accurate_fast() {
-    check_urban_with_ground_truth(Strategy::Fast);
-}
-
-#[test]
 fn urban_with_ground_truth_is_complete_and_accurate_simple() {
     check_urban_with_ground_truth(Strategy::Simple);
-}
-
-#[test]
-fn urban_with_ground_truth_is_complete_and_accurate_projective() {
-    check_urban_with_ground_truth(Strategy::Projective);
 }
 
 #[test]
@@ -635,8 +505,8 @@ fn hybrid_split_leaves_no_crack_in_the_floor() {
     // `v/(2α)` (5.1 m at v = 0.1 m on the default grid) and leaves the rest
     // to the rays: the floor 1.6 m below the rig crosses that distance on a
     // ring 4.8 m out. There the mesh must be closed (every edge shared by
-    // two triangles), on the floor, and as complete as the projective
-    // strategy's, which projects everything.
+    // two triangles), on the floor, and as complete as the simple
+    // strategy's, which casts rays everywhere.
     let scene = shapes_world(&[floor(1.6)], 4.0, 1);
     let v = 0.1f32;
     let mut cfg = IntegratorConfig::new(v);
@@ -658,13 +528,13 @@ fn hybrid_split_leaves_no_crack_in_the_floor() {
         (mesh, ring)
     };
     let (mesh, ring) = ring_of(Strategy::Hybrid);
-    let (_, ring_projective) = ring_of(Strategy::Projective);
+    let (_, ring_simple) = ring_of(Strategy::Simple);
     assert!(ring.len() > 1000, "{} ring vertices", ring.len());
     assert!(
-        ring.len() as f64 >= 0.97 * ring_projective.len() as f64,
-        "hybrid {} ring vertices, projective {}",
+        ring.len() as f64 >= 0.97 * ring_simple.len() as f64,
+        "hybrid {} ring vertices, simple {}",
         ring.len(),
-        ring_projective.len()
+        ring_simple.len()
     );
     for &i in &ring {
         let p = mesh.vertices[i];
@@ -693,4 +563,48 @@ fn hybrid_split_leaves_no_crack_in_the_floor() {
             );
         }
     }
+}
+
+/// The incremental mesher after each frame gives the full re-mesh's mesh
+/// bit for bit, re-meshes nothing when nothing changed, and after one
+/// more frame re-meshes only the blocks that frame changed and those
+/// reading them.
+#[test]
+fn incremental_mesh_equals_a_full_re_mesh() {
+    let scene = plane_and_sphere();
+    let g = grid();
+    let mut cfg = IntegratorConfig::new(0.1);
+    cfg.max_ray_length = 8.0;
+    let mut map = HostTsdf::new(g, cfg, Strategy::Hybrid, 40_000).unwrap();
+    let mut mesher = IncrementalMesher::new(MeshConfig::default());
+    for p in &poses()[..4] {
+        let depth = omnidepth(&scene, &g, p);
+        map.integrate(&depth, DepthEncoding::InverseDepth, None, p)
+            .unwrap();
+        let inc = mesher.update(&mut map).unwrap();
+        let full = map.mesh(&MeshConfig::default()).unwrap();
+        assert!(full.triangles.len() > 1000);
+        assert!(inc == full, "incremental mesh differs from the full one");
+        let st = mesher.stats();
+        assert!(st.blocks_remeshed <= 8 * st.blocks_changed);
+    }
+    mesher.update(&mut map).unwrap();
+    assert_eq!(mesher.stats().blocks_remeshed, 0);
+    // One more frame from a rig near the sphere, with a short range:
+    // only the blocks within its reach change and are re-meshed.
+    let p = at(0.0, 0.0, 1.5, 0.0);
+    let mut short = HostTsdf::new(g, cfg, Strategy::Hybrid, 40_000).unwrap();
+    let depth = omnidepth(&scene, &g, &p);
+    short
+        .integrate(&depth, DepthEncoding::InverseDepth, None, &p)
+        .unwrap();
+    map.integrate(&depth, DepthEncoding::InverseDepth, None, &p)
+        .unwrap();
+    let inc = mesher.update(&mut map).unwrap();
+    assert!(inc == map.mesh(&MeshConfig::default()).unwrap());
+    let st = mesher.stats();
+    // The frame changed the blocks it reached (as many as it allocates in
+    // an empty map) and no others.
+    assert_eq!(st.blocks_changed, short.block_count(), "{st:?}");
+    assert!(st.blocks_changed < st.blocks_total, "{st:?}");
 }

@@ -4,9 +4,10 @@
 //! (`sim::scenes::analytic::street_canyon`: ranges ~2 m … ∞, open sky) along a 1 m-step
 //! drive, then times each integration strategy at each voxel size with
 //! carving, clearing and a 30 m maximum range (the setting), and the
-//! mesh extraction after the last frame. Single-threaded by construction.
+//! mesh extraction after the last frame, full and incremental (the blocks
+//! changed by the last frame only). Single-threaded by construction.
 
-use crate::map::{HostTsdf, Strategy};
+use crate::map::{HostTsdf, IncrementalMesher, IncrementalStats, Strategy};
 use crate::sim::ground_truth::omnidepth;
 use crate::sim::scenes::analytic::street_canyon;
 use anyhow::bail;
@@ -34,12 +35,12 @@ pub struct BenchTsdfArgs {
         long,
         value_enum,
         value_delimiter = ',',
-        default_value = "hybrid,fast,merged,simple"
+        default_value = "hybrid,merged,simple"
     )]
     pub strategies: Vec<Strategy>,
     /// Fast carving: stop a ray after this many voxels in a row already
     /// updated in the frame (0: off for simple and merged, the default of
-    /// `FAST_STOP_AFTER` for fast and hybrid).
+    /// `FAST_STOP_AFTER` for hybrid).
     #[arg(long, default_value_t = 0)]
     pub carving_stop_after: u16,
     /// Do not clear free space along rays beyond the maximum range (sky);
@@ -64,14 +65,25 @@ struct BenchRow {
     pixel_rays_per_s: f64,
     rays_cast_per_frame: f64,
     voxel_updates_per_frame: f64,
-    /// Projective strategy: cubes of voxels carved whole / updated voxel by
+    /// Hybrid strategy: cubes of voxels carved whole / updated voxel by
     /// voxel, per frame (`IntegrationStats::cells_carved`, `cells_projected`).
     cells_carved_per_frame: f64,
     cells_projected_per_frame: f64,
+    /// Whole blocks carved with one held update (lazy free space), per frame.
+    blocks_carved_whole_per_frame: f64,
+    /// Voxels visited by the rays' walks, per frame.
+    ray_steps_per_frame: f64,
     blocks: usize,
     voxels_dropped: u64,
+    /// Full mesh after the last frame (marching cubes over every block).
     meshing_ms: f64,
     vertices: usize,
+    /// Incremental re-mesh after the last frame (the mesher updated after
+    /// the frame before): its time, what it re-meshed, and whether its mesh
+    /// equals the full one.
+    incremental_meshing_ms: f64,
+    incremental: IncrementalStats,
+    incremental_equals_full: bool,
 }
 
 /// Runs `omnislam bench tsdf`.
@@ -124,8 +136,13 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         let (mut total, mut worst, mut pixels, mut cast, mut updates) =
             (0.0, 0.0f64, 0u64, 0u64, 0u64);
         let mut cpu_total = Some(0.0f64);
-        let (mut carved, mut projected) = (0u64, 0u64);
-        for (d, p) in depths.iter().zip(&poses) {
+        let (mut carved, mut projected, mut whole, mut steps) = (0u64, 0u64, 0u64, 0u64);
+        let mut mesher = IncrementalMesher::new(MeshConfig::default());
+        for (i, (d, p)) in depths.iter().zip(&poses).enumerate() {
+            if i + 1 == depths.len() {
+                // The mesh before the last frame, untimed.
+                mesher.update(&mut map)?;
+            }
             let c0 = thread_cpu_seconds();
             let t0 = Instant::now();
             let st = map.integrate(d, DepthEncoding::InverseDepth, None, p)?;
@@ -141,9 +158,14 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             updates += st.voxel_updates;
             carved += st.cells_carved as u64;
             projected += st.cells_projected as u64;
+            whole += st.blocks_carved_whole as u64;
+            steps += st.ray_steps;
             dropped += st.voxels_dropped;
             bar.inc(1);
         }
+        let t0 = Instant::now();
+        let incremental_mesh = mesher.update(&mut map)?;
+        let incremental_meshing_ms = t0.elapsed().as_secs_f64() * 1e3;
         let t0 = Instant::now();
         let mesh = map.mesh(&MeshConfig::default())?;
         let meshing_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -152,7 +174,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             strategy,
             voxel_size: v,
             carving_stop_after: match (strategy, args.carving_stop_after) {
-                (Strategy::Fast | Strategy::Hybrid, 0) => FAST_STOP_AFTER,
+                (Strategy::Hybrid, 0) => FAST_STOP_AFTER,
                 (_, n) => n,
             },
             frames: args.frames,
@@ -164,10 +186,15 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             voxel_updates_per_frame: updates as f64 / n,
             cells_carved_per_frame: carved as f64 / n,
             cells_projected_per_frame: projected as f64 / n,
+            blocks_carved_whole_per_frame: whole as f64 / n,
+            ray_steps_per_frame: steps as f64 / n,
             blocks: map.block_count(),
             voxels_dropped: dropped,
             meshing_ms,
             vertices: mesh.vertices.len(),
+            incremental_meshing_ms,
+            incremental: mesher.stats(),
+            incremental_equals_full: incremental_mesh == mesh,
         });
     }
     bar.finish_and_clear();

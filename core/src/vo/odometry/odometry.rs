@@ -360,10 +360,19 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             if let Some(T_recovered) = self.recovered_prediction(cur, scratch) {
                 // KLT again, from where the tracks were, towards the
                 // recovered pose.
-                for (t, p) in self.tracks.iter_mut().zip(&self.prev_pixels) {
+                // (A track the first pass kept has been aged once already.)
+                for ((t, p), k) in self
+                    .tracks
+                    .iter_mut()
+                    .zip(&self.prev_pixels)
+                    .zip(self.keep.iter_mut())
+                {
                     t.pixel = *p;
+                    if *k {
+                        t.age = t.age.saturating_sub(1);
+                    }
+                    *k = true;
                 }
-                self.keep.iter_mut().for_each(|k| *k = true);
                 for c in 0..CAMS {
                     match (
                         prev.get(c).and_then(Option::as_ref),
@@ -834,9 +843,9 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             ) else {
                 continue;
             };
-            let kp = &self.keypoints[k];
-            if let Some(b) = hybrid.pixel_to_bearing(f64::from(kp.x), f64::from(kp.y)) {
-                t.pixel = [kp.x, kp.y];
+            let p = [self.keypoints[k].x, self.keypoints[k].y];
+            if let Some(b) = hybrid.pixel_to_bearing(f64::from(p[0]), f64::from(p[1])) {
+                t.pixel = p;
                 t.bearing = b;
                 moved += 1;
             }

@@ -26,7 +26,12 @@ pub fn read_camchain(path: &Path) -> Result<RigConfig, CalibError> {
         file: path.to_owned(),
         source,
     })?;
-    from_document(&Document::parse(&text, path)?)
+    parse_camchain(&text, path)
+}
+
+/// Parses the text of a Kalibr camchain; `path` names it in errors.
+pub fn parse_camchain(text: &str, path: &Path) -> Result<RigConfig, CalibError> {
+    from_document(&Document::parse(text, path)?)
 }
 
 pub(crate) fn from_document(doc: &Document) -> Result<RigConfig, CalibError> {

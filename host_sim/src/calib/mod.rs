@@ -38,6 +38,13 @@ pub fn read_rig_file(path: &Path) -> Result<RigConfig, CalibError> {
         file: path.to_owned(),
         source,
     })?;
+    parse_rig_text(&text, path)
+}
+
+/// Parses the text of a rig file read from `path` (the extension and the
+/// folder matter: see [`read_rig_file`]; an OCamCalib rig file's
+/// `calib_results.txt` files are read relative to `path`).
+pub fn parse_rig_text(text: &str, path: &Path) -> Result<RigConfig, CalibError> {
     let yaml_extension = path
         .extension()
         .and_then(|e| e.to_str())
@@ -47,9 +54,9 @@ pub fn read_rig_file(path: &Path) -> Result<RigConfig, CalibError> {
         .any(|l| l.starts_with("cameras:") || l.starts_with("cam0:"));
     let is_yaml = yaml_extension || yaml_keys;
     if !is_yaml {
-        return ocamcalib::parse_rig_file(&text, path);
+        return ocamcalib::parse_rig_file(text, path);
     }
-    let doc = yaml::Document::parse(&text, path)?;
+    let doc = yaml::Document::parse(text, path)?;
     if doc.root().has("cameras") {
         omnimvs::from_document(&doc)
     } else if doc.root().has("cam0") {

@@ -176,6 +176,35 @@ pub fn write_config(config: &RigConfig, path: &Path) -> Result<(), CalibError> {
     })
 }
 
+/// `text` as a YAML double-quoted scalar: `"` and `\\` escaped, and every
+/// character outside YAML's printable set (controls, U+FEFF, U+FFFE/FFFF)
+/// or that YAML 1.1 folds as a line break (U+0085, U+2028, U+2029)
+/// written as an escape, so that any string read back is the same string.
+fn yaml_quoted(text: &str) -> String {
+    let mut out = String::with_capacity(text.len() + 2);
+    out.push('"');
+    for c in text.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            ' '..='~' => out.push(c),
+            '\u{a0}'..='\u{d7ff}' | '\u{e000}'..='\u{fffd}' | '\u{10000}'..
+                if !matches!(c, '\u{feff}' | '\u{2028}' | '\u{2029}') =>
+            {
+                out.push(c)
+            }
+            _ if (c as u32) <= 0xffff => {
+                let _ = write!(out, "\\u{:04x}", c as u32);
+            }
+            _ => {
+                let _ = write!(out, "\\U{:08x}", c as u32);
+            }
+        }
+    }
+    out.push('"');
+    out
+}
+
 /// The text of an OmniMVS `config.yaml` for `config`.
 pub fn format_config(config: &RigConfig) -> String {
     let mut s = String::new();
@@ -189,12 +218,12 @@ pub fn format_config(config: &RigConfig) -> String {
         "config:\n  omnimvs_sweep_min_depth: {:?} # metres",
         config.min_depth
     );
-    let _ = writeln!(s, "dataset:\n  img_fmt: \"{}\"", config.img_fmt);
+    let _ = writeln!(s, "dataset:\n  img_fmt: {}", yaml_quoted(&config.img_fmt));
     let _ = writeln!(s, "cameras:");
     for cam in &config.cameras {
         let size = cam.model.image_size();
         let _ = writeln!(s, "  - cam_id: {}", cam.cam_id);
-        let _ = writeln!(s, "    img_dir: \"{}\"", cam.img_dir);
+        let _ = writeln!(s, "    img_dir: {}", yaml_quoted(&cam.img_dir));
         let _ = writeln!(s, "    model: {}", cam.model.model_name());
         match &cam.model {
             Camera::Ocam(m) => {
@@ -250,7 +279,7 @@ pub fn format_config(config: &RigConfig) -> String {
             size.height, size.width
         );
         if let Some(mask) = &cam.invalid_mask {
-            let _ = writeln!(s, "    invalid_mask: \"{mask}\"");
+            let _ = writeln!(s, "    invalid_mask: {}", yaml_quoted(mask));
         }
         let w = cam.T_rig_cam.rotation.log();
         let t = cam.T_rig_cam.translation;
@@ -266,4 +295,35 @@ pub fn format_config(config: &RigConfig) -> String {
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Found by fuzzing (`fuzz/regressions/omnimvs-config/quote_in_img_dir`):
+    /// a name with a `"` was written between quotes unescaped, so the
+    /// config the project wrote did not read back.
+    #[test]
+    fn names_with_quotes_and_controls_read_back_unchanged() {
+        let mut rig = crate::calib::default_rig();
+        let names = [
+            "Dcam1\"",
+            "back\\slash",
+            "new\nline\ttab",
+            "nel\u{85}ls\u{2028}bom\u{feff}del\u{7f}",
+            "ünï\u{1f600}",
+        ];
+        for (cam, name) in rig.cameras.iter_mut().zip(names) {
+            cam.img_dir = name.to_string();
+            cam.invalid_mask = Some(format!("{name}.png"));
+        }
+        rig.img_fmt = names[4].to_string() + "%d/%05d.png";
+        let back = parse_config(&format_config(&rig), Path::new("config.yaml")).unwrap();
+        assert_eq!(back.img_fmt, rig.img_fmt);
+        for (a, b) in back.cameras.iter().zip(&rig.cameras) {
+            assert_eq!(a.img_dir, b.img_dir);
+            assert_eq!(a.invalid_mask, b.invalid_mask);
+        }
+    }
 }

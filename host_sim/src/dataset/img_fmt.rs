@@ -27,6 +27,10 @@ pub fn image_path(
     Ok(dir.join(rel))
 }
 
+/// The widest `%Nd` field accepted: a `u64` has at most 20 digits, and a
+/// width read from a config must not size the path it makes.
+pub const MAX_FIELD_WIDTH: usize = 64;
+
 /// Fills `fmt` with `values` in order; `Err` names what is malformed.
 pub fn format_path(fmt: &str, values: &[u64]) -> Result<String, String> {
     let mut out = String::new();
@@ -50,6 +54,11 @@ pub fn format_path(fmt: &str, values: &[u64]) -> Result<String, String> {
         while let Some(d) = it.peek().and_then(|c| c.to_digit(10)) {
             width = width * 10 + d as usize;
             it.next();
+            if width > MAX_FIELD_WIDTH {
+                return Err(format!(
+                    "field width above {MAX_FIELD_WIDTH} in `{fmt}` (a frame number has at most 20 digits)"
+                ));
+            }
         }
         match it.next() {
             Some('d' | 'i' | 'u') => {}
@@ -89,5 +98,16 @@ mod tests {
         assert_eq!(format_path("a%%%3d", &[7]).unwrap(), "a%  7");
         assert!(format_path("cam%d/%s.png", &[1, 2]).is_err());
         assert!(format_path("cam%d/%d/%d", &[1, 2]).is_err());
+    }
+
+    /// Found by fuzzing (`fuzz/regressions/dataset/img_fmt_width_overflow`):
+    /// a field width of 20 digits overflowed the width (a panic), and a
+    /// width of a billion made a path of a gigabyte.
+    #[test]
+    fn a_field_width_from_the_config_is_bounded() {
+        assert_eq!(format_path("%064d", &[7]).unwrap().len(), MAX_FIELD_WIDTH);
+        let e = format_path("cam%d/%099999999999999999999d.png", &[1, 2]).unwrap_err();
+        assert!(e.contains("field width above"), "{e}");
+        assert!(format_path("%1000000000d", &[1]).is_err());
     }
 }

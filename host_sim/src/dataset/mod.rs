@@ -22,7 +22,7 @@ mod writer;
 pub use error::DatasetError;
 pub use grey::GreyImage;
 pub use img_fmt::format_path;
-pub use reader::{load_grey, Dataset, DatasetRange};
+pub use reader::{decode_grey, load_grey, Dataset, DatasetRange, MAX_IMAGE_DECODE_RATIO};
 pub use selection::{select_frames, FrameSelection};
 pub use writer::DatasetWriter;
 

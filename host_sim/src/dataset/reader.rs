@@ -86,12 +86,49 @@ impl Dataset {
         };
         match end {
             Some(end) => {
+                let count = if end < start {
+                    0
+                } else {
+                    (end - start) / step + 1
+                };
+                let listed = ds.entries_listing_frames(start, step)?;
+                if count > listed {
+                    return Err(DatasetError::Format {
+                        path: cfg_path,
+                        message: format!(
+                            "dataset.start/step/end name {count} frames, but the folder \
+                             listing camera {}'s images holds {listed} entries",
+                            ds.config.cameras.first().map_or(1, |c| c.cam_id)
+                        ),
+                    });
+                }
                 ds.range = Some(DatasetRange { start, step, end });
                 ds.frames = (start..=end).step_by(step as usize).collect();
             }
             None => ds.frames = ds.scan_frames(start, step)?,
         }
         Ok(ds)
+    }
+
+    /// The number of entries of the folder that lists the first camera's
+    /// frames (the deepest folder holding both its image of `start` and of
+    /// `start + step`), 0 when it does not exist. A `dataset.end` is checked
+    /// against it before the frame numbers are allocated: every frame needs
+    /// an entry there, so a range of more frames is wrong.
+    fn entries_listing_frames(&self, start: u64, step: u64) -> Result<u64, DatasetError> {
+        let first = self.image_path(0, start)?;
+        let next = self.image_path(0, start.saturating_add(step))?;
+        let mut folder = first.parent();
+        while let Some(f) = folder {
+            if next.starts_with(f) {
+                break;
+            }
+            folder = f.parent();
+        }
+        let Some(folder) = folder else {
+            return Ok(0);
+        };
+        Ok(std::fs::read_dir(folder).map_or(0, |entries| entries.count() as u64))
     }
 
     /// The frame numbers `start + k·step` whose images exist for every
@@ -331,13 +368,45 @@ fn digit_runs(name: &str) -> Vec<u64> {
         .collect()
 }
 
+/// The most bytes of pixels one byte of a compressed image can decode to
+/// (TIFF's LZW, the worst of the codecs read: see
+/// [`crate::io::tiff_f32::MAX_DECODE_RATIO`]; PNG's Deflate stops at 1 032).
+/// An image whose pixels its file could not hold is refused before its
+/// buffer is allocated.
+pub const MAX_IMAGE_DECODE_RATIO: u64 = crate::io::tiff_f32::MAX_DECODE_RATIO;
+
 /// Loads any PNG as 8-bit grey (RGB by the usual luma weights).
 pub fn load_grey(path: &Path) -> Result<GreyImage, DatasetError> {
-    let img = image::open(path)
-        .map_err(|source| DatasetError::Image {
+    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    decode_grey(&bytes, path)
+}
+
+/// Decodes the bytes of the image file `path` (its extension gives the
+/// format, as for [`load_grey`]) as 8-bit grey. The image's size is checked
+/// against the bytes (see [`MAX_IMAGE_DECODE_RATIO`]) before its pixels are
+/// allocated.
+pub fn decode_grey(bytes: &[u8], path: &Path) -> Result<GreyImage, DatasetError> {
+    let image_err = |source| DatasetError::Image {
+        path: path.to_owned(),
+        source,
+    };
+    let format = image::ImageFormat::from_path(path).map_err(image_err)?;
+    let decoder = image::ImageReader::with_format(std::io::Cursor::new(bytes), format)
+        .into_decoder()
+        .map_err(image_err)?;
+    let holds = (bytes.len() as u64).saturating_mul(MAX_IMAGE_DECODE_RATIO);
+    let (w, h) = image::ImageDecoder::dimensions(&decoder);
+    if image::ImageDecoder::total_bytes(&decoder) > holds {
+        return Err(DatasetError::Format {
             path: path.to_owned(),
-            source,
-        })?
+            message: format!(
+                "a {w}×{h} image cannot be in {} bytes (at most {MAX_IMAGE_DECODE_RATIO}× decoded)",
+                bytes.len()
+            ),
+        });
+    }
+    let img = image::DynamicImage::from_decoder(decoder)
+        .map_err(image_err)?
         .into_luma8();
     let (w, h) = img.dimensions();
     Ok(GreyImage {
@@ -345,4 +414,82 @@ pub fn load_grey(path: &Path) -> Result<GreyImage, DatasetError> {
         height: h as usize,
         data: img.into_raw(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dataset::DatasetWriter;
+
+    /// Found by fuzzing (`fuzz/regressions/dataset/end_beyond_the_files`):
+    /// `dataset.end: 10^15` made `open` allocate a frame list of 8 PB
+    /// before anything was checked against the files.
+    #[test]
+    fn a_range_longer_than_the_folder_is_refused_before_allocating() {
+        let dir = std::env::temp_dir().join(format!("omnislam-range-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let rig = crate::calib::default_rig();
+        let w = DatasetWriter::create(&dir, &rig, 2).unwrap();
+        for cam in 0..rig.cameras.len() {
+            for number in 1..=2 {
+                w.write_image(cam, number, &[0; 4], 2, 2).unwrap();
+            }
+        }
+        let config = dir.join("config.yaml");
+        let text = std::fs::read_to_string(&config).unwrap();
+        let with_end = |end: &str| {
+            let t: String = text
+                .lines()
+                .map(|l| match l.split_once("end:") {
+                    Some((indent, _)) if indent.trim().is_empty() => {
+                        format!("{indent}end: {end}\n")
+                    }
+                    _ => format!("{l}\n"),
+                })
+                .collect();
+            assert!(t.contains(&format!("end: {end}\n")), "{t}");
+            std::fs::write(&config, t).unwrap();
+            Dataset::open(&dir)
+        };
+        assert_eq!(with_end("2").unwrap().frames, vec![1, 2]);
+        let e = with_end("1000000000000000").unwrap_err().to_string();
+        assert!(e.contains("name 1000000000000000 frames"), "{e}");
+        assert!(e.contains("holds 2 entries"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A PNG whose header claims more pixels than its bytes could inflate
+    /// to is refused before its buffer is allocated.
+    #[test]
+    fn a_png_claiming_more_pixels_than_its_bytes_is_refused() {
+        let mut png = Vec::new();
+        image::GrayImage::new(4, 4)
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .unwrap();
+        assert!(decode_grey(&png, Path::new("a.png")).is_ok());
+        // IHDR width and height (bytes 16..24) to 30000 × 30000, CRC fixed.
+        png[16..20].copy_from_slice(&30000u32.to_be_bytes());
+        png[20..24].copy_from_slice(&30000u32.to_be_bytes());
+        let crc = crc32(&png[12..29]);
+        png[29..33].copy_from_slice(&crc.to_be_bytes());
+        let e = decode_grey(&png, Path::new("a.png"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("cannot be in"), "{e}");
+    }
+
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut c = 0xFFFF_FFFFu32;
+        for &b in bytes {
+            c ^= u32::from(b);
+            for _ in 0..8 {
+                c = if c & 1 != 0 {
+                    0xEDB8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        !c
+    }
 }

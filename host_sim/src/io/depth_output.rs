@@ -87,7 +87,12 @@ impl DepthMeta {
             return Ok(None);
         }
         let text = std::fs::read_to_string(&path).with_context(|| format!("{}", path.display()))?;
-        let meta: Self = serde_json::from_str(&text)
+        Self::parse(&text, &path).map(Some)
+    }
+
+    /// Parses the text of a `depth.json` read from `path` (named in errors).
+    pub fn parse(text: &str, path: &Path) -> anyhow::Result<Self> {
+        let meta: Self = serde_json::from_str(text)
             .with_context(|| format!("{}: not a depth description", path.display()))?;
         if meta.ndepth < 2 || !(meta.inv_max > meta.inv_min) {
             anyhow::bail!(
@@ -95,7 +100,7 @@ impl DepthMeta {
                 path.display()
             );
         }
-        Ok(Some(meta))
+        Ok(meta)
     }
 
     /// Writes `dir/depth.json` (through a temporary file, so that an

@@ -365,6 +365,14 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, String> {
     if mesh.triangles.iter().flatten().any(|&i| i >= nv) {
         return Err("face index out of range".into());
     }
+    if !mesh.normals.is_empty() && mesh.normals.len() != mesh.vertices.len() {
+        // Two `vertex` elements, one with normals and one without.
+        return Err(format!(
+            "normals for {} of {} vertices",
+            mesh.normals.len(),
+            mesh.vertices.len()
+        ));
+    }
     Ok(mesh)
 }
 
@@ -383,6 +391,19 @@ mod tests {
             normals: vec![[0.0, 0.0, 1.0]; 4],
             triangles: vec![[0, 1, 2], [2, 1, 3]],
         }
+    }
+
+    /// Found by fuzzing (`fuzz/regressions/ply/normals_for_some_vertices`):
+    /// a second `vertex` element without normals gave a mesh whose normals
+    /// did not match its vertices.
+    #[test]
+    fn normals_of_only_some_vertices_are_refused() {
+        let text = "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n\
+                    property float z\nproperty float nx\nproperty float ny\nproperty float nz\n\
+                    element vertex 1\nproperty float x\nproperty float y\nproperty float z\n\
+                    end_header\n0 0 0 0 0 1\n1 1 1\n";
+        let e = parse_ply(text.as_bytes()).unwrap_err();
+        assert!(e.contains("normals for 1 of 2 vertices"), "{e}");
     }
 
     #[test]

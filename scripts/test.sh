@@ -2,7 +2,8 @@
 # Runs every check of omnislam, installing what is missing first (Debian 12; see
 # scripts/setup.sh; the HIL script installs qemu and fetches its kernel itself).
 # Then: cargo fmt --check, clippy -D warnings, all tests (optimised test profile), the no_std
-# builds of omnislam-core for two bare-metal targets, and the HIL run under qemu.
+# builds of omnislam-core for two bare-metal targets, a fuzz smoke run of every reader
+# (fuzz/, ~25 s), and the HIL run under qemu.
 # A test that ran nothing for want of a real sample or a Vulkan driver records itself in
 # target/omnislam-skips.txt (host_sim/src/samples.rs); the skips are counted and listed at
 # the end, whether the checks passed or not. Under CI=true a skip fails its test instead.
@@ -44,6 +45,10 @@ cargo clippy --workspace --all-targets -- -D warnings
 
 step "cargo test (workspace)"
 cargo test --workspace
+
+step "fuzz smoke: every reader of outside data, 2 s each (scripts/fuzz.sh for long runs)"
+cargo run -q --profile test -p omnislam-fuzz --bin omnislam-fuzz -- smoke --seconds 2 \
+    --out "${CARGO_TARGET_DIR:-target}/fuzz-smoke"
 
 for t in "${bare_metal[@]}"; do
     step "no_std build of omnislam-core for $t"

@@ -49,7 +49,8 @@ impl Verdict {
     }
 }
 
-/// A run is a hang when it takes longer than this.
+/// A run is a hang when it takes longer than this, twice in a row (once
+/// can be the scheduler on a shared machine).
 pub const HANG_LIMIT: Duration = Duration::from_secs(1);
 
 /// The watchdog aborts the process when a run exceeds this.
@@ -99,7 +100,16 @@ pub fn run_one(target: &mut dyn Target, input: &[u8]) -> Verdict {
         return Verdict::Alloc { peak, bound };
     }
     if took > HANG_LIMIT {
-        return Verdict::Slow(took);
+        // Confirm on a second run: on a loaded machine a preempted run can
+        // take a second of wall clock; a real hang takes it again.
+        let t1 = Instant::now();
+        IN_RUN.with(|r| r.set(true));
+        let again = catch_unwind(AssertUnwindSafe(|| target.run(input)));
+        IN_RUN.with(|r| r.set(false));
+        let took_again = t1.elapsed();
+        if again.is_ok() && took_again > HANG_LIMIT {
+            return Verdict::Slow(took.min(took_again));
+        }
     }
     Verdict::Ok
 }

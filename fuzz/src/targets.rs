@@ -820,7 +820,8 @@ impl Target for DatasetDir {
 }
 
 /// V4L2 frame decoding: a frame of a format, size and stride taken from the
-/// input's first 9 bytes, the rest being the driver's buffer.
+/// input's first 9 bytes (format selector and stride shift, width and height
+/// u16 LE, stride u32 LE), the rest being the driver's buffer.
 struct V4l2Frame;
 
 /// The header of a [`V4l2Frame`] input: format selector, width, height
@@ -873,7 +874,11 @@ impl Target for V4l2Frame {
         };
         let width = usize::from(u16::from_le_bytes([input[1], input[2]]));
         let height = usize::from(u16::from_le_bytes([input[3], input[4]]));
-        let stride = u32::from_le_bytes([input[5], input[6], input[7], input[8]]) as usize;
+        // The format byte's upper six bits shift the stride up to the
+        // whole `usize`, where a size computed unchecked would wrap.
+        let shift = u32::from(input[0] >> 2);
+        let stride = (u64::from(u32::from_le_bytes([input[5], input[6], input[7], input[8]]))
+            << shift.min(32)) as usize;
         let src = &input[9..];
         // The capture allocates the grey frame from the negotiated format
         // (bounded by the driver); here only sizes the source could fill.

@@ -98,6 +98,17 @@ pub enum ConvertError {
         /// Bytes given.
         got: usize,
     },
+    /// The frame's byte count does not fit in `usize` (a 32-bit board with
+    /// a driver reporting a huge stride or size).
+    #[error("a {width}×{height} frame with stride {stride} overflows the address space")]
+    TooLarge {
+        /// Width in pixels.
+        width: usize,
+        /// Height in rows.
+        height: usize,
+        /// Stride in bytes.
+        stride: usize,
+    },
     /// The strided destination holds fewer bytes than
     /// `stride·(height−1) + width·bpp`.
     #[error("destination buffer too small: {needed} bytes needed, {got} given")]
@@ -125,14 +136,25 @@ fn strided_layout(
     height: usize,
     stride: usize,
 ) -> Result<StridedLayout, ConvertError> {
-    let row = width * format.bytes_per_pixel();
+    let too_large = ConvertError::TooLarge {
+        width,
+        height,
+        stride,
+    };
+    let row = width
+        .checked_mul(format.bytes_per_pixel())
+        .ok_or(too_large)?;
     if stride < row {
         return Err(ConvertError::StrideTooSmall { stride, row });
     }
+    width.checked_mul(height).ok_or(too_large)?;
     let needed = if height == 0 {
         0
     } else {
-        stride * (height - 1) + row
+        stride
+            .checked_mul(height - 1)
+            .and_then(|n| n.checked_add(row))
+            .ok_or(too_large)?
     };
     Ok(StridedLayout { row, needed })
 }
@@ -236,6 +258,31 @@ pub fn from_grey(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Sizes whose byte counts overflow `usize` (as a 32-bit board can see
+    /// from a driver) are typed errors, not wrapped arithmetic.
+    #[test]
+    fn sizes_overflowing_the_address_space_are_refused() {
+        let mut dst = [0u8; 4];
+        for (w, h, stride) in [
+            (usize::MAX, 2, usize::MAX),
+            (2, 2, usize::MAX),
+            (usize::MAX / 2, 3, usize::MAX),
+        ] {
+            for f in [PixelFormat::Grey, PixelFormat::Y16, PixelFormat::Yuyv] {
+                let r = to_grey(f, &[0; 16], w, h, stride, &mut dst);
+                assert!(
+                    matches!(r, Err(ConvertError::TooLarge { .. })),
+                    "{f:?} {w}×{h}/{stride}: {r:?}"
+                );
+                let r = from_grey(f, &[0; 4], w, h, stride, &mut dst);
+                assert!(
+                    matches!(r, Err(ConvertError::TooLarge { .. })),
+                    "{f:?} {w}×{h}/{stride}: {r:?}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn yuyv_keeps_luma_and_skips_row_padding() {

@@ -467,9 +467,10 @@ mod tests {
             .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
             .unwrap();
         assert!(decode_grey(&png, Path::new("a.png")).is_ok());
-        // IHDR width and height (bytes 16..24) to 30000 × 30000, CRC fixed.
-        png[16..20].copy_from_slice(&30000u32.to_be_bytes());
-        png[20..24].copy_from_slice(&30000u32.to_be_bytes());
+        // IHDR width and height (bytes 16..24) to 8000 × 8000 (64 MB, under
+        // the image crate's own 512 MiB limit), CRC fixed.
+        png[16..20].copy_from_slice(&8000u32.to_be_bytes());
+        png[20..24].copy_from_slice(&8000u32.to_be_bytes());
         let crc = crc32(&png[12..29]);
         png[29..33].copy_from_slice(&crc.to_be_bytes());
         let e = decode_grey(&png, Path::new("a.png"))

@@ -399,6 +399,14 @@ impl Target for OcamRig {
     }
 }
 
+impl Drop for OcamRig {
+    fn drop(&mut self) {
+        if let Some(dir) = &self.dir {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
+}
+
 /// TUM trajectory.
 struct Tum;
 
@@ -816,6 +824,14 @@ impl Target for DatasetDir {
         }
         let _ = ds.load_gt_trajectory();
         let _ = ds.scene_json();
+    }
+}
+
+impl Drop for DatasetDir {
+    fn drop(&mut self) {
+        if let Some(dir) = &self.dir {
+            let _ = std::fs::remove_dir_all(dir);
+        }
     }
 }
 

@@ -13,9 +13,9 @@
 
 use omnislam_core::math::Se3;
 use omnislam_core::tsdf::{
-    extract_mesh, BlockStore, DepthFrame, FastIntegrator, HybridIntegrator, IntegrationStats,
-    Integrator, MergedIntegrator, MeshBuffers, MeshConfig, MeshCounts, ProjectiveIntegrator,
-    RayTable, SimpleIntegrator, TsdfError, DEFAULT_BLOCK_SIDE,
+    extract_mesh, BlockStore, DepthFrame, HybridIntegrator, IntegrationStats, Integrator,
+    MergedIntegrator, MeshBuffers, MeshConfig, MeshCounts, RayTable, SimpleIntegrator, TsdfError,
+    DEFAULT_BLOCK_SIDE,
 };
 use omnislam_core::vo::odometry::{CameraFrame, FrameReport, Odometry, OdometryScratch};
 use omnislam_core::vo::RigDepth;
@@ -73,19 +73,9 @@ integrate_probe!(
     "`SimpleIntegrator`"
 );
 integrate_probe!(
-    stack_probe_tsdf_fast,
-    FastIntegrator<'_>,
-    "`FastIntegrator`"
-);
-integrate_probe!(
     stack_probe_tsdf_merged,
     MergedIntegrator<'_>,
     "`MergedIntegrator`"
-);
-integrate_probe!(
-    stack_probe_tsdf_projective,
-    ProjectiveIntegrator<'_>,
-    "`ProjectiveIntegrator`"
 );
 integrate_probe!(
     stack_probe_tsdf_hybrid,

@@ -27,8 +27,8 @@ pub const MIN_HEIGHT_SPAN_M: f64 = 0.1;
 /// one `<polyline>`, which keeps thousands of poses small).
 const LEVELS: usize = 32;
 /// Margins around the plot area: left, right (colour bar), top, bottom
-/// (scale bar and legend), pixels.
-const MARGIN: [f64; 4] = [56.0, 104.0, 16.0, 64.0];
+/// (scale bar and two legend rows), pixels.
+const MARGIN: [f64; 4] = [56.0, 104.0, 16.0, 82.0];
 /// Points closer than this to the last drawn one are left out, pixels.
 const MIN_STEP_PX: f64 = 0.5;
 
@@ -412,15 +412,16 @@ pub fn trajectory_svg_with_loops(
         by + 4.0,
     );
     if overlay.closed.is_some() {
-        let x = lx + 402.0;
+        // A second legend row, under the first.
+        let (x, y) = (lx, by + 18.0);
         let _ = write!(
             s,
-            r##"<g class="legend-loops" fill="#333"><path d="M{x:.1},{by}h24" stroke="#1f5fbf" stroke-width="1.4"/><text x="{:.1}" y="{:.1}">closed</text><path d="M{:.1},{by}h24" stroke="#c0c" stroke-width="1.6" stroke-dasharray="4 3"/><text x="{:.1}" y="{:.1}">loop ({})</text></g>"##,
+            r##"<g class="legend-loops" fill="#333"><path d="M{x:.1},{y:.1}h24" stroke="#1f5fbf" stroke-width="1.4"/><text x="{:.1}" y="{:.1}">after loop closing</text><path d="M{:.1},{y:.1}h24" stroke="#c0c" stroke-width="1.6" stroke-dasharray="4 3"/><text x="{:.1}" y="{:.1}">loop ({})</text></g>"##,
             x + 28.0,
-            by + 4.0,
-            x + 70.0,
-            x + 98.0,
-            by + 4.0,
+            y + 4.0,
+            x + 150.0,
+            x + 178.0,
+            y + 4.0,
             overlay.loops.len()
         );
     }

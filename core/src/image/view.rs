@@ -8,6 +8,9 @@ pub enum ImageError {
     ZeroSize,
     /// The row stride is smaller than the width.
     StrideTooSmall,
+    /// `stride·(height−1) + width` does not fit in `usize` (no buffer can
+    /// hold such an image).
+    TooLarge,
     /// The buffer holds fewer than `stride·(height−1) + width` bytes.
     BufferTooSmall {
         /// Bytes needed.
@@ -41,7 +44,10 @@ impl<'a> ImageView<'a> {
         if stride < width {
             return Err(ImageError::StrideTooSmall);
         }
-        let needed = stride * (height - 1) + width;
+        let needed = stride
+            .checked_mul(height - 1)
+            .and_then(|n| n.checked_add(width))
+            .ok_or(ImageError::TooLarge)?;
         if data.len() < needed {
             return Err(ImageError::BufferTooSmall {
                 needed,
@@ -154,6 +160,16 @@ mod tests {
                 needed: 12,
                 got: 10
             }
+        );
+        // A stride and height from a driver whose product wraps (found by
+        // the v4l2-frame fuzz target).
+        assert_eq!(
+            ImageView::new(&buf, 4, 3, usize::MAX / 2 + 1).unwrap_err(),
+            ImageError::TooLarge
+        );
+        assert_eq!(
+            ImageView::new(&buf, usize::MAX, 2, usize::MAX).unwrap_err(),
+            ImageError::TooLarge
         );
     }
 }

@@ -36,6 +36,7 @@
 //! its first observation. Its observations still constrain the poses.
 
 mod dense_ldlt;
+mod extrinsics;
 mod problem;
 mod residual;
 mod schur;
@@ -48,6 +49,7 @@ mod test_scene;
 mod tests;
 
 pub use dense_ldlt::{ldlt_factor, ldlt_solve, DenseLdltError};
+pub use extrinsics::{refine_extrinsics, ExtrinsicsError, ExtrinsicsRefinement, ExtrinsicsReport};
 pub use problem::{
     scratch_len, BaKeyframe, BaLandmark, BaObservation, LocalBaError, LocalBaOptions,
     LocalBaProblem, LocalBaReport, ScratchLen, Termination,

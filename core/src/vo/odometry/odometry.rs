@@ -31,15 +31,15 @@ use crate::math::{Rng, Se3};
 use crate::vo::hybrid::HybridProjection;
 use crate::vo::klt::{KltError, KltMask, KltTracker, TrackStatus, TrackedPoint};
 use crate::vo::local_ba::{
-    local_bundle_adjustment, scratch_len, BaKeyframe, BaLandmark, BaObservation, LocalBaOptions,
-    LocalBaProblem,
+    local_bundle_adjustment, refine_extrinsics, scratch_len, BaKeyframe, BaLandmark, BaObservation,
+    LocalBaOptions, LocalBaProblem,
 };
 use crate::vo::orb::{Keypoint, OrbExtractor};
 use crate::vo::{
     angular_error, point_from_rig_depth, ransac_rig_pose, refine_rig_pose, Correspondence,
     RigDepth, Triangulated,
 };
-use nalgebra::Vector3;
+use nalgebra::{Matrix6, Vector3};
 
 /// One camera's image of a frame set, as the odometry reads it: the pyramid
 /// of its hybrid image (factor 2, at least the KLT's levels) and the hybrid
@@ -133,6 +133,10 @@ pub struct Odometry<
     pub(super) params: OdometryParams,
     pub(super) hybrid: [HybridProjection; CAMS],
     pub(super) T_rig_cam: [Se3; CAMS],
+    /// The information of each camera's refined extrinsics (see
+    /// [`crate::vo::local_ba::refine_extrinsics`]), from the prior about the
+    /// calibration on.
+    extrinsics_information: [Matrix6<f64>; CAMS],
     klt: KltTracker,
     pub(super) orb: OrbExtractor,
     pub(super) rng: Rng,
@@ -199,6 +203,10 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             params,
             hybrid,
             T_rig_cam,
+            extrinsics_information: [params
+                .refine_extrinsics
+                .map_or(Matrix6::zeros(), |r| r.prior_information());
+                CAMS],
             klt,
             orb,
             rng: Rng::new(seed),
@@ -264,7 +272,8 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         &self.tracks
     }
 
-    /// The rig's extrinsics, `T_rig_cam` per camera.
+    /// The rig's extrinsics, `T_rig_cam` per camera: the calibration, or
+    /// its refinement when [`OdometryParams::refine_extrinsics`] is set.
     pub fn extrinsics(&self) -> &[Se3; CAMS] {
         &self.T_rig_cam
     }
@@ -1226,6 +1235,19 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             .is_err()
         {
             return;
+        }
+        if let Some(refinement) = &self.params.refine_extrinsics {
+            // An error leaves the extrinsics as they were (the inputs were
+            // checked by local BA already).
+            let _ = refine_extrinsics(
+                &mut self.T_rig_cam,
+                &mut self.extrinsics_information,
+                &keyframes[..nk],
+                &scratch.ba_landmarks[..n_lm],
+                &scratch.ba_observations[..n_obs],
+                &scratch.ba_outliers[..n_obs],
+                refinement,
+            );
         }
         for (kf, ba) in self.window.iter_mut().zip(keyframes.iter()) {
             kf.T_world_rig = ba.T_world_rig;

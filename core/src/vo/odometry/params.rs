@@ -2,7 +2,7 @@
 
 use super::InterViewParams;
 use crate::vo::klt::KltParams;
-use crate::vo::local_ba::LocalBaOptions;
+use crate::vo::local_ba::{ExtrinsicsRefinement, LocalBaOptions};
 use crate::vo::orb::OrbParams;
 use crate::vo::{PoseBaParams, RansacParams};
 
@@ -80,6 +80,11 @@ pub struct OdometryParams {
     /// tracks are matched again by descriptor to fresh ORB features and the
     /// pose found from those matches (0 = never).
     pub recovery_share: f32,
+    /// Refine the cameras' `T_rig_cam` after each local BA (ROVO's online
+    /// extrinsics), under a prior about the calibration given to
+    /// [`super::Odometry::new`]; `None` (the default) keeps the
+    /// calibration.
+    pub refine_extrinsics: Option<ExtrinsicsRefinement>,
 }
 
 impl Default for OdometryParams {
@@ -106,6 +111,7 @@ impl Default for OdometryParams {
             snap_radius: 3.0,
             max_new_landmark_error: 0.5f64.to_radians(),
             recovery_share: 0.5,
+            refine_extrinsics: None,
         }
     }
 }

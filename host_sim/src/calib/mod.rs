@@ -12,6 +12,7 @@ pub mod ocamcalib;
 pub mod omnimvs;
 pub mod quality;
 mod rig_config;
+pub mod rig_diff;
 mod yaml;
 
 pub use default_rig::{default_rig, DEFAULT_MIN_DEPTH};

@@ -1,6 +1,7 @@
-//! `omnislam calib`: rig summary, projection and unprojection.
+//! `omnislam calib`: rig summary, projection and unprojection, a perturbed
+//! rig, and the extrinsics of two rigs compared.
 
-use crate::calib::{self, quality, RigConfig};
+use crate::calib::{self, quality, rig_diff, RigConfig};
 use anyhow::{bail, Context};
 use clap::{Args, Subcommand, ValueEnum};
 use omnislam_core::camera::{CameraModel, Rig};
@@ -28,6 +29,52 @@ enum CalibAction {
     Project(PointArgs),
     /// Read `col row` lines on stdin, write `ox oy oz dx dy dz` (or `nan …`).
     Unproject(PointArgs),
+    /// Write the rig with one camera's extrinsics perturbed (the input of an
+    /// extrinsics-refinement experiment).
+    Perturb(PerturbArgs),
+    /// Per camera, how far the extrinsics of `--other` are from the rig's.
+    Compare(CompareArgs),
+}
+
+#[derive(Debug, Args)]
+struct PerturbArgs {
+    /// Camera id (1-based).
+    #[arg(long)]
+    cam: u32,
+    /// Rotation about `--axis` in the camera's frame, degrees.
+    #[arg(long, default_value_t = 1.0)]
+    degrees: f64,
+    /// Rotation axis `x,y,z` (camera frame; normalised).
+    #[arg(long, default_value = "0.3,1,-0.5", value_parser = parse_vector)]
+    axis: Vector3<f64>,
+    /// Move of the camera centre along `--direction`, metres.
+    #[arg(long, default_value_t = 0.02)]
+    metres: f64,
+    /// Direction `x,y,z` of the move (rig frame; normalised).
+    #[arg(long, default_value = "1,-1,0.5", value_parser = parse_vector)]
+    direction: Vector3<f64>,
+    /// The perturbed rig's OmniMVS config.yaml.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+struct CompareArgs {
+    /// The other rig file (e.g. a run's `rig_refined.yaml`).
+    #[arg(long)]
+    other: PathBuf,
+}
+
+/// `x,y,z` as a vector.
+fn parse_vector(s: &str) -> Result<Vector3<f64>, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>().map_err(|e| format!("{x:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vector3::new(*x, *y, *z)),
+        _ => Err(format!("expected three finite numbers x,y,z, got {s:?}")),
+    }
 }
 
 #[derive(Debug, Args)]
@@ -64,7 +111,35 @@ pub fn run(args: &CalibArgs) -> anyhow::Result<()> {
         None => summary(&config, &rig),
         Some(CalibAction::Project(p)) => project(&config, &rig, p),
         Some(CalibAction::Unproject(p)) => unproject(&config, &rig, p),
+        Some(CalibAction::Perturb(p)) => perturb(&config, p),
+        Some(CalibAction::Compare(c)) => compare(&config, c),
     }
+}
+
+fn perturb(config: &RigConfig, p: &PerturbArgs) -> anyhow::Result<()> {
+    camera_index(config, p.cam)?;
+    let out = rig_diff::perturbed(config, p.cam, p.degrees, &p.axis, p.metres, &p.direction)
+        .context("--axis and --direction must not be zero")?;
+    calib::omnimvs::write_config(&out, &p.out)?;
+    println!(
+        "wrote {} with cam{} rotated {}° and moved {} m",
+        p.out.display(),
+        p.cam,
+        p.degrees,
+        p.metres
+    );
+    Ok(())
+}
+
+fn compare(config: &RigConfig, c: &CompareArgs) -> anyhow::Result<()> {
+    let other = calib::load_rig(Some(&c.other))?;
+    for d in rig_diff::extrinsics_difference(config, &other)? {
+        println!(
+            "cam{}: {:.4} m, {:.3}°",
+            d.cam_id, d.translation_m, d.rotation_deg
+        );
+    }
+    Ok(())
 }
 
 fn camera_index(config: &RigConfig, cam: u32) -> anyhow::Result<usize> {

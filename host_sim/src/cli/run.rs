@@ -53,6 +53,10 @@ pub struct RunArgs {
     /// poses); `trajectory.tum` stays the odometry's.
     #[arg(long, value_enum, default_value_t = OnOff::On)]
     pub loop_closing: OnOff,
+    /// Refine the cameras' extrinsics online (under a prior about the
+    /// calibration) and write the refined rig as `rig_refined.yaml`.
+    #[arg(long, value_enum, default_value_t = OnOff::Off)]
+    pub refine_extrinsics: OnOff,
     /// Sweep shape and parameters.
     #[command(flatten)]
     pub sweep: SweepOptions,
@@ -93,6 +97,7 @@ impl RunArgs {
             max_frames: self.frames,
             serial: self.serial,
             loop_closing: self.loop_closing == OnOff::On,
+            refine_extrinsics: self.refine_extrinsics == OnOff::On,
             ..RunJob::new(self.data.clone(), self.out.clone())
         }
     }

@@ -33,6 +33,10 @@ pub struct VoArgs {
     /// them (`off` only to measure what the recovery does).
     #[arg(long, default_value = "on", value_parser = ["on", "off"])]
     pub recovery: String,
+    /// Refine the cameras' extrinsics online (under a prior about the
+    /// calibration) and write the refined rig as `rig_refined.yaml`.
+    #[arg(long, default_value = "off", value_parser = ["on", "off"])]
+    pub refine_extrinsics: String,
 }
 
 impl VoArgs {
@@ -44,6 +48,7 @@ impl VoArgs {
             seed: self.seed,
             max_frames: self.frames,
             recovery: self.recovery == "on",
+            refine_extrinsics: self.refine_extrinsics == "on",
             ..VoJob::new(self.data.clone(), self.out.clone())
         }
     }
@@ -64,6 +69,12 @@ pub fn run(args: &VoArgs) -> anyhow::Result<()> {
         summary.depth,
         summary.times.odometry_ms / summary.frames.max(1) as f64
     );
+    for d in summary.extrinsics.iter().flatten() {
+        println!(
+            "camera {}: refined extrinsics {:.4} m, {:.3}° from the calibration",
+            d.cam_id, d.translation_m, d.rotation_deg
+        );
+    }
     for p in &summary.written {
         println!("wrote {}", p.display());
     }

@@ -42,6 +42,10 @@ pub struct RunJob {
     /// measured better on every revisit route and found no false loop on
     /// the routes without one, `docs/loop-closure.md`).
     pub loop_closing: bool,
+    /// Refine the cameras' extrinsics online in the odometry (under a prior
+    /// about the calibration) and write the refined rig as
+    /// `rig_refined.yaml`; default off.
+    pub refine_extrinsics: bool,
 }
 
 impl RunJob {
@@ -62,6 +66,7 @@ impl RunJob {
             thresholds: vec![0.1, 0.2, 0.3],
             previews: 4,
             loop_closing: true,
+            refine_extrinsics: false,
         }
     }
 
@@ -212,4 +217,8 @@ pub struct RunSummary {
     /// Loop closing, when it was on.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub loop_closing: Option<crate::loop_closing::LoopClosingSummary>,
+    /// With `refine_extrinsics`: how far each camera's refined extrinsics
+    /// moved from the calibration.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub extrinsics: Option<Vec<crate::calib::rig_diff::ExtrinsicsDifference>>,
 }

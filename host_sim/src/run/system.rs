@@ -25,6 +25,7 @@ use crate::loop_closing::{LoopCloser, RunEnd, LOOP_CLOSING_FILES};
 use crate::map::job::{integrator_config, mesh_config};
 use crate::map::{write_ply, HostTsdf};
 use crate::progress::Progress;
+use crate::vo::write_refined_rig;
 use crate::vo::{
     build_odometry, host_micros, odometry_params, on_odometry_thread, start_pose, HybridFrames,
     OdometryBuffers, RigTables, Trajectories, CAMS, MAX_KF_OBSERVATIONS, MAX_LANDMARKS, MAX_TRACKS,
@@ -33,6 +34,7 @@ use crate::vo::{
 use anyhow::{bail, Context};
 use omnislam_core::math::Se3;
 use omnislam_core::pipeline::{Pipeline, PipelineError, PipelineMicros};
+use omnislam_core::vo::local_ba::ExtrinsicsRefinement;
 use omnislam_core::vo::odometry::TrackingState;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -56,6 +58,7 @@ pub const RUN_DIR: OwnedDir<'static> = OwnedDir {
         LOOP_CLOSING_FILES[0],
         LOOP_CLOSING_FILES[1],
         LOOP_CLOSING_FILES[2],
+        "rig_refined.yaml",
     ],
 };
 
@@ -96,7 +99,10 @@ fn run_on_this_thread(
     if total == 0 {
         bail!("{}: no frame sets", job.data.display());
     }
-    let params = odometry_params(job.features)?;
+    let mut params = odometry_params(job.features)?;
+    if job.refine_extrinsics {
+        params.refine_extrinsics = Some(ExtrinsicsRefinement::default());
+    }
     let rig = data.config.rig()?;
     let geometry = job.sweep.geometry(data.config.min_depth)?;
     job.sweep
@@ -165,7 +171,10 @@ fn run_on_this_thread(
     let mut per_frame = Vec::with_capacity(total);
     let mut fused = Vec::new();
     let mut interrupted = false;
-    let mut loop_closer = job.loop_closing.then(LoopCloser::new);
+    let mut loop_closer = match job.loop_closing {
+        true => Some(LoopCloser::new(&hybrid, params.orb)?),
+        false => None,
+    };
     for index in 0..total {
         if stop.load(Ordering::Relaxed) {
             interrupted = true;
@@ -204,7 +213,7 @@ fn run_on_this_thread(
         );
         if report.keyframe {
             if let Some(lc) = loop_closer.as_mut() {
-                lc.on_keyframe(index, pipeline.odometry());
+                lc.on_keyframe(index, pipeline.odometry(), &cur);
             }
         }
         if outcome.fused {
@@ -254,6 +263,15 @@ fn run_on_this_thread(
         write_tum(&path, poses)?;
         written.push(path);
     }
+    let extrinsics = match job.refine_extrinsics {
+        true => {
+            let (path, moved) =
+                write_refined_rig(&data.config, pipeline.odometry().extrinsics(), &job.out)?;
+            written.push(path);
+            Some(moved)
+        }
+        false => None,
+    };
     progress.message("meshing the map");
     let (mut tsdf, map_work) = map.finish()?;
     let t = Instant::now();
@@ -350,6 +368,7 @@ fn run_on_this_thread(
         written: Vec::new(),
         metrics: None,
         loop_closing,
+        extrinsics,
     };
 
     let metrics = match &gt {

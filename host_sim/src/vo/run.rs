@@ -6,7 +6,8 @@
 //! [`DepthSource`] has one. Writes `OUT/trajectory.tum` (one pose per frame
 //! set, `T_world_rig`, with the ground truth's timestamps when the dataset
 //! has `trajectory_gt.tum`, else the frame number as the timestamp),
-//! `OUT/keyframes.tum` and `OUT/vo.json`. The trajectory starts at the
+//! `OUT/keyframes.tum`, `OUT/vo.json` and, with the extrinsics refined,
+//! `OUT/rig_refined.yaml`. The trajectory starts at the
 //! ground truth's first pose where the dataset has one (so the two can be
 //! compared without alignment), else at the identity.
 
@@ -16,15 +17,19 @@ use super::setup::{
     build_odometry, odometry_params, on_odometry_thread, start_pose, OdometryBuffers, RigOdometry,
     Trajectories, CAMS,
 };
+use crate::calib::omnimvs::write_config;
+use crate::calib::rig_diff::{extrinsics_difference, ExtrinsicsDifference};
+use crate::calib::RigConfig;
 use crate::dataset::Dataset;
 use crate::io::write_tum;
 use crate::progress::Progress;
 use anyhow::{bail, Context};
 use omnislam_core::math::Se3;
+use omnislam_core::vo::local_ba::ExtrinsicsRefinement;
 use omnislam_core::vo::odometry::{FrameReport, StageMicros, TrackingState};
 use omnislam_core::vo::{EquirectDepth, RigDepth};
 use serde::Serialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Settings of one odometry run.
@@ -46,11 +51,16 @@ pub struct VoJob {
     /// them (`OdometryParams::recovery_share`); off only to measure what
     /// the recovery does.
     pub recovery: bool,
+    /// Refine the cameras' extrinsics online (local BA's back end, under a
+    /// prior about the dataset's calibration) and write the refined rig as
+    /// `rig_refined.yaml`.
+    pub refine_extrinsics: bool,
 }
 
 impl VoJob {
     /// A run of `data` into `out` with the defaults: no depth, 600 features
-    /// per camera, seed 1, every frame set, recovery on.
+    /// per camera, seed 1, every frame set, recovery on, extrinsics as
+    /// calibrated.
     pub fn new(data: PathBuf, out: PathBuf) -> Self {
         Self {
             data,
@@ -60,6 +70,7 @@ impl VoJob {
             seed: 1,
             max_frames: None,
             recovery: true,
+            refine_extrinsics: false,
         }
     }
 }
@@ -166,6 +177,9 @@ pub struct VoSummary {
     pub features: usize,
     /// Frame sets whose tracks were recovered by descriptor matching.
     pub recovered: usize,
+    /// With `refine_extrinsics`: how far each camera's refined extrinsics
+    /// moved from the calibration.
+    pub extrinsics: Option<Vec<ExtrinsicsDifference>>,
     /// Total time per stage.
     pub times: StageTimes,
     /// Per frame set.
@@ -187,6 +201,9 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
     let mut params = odometry_params(job.features)?;
     if !job.recovery {
         params.recovery_share = 0.0;
+    }
+    if job.refine_extrinsics {
+        params.refine_extrinsics = Some(ExtrinsicsRefinement::default());
     }
     let total = job.max_frames.map_or(data.len(), |n| n.min(data.len()));
     if total == 0 {
@@ -272,6 +289,15 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
     let kf_path = job.out.join("keyframes.tum");
     write_tum(&traj_path, &trajectory)?;
     write_tum(&kf_path, &keyframes)?;
+    let mut written = vec![traj_path, kf_path];
+    let extrinsics = match job.refine_extrinsics {
+        true => {
+            let (path, moved) = write_refined_rig(rig, odometry.extrinsics(), &job.out)?;
+            written.push(path);
+            Some(moved)
+        }
+        false => None,
+    };
     let summary = VoSummary {
         frames: total,
         tracked: per_frame
@@ -286,6 +312,7 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
         depth: job.depth.describe(),
         features: job.features,
         recovered: per_frame.iter().filter(|f| f.recovered).count(),
+        extrinsics,
         times,
         per_frame,
         written: Vec::new(),
@@ -293,10 +320,24 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
     let json_path = job.out.join("vo.json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("writing {}", json_path.display()))?;
-    Ok(VoSummary {
-        written: vec![traj_path, kf_path, json_path],
-        ..summary
-    })
+    written.push(json_path);
+    Ok(VoSummary { written, ..summary })
+}
+
+/// Writes `rig` with the cameras' extrinsics `T_rig_cam` as
+/// `out/rig_refined.yaml`; returns its path and how far each camera moved.
+pub fn write_refined_rig(
+    rig: &RigConfig,
+    T_rig_cam: &[Se3; CAMS],
+    out: &Path,
+) -> anyhow::Result<(PathBuf, Vec<ExtrinsicsDifference>)> {
+    let mut refined = rig.clone();
+    for (cam, t) in refined.cameras.iter_mut().zip(T_rig_cam) {
+        cam.T_rig_cam = *t;
+    }
+    let path = out.join("rig_refined.yaml");
+    write_config(&refined, &path)?;
+    Ok((path, extrinsics_difference(rig, &refined)?))
 }
 
 fn ms(t: Instant) -> f64 {

@@ -28,13 +28,14 @@ pub struct DetectParams {
     /// The query's last `recent` keyframes are never candidates …
     pub recent: u32,
     /// … nor those less than this far back along the odometry's path (m):
-    /// a street seen ahead stays in the 220° views for tens of metres, its
-    /// features tracked with their descriptors, so keyframes just behind
-    /// score higher than any revisit.
+    /// a street seen ahead stays in the 220° views for tens of metres, so
+    /// keyframes just behind score higher than most revisits (a U-turn
+    /// passes places 20–60 m of path back: the odometry-agreement rule, not
+    /// this one, keeps the longer-range ones out).
     pub recent_path_m: f64,
     /// A candidate scores at least this fraction of the score between the
-    /// query and its previous keyframe (which shares the features tracked
-    /// between them, descriptors and all, so the fraction is small) …
+    /// query and its previous keyframe (which sees the same street from a
+    /// few metres on, so the fraction is small) …
     pub reference_ratio: f32,
     /// … and at least this L1 score.
     pub min_score: f32,
@@ -43,6 +44,14 @@ pub struct DetectParams {
     /// otherwise accepts keyframes 50 m back from far, poorly triangulated
     /// landmarks, with metres of error).
     pub max_distance_m: f64,
+    /// A loop must agree with the odometry: the checked `T_cand_query` and
+    /// the odometry's own differ in translation by at most this (m) …
+    pub drift_m: f64,
+    /// … plus this share of the path the odometry travelled between the
+    /// two keyframes (its drift). A street seen from 35 m further back can
+    /// pass the check with a pose metres off when its landmarks are far;
+    /// the odometry, a few per cent off at most, rules that out.
+    pub drift_share: f64,
     /// Temporal consistency of the candidates.
     pub consistency: ConsistencyParams,
     /// The geometric check.
@@ -52,19 +61,24 @@ pub struct DetectParams {
 }
 
 impl Default for DetectParams {
-    /// The last 10 keyframes and 60 m of path excluded, a tenth of the
+    /// The last 10 keyframes and 20 m of path excluded, a tenth of the
     /// neighbour's score and at least 0.04, groups of ±3 keyframes
     /// confirmed by 2 consecutive queries, the core's check matching at
-    /// ratio 0.9 and 80 bits and accepting 15 inliers over 2 cameras of 4
-    /// (revisits of the simulator's street match only 50–130 of ~700
-    /// features, see `docs/loop-closure.md`), loops at most 10 m long.
+    /// ratio 0.9 and 80 bits and accepting 70 inliers with 2 cameras of 4
+    /// holding 12 each (with keyframes described afresh, true revisits of
+    /// the simulator's street reach 73–440 inliers and false ones at most
+    /// 43, none with a second camera above 14: `docs/loop-closure.md`),
+    /// loops at most 10 m long and within 1 m + 5 % of the path between
+    /// them of the odometry.
     fn default() -> Self {
         Self {
             recent: 10,
-            recent_path_m: 60.0,
+            recent_path_m: 20.0,
             reference_ratio: 0.1,
             min_score: 0.04,
             max_distance_m: 10.0,
+            drift_m: 1.0,
+            drift_share: 0.05,
             consistency: ConsistencyParams {
                 span: 3,
                 required: 2,
@@ -73,10 +87,10 @@ impl Default for DetectParams {
             check: GeometricCheckParams {
                 ratio: 0.9,
                 max_distance: 80,
-                min_inliers: 15,
+                min_inliers: 70,
                 min_cameras: 2,
                 ransac: RansacParams {
-                    min_camera_inliers: 4,
+                    min_camera_inliers: 12,
                     ..GeometricCheckParams::default().ransac
                 },
                 ..GeometricCheckParams::default()
@@ -188,8 +202,11 @@ pub fn detect_loops(
                 let result = check_pair(&keyframes[i], cand, T_rig_cam, &params.check, &mut rng)?;
                 check_s += t.elapsed().as_secs_f64();
                 out.checked += 1;
-                match result.filter(|m| m.T_cand_query.translation.norm() <= params.max_distance_m)
-                {
+                let travelled = path[i] - path[c.keyframe as usize];
+                match result.filter(|m| {
+                    m.T_cand_query.translation.norm() <= params.max_distance_m
+                        && agrees_with_odometry(m, &keyframes[i], cand, travelled, params)
+                }) {
                     Some(m) => {
                         out.loops.push(LoopEdge {
                             query: i,
@@ -214,6 +231,22 @@ pub fn detect_loops(
     out.query_ms = query_s * 1e3 / out.queries.max(1) as f64;
     out.check_ms = check_s * 1e3 / out.checked.max(1) as f64;
     Ok(out)
+}
+
+/// Whether the loop `m` of `query` at `candidate` agrees with the
+/// odometry's own `T_cand_query` within its drift over the `travelled`
+/// metres between them ([`DetectParams::drift_m`],
+/// [`DetectParams::drift_share`]).
+pub fn agrees_with_odometry(
+    m: &omnislam_core::loop_closure::LoopMatch<CAMS>,
+    query: &LoopKeyframe,
+    candidate: &LoopKeyframe,
+    travelled: f64,
+    params: &DetectParams,
+) -> bool {
+    let odometry = candidate.T_world_rig.inverse().compose(&query.T_world_rig);
+    let drift = params.drift_m + params.drift_share * travelled;
+    (m.T_cand_query.translation - odometry.translation).norm() <= drift
 }
 
 /// The geometric check of `query` against `candidate`: the accepted

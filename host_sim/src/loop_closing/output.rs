@@ -4,16 +4,20 @@
 //! `mesh_closed.ply`).
 
 use super::close::frame_keyframes;
+use super::keyframe::KeyframeOrb;
 use super::{close_trajectory, detect_loops, DetectParams, Detection, GraphParams, LoopKeyframe};
 use crate::io::depth_output::DepthMeta;
 use crate::io::{write_tum, TumPose};
 use crate::map::job::{integrator_config, mesh_config};
 use crate::map::{write_ply, HostTsdf, MapParams};
-use crate::vo::{RigOdometry, CAMS};
+use crate::vo::{RigOdometry, CAMS, LEVELS};
 use anyhow::Context;
 use omnislam_core::math::Se3;
 use omnislam_core::sweep::EquirectGrid;
 use omnislam_core::tsdf::DepthEncoding;
+use omnislam_core::vo::hybrid::HybridProjection;
+use omnislam_core::vo::odometry::CameraFrame;
+use omnislam_core::vo::orb::OrbParams;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -66,9 +70,9 @@ pub struct LoopClosingSummary {
 }
 
 /// Keyframes captured during a run.
-#[derive(Debug, Default)]
 pub struct LoopCloser {
     keyframes: Vec<LoopKeyframe>,
+    orb: KeyframeOrb,
 }
 
 /// What the run hands the loop closer at its end.
@@ -92,15 +96,26 @@ pub struct RunEnd<'a> {
 }
 
 impl LoopCloser {
-    /// No keyframes yet.
-    pub fn new() -> Self {
-        Self::default()
+    /// No keyframes yet; keyframes will be described by ORB features of
+    /// `orb` (the odometry's settings) in images of the `hybrid`
+    /// projections.
+    pub fn new(hybrid: &[HybridProjection; CAMS], orb: OrbParams) -> anyhow::Result<Self> {
+        Ok(Self {
+            keyframes: Vec::new(),
+            orb: KeyframeOrb::new(hybrid, orb)?,
+        })
     }
 
     /// Captures the keyframe the odometry has just made at frame set
-    /// `index`.
-    pub fn on_keyframe(&mut self, index: usize, odometry: &RigOdometry) {
-        self.keyframes.push(LoopKeyframe::capture(index, odometry));
+    /// `index` from its images `cur`.
+    pub fn on_keyframe(
+        &mut self,
+        index: usize,
+        odometry: &RigOdometry,
+        cur: &[Option<CameraFrame<'_, LEVELS>>; CAMS],
+    ) {
+        let kf = LoopKeyframe::capture(index, odometry, cur, &mut self.orb);
+        self.keyframes.push(kf);
     }
 
     /// The keyframes captured so far.

@@ -1,5 +1,5 @@
 //! The pose graph of the loop closer on a drifting circle, and each frame
-//! set's keyframe.
+//! set's keyframe, the odometry-agreement rule of a loop.
 
 use super::close::frame_keyframes;
 use super::*;
@@ -132,4 +132,59 @@ fn a_run_without_revisits_closes_no_loop_and_writes_its_outputs() {
         serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
     assert!(run["loop_closing"]["detection"]["queries"].is_number());
     let _ = std::fs::remove_dir_all(&root);
+}
+
+#[test]
+fn a_loop_must_agree_with_the_odometry_within_its_drift() {
+    use super::detect::agrees_with_odometry;
+    use super::{DetectParams, LoopKeyframe};
+    use omnislam_core::loop_closure::LoopMatch;
+    let keyframe = |x: f64| LoopKeyframe {
+        frame: 0,
+        T_world_rig: Se3::from_axis_angle_translation(
+            &Vector3::zeros(),
+            &Vector3::new(x, 0.0, 0.0),
+        ),
+        query: Default::default(),
+        candidate: Default::default(),
+    };
+    let loop_at = |x: f64| LoopMatch::<4> {
+        shift: 0,
+        T_cand_query: Se3::from_axis_angle_translation(
+            &Vector3::zeros(),
+            &Vector3::new(x, 0.0, 0.0),
+        ),
+        matches: 100,
+        inliers: 100,
+        inliers_per_camera: [25; 4],
+        supporting_cameras: 4,
+        rms_error: 0.001,
+    };
+    let params = DetectParams::default();
+    // The odometry puts the query 40 m on along a street it drove 40 m.
+    let (query, candidate) = (keyframe(40.0), keyframe(0.0));
+    // A check 2 m off that (within 1 m + 5 % of 40 m) agrees …
+    assert!(agrees_with_odometry(
+        &loop_at(38.0),
+        &query,
+        &candidate,
+        40.0,
+        &params
+    ));
+    // … one that puts the query 3 m from the candidate does not.
+    assert!(!agrees_with_odometry(
+        &loop_at(3.0),
+        &query,
+        &candidate,
+        40.0,
+        &params
+    ));
+    // After a 300 m lap the odometry may be 16 m off.
+    assert!(agrees_with_odometry(
+        &loop_at(25.0),
+        &query,
+        &candidate,
+        300.0,
+        &params
+    ));
 }

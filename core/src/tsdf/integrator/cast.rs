@@ -46,6 +46,9 @@ struct RayConsts {
     band: f32,
     /// `guard − δ`: carving voxels with `t` beyond it are left alone.
     guard_lim: f32,
+    /// Carving voxels with `range − t` beyond it are left alone (another
+    /// pass carves them; ∞: none).
+    carve_along_max: f32,
     /// Squared cone half-angles (radians²) of carving and band updates.
     carve2: f32,
     band2: f32,
@@ -128,6 +131,7 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
             range_nd: 0.0,
             band: f32::NEG_INFINITY,
             guard_lim: guard - delta,
+            carve_along_max: self.carve_along_max,
             carve2: carve_spread * carve_spread,
             band2: spread * spread,
             fan_carve: fan(carve_spread),
@@ -224,7 +228,7 @@ impl<const S: usize> RayCaster<'_, '_, '_, S> {
                 // The cone, fan-out factor and weight of the update, in
                 // two branches so that the carving one stays short.
                 let (f, w) = if carving {
-                    if t > ray.guard_lim {
+                    if t > ray.guard_lim || along > ray.carve_along_max {
                         break 'voxel;
                     }
                     let t2 = t * t;

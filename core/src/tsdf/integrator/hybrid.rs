@@ -11,7 +11,7 @@ use super::{
 };
 use crate::math::Se3;
 use crate::tsdf::block_store::BlockStore;
-use crate::tsdf::config::{IntegratorConfig, MIN_INCIDENCE_COS};
+use crate::tsdf::config::{IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
 use crate::tsdf::error::TsdfError;
 use crate::tsdf::frame::{DepthFrame, RayTable};
 
@@ -56,23 +56,36 @@ fn with_fast_stop(mut cfg: IntegratorConfig) -> IntegratorConfig {
 ///    at `T = v/(2α)` from the rig, where a voxel spans two pixel pitches:
 ///    their voxels nearer than `T` are projected into their pixels (each
 ///    of the four pixels around a voxel's direction whose cone holds its
-///    centre updates it as its ray would), the rest are left to the rays;
-/// 5. [`HybridIntegrator::cast_rays`]: every valid pixel whose walk
-///    reaches `T` casts its ray as the simple strategy does (from `r + δ`
-///    back towards the rig, the same distance, drop-off, cones, silhouette
-///    guard, tangent plane; the truncation band is never skipped), updating
-///    only voxels at `|X−O| ≥ T`, with fast carving
+///    centre updates it as its ray would); of their voxels beyond `T`,
+///    those within the cube's carve limit (the smallest over its pixel
+///    rectangle: every pixel that can see them carves them) are carved one
+///    by one with the weight of a cube carved whole, the rest are left to
+///    the rays;
+/// 5. [`HybridIntegrator::cast_rays`]: every valid surface pixel whose
+///    walk reaches `T` casts its ray as the simple strategy does (from
+///    `r + δ` back towards the rig, the same distance, drop-off, cones,
+///    silhouette guard, tangent plane; the truncation band is never
+///    skipped), updating only voxels at `|X−O| ≥ T`, with fast carving
 ///    ([`IntegratorConfig::carving_stop_after`], [`FAST_STOP_AFTER`] when
 ///    0): a ray stops after that many carving updates in a row (voxels in
 ///    its cone) meeting voxels already updated in this frame, those of
-///    octants carved whole in this frame included.
+///    octants carved whole in this frame included. With bulk carving
+///    (constant ρ) a ray walks only its truncation band, up to `max(band,
+///    δ)` in front of its surface (where the pyramid's carve limit begins),
+///    and clearing pixels cast no ray: free space farther out is the
+///    descent's.
 ///
 /// What differs from the simple strategy: a voxel is carved about once per
 /// frame instead of by every pixel cone holding it; voxels of cubes carved
 /// whole get the expected carving weight of their cube's centre; voxels
 /// between a stopped ray and the rig that no other ray updates miss this
-/// frame's carving. With [`Weighting::InverseSquare`](crate::tsdf::Weighting::InverseSquare)
-/// nothing is carved whole. Deterministic (fixed cube, then pixel order).
+/// frame's carving; beyond `T`, the free voxels of a mixed cube that lie
+/// farther than their pixels' truncation bands in front of the surfaces
+/// and beyond the cube's carve limit (next to a nearer surface seen in the
+/// cube's rectangle, e.g. just above a floor seen at grazing incidence)
+/// miss this frame's carving. With [`Weighting::InverseSquare`](crate::tsdf::Weighting::InverseSquare)
+/// nothing is carved whole and the rays carve all the way (clearing pixels
+/// included). Deterministic (fixed cube, then pixel order).
 /// Blocks that cannot be allocated are counted in
 /// [`IntegrationStats::blocks_hit_full`] (cubes) and
 /// [`IntegrationStats::rays_hit_full`] (rays), their voxels in
@@ -381,10 +394,18 @@ impl<const S: usize> Fuser<'_, '_, S> {
                             Class::Mixed(lim, _) if size as usize <= HYBRID_LEAF => {
                                 // A voxel of it may lie nearer than the split
                                 // (a voxel's margin for the roundings; the
-                                // voxels themselves are split exactly).
+                                // voxels themselves are split exactly), or
+                                // beyond it.
                                 let d = [0, 1, 2].map(|k| centre[k] - o[k]);
-                                if libm::sqrtf(dot3(d, d)) - radius < split + v {
+                                let dist = libm::sqrtf(dot3(d, d));
+                                if dist - radius < split + v {
                                     self.project_cell(g, size as usize, lim, stats)?
+                                }
+                                // Beyond the split, the voxels within the
+                                // carve limit (none when the cube's nearest
+                                // voxel is beyond it).
+                                if dist + radius >= split - v && dist - radius <= lim[0] {
+                                    self.carve_far_cell(g, size as usize, lim, stats)?
                                 }
                             }
                             Class::Mixed(lim, partial) => {
@@ -439,6 +460,11 @@ fn cast_rays<const S: usize>(
     let rcfg = with_fast_stop(cfg);
     let mut caster = RayCaster::new(store, &rcfg, stamp, spread);
     let ray_floor = caster.leave_near(split);
+    let v = cfg.voxel_size;
+    // With bulk carving, free space beyond the truncation bands is the
+    // descent's (whole cubes, and the voxels within the carve limit of the
+    // mixed ones): rays walk only their bands.
+    let band_only = cfg.carve && cfg.weighting == Weighting::Constant;
     for x0 in (0..w).step_by(STRIP_WIDTH) {
         let x1 = (x0 + STRIP_WIDTH).min(w);
         for (y, &[sp, cp]) in rays.rows().iter().enumerate() {
@@ -448,6 +474,13 @@ fn cast_rays<const S: usize>(
                 // walk (to `range + δ`) would end before the rays'
                 // floor: its voxels were all projected.
                 if px.range == f32::NEG_INFINITY || px.range + delta < ray_floor {
+                    continue;
+                }
+                // A clearing pixel has no truncation band: no ray. A
+                // surface pixel's ray walks the voxels up to `carve_from`
+                // in front of its surface (two voxels' margin for the
+                // walk's ends).
+                if px.range == f32::INFINITY && band_only {
                     continue;
                 }
                 let [sl, cl] = rays.columns()[x];
@@ -465,6 +498,11 @@ fn cast_rays<const S: usize>(
                         stats,
                     )?;
                 } else {
+                    let from = px.carve_from(delta);
+                    if band_only {
+                        caster.leave_far_carving(from);
+                        caster.set_near(ray_floor.max(px.range - from - 2.0 * v).max(0.0));
+                    }
                     let normal = (px.band > f32::NEG_INFINITY).then(|| geo.rotate(px.n));
                     caster.cast(
                         geo.origin, dir, px.range, normal, spread, px.guard, false, 1, stats,

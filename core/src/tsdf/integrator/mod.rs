@@ -483,6 +483,10 @@ pub(crate) struct RayCaster<'c, 's, 'a, const S: usize> {
     /// Squared distance from the rig (metres²) below which [`RayCaster::cast`]
     /// leaves voxels alone: another pass updates them (0: none).
     split2: f32,
+    /// Along-ray distance in front of the surface (metres, `range − t`)
+    /// beyond which [`RayCaster::cast`] leaves carving voxels alone:
+    /// another pass carves them (∞: none).
+    carve_along_max: f32,
 }
 
 impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
@@ -508,6 +512,7 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
             pixel_spread,
             near: 0.0,
             split2: 0.0,
+            carve_along_max: f32::INFINITY,
         }
     }
 
@@ -579,10 +584,17 @@ impl<'c, 's, 'a, const S: usize> RayCaster<'c, 's, 'a, S> {
 
     /// Sets where the next [`RayCaster::cast`]s stop carving (metres from
     /// the rig, ≥ 0).
-    #[cfg(test)]
     #[inline]
     pub(crate) fn set_near(&mut self, near: f32) {
         self.near = near;
+    }
+
+    /// Leaves the carving voxels farther than `along` metres in front of
+    /// the surface (`range − t > along`) of the next [`RayCaster::cast`]s
+    /// to another pass (∞: none).
+    #[inline]
+    pub(crate) fn leave_far_carving(&mut self, along: f32) {
+        self.carve_along_max = along;
     }
 
     /// Leaves the voxels whose centres lie nearer than `split` metres to

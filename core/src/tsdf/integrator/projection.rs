@@ -50,6 +50,20 @@ impl ProjectivePixel {
         n: [0.0; 3],
         rho: 0.0,
     };
+
+    /// Along-ray distance (metres, `range − t`) in front of the surface
+    /// beyond which the pixel's voxels are certainly carving updates, the
+    /// truncation band `max(band, δ)` for truncation `delta` (what the
+    /// pyramid's carve limit allows for): with bulk carving the hybrid
+    /// strategy's rays walk only nearer the surface than this.
+    #[inline(always)]
+    pub(super) fn carve_from(&self, delta: f32) -> f32 {
+        if self.band > delta {
+            self.band
+        } else {
+            delta
+        }
+    }
 }
 
 /// Most pyramid levels (a 2³²-pixel side).
@@ -660,6 +674,89 @@ impl<const S: usize> Fuser<'_, '_, S> {
                     let (d, wt, obs) = upd[(k * m + j) * m + i];
                     if wt > 0.0 {
                         voxel.update(d, wt, cfg.max_weight, obs, self.stamp);
+                    }
+                }
+            }
+        }
+        stats.voxel_updates += n;
+        stats.cells_projected += 1;
+        Ok(())
+    }
+
+    /// Carves, voxel by voxel, the voxels of the mixed cube of `size ≤
+    /// LEAF` voxels at `g0` (inside one block) that lie beyond the split
+    /// (`|X−O|² ≥ split²`) and within its carve limit `lim[0]` (metres, the
+    /// smallest over its pixel rectangle, see [`Fuser::classify`]), in the
+    /// latitude band: every pixel that can see such a voxel carves it, so
+    /// it is carved as by [`Fuser::carve_cell`] (`+δ`, weight
+    /// `max(bulk_min, bulk_fan/t²)`). Only with bulk carving (constant ρ,
+    /// carving on); the hybrid strategy's rays then walk only their
+    /// truncation bands ([`ProjectivePixel::carve_from`]), and the other
+    /// voxels of the cube are not carved in this frame.
+    pub(super) fn carve_far_cell(
+        &mut self,
+        g0: [i32; 3],
+        size: usize,
+        lim: [f32; 2],
+        stats: &mut IntegrationStats,
+    ) -> Result<(), TsdfError> {
+        if !(self.bulk && lim[0] > 0.0) {
+            return Ok(());
+        }
+        let cfg = self.cfg;
+        let (v, delta) = (cfg.voxel_size, cfg.truncation);
+        let carve2 = lim[0] * lim[0];
+        let p = &self.proj;
+        let o = p.origin;
+        let m = size.min(LEAF);
+        let mut upd = [(0.0f32, 0u16); LEAF * LEAF * LEAF];
+        let mut n = 0u64;
+        for k in 0..m {
+            for j in 0..m {
+                for i in 0..m {
+                    let u = &mut upd[(k * m + j) * m + i];
+                    u.0 = 0.0;
+                    let g = [g0[0] + i as i32, g0[1] + j as i32, g0[2] + k as i32];
+                    let cw = [0, 1, 2].map(|a| (g[a] as f32 + 0.5) * v - o[a]);
+                    // The other side of `project_cell`'s split, in the same
+                    // operations: each voxel goes to exactly one side.
+                    if dot3(cw, cw) < self.split2 {
+                        continue;
+                    }
+                    let c = p.to_rig(cw);
+                    let t2 = dot3(c, c);
+                    if t2 <= carve2 && c[1] * c[1] < p.tan_edge * (c[0] * c[0] + c[2] * c[2]) {
+                        let f = (self.bulk_fan / t2.max(self.min_t2)).max(self.bulk_min);
+                        *u = (f, round_count(f));
+                        n += 1;
+                    }
+                }
+            }
+        }
+        if n == 0 {
+            return Ok(());
+        }
+        let (b, l) = split_global::<S>(g0);
+        let Some(pos) = self.block_pos(b, stats)? else {
+            stats.voxels_dropped += n;
+            return Ok(());
+        };
+        let epoch = self.store.epoch();
+        let Some(block) = self.store.block_mut(pos) else {
+            return Ok(());
+        };
+        block.changed = epoch;
+        if 2 * m <= S {
+            block.materialise_octant(Block::<S>::octant(l));
+        } else {
+            block.materialise();
+        }
+        for (k, plane) in block.voxels[l[2]..l[2] + m].iter_mut().enumerate() {
+            for (j, row) in plane[l[1]..l[1] + m].iter_mut().enumerate() {
+                for (i, voxel) in row[l[0]..l[0] + m].iter_mut().enumerate() {
+                    let (wt, obs) = upd[(k * m + j) * m + i];
+                    if wt > 0.0 {
+                        voxel.update(delta, wt, cfg.max_weight, obs, self.stamp);
                     }
                 }
             }

@@ -47,6 +47,11 @@ pub struct BenchTsdfArgs {
     /// carving up to each surface stays on.
     #[arg(long)]
     pub no_clearing: bool,
+    /// Also write the frames (inverse depth, little-endian f32, and
+    /// `frames.json` with the grid and each `T_world_rig`) to this folder,
+    /// for `scripts/bench-open3d.py`.
+    #[arg(long)]
+    pub dump_frames: Option<std::path::PathBuf>,
 }
 
 /// One timed configuration.
@@ -109,6 +114,9 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         args.frames, grid.width, grid.height
     );
     let depths: Vec<Vec<f32>> = poses.iter().map(|p| omnidepth(&world, &grid, p)).collect();
+    if let Some(dir) = &args.dump_frames {
+        dump_frames(dir, &grid, &poses, &depths)?;
+    }
     let configs: Vec<(Strategy, f32)> = args
         .voxels
         .iter()
@@ -208,6 +216,49 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         "results": rows,
     });
     println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}
+
+/// Writes the frames for `scripts/bench-open3d.py`: `frame_NNN.f32` (the
+/// inverse-depth map, 1/m, 0 where no surface, row-major little-endian
+/// `f32`) and `frames.json` (grid size, `φmax` in radians, each frame's
+/// file and `T_world_rig` as a row-major 4×4).
+fn dump_frames(
+    dir: &std::path::Path,
+    grid: &EquirectGrid,
+    poses: &[Se3],
+    depths: &[Vec<f32>],
+) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir)?;
+    let mut frames = Vec::new();
+    for (i, (p, d)) in poses.iter().zip(depths).enumerate() {
+        let file = format!("frame_{i:03}.f32");
+        let bytes: Vec<u8> = d.iter().flat_map(|x| x.to_le_bytes()).collect();
+        std::fs::write(dir.join(&file), bytes)?;
+        let r = p.rotation.matrix();
+        let t = p.translation;
+        let m: Vec<f64> = (0..4)
+            .flat_map(|i| {
+                (0..4).map(move |j| match (i, j) {
+                    (3, 3) => 1.0,
+                    (3, _) => 0.0,
+                    (_, 3) => [t.x, t.y, t.z][i],
+                    _ => r[(i, j)],
+                })
+            })
+            .collect();
+        frames.push(serde_json::json!({ "file": file, "T_world_rig": m }));
+    }
+    let meta = serde_json::json!({
+        "width": grid.width,
+        "height": grid.height,
+        "max_latitude": grid.max_latitude,
+        "frames": frames,
+    });
+    std::fs::write(
+        dir.join("frames.json"),
+        serde_json::to_string_pretty(&meta)?,
+    )?;
     Ok(())
 }
 

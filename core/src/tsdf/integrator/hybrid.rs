@@ -353,7 +353,8 @@ impl<const S: usize> Fuser<'_, '_, S> {
     /// Phase 4: the octree descent over the cubes of voxels within
     /// `frame_max` (the largest touch limit of the frame, metres) of the
     /// rig: cubes carved whole, mixed ones nearer than `split` (metres)
-    /// projected.
+    /// projected, and of those beyond it the voxels within their carve
+    /// limit carved ([`Fuser::carve_far_cell`]).
     fn descend(
         &mut self,
         frame_max: f32,

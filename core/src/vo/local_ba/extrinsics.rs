@@ -58,6 +58,10 @@ pub struct ExtrinsicsRefinement {
     /// The camera held at its calibration, if any: it defines the rig
     /// frame and the others are refined relative to it.
     pub reference: Option<usize>,
+    /// The belief's information is scaled by this (in `(0, 1]`) before a
+    /// window adds its own: 1 averages over every window so far, less
+    /// forgets the oldest (the windows overlap and repeat observations).
+    pub memory: f64,
 }
 
 impl Default for ExtrinsicsRefinement {
@@ -76,6 +80,7 @@ impl Default for ExtrinsicsRefinement {
             max_step_rotation: 0.05f64.to_radians(),
             max_step_translation: 0.002,
             reference: Some(0),
+            memory: 1.0,
         }
     }
 }
@@ -109,7 +114,7 @@ pub enum ExtrinsicsError {
         observation: usize,
     },
     /// A setting is not positive and finite (sigmas, the step limits, the
-    /// Huber scale).
+    /// Huber scale) or the memory is outside `(0, 1]`.
     BadSettings,
 }
 
@@ -147,7 +152,9 @@ pub fn refine_extrinsics(
         && positive(settings.sigma_bearing)
         && positive(settings.huber_scale)
         && positive(settings.max_step_rotation)
-        && positive(settings.max_step_translation))
+        && positive(settings.max_step_translation)
+        && settings.memory > 0.0
+        && settings.memory <= 1.0)
     {
         return Err(ExtrinsicsError::BadSettings);
     }
@@ -173,7 +180,7 @@ pub fn refine_extrinsics(
             continue;
         }
         let before = T_rig_cam[c];
-        let belief = information[c];
+        let belief = information[c] * settings.memory;
         let active = |(o, &out): &(&BaObservation, &bool)| o.camera == c && !out;
         let used = observations.iter().zip(outliers).filter(active).count();
         if used < settings.min_observations {
@@ -380,6 +387,9 @@ mod tests {
         )
         .unwrap();
         assert_eq!(report.cameras, 4);
+        // The belief took in the window's information.
+        let prior = loose().prior_information();
+        assert!((0..6).all(|d| information[2][(d, d)] > 10.0 * prior[(d, d)]));
         let (t, r) = error(&cams[2], &s.truth[2]);
         assert!(t < 1e-4 && r < 1e-5, "camera 3 left {t} m, {r} rad off");
         for c in [0, 1, 3] {
@@ -559,6 +569,14 @@ mod tests {
         };
         assert_eq!(
             call(&mut cams, 4, &outliers, &bad),
+            Err(ExtrinsicsError::BadSettings)
+        );
+        let forgetful = ExtrinsicsRefinement {
+            memory: 0.0,
+            ..loose()
+        };
+        assert_eq!(
+            call(&mut cams, 4, &outliers, &forgetful),
             Err(ExtrinsicsError::BadSettings)
         );
     }

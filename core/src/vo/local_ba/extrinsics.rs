@@ -346,6 +346,30 @@ mod tests {
         }
     }
 
+    impl Scene {
+        /// One window's refinement of `cams` (beliefs at `settings`' prior)
+        /// over the scene's observations, none an outlier.
+        fn refine(
+            &self,
+            cams: &mut [Se3; 4],
+            settings: &ExtrinsicsRefinement,
+        ) -> (ExtrinsicsReport, [Matrix6<f64>; 4]) {
+            let mut information = [settings.prior_information(); 4];
+            let outliers = std::vec![false; self.observations.len()];
+            let report = refine_extrinsics(
+                cams,
+                &mut information,
+                &self.keyframes,
+                &self.landmarks,
+                &self.observations,
+                &outliers,
+                settings,
+            )
+            .unwrap();
+            (report, information)
+        }
+    }
+
     fn perturbed(t: &Se3, degrees: f64, metres: f64) -> Se3 {
         let axis = Vector3::new(0.3, 1.0, -0.5).normalize();
         t.compose(&Se3::new(
@@ -374,18 +398,7 @@ mod tests {
         let s = scene(6, 300, 3);
         let mut cams = s.truth;
         cams[2] = perturbed(&s.truth[2], 1.0, 0.02);
-        let mut information = [loose().prior_information(); 4];
-        let outliers = std::vec![false; s.observations.len()];
-        let report = refine_extrinsics(
-            &mut cams,
-            &mut information,
-            &s.keyframes,
-            &s.landmarks,
-            &s.observations,
-            &outliers,
-            &loose(),
-        )
-        .unwrap();
+        let (report, information) = s.refine(&mut cams, &loose());
         assert_eq!(report.cameras, 4);
         // The belief took in the window's information.
         let prior = loose().prior_information();
@@ -438,18 +451,7 @@ mod tests {
     fn exact_extrinsics_stay_where_they_are() {
         let s = scene(5, 200, 4);
         let mut cams = s.truth;
-        let outliers = std::vec![false; s.observations.len()];
-        let mut information = [loose().prior_information(); 4];
-        refine_extrinsics(
-            &mut cams,
-            &mut information,
-            &s.keyframes,
-            &s.landmarks,
-            &s.observations,
-            &outliers,
-            &loose(),
-        )
-        .unwrap();
+        s.refine(&mut cams, &loose());
         for (c, (cam, truth)) in cams.iter().zip(&s.truth).enumerate() {
             let (t, r) = error(cam, truth);
             assert!(t < 1e-9 && r < 1e-9, "camera {c} moved {t} m, {r} rad");
@@ -462,19 +464,8 @@ mod tests {
         let mut cams = s.truth;
         cams[1] = perturbed(&s.truth[1], 1.0, 0.02);
         let start = cams[1];
-        let outliers = std::vec![false; s.observations.len()];
         let settings = ExtrinsicsRefinement::default();
-        let mut information = [settings.prior_information(); 4];
-        let report = refine_extrinsics(
-            &mut cams,
-            &mut information,
-            &s.keyframes,
-            &s.landmarks,
-            &s.observations,
-            &outliers,
-            &settings,
-        )
-        .unwrap();
+        let (report, _) = s.refine(&mut cams, &settings);
         let (t, r) = error(&start, &cams[1]);
         assert!(t <= settings.max_step_translation * (1.0 + 1e-9));
         assert!(r <= settings.max_step_rotation * (1.0 + 1e-9));

@@ -49,7 +49,7 @@ pub struct LoopLine {
 pub struct LoopClosingSummary {
     /// Keyframes captured.
     pub keyframes: usize,
-    /// Mean features with a landmark per keyframe.
+    /// Mean ORB features detected per keyframe (the query side, all cameras).
     pub features_per_keyframe: f64,
     /// The detector's counts and times.
     pub detection: Detection,

@@ -8,7 +8,8 @@
 //! about.
 
 use super::colour::{write_confidence_png, write_index_png};
-use super::{frame_of, Backend, DepthEstimator, DepthMap, StageTimes};
+use super::frame_loop::estimate_frames;
+use super::{Backend, DepthEstimator, DepthMap, StageTimes};
 use crate::dataset::{select_frames, Dataset, FrameSelection};
 use crate::io::depth_output::{colour_path, confidence_path, index_path, DepthMeta};
 use crate::io::{write_tiff_f32, MapF32};
@@ -175,35 +176,15 @@ pub fn run_dataset(
     meta.backend = est.backend_name();
     progress.message(&format!("backend: {}", meta.backend));
 
-    progress.start(selected.len());
-    let mut report = DepthReport {
+    let done = estimate_frames(&ds, &selected, out, &mut meta, progress, |frame| {
+        est.estimate(frame)
+    })?;
+    Ok(DepthReport {
         out: out.to_path_buf(),
-        backend: meta.backend.clone(),
-        frames: Vec::with_capacity(selected.len()),
-        times: StageTimes::default(),
-    };
-    for &i in &selected {
-        let number = ds.frames[i];
-        let images = ds
-            .load_frame_set(i)
-            .with_context(|| format!("loading frame {number}"))?;
-        let frame = frame_of(&images)?;
-        let (map, t) = est
-            .estimate(&frame)
-            .with_context(|| format!("depth of frame {number}"))?;
-        write_frame(out, number, &map, geometry.hypotheses.count)?;
-        meta.add_frame(out, number)?;
-        let total = &mut report.times;
-        total.normalize += t.normalize;
-        total.warp += t.warp;
-        total.cost += t.cost;
-        total.sgm += t.sgm;
-        total.regression += t.regression;
-        report.frames.push(number);
-        progress.advance(report.frames.len(), &format!("{:.2} s/frame", t.total()));
-    }
-    progress.finish();
-    Ok(report)
+        backend: meta.backend,
+        frames: done.frames,
+        times: done.times,
+    })
 }
 
 /// The dataset's invalid masks (rig body, other cameras) by camera, where

@@ -30,6 +30,7 @@ pub mod cpu;
 pub mod dataset_eval;
 pub mod estimator;
 pub mod eval;
+pub mod frame_loop;
 pub mod gpu;
 pub mod job;
 pub mod masks;

@@ -5,10 +5,11 @@
 //! and their parameter count, so that a folder of one network's maps is
 //! never continued with another's.
 
-use super::job::{load_invalid_masks, write_frame};
+use super::frame_loop::estimate_frames;
+use super::job::load_invalid_masks;
 use super::net_cpu::NetStageTimes;
 use super::net_depth::{DepthMethod, NetworkDepth, WeightsSource};
-use super::{frame_of, Backend, SweepSettings};
+use super::{Backend, SweepSettings};
 use crate::dataset::{select_frames, Dataset, FrameSelection};
 use crate::io::depth_output::DepthMeta;
 use crate::progress::Progress;
@@ -97,32 +98,12 @@ pub fn run_dataset_network(
     let net = NetworkDepth::on(&rig, geometry, weights, &invalid, params.backend)?;
     meta.backend = net.backend_name();
     progress.message(&format!("backend: {}", meta.backend));
-    progress.start(selected.len());
-    let mut report = NetJobReport {
+    let done = estimate_frames(&ds, &selected, out, &mut meta, progress, |frame| {
+        net.estimate(frame)
+    })?;
+    Ok(NetJobReport {
         out: out.to_path_buf(),
-        frames: Vec::with_capacity(selected.len()),
-        times: NetStageTimes::default(),
-    };
-    for &i in &selected {
-        let number = ds.frames[i];
-        let images = ds
-            .load_frame_set(i)
-            .with_context(|| format!("loading frame {number}"))?;
-        let frame = frame_of(&images)?;
-        let (map, t) = net
-            .estimate(&frame)
-            .with_context(|| format!("depth of frame {number}"))?;
-        write_frame(out, number, &map, geometry.hypotheses.count)?;
-        meta.add_frame(out, number)?;
-        let s = &mut report.times;
-        s.features += t.features;
-        s.sweep += t.sweep;
-        s.encoder += t.encoder;
-        s.decoder += t.decoder;
-        s.regression += t.regression;
-        report.frames.push(number);
-        progress.advance(report.frames.len(), &format!("{:.2} s/frame", t.total()));
-    }
-    progress.finish();
-    Ok(report)
+        frames: done.frames,
+        times: done.times,
+    })
 }

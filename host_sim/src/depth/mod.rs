@@ -12,7 +12,8 @@
 //! * [`synthetic`] — a small analytic textured world rendered through a rig,
 //!   with ground truth, for tests and the benchmark.
 //! * [`job`] — the sweep over a dataset's frames, written in the
-//!   depth-output format of [`crate::io::depth_output`].
+//!   depth-output format of [`crate::io::depth_output`]; [`frame_loop`] is
+//!   the frame loop it shares with the networks' job (`net_job`).
 //! * [`photometric`] — plausibility on real data: photometric consistency of
 //!   views warped through an estimated depth map.
 //!

@@ -62,6 +62,11 @@ pub struct ExtrinsicsRefinement {
     /// window adds its own: 1 averages over every window so far, less
     /// forgets the oldest (the windows overlap and repeat observations).
     pub memory: f64,
+    /// Only landmarks that at least this many cameras observe in the window
+    /// refine a camera (1 = all). Most landmarks a camera sees alone were
+    /// made from the depth map along its own ray, with its extrinsics as
+    /// they were: they agree with those by construction and hold them.
+    pub min_landmark_cameras: u32,
 }
 
 impl Default for ExtrinsicsRefinement {
@@ -81,6 +86,7 @@ impl Default for ExtrinsicsRefinement {
             max_step_translation: 0.002,
             reference: Some(0),
             memory: 1.0,
+            min_landmark_cameras: 2,
         }
     }
 }
@@ -107,6 +113,9 @@ pub enum ExtrinsicsError {
     InformationLength,
     /// `outliers` and `observations` differ in length.
     OutlierFlagsLength,
+    /// `camera_masks` is shorter than `landmarks`, or a camera index is
+    /// beyond the 32 a mask holds.
+    MaskLength,
     /// An observation names a keyframe, camera or landmark that is not
     /// there.
     Index {
@@ -144,6 +153,7 @@ pub fn refine_extrinsics(
     landmarks: &[BaLandmark],
     observations: &[BaObservation],
     outliers: &[bool],
+    camera_masks: &mut [u32],
     settings: &ExtrinsicsRefinement,
 ) -> Result<ExtrinsicsReport, ExtrinsicsError> {
     let positive = |x: f64| x > 0.0 && x.is_finite();
@@ -172,6 +182,15 @@ pub fn refine_extrinsics(
             return Err(ExtrinsicsError::Index { observation });
         }
     }
+    if camera_masks.len() < landmarks.len() || T_rig_cam.len() > 32 {
+        return Err(ExtrinsicsError::MaskLength);
+    }
+    let masks = &mut camera_masks[..landmarks.len()];
+    masks.fill(0);
+    for (o, _) in observations.iter().zip(outliers).filter(|(_, &out)| !out) {
+        masks[o.landmark] |= 1 << o.camera;
+    }
+    let shared = |o: &BaObservation| masks[o.landmark].count_ones() >= settings.min_landmark_cameras;
     let mut report = ExtrinsicsReport::default();
     let w_bearing = 1.0 / (settings.sigma_bearing * settings.sigma_bearing);
     let delta = settings.huber_scale;
@@ -181,7 +200,7 @@ pub fn refine_extrinsics(
         }
         let before = T_rig_cam[c];
         let belief = information[c] * settings.memory;
-        let active = |(o, &out): &(&BaObservation, &bool)| o.camera == c && !out;
+        let active = |(o, &out): &(&BaObservation, &bool)| o.camera == c && !out && shared(o);
         let used = observations.iter().zip(outliers).filter(active).count();
         if used < settings.min_observations {
             continue;
@@ -356,6 +375,7 @@ mod tests {
         ) -> (ExtrinsicsReport, [Matrix6<f64>; 4]) {
             let mut information = [settings.prior_information(); 4];
             let outliers = std::vec![false; self.observations.len()];
+            let mut masks = std::vec![0u32; self.landmarks.len()];
             let report = refine_extrinsics(
                 cams,
                 &mut information,
@@ -363,6 +383,7 @@ mod tests {
                 &self.landmarks,
                 &self.observations,
                 &outliers,
+                &mut masks,
                 settings,
             )
             .unwrap();
@@ -517,6 +538,7 @@ mod tests {
                 &s.landmarks,
                 &observations,
                 &outliers,
+                &mut std::vec![0u32; s.landmarks.len()],
                 &settings(sigma),
             )
             .unwrap();
@@ -536,15 +558,9 @@ mod tests {
         let mut info = [loose().prior_information(); 4];
         let mut call = |cams: &mut [Se3], n: usize, out: &[bool], st: &ExtrinsicsRefinement| {
             let info = &mut info[..n];
-            refine_extrinsics(
-                cams,
-                info,
-                &s.keyframes,
-                &s.landmarks,
-                &s.observations,
-                out,
-                st,
-            )
+            let mut masks = std::vec![0u32; s.landmarks.len()];
+            let (k, l, o) = (&s.keyframes, &s.landmarks, &s.observations);
+            refine_extrinsics(cams, info, k, l, o, out, &mut masks, st)
         };
         assert_eq!(
             call(&mut cams, 3, &outliers, &loose()),
@@ -554,6 +570,18 @@ mod tests {
             call(&mut cams, 4, &outliers[1..], &loose()),
             Err(ExtrinsicsError::OutlierFlagsLength)
         );
+        let mut info = [loose().prior_information(); 4];
+        let short = refine_extrinsics(
+            &mut cams,
+            &mut info,
+            &s.keyframes,
+            &s.landmarks,
+            &s.observations,
+            &outliers,
+            &mut [0u32; 3],
+            &loose(),
+        );
+        assert_eq!(short, Err(ExtrinsicsError::MaskLength));
         let bad = ExtrinsicsRefinement {
             sigma_rotation: 0.0,
             ..loose()

@@ -168,6 +168,9 @@ pub struct Odometry<
     guided: heapless::Vec<Option<usize>, T>,
     points_a: heapless::Vec<Option<Vector3<f64>>, T>,
     local_index: heapless::Vec<u32, M>,
+    /// Per landmark of the window, the cameras that observe it (the
+    /// extrinsics refinement's scratch).
+    landmark_cameras: heapless::Vec<u32, M>,
     pub(super) keypoints: heapless::Vec<Keypoint, T>,
     /// Each track's pixel in the previous frame set (a recovery tracks again
     /// from there).
@@ -236,6 +239,7 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             guided: heapless::Vec::new(),
             points_a: heapless::Vec::new(),
             local_index: heapless::Vec::new(),
+            landmark_cameras: heapless::Vec::new(),
             keypoints: heapless::Vec::new(),
             prev_pixels: heapless::Vec::new(),
         })
@@ -1238,7 +1242,9 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         }
         if let Some(refinement) = &self.params.refine_extrinsics {
             // An error leaves the extrinsics as they were (the inputs were
-            // checked by local BA already).
+            // checked by local BA already, and n_lm ≤ M).
+            self.landmark_cameras.clear();
+            let _ = self.landmark_cameras.resize(n_lm, 0);
             let _ = refine_extrinsics(
                 &mut self.T_rig_cam,
                 &mut self.extrinsics_information,
@@ -1246,6 +1252,7 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
                 &scratch.ba_landmarks[..n_lm],
                 &scratch.ba_observations[..n_obs],
                 &scratch.ba_outliers[..n_obs],
+                &mut self.landmark_cameras,
                 refinement,
             );
         }

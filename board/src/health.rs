@@ -48,7 +48,10 @@ pub enum DeviceState {
 pub struct HealthCounters {
     /// Frames dequeued (good ones).
     pub frames: u64,
-    /// Frames the driver dropped (gaps in its sequence numbers).
+    /// Frames the driver dropped: gaps in its sequence numbers, counted
+    /// from 0 at each (re)open's STREAMON. Frames lost after a stream's
+    /// last dequeued frame (when the device fails) have no later number to
+    /// show them and are not counted.
     pub drops: u64,
     /// Buffers the driver flagged as corrupt (discarded).
     pub corrupt: u64,
@@ -79,6 +82,10 @@ pub struct Health {
     window_frames: u32,
     backoff: Duration,
 }
+
+/// Sequence gaps this large (or larger) are a restart or a wrap of the
+/// driver's numbering, not drops.
+const MAX_GAP: u64 = 1 << 20;
 
 /// Smallest and largest wait between reopen attempts.
 const BACKOFF_MIN: Duration = Duration::from_millis(50);
@@ -117,16 +124,20 @@ impl Health {
 
     /// Records a good frame with the driver's `sequence` and timestamp (ns)
     /// dequeued at `now`; returns how many frames the driver dropped
-    /// before it (sequence gap), and whether the timestamp went backwards.
+    /// before it (sequence gap; for the first frame after an open, its
+    /// sequence number), and whether the timestamp went backwards.
     pub fn on_frame(&mut self, sequence: u32, timestamp_ns: u64, now: Instant) -> (u64, bool) {
         self.counters.frames += 1;
         self.last_frame_at = now;
+        // V4L2 numbers a stream's frames from 0 at STREAMON, so the first
+        // frame after an open counts the frames lost before it.
         let gap = match self.last_sequence {
-            Some(prev) => u64::from(sequence.wrapping_sub(prev).wrapping_sub(1)).min(1 << 20),
-            None => 0,
+            Some(prev) => u64::from(sequence.wrapping_sub(prev).wrapping_sub(1)),
+            None => u64::from(sequence),
         };
-        // A sequence that went backwards (wrapped or restarted) is no gap.
-        let gap = if gap >= 1 << 20 { 0 } else { gap };
+        // A sequence that went backwards (wrapped or restarted), or a
+        // driver that does not start at 0, is no gap.
+        let gap = if gap >= MAX_GAP { 0 } else { gap };
         self.counters.drops += gap;
         self.last_sequence = Some(sequence);
         let backwards = self.last_timestamp_ns.is_some_and(|t| timestamp_ns < t);
@@ -312,5 +323,25 @@ mod tests {
         );
         // Numbering restarts after a reopen: no false drops.
         assert_eq!(h.on_frame(0, 1, t).0, 0);
+    }
+
+    #[test]
+    fn frames_lost_before_the_first_of_a_stream_count_as_drops() {
+        let t = Instant::now();
+        let mut h = Health::new(0, t);
+        // Frames 0..=2 of the stream never reached the application.
+        assert_eq!(h.on_frame(3, 30, t).0, 3);
+        assert_eq!(h.on_frame(4, 40, t).0, 0);
+        h.on_failure(Failure::Disconnected, t);
+        h.on_reopened(t);
+        assert_eq!(h.on_frame(1, 50, t).0, 1);
+        assert_eq!(h.counters().drops, 4);
+        // A driver numbering from far away (a wrap test) is not a drop.
+        h.on_failure(Failure::Disconnected, t);
+        h.on_reopened(t);
+        assert_eq!(h.on_frame(u32::MAX - 127, 60, t).0, 0);
+        assert_eq!(h.on_frame(u32::MAX, 70, t).0, 126);
+        assert_eq!(h.on_frame(0, 80, t).0, 0);
+        assert_eq!(h.counters().drops, 130);
     }
 }

@@ -21,7 +21,7 @@ pub mod trigger;
 pub mod v4l2;
 
 pub use frame_set::{Frame, FrameMeta, FrameSet, Timestamped};
-pub use rig::{CameraConfig, CaptureConfig, CaptureRig, CaptureRigError, FrameKey};
+pub use rig::{CameraConfig, CaptureConfig, CaptureRig, CaptureRigError, DropFilter, FrameKey};
 pub use sync::{FrameSync, SyncConfig, SyncMode, SyncStats};
 pub use trigger::{
     CdevPin, ControlTrigger, FreeRunning, GpioTrigger, StdDelay, Trigger, TriggerRate,

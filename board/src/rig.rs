@@ -25,6 +25,13 @@ pub type SetupHook = Arc<dyn Fn(&mut Device) -> Result<(), V4l2Error> + Send + S
 /// pixels); `None` discards the frame.
 pub type KeyFn = Box<dyn FnMut(&Frame) -> Option<u64> + Send>;
 
+/// Fault injection: called with the camera index on every buffer the rig
+/// dequeues, before the rig looks at it; `true` sends the buffer straight
+/// back to the driver unseen, as if the driver had dropped the frame (the
+/// rig then sees a gap in the sequence numbers). Set with
+/// [`CaptureRig::inject_drops`]; for soak and fault tests.
+pub type DropFilter = Box<dyn FnMut(usize, &crate::v4l2::Dequeued) -> bool + Send>;
+
 /// How one camera is opened.
 #[derive(Clone)]
 pub struct CameraConfig {
@@ -218,6 +225,7 @@ pub struct CaptureRig<T: Trigger> {
     last_log: Instant,
     unkeyed: u64,
     trigger_overruns: u64,
+    drop_filter: Option<DropFilter>,
 }
 
 impl<T: Trigger> CaptureRig<T> {
@@ -265,6 +273,7 @@ impl<T: Trigger> CaptureRig<T> {
             last_log: now,
             unkeyed: 0,
             trigger_overruns: 0,
+            drop_filter: None,
         })
     }
 
@@ -407,6 +416,14 @@ impl<T: Trigger> CaptureRig<T> {
                 Err(e) => return self.fail(cam, &e, now),
             };
             got += 1;
+            if let Some(drop) = self.drop_filter.as_mut() {
+                if drop(cam, &d) {
+                    if let Err(e) = dev.queue(d.index, 0) {
+                        return self.fail(cam, &e, now);
+                    }
+                    continue;
+                }
+            }
             if let Err(e) = self.take(cam, &d, now) {
                 return self.fail(cam, &e, now);
             }
@@ -523,6 +540,15 @@ impl<T: Trigger> CaptureRig<T> {
     /// tests, or device-specific controls).
     pub fn device_mut(&mut self, camera: usize) -> Option<&mut Device> {
         self.cameras.get_mut(camera).and_then(|c| c.device.as_mut())
+    }
+
+    /// Installs (or, with `None`, removes) a fault-injection filter that
+    /// discards dequeued buffers before the rig sees them; see
+    /// [`DropFilter`]. The frames it discards must show up as drops in
+    /// [`CaptureRig::health`] and as missed trigger numbers in
+    /// [`CaptureRig::sync_stats`], like frames the driver lost.
+    pub fn inject_drops(&mut self, filter: Option<DropFilter>) {
+        self.drop_filter = filter;
     }
 
     /// The negotiated format of camera `camera`.

@@ -208,6 +208,16 @@ fn open_rig(
     sync: SyncConfig,
     frame_timeout: Duration,
 ) -> Result<CaptureRig<ControlTrigger>, String> {
+    let key = FrameKey::Custom(Box::new(|f| decode_id(&f.view()).map(u64::from)));
+    open_rig_keyed(sync, frame_timeout, key)
+}
+
+/// [`open_rig`] with the frames' trigger numbers read by `key`.
+fn open_rig_keyed(
+    sync: SyncConfig,
+    frame_timeout: Duration,
+    key: FrameKey,
+) -> Result<CaptureRig<ControlTrigger>, String> {
     let cameras = (0..CAMERAS)
         .map(|i| CameraConfig {
             format: Some(PixelFormat::Grey),
@@ -220,7 +230,7 @@ fn open_rig(
         cameras,
         sync,
         frame_timeout,
-        key: FrameKey::Custom(Box::new(|f| decode_id(&f.view()).map(u64::from))),
+        key,
         log_interval: Some(Duration::from_secs(1)),
     };
     // vivid's "Button" control stands in for a camera's software trigger.
@@ -320,6 +330,9 @@ fn run_for(
 }
 
 // ------------------------------------------------------------------ tests
+
+#[path = "hil/soak.rs"]
+mod soak;
 
 fn four_cameras_stream_and_sets_never_mix_ids() -> TestResult {
     let sync = SyncConfig::by_trigger(CAMERAS, 20.0);
@@ -550,7 +563,7 @@ fn init_logging() {
 fn main() {
     init_logging();
     if std::env::var_os("OMNISLAM_HIL").is_none() {
-        let msg = "hil: SKIPPED all 5 hardware-in-the-loop tests: they need vivid and run inside the qemu guest (OMNISLAM_HIL=1); run tests/hil/run-hil.sh";
+        let msg = "hil: SKIPPED all 6 hardware-in-the-loop tests: they need vivid and run inside the qemu guest (OMNISLAM_HIL=1); run tests/hil/run-hil.sh";
         println!("{msg}");
         eprintln!("{msg}");
         return;
@@ -562,7 +575,7 @@ fn main() {
         std::process::exit(1);
     }
     type HilTest = (&'static str, fn() -> TestResult);
-    let tests: [HilTest; 5] = [
+    let tests: [HilTest; 6] = [
         (
             "four_cameras_stream_and_sets_never_mix_ids",
             four_cameras_stream_and_sets_never_mix_ids,
@@ -583,6 +596,8 @@ fn main() {
             "a_silent_device_times_out_and_recovers",
             a_silent_device_times_out_and_recovers,
         ),
+        // 60 sets by default; `run-hil.sh --soak` asks for 10 000.
+        ("capture_soak", soak::capture_soak),
     ];
     let (mut passed, mut failed) = (0, 0);
     let mut feeder = match reset_vivid().and_then(|_| Feeder::start()) {

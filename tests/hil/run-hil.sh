@@ -17,9 +17,13 @@
 #      status when one failed, 1 when the guest did not report (boot
 #      failure, timeout, crash).
 #
-# Usage: tests/hil/run-hil.sh   (needs root or sudo for apt-get on the
-# first run, network for the two .deb files; ~120 MB of packages and
+# Usage: tests/hil/run-hil.sh [--soak]   (needs root or sudo for apt-get on
+# the first run, network for the two .deb files; ~120 MB of packages and
 # kernel plus ~200 MB of cargo output under target/hil)
+#
+# --soak (or OMNISLAM_HIL_SOAK=1): the capture soak of issue 23 with 10 000
+# frame sets (about 9 minutes under TCG) instead of the 60 of the default
+# run; see docs/reliability.md.
 #
 # Environment: OMNISLAM_HIL_CACHE (cache folder, default <repo>/target/hil),
 # OMNISLAM_HIL_TARGET_DIR (cargo target folder of the static build, default
@@ -28,13 +32,33 @@
 # contains it), OMNISLAM_HIL_SMP (guest CPUs, default 2),
 # OMNISLAM_HIL_CAPTURE=1 (also build the `omnislam` binary statically and
 # run `omnislam capture` against the four vivid cameras in the guest; a
-# much longer first build).
+# much longer first build), OMNISLAM_HIL_SOAK_SETS (frame sets of the
+# capture soak: default 60, 10 000 with --soak), OMNISLAM_HIL_SOAK_SEED
+# (seed of its drop injection, decimal, default 24301 = 0x5eed).
 set -euo pipefail
+
+SOAK=${OMNISLAM_HIL_SOAK:-0}
+for arg in "$@"; do
+    case "$arg" in
+        --soak) SOAK=1 ;;
+        *) echo "usage: $0 [--soak]" >&2; exit 2 ;;
+    esac
+done
+if [ "$SOAK" = 1 ]; then
+    SOAK_SETS=${OMNISLAM_HIL_SOAK_SETS:-10000}
+    # 10 000 sets at 20 Hz take ~520 s; the other tests, the boot and
+    # TCG's stalls the rest.
+    DEFAULT_TIMEOUT=1500
+else
+    SOAK_SETS=${OMNISLAM_HIL_SOAK_SETS:-60}
+    DEFAULT_TIMEOUT=150
+fi
+SOAK_SEED=${OMNISLAM_HIL_SOAK_SEED:-24301}
 
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 CACHE=${OMNISLAM_HIL_CACHE:-$ROOT/target/hil}
 TARGET_DIR=${OMNISLAM_HIL_TARGET_DIR:-$CACHE/cargo}
-TIMEOUT=${OMNISLAM_HIL_TIMEOUT:-150}
+TIMEOUT=${OMNISLAM_HIL_TIMEOUT:-$DEFAULT_TIMEOUT}
 FILTER=${OMNISLAM_HIL_FILTER:-}
 SMP=${OMNISLAM_HIL_SMP:-2}
 CAPTURE=${OMNISLAM_HIL_CAPTURE:-0}
@@ -163,7 +187,8 @@ mount -t devtmpfs dev /dev
 echo "HIL-BOOTED"
 if modprobe vivid n_devs=4 node_types=0x101,0x101,0x101,0x101 \
         vid_cap_nr=0,1,2,3 vid_out_nr=4,5,6,7; then
-    OMNISLAM_HIL=1 OMNISLAM_HIL_FILTER="$FILTER" RUST_BACKTRACE=1 RUST_LOG_STYLE=never /hil
+    OMNISLAM_HIL=1 OMNISLAM_HIL_FILTER="$FILTER" OMNISLAM_HIL_SOAK_SETS="$SOAK_SETS" \
+        OMNISLAM_HIL_SOAK_SEED="$SOAK_SEED" RUST_BACKTRACE=1 RUST_LOG_STYLE=never /hil
     echo "HIL-EXIT-CODE=\$?"
     if [ -x /omnislam ]; then
         # The capture CLI end to end: 10 sets matched by timestamp (vivid

@@ -9,6 +9,8 @@ use omnislam_board::v4l2::format::{from_grey, to_grey, PixelFormat};
 use omnislam_core::image::ImageView;
 use omnislam_sim::calib::{self, kalibr, ocamcalib, omnimvs, RigConfig};
 use omnislam_sim::dataset::{decode_grey, Dataset, DatasetWriter};
+use omnislam_sim::depth::net_weights::NetWeights;
+use omnislam_sim::depth::safetensors::{write_f32, Safetensors, SafetensorsError};
 use omnislam_sim::io::depth_output::DepthMeta;
 use omnislam_sim::io::tiff_f32::decode_tiff_f32;
 use omnislam_sim::io::{tum, write_tiff_f32, MapF32, TumPose};
@@ -68,6 +70,7 @@ pub fn all() -> Vec<Box<dyn Target>> {
         Box::new(PngGrey),
         Box::new(DatasetDir::default()),
         Box::new(V4l2Frame),
+        Box::new(SafetensorsFile),
     ]
 }
 
@@ -232,46 +235,9 @@ impl Target for OmniMvsConfig {
 /// Kalibr `camchain.yaml`.
 struct KalibrCamchain;
 
-const CAMCHAIN: &str = "cam0:
-  camera_model: ds
-  distortion_model: none
-  distortion_coeffs: []
-  intrinsics: [-0.2, 0.59, 220.0, 220.0, 399.5, 383.5]
-  resolution: [800, 768]
-cam1:
-  T_cn_cnm1:
-  - [0.0, 0.0, -1.0, 0.0]
-  - [0.0, 1.0, 0.0, 0.0]
-  - [1.0, 0.0, 0.0, -0.3]
-  - [0.0, 0.0, 0.0, 1.0]
-  camera_model: eucm
-  distortion_model: none
-  intrinsics: [0.62, 1.05, 215.0, 214.0, 399.0, 383.0]
-  resolution: [800, 768]
-cam2:
-  T_cn_cnm1:
-  - [0.0, 0.0, -1.0, 0.0]
-  - [0.0, 1.0, 0.0, 0.0]
-  - [1.0, 0.0, 0.0, -0.3]
-  - [0.0, 0.0, 0.0, 1.0]
-  camera_model: pinhole
-  distortion_model: equidistant
-  distortion_coeffs: [0.01, -0.002, 0.0005, -0.0001]
-  intrinsics: [190.0, 189.0, 400.2, 383.7]
-  resolution: [800, 768]
-cam3:
-  T_cn_cnm1:
-  - [0.0, 0.0, -1.0, 0.0]
-  - [0.0, 1.0, 0.0, 0.0]
-  - [1.0, 0.0, 0.0, -0.3]
-  - [0.0, 0.0, 0.0, 1.0]
-  camera_model: omni
-  distortion_model: radtan
-  distortion_coeffs: [0.0, 0.0, 0.0, 0.0]
-  intrinsics: [1.2, 400.0, 400.0, 399.5, 383.5]
-  resolution: [800, 768]
-  max_fov: 200.0
-";
+/// A four-camera camchain (DS, EUCM, KB, omni): the seed, and the fixture
+/// `host_sim/tests/calib_formats.rs` checks the reader's rig against.
+const CAMCHAIN: &str = include_str!("../corpus/kalibr-camchain/camchain.yaml");
 
 impl Target for KalibrCamchain {
     fn name(&self) -> &'static str {
@@ -913,6 +879,141 @@ impl Target for V4l2Frame {
                 let _ = view.get(width - 1, height - 1);
                 let _ = view.row(height - 1);
             }
+        }
+    }
+}
+
+/// A network's weights: the safetensors reader and the loader that checks
+/// them against the architecture.
+struct SafetensorsFile;
+
+/// The live bytes the safetensors reader may hold per byte of input: the
+/// input and its data section copied once each, an `F16` tensor widened
+/// to `f32` (2 × its bytes), BN-folded weights (about 1 ×), and the header's
+/// JSON tree, whose worst case (`[0,0,0,…]`: a 32-byte value per 2 bytes,
+/// in a vector that doubled) is 32 × the header.
+pub const SAFETENSORS_ALLOC_RATIO: usize = 64;
+
+/// A safetensors file of `header` (JSON) and `data`.
+fn safetensors_bytes(header: &str, data: &[u8]) -> Vec<u8> {
+    let mut v = (header.len() as u64).to_le_bytes().to_vec();
+    v.extend_from_slice(header.as_bytes());
+    v.extend_from_slice(data);
+    v
+}
+
+impl Target for SafetensorsFile {
+    fn name(&self) -> &'static str {
+        "safetensors"
+    }
+    fn about(&self) -> &'static str {
+        "network weights (depth::safetensors::Safetensors::parse, depth::net_weights::NetWeights)"
+    }
+    fn max_len(&self) -> usize {
+        // The test fixture is 355 kB.
+        1 << 20
+    }
+    fn alloc_bound(&self, len: usize) -> usize {
+        (1 << 20) + SAFETENSORS_ALLOC_RATIO * len
+    }
+    fn dict(&self) -> &'static [&'static [u8]] {
+        &[
+            b"\"dtype\"",
+            b"\"shape\"",
+            b"\"data_offsets\"",
+            b"\"__metadata__\"",
+            b"\"F32\"",
+            b"\"F16\"",
+            b"\"BF16\"",
+            b"\"U8\"",
+            b"\"I64\"",
+            b"\"BOOL\"",
+            b"\"feature.conv1.conv.weight\"",
+            b"[",
+            b"]",
+            b"{",
+            b"}",
+            b",",
+            b":",
+            b"0",
+            b"-1",
+            b"4294967296",
+            b"18446744073709551615",
+            b"18446744073709551616",
+            b"1e400",
+            b"null",
+        ]
+    }
+    fn seeds(&self, _: Option<&Path>) -> anyhow::Result<Vec<Seed>> {
+        let fixture = crate::crate_dir().join("../training/fixtures/nn_fixture.safetensors");
+        let mut seeds = vec![(
+            "nn_fixture.safetensors".into(),
+            std::fs::read(&fixture).with_context(|| fixture.display().to_string())?,
+        )];
+        // What the project writes: two F32 tensors and metadata.
+        let dir = scratch("safetensors");
+        let path = dir.join("tiny.safetensors");
+        let meta = std::collections::BTreeMap::from([("format".to_owned(), "tiny".to_owned())]);
+        write_f32(
+            &path,
+            &[
+                (
+                    "a.weight".into(),
+                    vec![2, 3],
+                    &[1.0, -2.5, 3.25, 0.0, 7.0, -1e-3],
+                ),
+                ("a.bias".into(), vec![2], &[0.5, -0.5]),
+            ],
+            &meta,
+        )?;
+        seeds.push(("tiny.safetensors".into(), std::fs::read(&path)?));
+        let _ = std::fs::remove_dir_all(&dir);
+        // Every dtype the loader takes, and an empty tensor.
+        let header = r#"{"h":{"dtype":"F16","shape":[2,2],"data_offsets":[0,8]},"u":{"dtype":"U8","shape":[3],"data_offsets":[8,11]},"e":{"dtype":"F32","shape":[0,4],"data_offsets":[11,11]},"f":{"dtype":"F32","shape":[1],"data_offsets":[11,15]}}"#;
+        let mut data = Vec::new();
+        for h in [0x3c00u16, 0xc000, 0x0001, 0x7bff] {
+            data.extend_from_slice(&h.to_le_bytes());
+        }
+        data.extend_from_slice(&[7, 8, 9]);
+        data.extend_from_slice(&1.5f32.to_le_bytes());
+        seeds.push((
+            "dtypes.safetensors".into(),
+            safetensors_bytes(header, &data),
+        ));
+        Ok(seeds)
+    }
+    fn run(&mut self, input: &[u8]) {
+        let Ok(file) = Safetensors::parse(input.to_vec()) else {
+            return;
+        };
+        for (name, info) in file.tensors() {
+            let entries = info.len();
+            let range = info.range.len();
+            match info.dtype.as_str() {
+                "F32" | "F16" => {
+                    let v = file
+                        .f32s(name)
+                        .unwrap_or_else(|e| panic!("`{name}` listed but not readable: {e}"));
+                    assert_eq!(v.len(), entries, "`{name}`: entries of its shape");
+                    let size = if info.dtype == "F32" { 4 } else { 2 };
+                    assert_eq!(range, size * entries, "`{name}`: bytes of its shape");
+                }
+                "U8" => {
+                    let v = file
+                        .u8s(name)
+                        .unwrap_or_else(|e| panic!("`{name}` listed but not readable: {e}"));
+                    assert_eq!(v.len(), entries, "`{name}`: entries of its shape");
+                }
+                _ => assert!(matches!(
+                    file.f32s(name),
+                    Err(SafetensorsError::Dtype { .. })
+                )),
+            }
+        }
+        // The loader of the fixture's network (its inputs and stages are
+        // not weights).
+        if let Ok(w) = NetWeights::from_safetensors_ignoring(&file, &["input.", "stage."]) {
+            assert!(w.channels > 0, "a network of 0 channels was accepted");
         }
     }
 }

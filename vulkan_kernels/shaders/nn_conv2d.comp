@@ -2,7 +2,8 @@
 // core::nn::conv2d::Conv2d::run): one invocation per output entry,
 // accumulated over input channels and taps in the CPU's order. The output
 // may be written with a channel stride (the sweep's transfer conv writes
-// one sphere of a camera straight into the concatenated volume).
+// one sphere of a camera straight into the concatenated volume), and from
+// output channel o0 of the layer on (a slice of that volume).
 #version 450
 layout(local_size_x = 64) in;
 
@@ -19,6 +20,7 @@ layout(push_constant) uniform Push {
     uint mode; // 0 identity, 1 ReLU, 2 residual + ReLU
     uint out_offset; // output channel o, entry e at out_offset + o·out_cstride + e
     uint out_cstride;
+    uint o0; // the first output channel of the layer this dispatch writes
 } pc;
 
 void main() {
@@ -30,10 +32,10 @@ void main() {
     uint o = p / plane;
     uint oy = (p % plane) / pc.ow;
     uint ox = p % pc.ow;
-    float acc = b[o];
+    float acc = b[pc.o0 + o];
     uint taps = pc.k * pc.k;
     for (uint c = 0u; c < pc.cin; ++c) {
-        uint wb = (o * pc.cin + c) * taps;
+        uint wb = ((pc.o0 + o) * pc.cin + c) * taps;
         uint xb = c * pc.ih * pc.iw;
         for (uint u = 0u; u < pc.k; ++u) {
             int iy = int(oy * pc.stride + u * pc.dil) - int(pc.pad);

@@ -2,8 +2,11 @@
 //! layer kernels (twins of `core::nn`) in the order of
 //! [`super::net_cpu::forward`], every tensor in device buffers, the
 //! transfer conv writing each sphere straight into the concatenated
-//! volume. The cost volume is read back and regressed on the host by the
-//! classical stage (`core::sweep::regression`).
+//! volume. Volumes are [`GpuTensor`]s: a volume beyond the device's buffer
+//! range (Tiny+'s concatenated volume at 640 × 160 × 192 is 150 MiB,
+//! lavapipe's range 128 MiB) is held and processed in slices. The cost
+//! volume is read back and regressed on the host by the classical stage
+//! (`core::sweep::regression`).
 
 use super::net_cpu::{NetError, NetInput, NetOutput, NetStageTimes};
 use super::net_weights::NetWeights;
@@ -14,10 +17,11 @@ use omnislam_core::sweep::regression::{regress_rows, REGRESSION_SCRATCH_PER_COLU
 use omnislam_core::sweep::VolumeDims;
 use omnislam_vulkan::buffer::Buffer;
 use omnislam_vulkan::commands::Commands;
-use omnislam_vulkan::nn::{GpuEpilogue, GpuLayer, NnKernels};
+use omnislam_vulkan::nn::{GpuEpilogue, GpuLayer, GpuTensor, NnKernels, SlicedEpilogue};
 use omnislam_vulkan::{Context, VkError};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 impl From<VkError> for NetError {
@@ -35,6 +39,8 @@ pub struct GpuNet {
     kernels: NnKernels,
     layers: BTreeMap<&'static str, GpuLayer>,
     ch: usize,
+    /// The most slices a volume of the last forward pass had.
+    most_slices: AtomicUsize,
 }
 
 impl GpuNet {
@@ -78,7 +84,28 @@ impl GpuNet {
             kernels,
             layers,
             ch,
+            most_slices: AtomicUsize::new(0),
         })
+    }
+
+    /// Slices volumes above `words` words even where the device would take
+    /// them whole (see [`NnKernels::set_slice_words`]): tests run the
+    /// sliced path on the small fixture with it.
+    pub fn set_slice_words(&mut self, words: usize) {
+        self.kernels.set_slice_words(words);
+    }
+
+    /// The most slices (buffers) a volume of the last forward pass was held
+    /// in: 1 when every volume fitted one buffer.
+    pub fn most_slices(&self) -> usize {
+        self.most_slices.load(Ordering::Relaxed)
+    }
+
+    fn tensor(&self, channels: usize, plane: usize) -> Result<GpuTensor, NetError> {
+        let t = self.kernels.tensor(channels, plane)?;
+        self.most_slices
+            .fetch_max(t.slice_count(), Ordering::Relaxed);
+        Ok(t)
     }
 
     /// The device's name.
@@ -130,6 +157,7 @@ impl GpuNet {
             }
         }
         let k = &self.kernels;
+        self.most_slices.store(0, Ordering::Relaxed);
         let mut cmds = Commands::new(self.ctx.device())?;
         let mut times = NetStageTimes::default();
 
@@ -204,23 +232,21 @@ impl GpuNet {
         let moved = conv2d_shape(transfer, sphere)?;
         let plane = moved.plane();
         let vshape = Shape3d::new(4 * ch, spheres, moved.height, moved.width);
-        let volume = self.buffer(vshape.len())?;
+        let volume = self.tensor(vshape.channels, spheres * plane)?;
         let scratch = self.buffer(sphere.len())?;
         for (cam, f) in feats.iter().enumerate() {
             let mut table = self.buffer(spheres * rays * 2)?;
             table.write_f32(0, input.tables[cam])?;
             for n in 0..spheres {
                 k.sweep_sphere(&mut cmds, f, fshape, &table, n * rays * 2, rays, &scratch)?;
-                let offset = (cam * ch * spheres + n) * plane;
-                k.conv2d_strided(
+                k.conv2d_into(
                     &mut cmds,
                     transfer,
                     &scratch,
                     sphere,
-                    GpuEpilogue::Identity,
                     &volume,
-                    offset,
-                    Some(spheres * plane),
+                    cam * ch,
+                    n * plane,
                 )?;
             }
             // The table buffer must outlive its dispatches.
@@ -228,34 +254,40 @@ impl GpuNet {
         }
         drop(feats);
         times.sweep = t.elapsed().as_secs_f64();
-        seen(&mut observe, &mut cmds, "volume", &volume, vshape.len())?;
+        seen(&mut observe, &mut cmds, "volume", &volume)?;
 
         // Encoder.
         let t = Instant::now();
         let run3 = |cmds: &mut Commands,
                     name: &str,
-                    x: &Buffer,
+                    x: &GpuTensor,
                     s: Shape3d,
-                    epi: GpuEpilogue<'_>|
-         -> Result<(Buffer, Shape3d), NetError> {
+                    epi: SlicedEpilogue<'_>|
+         -> Result<(GpuTensor, Shape3d), NetError> {
             let l = self.layer(name)?;
             let os = volume_shape(l, s)?;
-            let y = self.buffer(os.len())?;
+            let y = self.tensor(os.channels, os.depth * os.height * os.width)?;
             let os = if l.output_padding > 0 {
-                k.deconv3d(cmds, l, x, s, epi, &y)?
+                k.deconv3d_sliced(cmds, l, x, s, epi, &y)?
             } else {
-                k.conv3d(cmds, l, x, s, epi, &y)?
+                k.conv3d_sliced(cmds, l, x, s, epi, &y)?
             };
             Ok((y, os))
         };
-        let (x, s) = run3(&mut cmds, "cost.fusion", &volume, vshape, GpuEpilogue::Relu)?;
+        let (x, s) = run3(
+            &mut cmds,
+            "cost.fusion",
+            &volume,
+            vshape,
+            SlicedEpilogue::Relu,
+        )?;
         // Submitted before the largest buffers go (their dispatches done).
         cmds.submit()?;
         drop(volume);
-        seen(&mut observe, &mut cmds, "fusion", &x, s.len())?;
-        let (mut level, mut s) = run3(&mut cmds, "cost.conv1", &x, s, GpuEpilogue::Relu)?;
-        seen(&mut observe, &mut cmds, "level1", &level, s.len())?;
-        let mut skips: Vec<(Buffer, Shape3d)> = Vec::with_capacity(5);
+        seen(&mut observe, &mut cmds, "fusion", &x)?;
+        let (mut level, mut s) = run3(&mut cmds, "cost.conv1", &x, s, SlicedEpilogue::Relu)?;
+        seen(&mut observe, &mut cmds, "level1", &level)?;
+        let mut skips: Vec<(GpuTensor, Shape3d)> = Vec::with_capacity(5);
         cmds.submit()?;
         drop(x);
         let mut keep = Vec::new();
@@ -266,40 +298,28 @@ impl GpuNet {
                     &format!("cost.down.{}", i - 1),
                     &level,
                     s,
-                    GpuEpilogue::Relu,
+                    SlicedEpilogue::Relu,
                 )?;
                 keep.push(std::mem::replace(&mut level, next));
                 s = ns;
-                seen(
-                    &mut observe,
-                    &mut cmds,
-                    &format!("level{}", i + 1),
-                    &level,
-                    s.len(),
-                )?;
+                seen(&mut observe, &mut cmds, &format!("level{}", i + 1), &level)?;
             }
             let (a, sa) = run3(
                 &mut cmds,
                 &format!("cost.branch.{i}.conv_a"),
                 &level,
                 s,
-                GpuEpilogue::Relu,
+                SlicedEpilogue::Relu,
             )?;
             let (skip, ss) = run3(
                 &mut cmds,
                 &format!("cost.branch.{i}.conv_b"),
                 &a,
                 sa,
-                GpuEpilogue::Relu,
+                SlicedEpilogue::Relu,
             )?;
             keep.push(a);
-            seen(
-                &mut observe,
-                &mut cmds,
-                &format!("skip{}", i + 1),
-                &skip,
-                ss.len(),
-            )?;
+            seen(&mut observe, &mut cmds, &format!("skip{}", i + 1), &skip)?;
             skips.push((skip, ss));
         }
         cmds.submit()?;
@@ -323,16 +343,16 @@ impl GpuNet {
                 &format!("cost.up.{j}"),
                 &y,
                 sy,
-                GpuEpilogue::AddRelu(&skip),
+                SlicedEpilogue::AddRelu(&skip),
             )?;
             keep.push(std::mem::replace(&mut y, next));
             keep.push(skip);
             sy = ns;
-            seen(&mut observe, &mut cmds, &format!("up{lvl}"), &y, sy.len())?;
+            seen(&mut observe, &mut cmds, &format!("up{lvl}"), &y)?;
         }
-        let (cost_buf, cs) = run3(&mut cmds, "cost.last", &y, sy, GpuEpilogue::Identity)?;
+        let (cost_buf, _) = run3(&mut cmds, "cost.last", &y, sy, SlicedEpilogue::Identity)?;
         cmds.submit()?;
-        let cost = cost_buf.read_f32(0, cs.len())?;
+        let cost = cost_buf.read_f32()?;
         drop(keep);
         times.decoder = t.elapsed().as_secs_f64();
         if let Some(f) = observe.as_mut() {
@@ -374,18 +394,17 @@ impl GpuNet {
     }
 }
 
-/// With an observer: submits the recorded work and hands it `len` floats
-/// of `b` as stage `name`.
+/// With an observer: submits the recorded work and hands it `t` as stage
+/// `name`.
 fn seen(
     observe: &mut Option<&mut StageObserver<'_>>,
     cmds: &mut Commands,
     name: &str,
-    b: &Buffer,
-    len: usize,
+    t: &GpuTensor,
 ) -> Result<(), NetError> {
     if let Some(f) = observe.as_mut() {
         cmds.submit()?;
-        f(name, &b.read_f32(0, len)?);
+        f(name, &t.read_f32()?);
     }
     Ok(())
 }
@@ -415,4 +434,59 @@ fn volume_shape(l: &GpuLayer, s: Shape3d) -> Result<Shape3d, NetError> {
         size(s.height)?,
         size(s.width)?,
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::depth::net_cpu::forward;
+    use crate::depth::net_fixture::{fixture_path, relative_error, NetFixture};
+
+    #[test]
+    fn sliced_volumes_give_the_unsliced_pass_and_match_the_cpu() {
+        if !fixture_path().is_file() {
+            crate::samples::skip(
+                "network fixture training/fixtures/nn_fixture.safetensors missing",
+            );
+            return;
+        }
+        let fx = NetFixture::read().unwrap();
+        let mut gpu = match GpuNet::new(&fx.weights, None) {
+            Ok(g) => g,
+            Err(e) => {
+                crate::samples::skip(&format!("no Vulkan device ({e})"));
+                return;
+            }
+        };
+        let whole = gpu.forward(&fx.input(), None).unwrap();
+        assert_eq!(gpu.most_slices(), 1, "the fixture's volumes fit one buffer");
+        // The fixture's concatenated volume is 8 channels of 32 768
+        // entries, its level-1 volumes 4 such channels, its cost volume
+        // one channel of 262 144: slices of 65 536 words hold two
+        // channels of the first (4 slices, read slice by slice), two of
+        // the second, and a quarter of the last (written flat).
+        gpu.set_slice_words(1 << 16);
+        let sliced = gpu.forward(&fx.input(), None).unwrap();
+        assert_eq!(gpu.most_slices(), 4);
+        // The sums run in the same order, carried through the output
+        // between dispatches: the same floats.
+        assert!(
+            sliced.index == whole.index,
+            "index differs from the unsliced pass"
+        );
+        assert!(
+            sliced.confidence == whole.confidence,
+            "confidence differs from the unsliced pass"
+        );
+        let cpu = forward(&fx.weights, &fx.input(), |_, _| {}).unwrap();
+        let e = relative_error(&sliced.index, &cpu.index, 1);
+        assert!(e <= 1e-3, "index, sliced vulkan vs cpu: {e}");
+        let e = relative_error(&sliced.confidence, &cpu.confidence, 1);
+        assert!(e <= 1e-3, "confidence, sliced vulkan vs cpu: {e}");
+        // Slices smaller than one channel of the volumes a layer reads are
+        // refused, not misread.
+        gpu.set_slice_words(1 << 12);
+        let err = gpu.forward(&fx.input(), None).unwrap_err();
+        assert!(err.to_string().contains("split across buffers"), "{err}");
+    }
 }

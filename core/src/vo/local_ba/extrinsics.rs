@@ -17,6 +17,10 @@
 //! `Λ` grows by the window's information. The belief is that of recursive
 //! least squares (the windows overlap, so it is overconfident by about the
 //! window's length; the estimate is an average over windows all the same).
+//! Only landmarks that two or more cameras observe in the window count by
+//! default: a landmark a camera sees alone was mostly made from the depth
+//! map along its own ray, with its extrinsics as they were, and agrees with
+//! them by construction.
 //! One camera may be held as the reference of the rig frame: without it a
 //! common motion of all cameras, undone by the rig poses at the next local
 //! BA, is held by the prior alone.
@@ -73,7 +77,8 @@ impl Default for ExtrinsicsRefinement {
     /// A prior of 2° and 5 cm per axis about the calibration, bearings of
     /// 0.003 rad (about a pixel of the hybrid images), the local BA's Huber
     /// scale of 0.01 rad, 50 observations, 3 iterations, moves of at most
-    /// 0.05° and 2 mm per window, the first camera held.
+    /// 0.05° and 2 mm per window, the first camera held, a belief that
+    /// forgets nothing, landmarks of two cameras or more.
     fn default() -> Self {
         Self {
             sigma_rotation: 2f64.to_radians(),
@@ -190,7 +195,8 @@ pub fn refine_extrinsics(
     for (o, _) in observations.iter().zip(outliers).filter(|(_, &out)| !out) {
         masks[o.landmark] |= 1 << o.camera;
     }
-    let shared = |o: &BaObservation| masks[o.landmark].count_ones() >= settings.min_landmark_cameras;
+    let shared =
+        |o: &BaObservation| masks[o.landmark].count_ones() >= settings.min_landmark_cameras;
     let mut report = ExtrinsicsReport::default();
     let w_bearing = 1.0 / (settings.sigma_bearing * settings.sigma_bearing);
     let delta = settings.huber_scale;

@@ -3,7 +3,8 @@
 # scripts/setup.sh; the HIL script installs qemu and fetches its kernel itself).
 # Then: cargo fmt --check, clippy -D warnings, all tests (optimised test profile), the no_std
 # builds of omnislam-core for two bare-metal targets, a fuzz smoke run of every reader
-# (fuzz/, ~25 s), and the HIL run under qemu.
+# (fuzz/, ~25 s), the Python tests of training/ (a venv in the cache, made once), and the HIL
+# run under qemu.
 # A test that ran nothing for want of a real sample or a Vulkan driver records itself in
 # target/omnislam-skips.txt (host_sim/src/samples.rs); the skips are counted and listed at
 # the end, whether the checks passed or not. Under CI=true a skip fails its test instead.
@@ -49,6 +50,17 @@ cargo test --workspace
 step "fuzz smoke: every reader of outside data, 2 s each (scripts/fuzz.sh for long runs)"
 cargo run -q --profile test -p omnislam-fuzz --bin omnislam-fuzz -- smoke --seconds 2 \
     --out "${CARGO_TARGET_DIR:-target}/fuzz-smoke"
+
+step "Python tests of training/ (parameter counts, the training step, the lookup tables)"
+# The training venv (torch's CPU use pulls its CUDA wheels, ~5.6 GB) lives in a cache outside the
+# clone and is created once from training/requirements.txt.
+venv="${XDG_CACHE_HOME:-$HOME/.cache}/omnislam/venv-torch"
+if [ ! -x "$venv/bin/python" ]; then
+    mkdir -p "$(dirname "$venv")"
+    python3 -m venv "$venv"
+    "$venv/bin/pip" install -q -r training/requirements.txt
+fi
+(cd training && OMP_NUM_THREADS=1 "$venv/bin/python" -m unittest discover -s tests)
 
 for t in "${bare_metal[@]}"; do
     step "no_std build of omnislam-core for $t"

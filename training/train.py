@@ -7,9 +7,10 @@ the repository; default ``/work/train-runs``):
   step within it) and the log; written every ``--checkpoint-minutes`` and at
   each epoch's end, atomically (a temporary file renamed);
 * ``best.pt``: the weights with the lowest validation error so far;
-* ``log.jsonl``: one line per epoch (mean training loss, validation mean E
-  and share of rays with E > 3 %, steps, seconds), and ``log.csv``, the
-  same as a table;
+* ``log.jsonl``: one line per epoch's end and every ``--val-every`` steps
+  (the epoch reached, mean training loss since the last line, validation
+  mean E and share of rays with E > 3 %, steps, training seconds), and
+  ``log.csv``, the same as a table;
 * ``config.json``: the arguments the run started with (a resume keeps them).
 
 Loss: the paper's smooth L1 on the inverse-depth index over the valid
@@ -213,6 +214,8 @@ def parse_args(argv=None):
     ap.add_argument("--noise", type=float, default=0.02, help="largest noise σ (grey/255)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--checkpoint-minutes", type=float, default=5.0)
+    ap.add_argument("--val-every", type=int, default=36,
+                    help="validate and log every this many steps too (0: at epoch ends only)")
     ap.add_argument("--max-steps", type=int, default=None, help="stop after this many steps in all (tests)")
     ap.add_argument("--cache", default=None, help="table cache (default RUNS/cache)")
     return ap.parse_args(argv)
@@ -227,7 +230,7 @@ def main(argv=None):
     resuming = os.path.exists(ckpt_path)
     if resuming:
         saved = json.load(open(cfg_path))
-        for k in ("max_steps", "threads", "checkpoint_minutes", "epochs"):
+        for k in ("max_steps", "threads", "checkpoint_minutes", "epochs", "val_every"):
             saved[k] = getattr(a, k)
         a = argparse.Namespace(**saved)
     else:
@@ -242,7 +245,7 @@ def main(argv=None):
     model = OmniMVSNet(a.size)
     opt = torch.optim.Adam(model.parameters(), lr=a.lr)
     state = {"epoch": 0, "step_in_epoch": 0, "steps": 0, "log": [], "loss_sum": 0.0,
-             "best": math.inf, "seconds": 0.0}
+             "best": math.inf, "seconds": 0.0, "steps_at_log": 0}
     if resuming:
         ck = torch.load(ckpt_path, weights_only=False)
         model.load_state_dict(ck["model"])
@@ -260,10 +263,33 @@ def main(argv=None):
         save_atomic({"model": model.state_dict(), "optimizer": opt.state_dict(), "state": state,
                      "args": vars(a)}, ckpt_path)
 
+    def log_point(end):
+        """Validates, logs the point (mean training loss since the last
+        one), keeps the best weights and checkpoints."""
+        t0 = time.time()
+        mean_e, e3 = validate(model, val, cache, a, n) if val else (float("nan"), float("nan"))
+        count = state["steps"] - state.get("steps_at_log", 0)
+        entry = {"epoch": round(state["epoch"] + state["step_in_epoch"] / len(train), 3),
+                 "steps": state["steps"],
+                 "train_loss": round(state["loss_sum"] / max(count, 1), 5),
+                 "val_mean_e": round(mean_e, 4), "val_e_gt_3": round(e3, 3),
+                 "seconds": round(state["seconds"], 1)}
+        state["log"].append(entry)
+        state["loss_sum"] = 0.0
+        state["steps_at_log"] = state["steps"]
+        print(f"epoch {entry['epoch']}: train loss {entry['train_loss']}, val mean E "
+              f"{entry['val_mean_e']} %, E > 3 % {entry['val_e_gt_3']} % "
+              f"(validation {time.time() - t0:.0f} s)", flush=True)
+        if val and mean_e < state["best"]:
+            state["best"] = mean_e
+            save_atomic({"model": model.state_dict(), "entry": entry, "args": vars(a)},
+                        os.path.join(run, "best.pt"))
+        write_logs(run, state["log"])
+        checkpoint()
+
     last_ck = time.time()
     while state["epoch"] < a.epochs:
         order = epoch_order(a.seed, state["epoch"], len(train))
-        t_epoch = time.time()
         while state["step_in_epoch"] < len(order):
             if a.max_steps is not None and state["steps"] >= a.max_steps:
                 checkpoint()
@@ -281,28 +307,16 @@ def main(argv=None):
             state["steps"] += 1
             print(f"epoch {state['epoch']} step {i + 1}/{len(order)} loss {loss:.4f} "
                   f"({dt:.1f} s)", flush=True)
-            if time.time() - last_ck > 60 * a.checkpoint_minutes:
+            end = state["step_in_epoch"] == len(order)
+            if end or (a.val_every and state["steps"] % a.val_every == 0):
+                log_point(end)
+                last_ck = time.time()
+            elif time.time() - last_ck > 60 * a.checkpoint_minutes:
                 checkpoint()
                 last_ck = time.time()
-        mean_e, e3 = validate(model, val, cache, a, n) if val else (float("nan"), float("nan"))
-        entry = {"epoch": state["epoch"] + 1, "steps": state["steps"],
-                 "train_loss": round(state["loss_sum"] / len(order), 5),
-                 "val_mean_e": round(mean_e, 4), "val_e_gt_3": round(e3, 3),
-                 "seconds": round(state["seconds"], 1)}
-        state["log"].append(entry)
-        print(f"epoch {entry['epoch']}: train loss {entry['train_loss']}, val mean E "
-              f"{entry['val_mean_e']} %, E > 3 % {entry['val_e_gt_3']} % "
-              f"({time.time() - t_epoch:.0f} s)", flush=True)
-        if val and mean_e < state["best"]:
-            state["best"] = mean_e
-            save_atomic({"model": model.state_dict(), "entry": entry, "args": vars(a)},
-                        os.path.join(run, "best.pt"))
         state["epoch"] += 1
         state["step_in_epoch"] = 0
-        state["loss_sum"] = 0.0
-        write_logs(run, state["log"])
         checkpoint()
-        last_ck = time.time()
     return state
 
 

@@ -34,10 +34,19 @@ if __name__ == "__main__":
 
     from .model import OmniMVSNet
 
-    ap = argparse.ArgumentParser(description="export randomly initialised weights")
+    ap = argparse.ArgumentParser(
+        description="export a training checkpoint's weights (or random ones)"
+    )
     ap.add_argument("--size", default="tiny", help="omnimvs | small | tiny | CH")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, default=0, help="of random weights")
+    ap.add_argument(
+        "--checkpoint",
+        help="a train.py checkpoint.pt or best.pt (its `model`); default: random weights",
+    )
     ap.add_argument("out")
     a = ap.parse_args()
     torch.manual_seed(a.seed)
-    export_safetensors(OmniMVSNet(a.size).eval(), a.out)
+    model = OmniMVSNet(a.size)
+    if a.checkpoint:
+        model.load_state_dict(torch.load(a.checkpoint, weights_only=False)["model"])
+    export_safetensors(model.eval(), a.out)

@@ -7,13 +7,21 @@
 //! the job [`crate::depth::run_dataset`] with its options parsed.
 
 use super::progress::{Bar, FRAMES};
-use crate::dataset::FrameSelection;
-use crate::depth::net_depth::{DepthMethod, WeightsSource};
+use crate::dataset::{Dataset, FrameSelection};
+use crate::depth::job::load_invalid_masks;
+use crate::depth::masks::sweep_masks;
+use crate::depth::net_depth::{network_spheres, DepthMethod, WeightsSource};
 use crate::depth::net_job::{run_dataset_network, NetJobParams, NetJobReport};
+use crate::depth::net_weights::builtin_file;
+use crate::depth::safetensors::write_f32;
+use crate::depth::tables::masked_lookup_tables;
+use crate::depth::CAMERAS;
 use crate::depth::{run_dataset, Backend, DepthParams, DepthReport, SweepSettings};
+use anyhow::Context;
 use clap::Args;
 use omnislam_core::sweep::{SweepGeometry, SweepParams};
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 /// Sweep parameters that the depth commands accept as options (each
 /// defaults to the documented `core::sweep` default).
@@ -169,17 +177,79 @@ pub struct DepthArgs {
     #[arg(long, value_enum, default_value_t = Backend::Vulkan)]
     pub backend: Backend,
     /// Depth method: the classical sweep, or a network (`tiny`, `small`,
-    /// `omnimvs`: Tiny+, Small+, OmniMVS+; they need `--weights`; grid and
-    /// `--ndepth` multiples of 32).
+    /// `omnimvs`: Tiny+, Small+, OmniMVS+; grid and `--ndepth` multiples of
+    /// 32). `tiny` without `--weights` runs the shipped weights
+    /// (`host_sim/src/depth/weights/PROVENANCE.md`); the others need
+    /// `--weights`.
     #[arg(long, value_enum, default_value_t = DepthMethod::Classical)]
     pub method: DepthMethod,
     /// The network's weights: a safetensors file (`training/omnimvs/export.py`),
-    /// or `random:SEED` (random weights, for timing only).
+    /// or `random:SEED` (random weights, for timing only); default for
+    /// `tiny`: the shipped weights.
     #[arg(long)]
     pub weights: Option<String>,
     /// Sweep shape and parameters.
     #[command(flatten)]
     pub sweep: SweepOptions,
+    /// Write the network's lookup tables of this dataset's rig at this
+    /// grid (`N/2` spheres, masked as the network sees them) to FILE as
+    /// safetensors and stop: tensor `tables`, `4 × N/2 × H × W × 2` float32
+    /// image pixels `(col, row)`, NaN = unseen. The check of the training
+    /// code's tables (`training/omnimvs/tables.py`).
+    #[arg(long, value_name = "FILE")]
+    pub dump_tables: Option<PathBuf>,
+}
+
+/// Writes the network's lookup tables of `args`' dataset and grid to `path`
+/// ([`DepthArgs::dump_tables`]).
+fn dump_tables(args: &DepthArgs, path: &Path) -> anyhow::Result<()> {
+    let ds = Dataset::open(&args.data)
+        .with_context(|| format!("opening the dataset {}", args.data.display()))?;
+    let rig = ds.config.rig()?;
+    let geometry = network_spheres(&args.sweep.geometry(ds.config.min_depth)?);
+    let invalid = load_invalid_masks(&ds, &Bar::new(FRAMES))?;
+    let (masks, masked) = sweep_masks(&rig, &invalid)?;
+    let tables = masked_lookup_tables(&rig, &geometry, &masks, masked)?;
+    let flat = tables.concat();
+    let shape = vec![
+        CAMERAS,
+        geometry.hypotheses.count,
+        geometry.grid.height,
+        geometry.grid.width,
+        2,
+    ];
+    let meta = BTreeMap::from([
+        ("format".to_string(), "omnislam-net-tables".to_string()),
+        (
+            "min_depth_m".to_string(),
+            format!("{}", 1.0 / geometry.hypotheses.inv_max),
+        ),
+        ("masked".to_string(), masked.to_string()),
+    ]);
+    write_f32(path, &[("tables".into(), shape, &flat)], &meta)?;
+    eprintln!(
+        "wrote the lookup tables ({} spheres at {}x{}) to {}",
+        geometry.hypotheses.count,
+        geometry.grid.width,
+        geometry.grid.height,
+        path.display()
+    );
+    Ok(())
+}
+
+/// The weights of `--method` without `--weights`: the shipped ones
+/// ([`builtin_file`], Tiny+ only), written once into the temporary folder so
+/// that `depth.json` names them by their hash.
+fn default_weights(method: DepthMethod) -> anyhow::Result<WeightsSource> {
+    let ch = method.network().map_or(0, |s| s.channels());
+    let dir = std::env::temp_dir().join("omnislam-weights");
+    match builtin_file(ch, method.name(), &dir)? {
+        Some(path) => Ok(WeightsSource::File(path)),
+        None => anyhow::bail!(
+            "--method {} needs --weights FILE (a safetensors export) or --weights random:SEED (only tiny has shipped weights)",
+            method.name()
+        ),
+    }
 }
 
 /// Runs `omnislam depth`.
@@ -189,12 +259,13 @@ pub fn run(args: &DepthArgs) -> anyhow::Result<()> {
         .as_deref()
         .map(FrameSelection::parse)
         .transpose()?;
+    if let Some(path) = &args.dump_tables {
+        return dump_tables(args, path);
+    }
     if args.method != DepthMethod::Classical {
-        let Some(weights) = args.weights.as_deref() else {
-            anyhow::bail!(
-                "--method {} needs --weights FILE (a safetensors export) or --weights random:SEED",
-                args.method.name()
-            );
+        let weights = match args.weights.as_deref() {
+            Some(w) => WeightsSource::parse(w)?,
+            None => default_weights(args.method)?,
         };
         if args.backend == Backend::Vulkan {
             eprintln!(
@@ -204,7 +275,7 @@ pub fn run(args: &DepthArgs) -> anyhow::Result<()> {
         let params = NetJobParams {
             frames,
             method: args.method,
-            weights: WeightsSource::parse(weights)?,
+            weights,
             sweep: args.sweep.settings(),
             backend: args.backend,
         };

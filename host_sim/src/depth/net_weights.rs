@@ -1,7 +1,9 @@
 //! A depth network's weights: read from safetensors (the PyTorch
 //! reference's export, `training/omnimvs/export.py`), checked against the
 //! architecture ([`omnislam_core::nn::LAYERS`]) and with BN folded into the
-//! convolutions; or random, for benchmarks and tests.
+//! convolutions; or random, for benchmarks and tests; or the weights
+//! shipped in the binary ([`builtin`]: Tiny+ trained on the simulator's
+//! scenes, provenance in `weights/PROVENANCE.md`).
 
 use super::safetensors::{write_f32, Safetensors, SafetensorsError};
 use omnislam_core::nn::architecture::{parameter_count, BN_EPS};
@@ -10,7 +12,48 @@ use omnislam_core::nn::{
 };
 use rand::{Rng, SeedableRng};
 use std::collections::BTreeMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// Tiny+'s shipped weights (`weights/tiny.safetensors`, the export of a
+/// `training/train.py` checkpoint; how they were trained and what they
+/// measure is in `weights/PROVENANCE.md` beside them).
+pub const BUILTIN_TINY: &[u8] = include_bytes!("weights/tiny.safetensors");
+
+/// The weights shipped for the network of channel width `ch`
+/// (safetensors bytes), `None` where none are shipped (only Tiny+, `CH` = 4,
+/// is).
+pub fn builtin(ch: usize) -> Option<&'static [u8]> {
+    (ch == 4).then_some(BUILTIN_TINY)
+}
+
+/// The shipped weights of channel width `ch` ([`builtin`]) as a file that
+/// a [`crate::depth::net_depth::WeightsSource::File`] can name: written
+/// once into `dir` as `<name>-builtin-<hash>.safetensors` (the hash, FNV-1a
+/// of the bytes, names the weights in `depth.json`) and reused while its
+/// bytes are the same. `None` where no weights are shipped for `ch`.
+pub fn builtin_file(ch: usize, name: &str, dir: &Path) -> Result<Option<PathBuf>, WeightsError> {
+    let Some(bytes) = builtin(ch) else {
+        return Ok(None);
+    };
+    let hash = bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    });
+    let path = dir.join(format!("{name}-builtin-{hash:016x}.safetensors"));
+    let io = |source| {
+        WeightsError::File(SafetensorsError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    };
+    if std::fs::read(&path).ok().as_deref() != Some(bytes) {
+        std::fs::create_dir_all(dir).map_err(io)?;
+        // Written beside and renamed: a concurrent reader never sees half a file.
+        let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+        std::fs::write(&tmp, bytes).map_err(io)?;
+        std::fs::rename(&tmp, &path).map_err(io)?;
+    }
+    Ok(Some(path))
+}
 
 /// Why weights could not be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -283,6 +326,30 @@ fn fold(spec: &'static LayerSpec, mut t: Vec<Vec<f32>>) -> Result<FoldedLayer, W
 mod tests {
     use super::*;
     use omnislam_core::nn::NetworkSize;
+
+    /// The shipped Tiny+ weights are a whole Tiny+ (`CH` = 4, the paper's
+    /// 171,721 parameters) with BN statistics that fold (trained, not the
+    /// identity statistics of fresh weights), written out as a file once
+    /// and reused; no other size is shipped.
+    #[test]
+    fn the_shipped_tiny_weights_are_a_trained_tiny() {
+        let file = Safetensors::parse(BUILTIN_TINY.to_vec()).unwrap();
+        let w = NetWeights::from_safetensors(&file).unwrap();
+        assert_eq!(w.channels, NetworkSize::Tiny.channels());
+        assert_eq!(w.parameters, NetworkSize::Tiny.paper_parameters());
+        let var = file.f32s("feature.conv1.bn.running_var").unwrap();
+        assert!(var.iter().all(|v| v.is_finite() && *v > 0.0));
+        assert!(var.iter().any(|v| (v - 1.0).abs() > 1e-3), "{var:?}");
+        assert!(builtin(NetworkSize::Small.channels()).is_none());
+        let dir = std::env::temp_dir().join(format!("omnislam-builtin-{}", std::process::id()));
+        let a = builtin_file(4, "tiny", &dir).unwrap().unwrap();
+        let b = builtin_file(4, "tiny", &dir).unwrap().unwrap();
+        assert_eq!(a, b);
+        assert_eq!(std::fs::read(&a).unwrap(), BUILTIN_TINY);
+        assert!(NetWeights::read(&a).is_ok());
+        assert!(builtin_file(8, "small", &dir).unwrap().is_none());
+        std::fs::remove_dir_all(&dir).ok();
+    }
 
     /// Random weights of each paper size, written and read back: the file's
     /// tensors hold the paper's parameter counts.

@@ -3,7 +3,7 @@
 # scripts/setup.sh; the HIL script installs qemu and fetches its kernel itself).
 # Then: cargo fmt --check, clippy -D warnings, all tests (optimised test profile), the no_std
 # builds of omnislam-core for two bare-metal targets, a fuzz smoke run of every reader
-# (fuzz/, ~25 s), the Python tests of training/ (a venv in the cache, made once), and the HIL
+# (fuzz/, ~27 s), the Python tests of training/ (a venv in the cache, made once), and the HIL
 # run under qemu.
 # A test that ran nothing for want of a real sample or a Vulkan driver records itself in
 # target/omnislam-skips.txt (host_sim/src/samples.rs); the skips are counted and listed at

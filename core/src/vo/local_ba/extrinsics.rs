@@ -146,6 +146,19 @@ pub struct ExtrinsicsReport {
     pub max_translation: f64,
 }
 
+/// An adjusted window as the refinement reads it (all held).
+#[derive(Clone, Copy, Debug)]
+pub struct ExtrinsicsWindow<'a> {
+    /// The keyframes' poses.
+    pub keyframes: &'a [BaKeyframe],
+    /// The landmarks' positions.
+    pub landmarks: &'a [BaLandmark],
+    /// The observations.
+    pub observations: &'a [BaObservation],
+    /// One flag per observation: `true` leaves it out (local BA's outliers).
+    pub outliers: &'a [bool],
+}
+
 /// Adds the window's observations (those not flagged in `outliers`) to each
 /// camera's belief: `T_rig_cam` (the estimate) and `information` (its
 /// information matrix, tangent `[υ; ω]`), both updated in place, with the
@@ -154,13 +167,16 @@ pub struct ExtrinsicsReport {
 pub fn refine_extrinsics(
     T_rig_cam: &mut [Se3],
     information: &mut [Matrix6<f64>],
-    keyframes: &[BaKeyframe],
-    landmarks: &[BaLandmark],
-    observations: &[BaObservation],
-    outliers: &[bool],
+    window: &ExtrinsicsWindow<'_>,
     camera_masks: &mut [u32],
     settings: &ExtrinsicsRefinement,
 ) -> Result<ExtrinsicsReport, ExtrinsicsError> {
+    let ExtrinsicsWindow {
+        keyframes,
+        landmarks,
+        observations,
+        outliers,
+    } = *window;
     let positive = |x: f64| x > 0.0 && x.is_finite();
     if !(positive(settings.sigma_rotation)
         && positive(settings.sigma_translation)
@@ -382,17 +398,14 @@ mod tests {
             let mut information = [settings.prior_information(); 4];
             let outliers = std::vec![false; self.observations.len()];
             let mut masks = std::vec![0u32; self.landmarks.len()];
-            let report = refine_extrinsics(
-                cams,
-                &mut information,
-                &self.keyframes,
-                &self.landmarks,
-                &self.observations,
-                &outliers,
-                &mut masks,
-                settings,
-            )
-            .unwrap();
+            let window = ExtrinsicsWindow {
+                keyframes: &self.keyframes,
+                landmarks: &self.landmarks,
+                observations: &self.observations,
+                outliers: &outliers,
+            };
+            let report =
+                refine_extrinsics(cams, &mut information, &window, &mut masks, settings).unwrap();
             (report, information)
         }
     }
@@ -537,14 +550,18 @@ mod tests {
         let moved = |sigma: f64| {
             let mut cams = s.truth;
             let mut information = [settings(sigma).prior_information(); 4];
+            let window = ExtrinsicsWindow {
+                keyframes: &s.keyframes,
+                landmarks: &s.landmarks,
+                observations: &observations,
+                outliers: &outliers,
+            };
+            let mut masks = std::vec![0u32; s.landmarks.len()];
             refine_extrinsics(
                 &mut cams,
                 &mut information,
-                &s.keyframes,
-                &s.landmarks,
-                &observations,
-                &outliers,
-                &mut std::vec![0u32; s.landmarks.len()],
+                &window,
+                &mut masks,
                 &settings(sigma),
             )
             .unwrap();
@@ -566,7 +583,13 @@ mod tests {
             let info = &mut info[..n];
             let mut masks = std::vec![0u32; s.landmarks.len()];
             let (k, l, o) = (&s.keyframes, &s.landmarks, &s.observations);
-            refine_extrinsics(cams, info, k, l, o, out, &mut masks, st)
+            let window = ExtrinsicsWindow {
+                keyframes: k,
+                landmarks: l,
+                observations: o,
+                outliers: out,
+            };
+            refine_extrinsics(cams, info, &window, &mut masks, st)
         };
         assert_eq!(
             call(&mut cams, 3, &outliers, &loose()),
@@ -577,16 +600,13 @@ mod tests {
             Err(ExtrinsicsError::OutlierFlagsLength)
         );
         let mut info = [loose().prior_information(); 4];
-        let short = refine_extrinsics(
-            &mut cams,
-            &mut info,
-            &s.keyframes,
-            &s.landmarks,
-            &s.observations,
-            &outliers,
-            &mut [0u32; 3],
-            &loose(),
-        );
+        let window = ExtrinsicsWindow {
+            keyframes: &s.keyframes,
+            landmarks: &s.landmarks,
+            observations: &s.observations,
+            outliers: &outliers,
+        };
+        let short = refine_extrinsics(&mut cams, &mut info, &window, &mut [0u32; 3], &loose());
         assert_eq!(short, Err(ExtrinsicsError::MaskLength));
         let bad = ExtrinsicsRefinement {
             sigma_rotation: 0.0,

@@ -49,7 +49,9 @@ mod test_scene;
 mod tests;
 
 pub use dense_ldlt::{ldlt_factor, ldlt_solve, DenseLdltError};
-pub use extrinsics::{refine_extrinsics, ExtrinsicsError, ExtrinsicsRefinement, ExtrinsicsReport};
+pub use extrinsics::{
+    refine_extrinsics, ExtrinsicsError, ExtrinsicsRefinement, ExtrinsicsReport, ExtrinsicsWindow,
+};
 pub use problem::{
     scratch_len, BaKeyframe, BaLandmark, BaObservation, LocalBaError, LocalBaOptions,
     LocalBaProblem, LocalBaReport, ScratchLen, Termination,

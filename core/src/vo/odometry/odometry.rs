@@ -32,7 +32,7 @@ use crate::vo::hybrid::HybridProjection;
 use crate::vo::klt::{KltError, KltMask, KltTracker, TrackStatus, TrackedPoint};
 use crate::vo::local_ba::{
     local_bundle_adjustment, refine_extrinsics, scratch_len, BaKeyframe, BaLandmark, BaObservation,
-    LocalBaOptions, LocalBaProblem,
+    ExtrinsicsWindow, LocalBaOptions, LocalBaProblem,
 };
 use crate::vo::orb::{Keypoint, OrbExtractor};
 use crate::vo::{
@@ -1245,13 +1245,16 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             // checked by local BA already, and n_lm ≤ M).
             self.landmark_cameras.clear();
             let _ = self.landmark_cameras.resize(n_lm, 0);
+            let window = ExtrinsicsWindow {
+                keyframes: &keyframes[..nk],
+                landmarks: &scratch.ba_landmarks[..n_lm],
+                observations: &scratch.ba_observations[..n_obs],
+                outliers: &scratch.ba_outliers[..n_obs],
+            };
             let _ = refine_extrinsics(
                 &mut self.T_rig_cam,
                 &mut self.extrinsics_information,
-                &keyframes[..nk],
-                &scratch.ba_landmarks[..n_lm],
-                &scratch.ba_observations[..n_obs],
-                &scratch.ba_outliers[..n_obs],
+                &window,
                 &mut self.landmark_cameras,
                 refinement,
             );

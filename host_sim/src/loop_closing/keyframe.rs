@@ -2,12 +2,12 @@
 //! afresh in its four images (the query side), and its features with a
 //! landmark in its own rig frame (the candidate side).
 
-use crate::vo::{RigOdometry, CAMS, LEVELS};
+use crate::vo::{orb_scratch_bytes, RigOdometry, CAMS, LEVELS};
 use omnislam_core::loop_closure::{CandidateFeature, QueryFeature};
 use omnislam_core::math::Se3;
 use omnislam_core::vo::hybrid::HybridProjection;
 use omnislam_core::vo::odometry::CameraFrame;
-use omnislam_core::vo::orb::{scratch_len, Descriptor, Keypoint, OrbExtractor, OrbParams};
+use omnislam_core::vo::orb::{Descriptor, Keypoint, OrbExtractor, OrbParams};
 
 /// Most ORB features per camera the loop closer detects at a keyframe.
 pub const MAX_KEYPOINTS: usize = 1024;
@@ -51,18 +51,10 @@ impl KeyframeOrb {
             "{} ORB features per camera, the loop closer holds {MAX_KEYPOINTS}",
             params.features
         );
-        let mut len = 0;
-        for h in hybrid {
-            let size = h.image_size();
-            len = len.max(
-                scratch_len(size.width as usize, size.height as usize, &params)
-                    .map_err(|e| anyhow::anyhow!("ORB: {e:?}"))?,
-            );
-        }
         Ok(Self {
             extractor: OrbExtractor::new(params),
             hybrid: *hybrid,
-            scratch: vec![0; len],
+            scratch: vec![0; orb_scratch_bytes(hybrid, &params)?],
             keypoints: Box::default(),
         })
     }

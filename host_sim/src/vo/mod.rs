@@ -14,7 +14,7 @@ pub use cameras::{hybrid_for, HybridFrames, RigTables, RigViews};
 pub use depth_source::{DepthReader, DepthSource, FrameDepth};
 pub use run::{run_vo, write_refined_rig, FrameRecord, StageTimes, VoJob, VoSummary};
 pub use setup::{
-    build_odometry, host_micros, odometry_params, on_odometry_thread, start_pose, OdometryBuffers,
-    RigOdometry, Trajectories, CAMS, LEVELS, MAX_KF_OBSERVATIONS, MAX_LANDMARKS, MAX_TRACKS,
-    WINDOW,
+    build_odometry, host_micros, odometry_params, on_odometry_thread, orb_scratch_bytes,
+    start_pose, OdometryBuffers, RigOdometry, Trajectories, CAMS, LEVELS, MAX_KF_OBSERVATIONS,
+    MAX_LANDMARKS, MAX_TRACKS, WINDOW,
 };

@@ -8,7 +8,7 @@ use omnislam_core::math::Se3;
 use omnislam_core::vo::hybrid::HybridProjection;
 use omnislam_core::vo::local_ba::{BaLandmark, BaObservation};
 use omnislam_core::vo::odometry::{Odometry, OdometryParams, OdometryScratch};
-use omnislam_core::vo::orb::scratch_len as orb_scratch_len;
+use omnislam_core::vo::orb::{scratch_len as orb_scratch_len, OrbParams};
 use std::time::Instant;
 
 /// Cameras of the rig.
@@ -98,6 +98,19 @@ pub fn build_odometry(
     )
 }
 
+/// Bytes of ORB scratch for the largest image of the `hybrid` projections
+/// with `orb`'s settings (one buffer serves every camera).
+pub fn orb_scratch_bytes(hybrid: &[HybridProjection], orb: &OrbParams) -> anyhow::Result<usize> {
+    let mut bytes = 0;
+    for h in hybrid {
+        let size = h.image_size();
+        let len = orb_scratch_len(size.width as usize, size.height as usize, orb)
+            .map_err(|e| anyhow::anyhow!("ORB: {e:?}"))?;
+        bytes = bytes.max(len);
+    }
+    Ok(bytes)
+}
+
 /// The memory the core odometry borrows on every frame set, owned here.
 pub struct OdometryBuffers {
     orb: Vec<u8>,
@@ -112,13 +125,7 @@ impl OdometryBuffers {
     /// Room for an odometry of `params` on `hybrid` images (ORB's scratch
     /// sized for the largest of them).
     pub fn new(hybrid: &[HybridProjection; CAMS], params: &OdometryParams) -> anyhow::Result<Self> {
-        let mut orb_len = 0;
-        for h in hybrid {
-            let size = h.image_size();
-            let len = orb_scratch_len(size.width as usize, size.height as usize, &params.orb)
-                .map_err(|e| anyhow::anyhow!("ORB: {e:?}"))?;
-            orb_len = orb_len.max(len);
-        }
+        let orb_len = orb_scratch_bytes(hybrid, &params.orb)?;
         let need = OdometryScratch::required(CAMS, MAX_LANDMARKS, WINDOW, MAX_KF_OBSERVATIONS);
         let no_landmark = BaLandmark {
             position_world: nalgebra::Vector3::zeros(),

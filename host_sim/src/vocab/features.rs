@@ -6,10 +6,10 @@
 
 use crate::dataset::Dataset;
 use crate::progress::Progress;
-use crate::vo::{HybridFrames, RigTables};
+use crate::vo::{orb_scratch_bytes, HybridFrames, RigTables};
 use anyhow::Context;
 use omnislam_core::vo::odometry::OdometryParams;
-use omnislam_core::vo::orb::{scratch_len, Descriptor, Keypoint, OrbExtractor, OrbParams};
+use omnislam_core::vo::orb::{Descriptor, Keypoint, OrbExtractor, OrbParams};
 use std::path::Path;
 
 /// Most ORB features per camera image that [`RigDescriptors`] extracts.
@@ -58,14 +58,7 @@ impl RigDescriptors {
         done_before: usize,
     ) -> anyhow::Result<Vec<Vec<Descriptor>>> {
         let hybrid = self.tables.hybrid;
-        let mut scratch_bytes = 0;
-        for h in &hybrid {
-            let size = h.image_size();
-            let len = scratch_len(size.width as usize, size.height as usize, self.orb.params())
-                .map_err(|e| anyhow::anyhow!("ORB: {e:?}"))?;
-            scratch_bytes = scratch_bytes.max(len);
-        }
-        let mut scratch = vec![0u8; scratch_bytes];
+        let mut scratch = vec![0u8; orb_scratch_bytes(&hybrid, self.orb.params())?];
         // The extractor's fixed-capacity output, its type named by the
         // turbofish below (this crate does not name `heapless` itself).
         let mut keypoints = Default::default();

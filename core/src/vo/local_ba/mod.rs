@@ -50,7 +50,8 @@ mod tests;
 
 pub use dense_ldlt::{ldlt_factor, ldlt_solve, DenseLdltError};
 pub use extrinsics::{
-    refine_extrinsics, ExtrinsicsError, ExtrinsicsRefinement, ExtrinsicsReport, ExtrinsicsWindow,
+    extrinsics_scratch_len, refine_extrinsics, ExtrinsicsError, ExtrinsicsRefinement,
+    ExtrinsicsReport, ExtrinsicsWindow, MAX_CAMERAS,
 };
 pub use problem::{
     scratch_len, BaKeyframe, BaLandmark, BaObservation, LocalBaError, LocalBaOptions,

@@ -31,8 +31,8 @@ use crate::math::{Rng, Se3};
 use crate::vo::hybrid::HybridProjection;
 use crate::vo::klt::{KltError, KltMask, KltTracker, TrackStatus, TrackedPoint};
 use crate::vo::local_ba::{
-    local_bundle_adjustment, refine_extrinsics, scratch_len, BaKeyframe, BaLandmark, BaObservation,
-    ExtrinsicsWindow, LocalBaOptions, LocalBaProblem,
+    extrinsics_scratch_len, local_bundle_adjustment, refine_extrinsics, scratch_len, BaKeyframe,
+    BaLandmark, BaObservation, ExtrinsicsWindow, LocalBaOptions, LocalBaProblem,
 };
 use crate::vo::orb::{Keypoint, OrbExtractor};
 use crate::vo::{
@@ -77,9 +77,9 @@ pub struct OdometryScratch<'w> {
     pub ba_observations: &'w mut [BaObservation],
     /// Local BA: one flag per observation.
     pub ba_outliers: &'w mut [bool],
-    /// Local BA's real-valued scratch.
+    /// Local BA's real-valued scratch (lent to the extrinsics refinement after it).
     pub ba_reals: &'w mut [f64],
-    /// Local BA's index scratch.
+    /// Local BA's index scratch (lent likewise).
     pub ba_indices: &'w mut [usize],
 }
 
@@ -106,13 +106,22 @@ impl OdometryScratch<'_> {
         keyframes: usize,
         observations: usize,
     ) -> ScratchLengths {
+        const fn max(a: usize, b: usize) -> usize {
+            if a > b {
+                a
+            } else {
+                b
+            }
+        }
         let obs = keyframes * observations;
+        // The extrinsics refinement borrows local BA's scratch after it.
         let ba = scratch_len(keyframes, cams, landmarks, obs);
+        let extrinsics = extrinsics_scratch_len(cams, landmarks, obs);
         ScratchLengths {
             ba_landmarks: landmarks,
             ba_observations: obs,
-            ba_reals: ba.reals,
-            ba_indices: ba.indices,
+            ba_reals: max(ba.reals, extrinsics.reals),
+            ba_indices: max(ba.indices, extrinsics.indices),
         }
     }
 }
@@ -168,9 +177,6 @@ pub struct Odometry<
     guided: heapless::Vec<Option<usize>, T>,
     points_a: heapless::Vec<Option<Vector3<f64>>, T>,
     local_index: heapless::Vec<u32, M>,
-    /// Per landmark of the window, the cameras that observe it (the
-    /// extrinsics refinement's scratch).
-    landmark_cameras: heapless::Vec<u32, M>,
     pub(super) keypoints: heapless::Vec<Keypoint, T>,
     /// Each track's pixel in the previous frame set (a recovery tracks again
     /// from there).
@@ -239,7 +245,6 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             guided: heapless::Vec::new(),
             points_a: heapless::Vec::new(),
             local_index: heapless::Vec::new(),
-            landmark_cameras: heapless::Vec::new(),
             keypoints: heapless::Vec::new(),
             prev_pixels: heapless::Vec::new(),
         })
@@ -1241,10 +1246,9 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             return;
         }
         if let Some(refinement) = &self.params.refine_extrinsics {
-            // An error leaves the extrinsics as they were (the inputs were
-            // checked by local BA already, and n_lm ≤ M).
-            self.landmark_cameras.clear();
-            let _ = self.landmark_cameras.resize(n_lm, 0);
+            // Local BA is done with its scratch; an error leaves the
+            // extrinsics as they were (the inputs were checked by local BA
+            // already, and the scratch is sized for both).
             let window = ExtrinsicsWindow {
                 keyframes: &keyframes[..nk],
                 landmarks: &scratch.ba_landmarks[..n_lm],
@@ -1255,7 +1259,8 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
                 &mut self.T_rig_cam,
                 &mut self.extrinsics_information,
                 &window,
-                &mut self.landmark_cameras,
+                scratch.ba_reals,
+                scratch.ba_indices,
                 refinement,
             );
         }

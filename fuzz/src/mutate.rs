@@ -4,22 +4,21 @@
 //! a target's dictionary words inserted). Several are stacked per input, as
 //! AFL's havoc stage does.
 
-/// A small deterministic generator (SplitMix64); the driver seeds it.
-pub struct Rng(u64);
+use omnislam_core::math::SplitMix64;
+
+/// A small deterministic generator (the core's [`SplitMix64`]); the driver
+/// seeds it.
+pub struct Rng(SplitMix64);
 
 impl Rng {
     /// A generator from `seed`.
     pub fn new(seed: u64) -> Self {
-        Self(seed)
+        Self(SplitMix64::new(seed))
     }
 
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
 
     /// A value in `0..n` (`0` when `n` is 0).
@@ -284,6 +283,22 @@ fn replace_number(rng: &mut Rng, data: &mut Vec<u8>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_stream_is_the_one_the_regression_seeds_were_found_with() {
+        // The first words for seed 0x5eed of the hand-rolled generator this
+        // module had before it used the core's SplitMix64.
+        let mut rng = Rng::new(0x5eed);
+        let words = [rng.next_u64(), rng.next_u64(), rng.next_u64()];
+        assert_eq!(
+            words,
+            [
+                0x09f1_fd9d_03f0_a9b4,
+                0x5532_7416_1bbf_8475,
+                0x5d5b_ca46_96b3_43b3
+            ]
+        );
+    }
 
     #[test]
     fn mutations_respect_the_length_cap_and_change_the_input() {

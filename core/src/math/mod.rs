@@ -12,6 +12,7 @@ mod least_squares;
 mod rng;
 mod se3;
 mod so3;
+mod splitmix64;
 
 pub use floor::floor_f32;
 pub use ldlt::{solve_ldlt, Ldlt};
@@ -19,5 +20,6 @@ pub use least_squares::{NormalEquations, SolverError};
 pub use rng::Rng;
 pub use se3::Se3;
 pub use so3::{hat, So3};
+pub use splitmix64::SplitMix64;
 
 pub use nalgebra::{Matrix2x3, Matrix3, Matrix6, SMatrix, SVector, Vector2, Vector3, Vector6};

@@ -13,26 +13,14 @@ pub struct Rng {
     s: [u64; 4],
 }
 
-/// One step of SplitMix64: advances `state` and returns a well-mixed word.
-fn splitmix64(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
+use super::SplitMix64;
 
 impl Rng {
     /// A generator from a 64-bit seed; every seed (0 included) gives a
     /// valid, distinct stream.
     pub fn new(seed: u64) -> Self {
-        let mut sm = seed;
-        let s = [
-            splitmix64(&mut sm),
-            splitmix64(&mut sm),
-            splitmix64(&mut sm),
-            splitmix64(&mut sm),
-        ];
+        let mut sm = SplitMix64::new(seed);
+        let s = [sm.next_u64(), sm.next_u64(), sm.next_u64(), sm.next_u64()];
         // SplitMix64 is a bijection of its counter, so four consecutive
         // outputs are never all zero: the xoshiro state is valid.
         Self { s }
@@ -143,10 +131,10 @@ mod tests {
         for e in expect {
             assert_eq!(r.next_u64(), e);
         }
-        // SplitMix64 from 0: its reference first outputs.
-        let mut sm = 0u64;
-        assert_eq!(splitmix64(&mut sm), 0xe220_a839_7b1d_cdaf);
-        assert_eq!(splitmix64(&mut sm), 0x6e78_9e6a_a1b9_65f4);
+        // Seeded through SplitMix64: the state is its first four outputs.
+        let mut sm = SplitMix64::new(42);
+        let first = [sm.next_u64(), sm.next_u64(), sm.next_u64(), sm.next_u64()];
+        assert_eq!(Rng::new(42).s, first);
     }
 
     #[test]

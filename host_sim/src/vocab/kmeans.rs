@@ -18,35 +18,13 @@ pub const MAX_ITERATIONS: usize = 12;
 /// Splits smaller than this run their assignment on one thread.
 const PARALLEL_MIN: usize = 8192;
 
-/// A small deterministic generator (SplitMix64): the same tree for the
-/// same seed on every machine and every `rand` version.
-#[derive(Clone, Debug)]
-pub struct SplitMix64(u64);
+/// The core's deterministic generator: the same tree for the same seed on
+/// every machine and every `rand` version.
+pub use omnislam_core::math::SplitMix64;
 
-impl SplitMix64 {
-    /// A generator seeded with `seed`.
-    pub fn new(seed: u64) -> Self {
-        Self(seed)
-    }
-
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// A uniform number in `[0, 1)`.
-    pub fn next_f64(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// A uniform index below `n` (`n > 0`).
-    pub fn below(&mut self, n: usize) -> usize {
-        (self.next_f64() * n as f64) as usize % n.max(1)
-    }
+/// A uniform index below `n` (`n > 0`) drawn from `rng`.
+pub fn below(rng: &mut SplitMix64, n: usize) -> usize {
+    (rng.next_f64() * n as f64) as usize % n.max(1)
 }
 
 /// The per-bit majority of `members` (a bit is set when at least half the
@@ -93,7 +71,7 @@ fn seed_centres(
     k: usize,
     rng: &mut SplitMix64,
 ) -> Vec<Descriptor> {
-    let mut centres = vec![descriptors[members[rng.below(members.len())] as usize]];
+    let mut centres = vec![descriptors[members[below(rng, members.len())] as usize]];
     let mut dist: Vec<f64> = members
         .iter()
         .map(|&m| f64::from(descriptors[m as usize].hamming(&centres[0])).powi(2))
@@ -252,6 +230,16 @@ mod tests {
     use super::*;
 
     #[test]
+    fn draws_are_the_ones_the_default_vocabulary_was_trained_with() {
+        // The first `below(1000)` draws for seed 1 of the generator this
+        // module had before it used the core's SplitMix64 (the shipped
+        // vocabulary's seeding depends on them).
+        let mut rng = SplitMix64::new(1);
+        let draws: Vec<usize> = (0..8).map(|_| below(&mut rng, 1000)).collect();
+        assert_eq!(draws, [566, 745, 971, 444, 444, 762, 877, 523]);
+    }
+
+    #[test]
     fn majority_takes_each_bit_by_vote() {
         let mut a = Descriptor::default();
         let mut b = Descriptor::default();
@@ -284,7 +272,7 @@ mod tests {
             for _ in 0..50 {
                 let mut d = *c;
                 for _ in 0..10 {
-                    let bit = rng.below(256);
+                    let bit = below(&mut rng, 256);
                     d.0[bit / 8] ^= 1 << (bit % 8);
                 }
                 descriptors.push(d);

@@ -8,27 +8,19 @@ extern crate std;
 use super::problem::{BaKeyframe, BaLandmark, BaObservation};
 use super::{local_bundle_adjustment, scratch_len, LocalBaError, LocalBaOptions};
 use super::{LocalBaProblem, LocalBaReport};
-use crate::math::Se3;
+use crate::math::{Se3, SplitMix64};
 use crate::vo::tangent_basis;
 use nalgebra::Vector3;
 use std::vec;
 use std::vec::Vec;
 
 /// splitmix64: a fixed pseudo-random sequence.
-pub(crate) struct Rng(pub u64);
+pub(crate) struct Rng(pub SplitMix64);
 
 impl Rng {
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
     /// Uniform in `[0, 1)`.
     pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.next_f64()
     }
 
     /// Uniform in `[a, b)`.
@@ -108,7 +100,7 @@ fn path_pose(i: usize) -> Se3 {
 }
 
 pub(crate) fn make_scene(spec: &SceneSpec) -> Scene {
-    let mut rng = Rng(spec.seed);
+    let mut rng = Rng(SplitMix64::new(spec.seed));
     let T_rig_cam = default_rig();
     let poses: Vec<Se3> = (0..spec.keyframes).map(path_pose).collect();
     let mut points = Vec::new();
@@ -116,9 +108,9 @@ pub(crate) fn make_scene(spec: &SceneSpec) -> Scene {
     let mut is_outlier = Vec::new();
     let max_angle = libm::cos(100f64.to_radians());
     while points.len() < spec.landmarks {
-        let len = spec.track.0 + (rng.next_u64() as usize) % (spec.track.1 - spec.track.0 + 1);
+        let len = spec.track.0 + (rng.0.next_u64() as usize) % (spec.track.1 - spec.track.0 + 1);
         let len = len.min(spec.keyframes);
-        let first = (rng.next_u64() as usize) % (spec.keyframes - len + 1);
+        let first = (rng.0.next_u64() as usize) % (spec.keyframes - len + 1);
         let centre = poses[first + len / 2].translation;
         let mut dir = rng.unit();
         dir.y *= 0.4; // mostly around the horizon
@@ -192,7 +184,7 @@ pub(crate) fn initial_state(
     metres: f64,
     landmark_m: f64,
 ) -> (Vec<BaKeyframe>, Vec<BaLandmark>) {
-    let mut rng = Rng(seed);
+    let mut rng = Rng(SplitMix64::new(seed));
     let kfs = scene
         .poses
         .iter()

@@ -12,6 +12,8 @@
 //! [`PATTERN_SEED`]; integer arithmetic only, so the table is the same on
 //! every target.
 
+use crate::math::SplitMix64;
+
 /// Seed of the SplitMix64 generator the pattern is drawn from.
 pub const PATTERN_SEED: u64 = 0x4f52_425f_5041_5454; // "ORB_PATT"
 
@@ -26,11 +28,9 @@ const SIGMA_TENTHS: i64 = 62;
 
 /// One SplitMix64 step: the new state and the output.
 const fn splitmix64(state: u64) -> (u64, u64) {
-    let s = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    let mut z = s;
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    (s, z ^ (z >> 31))
+    let mut g = SplitMix64::new(state);
+    let z = g.next_u64();
+    (g.state(), z)
 }
 
 /// A Gaussian integer coordinate of σ = 6.2 px: the state and the value.
@@ -124,5 +124,21 @@ mod tests {
             .filter(|(i, p)| PATTERN[..*i].iter().all(|q| q[..2] != p[..2]))
             .count();
         assert!(distinct > 150, "{distinct}");
+    }
+
+    #[test]
+    fn the_pattern_is_the_one_every_descriptor_was_computed_with() {
+        // FNV-1a of the table's bytes and its first and last pairs, taken
+        // from the generator this module had before it used the core's
+        // SplitMix64: descriptors, vocabularies and test expectations made
+        // with the earlier table stay valid only while this holds.
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in PATTERN.iter().flatten() {
+            h ^= u64::from(*b as u8);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+        assert_eq!(h, 0x8e63_9c50_6590_aec8);
+        assert_eq!(PATTERN[0], [-9, -1, -11, 6]);
+        assert_eq!(PATTERN[PATTERN_BITS - 1], [8, -7, 5, 8]);
     }
 }

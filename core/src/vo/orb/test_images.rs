@@ -3,18 +3,11 @@
 extern crate std;
 use std::vec::Vec;
 
-/// SplitMix64 step.
-fn next(s: &mut u64) -> u64 {
-    *s = s.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    let mut z = *s;
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
+use crate::math::SplitMix64;
 
 /// Uniform in [0, 1).
-fn uniform(s: &mut u64) -> f32 {
-    (next(s) >> 40) as f32 / (1u64 << 24) as f32
+fn uniform(s: &mut SplitMix64) -> f32 {
+    (s.next_u64() >> 40) as f32 / (1u64 << 24) as f32
 }
 
 const OCTAVES: [(usize, f32); 3] = [(16, 1.0), (8, 0.7), (4, 0.5)];
@@ -23,7 +16,7 @@ const OCTAVES: [(usize, f32); 3] = [(16, 1.0), (8, 0.7), (4, 0.5)];
 /// bilinear between random lattice values, smoothstep weights) plus random
 /// dark and bright Gaussian blobs, full contrast.
 pub fn texture(w: usize, h: usize, seed: u64) -> Vec<u8> {
-    let mut s = seed;
+    let mut s = SplitMix64::new(seed);
     let mut acc = std::vec![0f32; w * h];
     for (octave, (cell, amp)) in OCTAVES.iter().enumerate() {
         let gw = w / cell + 2;
@@ -102,4 +95,18 @@ pub fn rotate_point(x: f32, y: f32, w: usize, h: usize, theta: f32) -> (f32, f32
     let (s, c) = (libm::sinf(theta), libm::cosf(theta));
     let (dx, dy) = (x - cx, y - cy);
     (c * dx - s * dy + cx, s * dx + c * dy + cy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_texture_stream_is_the_one_the_expectations_were_made_with() {
+        // The first draws for seed 3 of the hand-rolled generator this
+        // module had before it used the core's SplitMix64.
+        let mut s = SplitMix64::new(3);
+        let bits: Vec<u32> = (0..4).map(|_| uniform(&mut s).to_bits()).collect();
+        assert_eq!(bits, [0x3de8_58a0, 0x3f33_466f, 0x3f1c_ebe8, 0x3d95_3b20]);
+    }
 }

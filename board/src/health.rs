@@ -52,7 +52,24 @@ pub struct HealthCounters {
     /// from 0 at each (re)open's STREAMON. Frames lost after a stream's
     /// last dequeued frame (when the device fails) have no later number to
     /// show them and are not counted.
+    ///
+    /// Only the numbers are evidence: the timestamps are not. A driver
+    /// stamps a buffer when it fills it, and that moment moves with the
+    /// driver's scheduling (vivid under qemu's TCG stamps frames one number
+    /// apart from half to nearly two frame periods apart, see
+    /// docs/reliability.md), so a count of frame periods between
+    /// timestamps would report drops that did not happen.
     pub drops: u64,
+    /// Frames that carried the same sequence number as the frame before
+    /// them (the driver gave one number to two buffers; not a drop, and not
+    /// counted in `drops`). V4L2's contract is one number per frame; a
+    /// driver that breaks it (vivid under qemu's TCG, when its thread wakes
+    /// early) can also lose one of two buffers it numbered alike, and that
+    /// loss shows neither a gap nor a repeat: the number still arrives
+    /// once. So this counts the driver's double numbering the rig was
+    /// given, not such losses; while it stays 0 over a run, the driver
+    /// showed no sign of it.
+    pub repeats: u64,
     /// Buffers the driver flagged as corrupt (discarded).
     pub corrupt: u64,
     /// Timestamps that went backwards.
@@ -125,18 +142,23 @@ impl Health {
     /// Records a good frame with the driver's `sequence` and timestamp (ns)
     /// dequeued at `now`; returns how many frames the driver dropped
     /// before it (sequence gap; for the first frame after an open, its
-    /// sequence number), and whether the timestamp went backwards.
+    /// sequence number), and whether the timestamp went backwards. A frame
+    /// with the previous frame's number counts in
+    /// [`HealthCounters::repeats`], with no gap.
     pub fn on_frame(&mut self, sequence: u32, timestamp_ns: u64, now: Instant) -> (u64, bool) {
         self.counters.frames += 1;
         self.last_frame_at = now;
+        if self.last_sequence == Some(sequence) {
+            self.counters.repeats += 1;
+        }
         // V4L2 numbers a stream's frames from 0 at STREAMON, so the first
         // frame after an open counts the frames lost before it.
         let gap = match self.last_sequence {
             Some(prev) => u64::from(sequence.wrapping_sub(prev).wrapping_sub(1)),
             None => u64::from(sequence),
         };
-        // A sequence that went backwards (wrapped or restarted), or a
-        // driver that does not start at 0, is no gap.
+        // A sequence that went backwards (wrapped or restarted) or repeated,
+        // or a driver that does not start at 0, is no gap.
         let gap = if gap >= MAX_GAP { 0 } else { gap };
         self.counters.drops += gap;
         self.last_sequence = Some(sequence);
@@ -236,7 +258,7 @@ impl Health {
     pub fn log(&self) {
         let c = &self.counters;
         board_info!(
-            "camera {}: {} fps {}, frames {}, drops {}, corrupt {}, timeouts {}, reopens {}",
+            "camera {}: {} fps {}, frames {}, drops {}, repeats {}, corrupt {}, timeouts {}, reopens {}",
             self.camera,
             if self.is_streaming() {
                 "streaming"
@@ -246,6 +268,7 @@ impl Health {
             c.fps,
             c.frames,
             c.drops,
+            c.repeats,
             c.corrupt,
             c.timeouts,
             c.reopens
@@ -287,6 +310,63 @@ mod tests {
         assert_eq!(h.on_frame(5, 30, t), (0, true));
         assert_eq!(h.counters().drops, 2);
         assert_eq!(h.counters().non_monotonic, 1);
+    }
+
+    #[test]
+    fn a_number_given_twice_is_a_repeat_not_a_drop() {
+        let t = Instant::now();
+        let mut h = Health::new(0, t);
+        assert_eq!(h.on_frame(0, 0, t).0, 0);
+        // The driver gave number 1 to two buffers (distinct timestamps).
+        assert_eq!(h.on_frame(1, 16, t).0, 0);
+        assert_eq!(h.on_frame(1, 20, t).0, 0);
+        assert_eq!(h.counters().repeats, 1);
+        // A gap right after the repeat is still counted, once.
+        assert_eq!(h.on_frame(4, 66, t).0, 2);
+        assert_eq!(h.on_frame(4, 70, t).0, 0);
+        assert_eq!(h.on_frame(4, 72, t).0, 0);
+        let c = h.counters();
+        assert_eq!(
+            (c.frames, c.drops, c.repeats, c.non_monotonic),
+            (6, 2, 3, 0)
+        );
+    }
+
+    #[test]
+    fn timestamps_far_apart_without_a_sequence_gap_are_no_drop() {
+        // Fill-time stamps jitter: 1.9 and 0.46 periods between numbers one
+        // apart (as vivid under TCG gives them) lose no frame.
+        let t = Instant::now();
+        let mut h = Health::new(0, t);
+        let period = 16_683_000u64;
+        h.on_frame(0, 0, t);
+        h.on_frame(1, period * 19 / 10, t);
+        h.on_frame(2, period * 19 / 10 + period * 46 / 100, t);
+        h.on_frame(3, 5 * period, t);
+        let c = h.counters();
+        assert_eq!((c.drops, c.repeats), (0, 0));
+    }
+
+    #[test]
+    fn the_first_frame_after_a_reopen_is_no_repeat() {
+        let t = Instant::now();
+        let mut h = Health::new(0, t);
+        h.on_frame(0, 0, t);
+        h.on_failure(Failure::Disconnected, t);
+        h.on_reopened(t);
+        // The new stream starts at 0 again (the old one's last number),
+        // then repeats its own 0.
+        assert_eq!(h.on_frame(0, 20, t).0, 0);
+        assert_eq!(h.counters().repeats, 0);
+        assert_eq!(h.on_frame(0, 30, t).0, 0);
+        assert_eq!(h.counters().repeats, 1);
+        // A wrap of the numbering is no repeat and no gap.
+        h.on_failure(Failure::Disconnected, t);
+        h.on_reopened(t);
+        h.on_frame(u32::MAX, 40, t);
+        assert_eq!(h.on_frame(0, 50, t).0, 0);
+        let c = h.counters();
+        assert_eq!((c.drops, c.repeats), (0, 1));
     }
 
     #[test]

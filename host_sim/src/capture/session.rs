@@ -481,6 +481,7 @@ fn summary_json<T: Trigger>(
             serde_json::json!({
                 "frames": c.frames,
                 "driver_drops": c.drops,
+                "repeats": c.repeats,
                 "corrupt": c.corrupt,
                 "non_monotonic": c.non_monotonic,
                 "timeouts": c.timeouts,

@@ -4,11 +4,16 @@
 //! them) and cameras closed under the loop a few times. It checks that
 //!
 //! - no frame set mixes frames of different feeder ids (trigger instants);
-//! - every injected drop is reported: each camera's `drops` counter is
-//!   exactly the gaps in the sequence numbers of the frames the rig was
-//!   given, which are the driver's own gaps plus every injected frame
-//!   (closes are made only after a delivered frame, so that no injected
-//!   frame is the last of its stream);
+//! - every injected drop is reported: an injected drop is the loss of a
+//!   frame, that is of a sequence number (every buffer the driver gives
+//!   the drawn number is discarded, see [`CameraLedger::on_dequeued`]);
+//!   each camera's `drops` counter is exactly the gaps in the sequence
+//!   numbers of the frames the rig was given, and those are the driver's
+//!   own gaps plus every injected frame, with no exception (closes are
+//!   made only after a delivered frame, and the loop runs on without
+//!   injecting after the last set, so that no injected frame is the last
+//!   of its stream); its `repeats` counter is exactly the numbers the rig
+//!   was given twice in a row;
 //! - the counters add up: frames given = `frames`, keyed frames = the
 //!   sync's `frames_in`, the ids each camera lost = the sync's `missed`,
 //!   sets taken = `sets_taken`, complete = taken + overflow + ready, every
@@ -22,8 +27,9 @@
 
 use super::{decode_id, e2s, open_rig_keyed, Seen, TestResult, CAMERAS, ID_PERIOD};
 use omnislam_board::{DropFilter, FrameKey, SyncConfig};
+use omnislam_core::math::SplitMix64;
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -109,19 +115,6 @@ fn rss_kib() -> (u64, u64) {
 
 // ------------------------------------------------------------------ ledger
 
-/// SplitMix64: the injection's seeded random numbers.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-}
-
 /// The frames lost between two frames numbered `prev` and `sequence` (or
 /// before the first, numbered from 0 at STREAMON), by the rule the rig's
 /// health counter states: a number that does not rise, or jumps by
@@ -135,6 +128,51 @@ fn gap(prev: Option<u32>, sequence: u32) -> u64 {
         0
     } else {
         g
+    }
+}
+
+/// Frames one number apart whose timestamps are this many frame periods
+/// off one period are counted as "off" in the timestamp figures.
+const OFF_PERIODS: f64 = 0.5;
+/// Frames into a stream before its mean period is trusted for the
+/// timestamp figures.
+const PERIOD_WARM_UP: u32 = 60;
+
+/// What the timestamps of one camera's dequeued buffers showed (figures
+/// for docs/reliability.md: whether a count of frame periods between
+/// timestamps could stand in for, or add to, the count by number).
+#[derive(Clone, Default)]
+struct StampFigures {
+    /// Consecutive buffers numbered one apart (after the warm-up).
+    one_apart: u64,
+    /// Of those, the ones whose timestamps are over [`OFF_PERIODS`] from one
+    /// frame period apart.
+    off: u64,
+    /// Smallest and largest timestamp step between them, in periods.
+    min_periods: f64,
+    max_periods: f64,
+    /// Buffers numbered like the one before: with an equal timestamp, and
+    /// the range of their timestamp steps (ns).
+    repeats_same_stamp: u64,
+    repeat_step_ns: Option<(u64, u64)>,
+}
+
+impl StampFigures {
+    fn merge(&mut self, o: &Self) {
+        if o.one_apart > 0 {
+            if self.one_apart == 0 {
+                (self.min_periods, self.max_periods) = (o.min_periods, o.max_periods);
+            }
+            self.min_periods = self.min_periods.min(o.min_periods);
+            self.max_periods = self.max_periods.max(o.max_periods);
+        }
+        self.one_apart += o.one_apart;
+        self.off += o.off;
+        self.repeats_same_stamp += o.repeats_same_stamp;
+        self.repeat_step_ns = match (self.repeat_step_ns, o.repeat_step_ns) {
+            (Some((a, b)), Some((c, d))) => Some((a.min(c), b.max(d))),
+            (a, b) => a.or(b),
+        };
     }
 }
 
@@ -152,19 +190,36 @@ struct CameraLedger {
     last_delivered: Option<u32>,
     dequeued: u64,
     delivered: u64,
+    /// Frames injected (each a sequence number no delivered frame carries).
     injected: u64,
-    /// Sequence numbers that did not rise (vivid under TCG now and then
-    /// numbers two buffers alike).
+    /// Buffers discarded with an injected frame because vivid gave them
+    /// its number too (not drops of their own).
+    injected_copies: u64,
+    /// Injected frames with such copies: the ones a per-buffer injection
+    /// would have hidden (the rig would have been given their number).
+    injected_repeated: u64,
+    /// Copies discarded since the last injected frame.
+    copies_of_last: u64,
+    /// Dequeued buffers numbered like the buffer before them (vivid under
+    /// TCG now and then numbers two buffers alike).
     repeats: u64,
-    /// Injected frames whose number a delivered frame of the stream also
-    /// carries: no count by sequence number can see them.
-    injected_hidden: u64,
+    /// Delivered frames numbered like the delivered frame before them:
+    /// what the rig's `repeats` counter must show.
+    repeats_delivered: u64,
+    /// Dequeued buffers whose number went below the one before (none
+    /// expected within a stream).
+    backwards: u64,
     /// Injected frames that ended a stream (no later frame shows them).
     injected_trailing: u64,
-    /// The last injected frame since the last delivered one that takes a
-    /// number of its own, and how many did.
-    pending_number: Option<u32>,
+    /// The last dequeued buffer was discarded.
+    last_discarded: bool,
+    /// Injected frames since the last delivered one.
     pending: u64,
+    /// The first sequence number and timestamp of the stream, the last
+    /// dequeued buffer's timestamp (for the timestamp figures).
+    stream_start: Option<(u32, u64)>,
+    last_stamp: Option<u64>,
+    stamps: StampFigures,
     /// Gaps among all dequeued frames: what the driver lost.
     driver_drops: u64,
     /// Gaps among the delivered frames: what the rig must report.
@@ -179,16 +234,26 @@ impl CameraLedger {
     fn end_stream(&mut self) {
         self.injected_trailing += self.pending;
         self.pending = 0;
-        self.pending_number = None;
+        self.last_discarded = false;
         self.last_dequeued = None;
         self.last_delivered = None;
+        self.stream_start = None;
+        self.last_stamp = None;
     }
 
-    /// Whether to inject a drop into the buffer numbered `sequence`, given
-    /// the draw `draw` (true with the injection's probability): only
-    /// buffers that bring a new number are dropped, so that every injected
-    /// drop leaves a gap unless vivid gives its number to the next frame.
-    fn on_dequeued(&mut self, sequence: u32, draw: bool) -> bool {
+    /// Whether to discard the buffer numbered `sequence`, stamped
+    /// `stamp_ns`, given the draw `draw` (true with the injection's
+    /// probability).
+    ///
+    /// The injection drops frames, and a frame is its sequence number
+    /// (V4L2's only identity of a frame): a drawn buffer that brings a new
+    /// number is discarded, and so is every following buffer the driver
+    /// gives that same number, as a driver that lost the frame would have
+    /// delivered none of them. Discarding only the first would hand the rig
+    /// a frame with the lost frame's number and timestamps within the usual
+    /// jitter (see [`StampFigures`]): nothing the rig is given would show
+    /// a loss, and none happened to the numbering.
+    fn on_dequeued(&mut self, sequence: u32, stamp_ns: u64, draw: bool) -> bool {
         if std::mem::take(&mut self.closed) {
             self.end_stream();
         }
@@ -196,28 +261,66 @@ impl CameraLedger {
             self.streams += 1;
         }
         self.first_sequence.get_or_insert(sequence);
+        self.on_stamp(sequence, stamp_ns);
+        let repeat = self.last_dequeued == Some(sequence);
         let rises = self.last_dequeued.is_none_or(|l| sequence > l);
-        self.repeats += u64::from(!rises);
+        self.repeats += u64::from(repeat);
+        self.backwards += u64::from(!rises && !repeat);
         self.driver_drops += gap(self.last_dequeued, sequence);
         self.last_dequeued = Some(sequence);
         self.dequeued += 1;
+        let copy = repeat && self.last_discarded;
         let inject = draw && rises;
-        if inject {
+        if copy {
+            self.injected_copies += 1;
+            self.injected_repeated += u64::from(self.copies_of_last == 0);
+            self.copies_of_last += 1;
+        } else if inject {
             self.injected += 1;
             self.pending += 1;
-            self.pending_number = Some(sequence);
+            self.copies_of_last = 0;
         } else {
-            if self.pending_number == Some(sequence) {
-                self.injected_hidden += 1;
-                self.pending -= 1;
-            }
             self.pending = 0;
-            self.pending_number = None;
             self.delivered += 1;
+            self.repeats_delivered += u64::from(self.last_delivered == Some(sequence));
             self.expected_drops += gap(self.last_delivered, sequence);
             self.last_delivered = Some(sequence);
         }
-        inject
+        self.last_discarded = copy || inject;
+        self.last_discarded
+    }
+
+    /// Adds the buffer numbered `sequence`, stamped `stamp_ns`, to the
+    /// timestamp figures.
+    fn on_stamp(&mut self, sequence: u32, stamp_ns: u64) {
+        let f = &mut self.stamps;
+        if let (Some(prev), Some(last)) = (self.last_dequeued, self.last_stamp) {
+            if sequence == prev {
+                let step = stamp_ns.saturating_sub(last);
+                f.repeats_same_stamp += u64::from(step == 0);
+                f.repeat_step_ns = Some(match f.repeat_step_ns {
+                    Some((lo, hi)) => (lo.min(step), hi.max(step)),
+                    None => (step, step),
+                });
+            } else if sequence == prev.wrapping_add(1) {
+                if let Some((s0, t0)) = self.stream_start {
+                    let frames = prev.wrapping_sub(s0);
+                    if frames >= PERIOD_WARM_UP && last > t0 {
+                        let period = (last - t0) as f64 / f64::from(frames);
+                        let periods = (stamp_ns as f64 - last as f64) / period;
+                        if f.one_apart == 0 {
+                            (f.min_periods, f.max_periods) = (periods, periods);
+                        }
+                        f.one_apart += 1;
+                        f.off += u64::from((periods - 1.0).abs() > OFF_PERIODS);
+                        f.min_periods = f.min_periods.min(periods);
+                        f.max_periods = f.max_periods.max(periods);
+                    }
+                }
+            }
+        }
+        self.stream_start.get_or_insert((sequence, stamp_ns));
+        self.last_stamp = Some(stamp_ns);
     }
 
     /// A delivered frame whose pixels hold `id`.
@@ -279,10 +382,14 @@ pub fn capture_soak() -> TestResult {
     }));
     let mut rig = open_rig_keyed(sync, Duration::from_secs(1), key)?;
     let drop_ledger = Arc::clone(&ledger);
-    let mut rng = SplitMix(seed);
+    let mut rng = SplitMix64::new(seed);
+    let injecting = Arc::new(AtomicBool::new(true));
+    let still_injecting = Arc::clone(&injecting);
     let filter: DropFilter = Box::new(move |cam, d| {
-        let draw = rng.next() % 100 < DROP_PERCENT;
-        with_ledger(&drop_ledger, |l| l[cam].on_dequeued(d.sequence, draw))
+        let draw = still_injecting.load(Ordering::Relaxed) && rng.next_u64() % 100 < DROP_PERCENT;
+        with_ledger(&drop_ledger, |l| {
+            l[cam].on_dequeued(d.sequence, d.timestamp_ns, draw)
+        })
     });
     rig.inject_drops(Some(filter));
 
@@ -355,6 +462,23 @@ pub fn capture_soak() -> TestResult {
     let heap_end = LIVE.load(Ordering::Relaxed);
     let (rss_end, anon_end) = rss_kib();
     let (heap_start, (rss_start, anon_start)) = baseline.unwrap_or((heap_end, (rss_end, anon_end)));
+    // Stop injecting and run the loop until every camera has delivered a
+    // frame after its last injected one (its number's copies are still
+    // discarded meanwhile), so that no injected frame ends its stream; then
+    // remove the filter with no buffer dequeued after it.
+    injecting.store(false, Ordering::Relaxed);
+    let drain_deadline = Instant::now() + Duration::from_secs(5);
+    let mut drain_steps = 0u64;
+    while with_ledger(&ledger, |l| l.iter().any(|c| c.pending > 0)) {
+        let now = Instant::now();
+        ensure!(
+            now < drain_deadline,
+            "injected frames still pending 5 s after the last set"
+        );
+        rig.step((drain_deadline - now).min(Duration::from_millis(100)))
+            .map_err(e2s)?;
+        drain_steps += 1;
+    }
     rig.inject_drops(None);
     // Sets still waiting in the sync (a zero timeout takes them without
     // running the loop).
@@ -376,15 +500,34 @@ pub fn capture_soak() -> TestResult {
         seen.sets as f64 / wall
     );
     println!(
-        "  soak: frames dequeued {}, injected drops {} (hidden by a reused number {}, trailing a stream {}), numbers reused {}, driver drops {}, drops reported {} (expected {}), mixed sets {mixed}",
+        "  soak: frames dequeued {}, injected drops {} ({} of them numbered on a second buffer too, their {} copies discarded with them; trailing a stream {}; loop turns after the last set {drain_steps}), driver drops {}, drops reported {} (expected {} = driver + injected), mixed sets {mixed}",
         total(|c| c.dequeued),
         total(|c| c.injected),
-        total(|c| c.injected_hidden),
+        total(|c| c.injected_repeated),
+        total(|c| c.injected_copies),
         total(|c| c.injected_trailing),
-        total(|c| c.repeats),
         total(|c| c.driver_drops),
         health.iter().map(|h| h.drops).sum::<u64>(),
-        total(|c| c.expected_drops),
+        total(|c| c.driver_drops + c.injected),
+    );
+    println!(
+        "  soak: numbers given twice: dequeued {}, delivered {} (repeats reported {}), backwards {}",
+        total(|c| c.repeats),
+        total(|c| c.repeats_delivered),
+        health.iter().map(|h| h.repeats).sum::<u64>(),
+        total(|c| c.backwards),
+    );
+    let mut stamps = StampFigures::default();
+    l.iter().for_each(|c| stamps.merge(&c.stamps));
+    println!(
+        "  soak: timestamps: {} steps between buffers one number apart, {} ({:.1} %) over {OFF_PERIODS} period off one period, {:.2} to {:.2} periods; numbers given twice: {} with an equal timestamp, steps {:?} us",
+        stamps.one_apart,
+        stamps.off,
+        100.0 * stamps.off as f64 / stamps.one_apart.max(1) as f64,
+        stamps.min_periods,
+        stamps.max_periods,
+        stamps.repeats_same_stamp,
+        stamps.repeat_step_ns.map(|(a, b)| (a / 1000, b / 1000)),
     );
     println!(
         "  soak: sync: complete {} taken {} overflow {} ready {} incomplete {} duplicates {} late {} missed ids {:?} (ledger {:?}), max skew {:.1} ms",
@@ -413,13 +556,16 @@ pub fn capture_soak() -> TestResult {
     );
     for (cam, (c, h)) in l.iter().zip(&health).enumerate() {
         println!(
-            "  soak: camera {cam}: dequeued {} (streams {}, first sequence {:?}, numbers reused {}), injected {} (hidden {}), delivered {} (counted {}), gaps: driver {} delivered {} (counted {}); ids keyed {} unkeyed {}",
+            "  soak: camera {cam}: dequeued {} (streams {}, first sequence {:?}, numbers given twice {}, delivered twice {}, counted {}), injected {} ({} with copies, {} copies), delivered {} (counted {}), gaps: driver {} delivered {} (counted {}); ids keyed {} unkeyed {}",
             c.dequeued,
             c.streams,
             c.first_sequence,
             c.repeats,
+            c.repeats_delivered,
+            h.repeats,
             c.injected,
-            c.injected_hidden,
+            c.injected_repeated,
+            c.injected_copies,
             c.delivered,
             h.frames,
             c.driver_drops,
@@ -452,12 +598,18 @@ pub fn capture_soak() -> TestResult {
             c.expected_drops
         );
         ensure!(
-            c.expected_drops + c.injected_hidden == c.driver_drops + c.injected,
-            "camera {cam}: {} gaps in the delivered frames, {} driver + {} injected ({} hidden)",
-            c.expected_drops,
+            h.drops == c.driver_drops + c.injected,
+            "camera {cam}: {} drops reported, {} driver + {} injected",
+            h.drops,
             c.driver_drops,
-            c.injected,
-            c.injected_hidden
+            c.injected
+        );
+        ensure!(
+            h.repeats == c.repeats_delivered && c.backwards == 0,
+            "camera {cam}: {} repeats reported, {} numbers delivered twice ({} went backwards)",
+            h.repeats,
+            c.repeats_delivered,
+            c.backwards
         );
         ensure!(
             h.frames == c.delivered && h.corrupt == 0,

@@ -78,6 +78,10 @@ pub struct SweepOptions {
     /// Softmax temperature of the regression.
     #[arg(long)]
     pub temperature: Option<f32>,
+    /// Half-width of the regression's window around the arg-min
+    /// (hypotheses; 0 = the expectation over every hypothesis).
+    #[arg(long)]
+    pub regression_window: Option<usize>,
     /// Radius of the local normalisation window (fisheye pixels; 0 = whole image).
     #[arg(long)]
     pub local_radius: Option<usize>,
@@ -143,6 +147,9 @@ impl SweepOptions {
         }
         if let Some(v) = self.temperature {
             p.regression.temperature = v;
+        }
+        if let Some(v) = self.regression_window {
+            p.regression.window = v;
         }
         if let Some(v) = self.local_radius {
             p.normalize.local_radius = v;

@@ -249,6 +249,7 @@ pub fn params_json(p: &SweepParams) -> serde_json::Value {
         "sgm_p2": p.sgm.p2,
         "sgm_warmup": p.sgm.warmup,
         "softmax_temperature": p.regression.temperature,
+        "regression_window": p.regression.window,
     })
 }
 

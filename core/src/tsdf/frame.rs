@@ -116,15 +116,15 @@ impl<'r> RayTable<'r> {
         self.rows.len()
     }
 
-    /// Per-row `(sin φ, cos φ)`.
+    /// Per-row `(sin φ, cos φ)` (what the Vulkan kernels upload).
     #[inline]
-    pub(crate) fn rows(&self) -> &[[f32; 2]] {
+    pub fn rows(&self) -> &[[f32; 2]] {
         self.rows
     }
 
-    /// Per-column `(sin λ, cos λ)`.
+    /// Per-column `(sin λ, cos λ)` (what the Vulkan kernels upload).
     #[inline]
-    pub(crate) fn columns(&self) -> &[[f32; 2]] {
+    pub fn columns(&self) -> &[[f32; 2]] {
         self.columns
     }
 

@@ -10,7 +10,9 @@
 //! * [`integrator`] — ray casting (and voxel projection) with carving;
 //!   strategies [`SimpleIntegrator`] (the reference), [`MergedIntegrator`]
 //!   (the paper's baseline) and [`HybridIntegrator`] (the fastest: free
-//!   space carved lazily per block octant) behind [`Integrator`], named by
+//!   space carved lazily per block octant) and [`ProjectiveIntegrator`]
+//!   (every voxel of the frame's blocks projected into its pixels: the CPU
+//!   twin of the Vulkan integration) behind [`Integrator`], named by
 //!   [`Strategy`].
 //! * [`mesh`] — marching cubes with welded vertices into caller buffers.
 //!
@@ -36,8 +38,9 @@ pub use config::{FullPolicy, IntegratorConfig, Weighting, MIN_INCIDENCE_COS};
 pub use error::TsdfError;
 pub use frame::{DepthEncoding, DepthFrame, RayTable};
 pub use integrator::{
-    HybridIntegrator, IntegrationStats, Integrator, MergeSlot, MergedIntegrator, ProjectivePixel,
-    SimpleIntegrator, Strategy, StrategyScratch, FAST_STOP_AFTER,
+    for_each_frame_block, update_block, HybridIntegrator, IntegrationStats, Integrator, MergeSlot,
+    MergedIntegrator, ProjectiveFrame, ProjectiveIntegrator, ProjectivePixel, SimpleIntegrator,
+    Strategy, StrategyScratch, FAST_STOP_AFTER,
 };
 pub use mesh::{
     extract_mesh, mesh_block, CellTriangle, EdgeVertex, MeshAssembler, MeshBuffers, MeshConfig,

@@ -28,6 +28,10 @@ pub enum Strategy {
     /// Free space carved lazily cube by cube by projection, then one ray
     /// per pixel with fast carving for the rest (see `HybridIntegrator`).
     Hybrid,
+    /// Every voxel of the blocks a frame touches projected into its
+    /// pixels (see `ProjectiveIntegrator`): the CPU twin of the Vulkan
+    /// integration ([`super::VulkanTsdf`]).
+    Projective,
 }
 
 impl Strategy {
@@ -38,6 +42,7 @@ impl Strategy {
             Strategy::Simple => S::Simple,
             Strategy::Merged => S::Merged,
             Strategy::Hybrid => S::Hybrid,
+            Strategy::Projective => S::Projective,
         }
     }
 }
@@ -90,6 +95,11 @@ impl HostTsdf {
     /// The integration parameters.
     pub fn config(&self) -> &IntegratorConfig {
         &self.cfg
+    }
+
+    /// The integration strategy.
+    pub fn strategy(&self) -> Strategy {
+        self.strategy
     }
 
     /// The ray grid of the depth maps.
@@ -164,6 +174,18 @@ impl HostTsdf {
         let g = p.map(|c| (c / v).floor() as i32);
         let store = BlockStore::resume(&mut self.blocks, &mut self.table, self.state).ok()?;
         store.voxel(g)
+    }
+
+    /// Runs `f` on the block store, mutable (the Vulkan integration keeps
+    /// its block index there); the store's length and stamps are kept.
+    pub fn with_store_mut<R>(
+        &mut self,
+        f: impl FnOnce(&mut BlockStore<'_, BLOCK_SIDE>) -> R,
+    ) -> Result<R, TsdfError> {
+        let mut store = BlockStore::resume(&mut self.blocks, &mut self.table, self.state)?;
+        let r = f(&mut store);
+        self.state = store.state();
+        Ok(r)
     }
 
     /// Runs `f` on the block store (read-only).

@@ -157,7 +157,7 @@ impl<'m> HybridIntegrator<'m> {
     /// Phase 1: every pixel's range (metres) if it is a valid surface point
     /// (the neighbours of the normal estimate and of the silhouette guard),
     /// ∞ otherwise, into the pyramid's first level (its scratch until phase 3).
-    fn decode_ranges(&mut self, geo: &FrameGeometry, frame: &DepthFrame<'_>, n: usize) {
+    pub(super) fn decode_ranges(&mut self, geo: &FrameGeometry, frame: &DepthFrame<'_>, n: usize) {
         let cfg = self.cfg;
         // Pass 1: every pixel's range if it is a valid surface point (the
         // neighbours of the normal estimate and of the silhouette guard), ∞
@@ -184,7 +184,7 @@ impl<'m> HybridIntegrator<'m> {
 
     /// Phase 2: what each pixel's ray would do, as the simple strategy
     /// classifies it (counted in `stats`).
-    fn classify_pixels(
+    pub(super) fn classify_pixels(
         &mut self,
         geo: &FrameGeometry,
         frame: &DepthFrame<'_>,

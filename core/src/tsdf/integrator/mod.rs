@@ -11,12 +11,15 @@
 //! weighted by their number: Voxblox's merged integrator, the paper's
 //! baseline) and [`HybridIntegrator`] (free space carved lazily cube by
 //! cube by projection, then one ray per pixel with fast carving for the
-//! rest: the fastest). [`Strategy`] names them and sizes their scratch.
+//! rest: the fastest) and [`ProjectiveIntegrator`] (every voxel of the
+//! blocks a frame touches projected into its pixels: the CPU twin of the
+//! Vulkan integration). [`Strategy`] names them and sizes their scratch.
 
 mod cast;
 mod hybrid;
 mod merged;
 mod projection;
+mod projective;
 mod ray_caster;
 mod simple;
 mod strategy;
@@ -26,6 +29,10 @@ mod tests;
 pub use hybrid::{HybridIntegrator, FAST_STOP_AFTER};
 pub use merged::{MergeSlot, MergedIntegrator};
 pub use projection::ProjectivePixel;
+pub use projective::{
+    for_each_frame_block, update_block, ProjectiveFrame, ProjectiveIntegrator,
+    MAX_SAMPLES_PER_SEGMENT,
+};
 pub use ray_caster::RayWalk;
 pub use simple::SimpleIntegrator;
 pub use strategy::{Strategy, StrategyScratch};

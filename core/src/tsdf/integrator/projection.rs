@@ -191,7 +191,7 @@ pub(super) struct Projection {
 impl Projection {
     /// `R_world_rigᵀ · v`: a world vector in the rig frame.
     #[inline(always)]
-    fn to_rig(&self, v: [f32; 3]) -> [f32; 3] {
+    pub(super) fn to_rig(&self, v: [f32; 3]) -> [f32; 3] {
         let r = &self.r;
         [
             r[0][0] * v[0] + r[1][0] * v[1] + r[2][0] * v[2],
@@ -203,7 +203,7 @@ impl Projection {
     /// Fractional column (`[0, W]`) and row of the rig-frame direction `c`
     /// (`h = √(x² + z²)`).
     #[inline(always)]
-    fn pixel_coords(&self, c: [f32; 3], h: f32) -> (f32, f32) {
+    pub(super) fn pixel_coords(&self, c: [f32; 3], h: f32) -> (f32, f32) {
         let lam = fast_atan2(c[0], c[2]);
         let phi = fast_atan2(c[1], h);
         (

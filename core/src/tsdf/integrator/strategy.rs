@@ -2,8 +2,8 @@
 //! one call that runs any of them.
 
 use super::{
-    HybridIntegrator, IntegrationStats, Integrator, MergeSlot, MergedIntegrator, ProjectivePixel,
-    SimpleIntegrator,
+    HybridIntegrator, IntegrationStats, Integrator, MergeSlot, MergedIntegrator,
+    ProjectiveIntegrator, ProjectivePixel, SimpleIntegrator,
 };
 use crate::math::Se3;
 use crate::tsdf::block_store::BlockStore;
@@ -26,18 +26,27 @@ pub enum Strategy {
     /// [`HybridIntegrator`]: free space carved lazily cube by cube, one
     /// ray per pixel for the rest (the fastest).
     Hybrid,
+    /// [`ProjectiveIntegrator`]: every voxel of the blocks a frame touches
+    /// projected into its pixels, the CPU twin of the Vulkan integration.
+    Projective,
 }
 
 impl Strategy {
     /// Every strategy, reference first.
-    pub const ALL: [Strategy; 3] = [Strategy::Simple, Strategy::Merged, Strategy::Hybrid];
+    pub const ALL: [Strategy; 4] = [
+        Strategy::Simple,
+        Strategy::Merged,
+        Strategy::Hybrid,
+        Strategy::Projective,
+    ];
 
-    /// Lower-case name (`simple`, `merged`, `hybrid`).
+    /// Lower-case name (`simple`, `merged`, `hybrid`, `projective`).
     pub const fn name(self) -> &'static str {
         match self {
             Strategy::Simple => "simple",
             Strategy::Merged => "merged",
             Strategy::Hybrid => "hybrid",
+            Strategy::Projective => "projective",
         }
     }
 
@@ -59,6 +68,11 @@ impl Strategy {
                 0,
                 HybridIntegrator::pixels_len(width, height),
                 HybridIntegrator::pyramid_len(width, height),
+            ],
+            Strategy::Projective => [
+                0,
+                ProjectiveIntegrator::scratch_len(width, height),
+                ProjectiveIntegrator::scratch_len(width, height),
             ],
         }
     }
@@ -91,6 +105,12 @@ impl Strategy {
             ),
             Strategy::Hybrid => HybridIntegrator::new(cfg, scratch.pixels, scratch.pyramid)?
                 .integrate(store, frame, rays, T_world_rig),
+            Strategy::Projective => ProjectiveIntegrator::new(
+                cfg,
+                scratch.pixels,
+                scratch.pyramid,
+            )?
+            .integrate(store, frame, rays, T_world_rig),
         }
     }
 }
@@ -103,7 +123,7 @@ impl core::fmt::Display for Strategy {
 
 /// Caller storage of the strategies (see [`Strategy::scratch_lens`]): the
 /// merged strategy's bundle table and the hybrid strategy's pixels and
-/// pyramid. Slices a strategy does not use may be empty.
+/// pyramid (the projective strategy's pixels and ranges). Slices a strategy does not use may be empty.
 pub struct StrategyScratch<'m> {
     /// [`MergedIntegrator`]'s bundle table (length a power of two).
     pub merge: &'m mut [MergeSlot],

@@ -5,12 +5,16 @@
 //! [`context::DEVICE_ENV`]), buffers, compute kernels, and the
 //! spherical-sweep pipeline ([`GpuSweep`]: lookup tables, normalisation,
 //! fused warp and matching cost, window filter, per-ray confidence
-//! scaling, 8-path SGM, soft-argmin regression).
+//! scaling, 8-path SGM, soft-argmin regression) and the TSDF integration
+//! ([`GpuTsdf`]: block allocation from the depth map and the per-voxel
+//! projective update, the voxels in device memory).
 //!
 //! Every kernel is a GLSL compute shader in `shaders/` (compiled by `glslc`
 //! in `build.rs`, validated by `spirv-val`) and has a CPU twin in
-//! `omnislam_core::sweep` with the same buffer layout; the parity tests in
-//! `tests/tests/depth_parity.rs` hold the two together on lavapipe.
+//! `omnislam_core::sweep` (the TSDF's in `omnislam_core::tsdf`) with the
+//! same buffer layout; the parity tests in `tests/tests/depth_parity.rs`
+//! (and `omnislam-sim`'s `map::gpu` tests for the TSDF) hold the two
+//! together on lavapipe.
 //!
 //! Ownership: one owner type per Vulkan object ([`context::Instance`],
 //! [`context::Device`], [`buffer::Buffer`] + [`buffer::Memory`],
@@ -38,7 +42,9 @@ pub mod kernel;
 pub mod nn;
 pub mod shaders;
 pub mod sweep;
+pub mod tsdf;
 
 pub use context::Context;
 pub use error::VkError;
 pub use sweep::{GpuStageTimes, GpuSweep};
+pub use tsdf::{GpuTsdf, GpuTsdfError, GpuTsdfTimes};

@@ -41,3 +41,7 @@ pub const NN_CONV3D: &[u8] = spirv!("nn_conv3d");
 pub const NN_DECONV3D: &[u8] = spirv!("nn_deconv3d");
 /// Network layer: a camera's features sampled on one sweep sphere.
 pub const NN_FEATURE_SWEEP: &[u8] = spirv!("nn_feature_sweep");
+/// TSDF: the blocks each pixel's ray passes through, as flags over a box of blocks.
+pub const TSDF_ALLOC: &[u8] = spirv!("tsdf_alloc");
+/// TSDF: the per-voxel projective update of the frame's blocks.
+pub const TSDF_UPDATE: &[u8] = spirv!("tsdf_update");

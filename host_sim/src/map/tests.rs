@@ -14,11 +14,11 @@ use omnislam_core::math::{Se3, Vector3};
 use omnislam_core::sweep::EquirectGrid;
 use omnislam_core::tsdf::{DepthEncoding, IntegratorConfig, MeshConfig};
 
-fn grid() -> EquirectGrid {
+pub(super) fn grid() -> EquirectGrid {
     EquirectGrid::default()
 }
 
-fn at(x: f64, y: f64, z: f64, yaw: f64) -> Se3 {
+pub(super) fn at(x: f64, y: f64, z: f64, yaw: f64) -> Se3 {
     Se3::from_axis_angle_translation(&Vector3::new(0.0, yaw, 0.0), &Vector3::new(x, y, z))
 }
 
@@ -27,7 +27,7 @@ fn at(x: f64, y: f64, z: f64, yaw: f64) -> Se3 {
 /// twice the truncation distance (3v at v ≤ 0.1 m), so the two surfaces'
 /// truncation bands do not overlap — closer than δ, a TSDF cannot hold both
 /// (the voxels between get the floor's and the sphere's distances at once).
-fn plane_and_sphere() -> World {
+pub(super) fn plane_and_sphere() -> World {
     shapes_world(
         &[
             floor(1.6),
@@ -42,7 +42,7 @@ fn plane_and_sphere() -> World {
 }
 
 /// A floor `y` metres below the rig, 100 m × 100 m around it.
-fn floor(y: f32) -> Shape {
+pub(super) fn floor(y: f32) -> Shape {
     Shape::rect(Vec3::new(-50.0, y, -50.0), Vec3::new(50.0, y, 50.0))
 }
 
@@ -51,7 +51,7 @@ fn distance(world: &World, q: &Vector3<f64>) -> f64 {
     world.surface_distance([q.x, q.y, q.z])
 }
 
-fn poses() -> Vec<Se3> {
+pub(super) fn poses() -> Vec<Se3> {
     vec![
         at(0.0, 0.0, 0.0, 0.0),
         at(1.0, -0.2, 0.5, 0.3),

@@ -1,0 +1,229 @@
+//! Parity of the Vulkan TSDF integration ([`VulkanTsdf`]) with its CPU
+//! twin (the projective strategy) on lavapipe, or whatever device
+//! `OMNISLAM_VULKAN_DEVICE` selects: the same frames into both, then the
+//! same blocks allocated, equal observation counts, stamps, change epochs
+//! and surface flags, distances and weights within float rounding, equal
+//! counters. Without a Vulkan driver the tests say loudly that they were
+//! skipped ([`skip`]; a failure under `CI=true`).
+
+use super::fusion::{HostTsdf, Strategy};
+use super::gpu::VulkanTsdf;
+use super::tests::{at, floor, grid, plane_and_sphere, poses};
+use crate::samples::skip;
+use crate::sim::ground_truth::omnidepth;
+use crate::sim::scenes::analytic::shapes_world;
+use crate::sim::shape::Shape;
+use crate::sim::World;
+use glam::Vec3;
+use omnislam_core::math::Se3;
+use omnislam_core::sweep::EquirectGrid;
+use omnislam_core::tsdf::{DepthEncoding, IntegrationStats, IntegratorConfig, MeshConfig};
+use omnislam_vulkan::{Context, GpuTsdfError, VkError};
+
+/// A Vulkan context, or `None` after a loud skip.
+fn vulkan() -> Option<Context> {
+    match Context::new(None) {
+        Ok(c) => Some(c),
+        Err(e) => {
+            skip(&format!("no Vulkan device ({e})"));
+            None
+        }
+    }
+}
+
+/// How far apart two maps are.
+#[derive(Debug, Default)]
+struct Parity {
+    blocks: usize,
+    observed: usize,
+    /// Voxels whose distance and weight are the same bits.
+    exact: usize,
+    max_distance: f32,
+    max_weight_rel: f32,
+}
+
+/// Compares the twin's map with the GPU's: panics on any difference in
+/// the blocks allocated, observations, stamps, epochs or surface flags;
+/// returns the largest differences of the values.
+fn compare(twin: &mut HostTsdf, gpu: &mut HostTsdf) -> Parity {
+    twin.with_store(|a| {
+        gpu.with_store(|b| {
+            assert_eq!(a.len(), b.len(), "blocks allocated");
+            let mut p = Parity {
+                blocks: a.len(),
+                ..Parity::default()
+            };
+            for ba in a.blocks() {
+                let bb = b
+                    .get(ba.index)
+                    .unwrap_or_else(|| panic!("block {:?} not allocated on the GPU", ba.index));
+                assert_eq!(ba.changed, bb.changed, "block {:?} epoch", ba.index);
+                assert_eq!(ba.surface, bb.surface, "block {:?} surface flag", ba.index);
+                for z in 0..8 {
+                    for y in 0..8 {
+                        for x in 0..8 {
+                            let (va, vb) =
+                                (ba.value([x, y, z]).unwrap(), bb.value([x, y, z]).unwrap());
+                            assert_eq!(
+                                (va.observations, va.stamp),
+                                (vb.observations, vb.stamp),
+                                "block {:?} voxel {x} {y} {z}: {va:?} vs {vb:?}",
+                                ba.index
+                            );
+                            if va.weight > 0.0 {
+                                p.observed += 1;
+                            }
+                            if va.distance.to_bits() == vb.distance.to_bits()
+                                && va.weight.to_bits() == vb.weight.to_bits()
+                            {
+                                p.exact += 1;
+                                continue;
+                            }
+                            p.max_distance = p.max_distance.max((va.distance - vb.distance).abs());
+                            p.max_weight_rel = p.max_weight_rel.max(
+                                (va.weight - vb.weight).abs() / va.weight.max(f32::MIN_POSITIVE),
+                            );
+                        }
+                    }
+                }
+            }
+            p
+        })
+        .unwrap()
+    })
+    .unwrap()
+}
+
+/// The counters both paths fill the same way.
+fn counters(s: &IntegrationStats) -> [u64; 7] {
+    [
+        s.pixels as u64,
+        s.surface_rays as u64,
+        s.clearing_rays as u64,
+        s.skipped_invalid as u64,
+        s.skipped_short as u64,
+        s.voxel_updates,
+        s.cells_projected as u64,
+    ]
+}
+
+/// Fuses `frames` (depth from `world` at each pose) into the twin and the
+/// GPU map, comparing after every frame; values within `tol` metres (and
+/// weights within `tol` relative). Returns the last comparison.
+fn check_parity(
+    ctx: &Context,
+    world: &World,
+    g: EquirectGrid,
+    cfg: IntegratorConfig,
+    frames: &[Se3],
+    tol: f32,
+) -> Parity {
+    let mut twin = HostTsdf::new(g, cfg, Strategy::Projective, 20_000).unwrap();
+    let mut gpu = match VulkanTsdf::with_context(ctx, g, cfg, 20_000) {
+        Ok(m) => m,
+        Err(GpuTsdfError::Vulkan(VkError::NoVulkan(m))) => {
+            skip(&m);
+            return Parity::default();
+        }
+        Err(e) => panic!("VulkanTsdf: {e}"),
+    };
+    let mut last = Parity::default();
+    for (k, pose) in frames.iter().enumerate() {
+        let depth = omnidepth(world, &g, pose);
+        let a = twin
+            .integrate(&depth, DepthEncoding::InverseDepth, None, pose)
+            .unwrap();
+        let (b, _) = gpu
+            .integrate(&depth, DepthEncoding::InverseDepth, None, pose)
+            .unwrap();
+        assert_eq!(counters(&a), counters(&b), "frame {k}: {a:?} vs {b:?}");
+        assert_eq!(a.voxels_dropped, 0);
+        last = compare(&mut twin, gpu.map());
+        eprintln!("frame {k}: {last:?}");
+        assert!(
+            last.max_distance <= tol && last.max_weight_rel <= tol,
+            "frame {k}: {last:?}"
+        );
+    }
+    // The meshes agree as well (vertex counts within the voxels that sit
+    // on a rounding difference).
+    let ma = twin.mesh(&MeshConfig::default()).unwrap();
+    let mb = gpu.map().mesh(&MeshConfig::default()).unwrap();
+    eprintln!(
+        "vertices: twin {}, gpu {}",
+        ma.vertices.len(),
+        mb.vertices.len()
+    );
+    if last.exact == last.blocks * 512 {
+        assert_eq!(ma.vertices, mb.vertices);
+    }
+    last
+}
+
+/// The floor and sphere of the map tests, the eight poses around and
+/// above it, v = 0.1 m, carving to 8 m.
+#[test]
+fn vulkan_matches_the_projective_twin_on_plane_and_sphere() {
+    let Some(ctx) = vulkan() else { return };
+    let mut cfg = IntegratorConfig::new(0.1);
+    cfg.max_ray_length = 8.0;
+    let p = check_parity(&ctx, &plane_and_sphere(), grid(), cfg, &poses(), 1e-5);
+    assert!(p.blocks > 500 && p.observed > 100_000, "{p:?}");
+}
+
+/// Without carving, with the inverse-square weight and a weight cap that
+/// is reached: the band-only segments, ρ per pixel and the cap.
+#[test]
+fn vulkan_matches_the_projective_twin_without_carving() {
+    let Some(ctx) = vulkan() else { return };
+    let mut cfg = IntegratorConfig::new(0.1);
+    cfg.max_ray_length = 8.0;
+    cfg.carve = false;
+    cfg.weighting = omnislam_core::tsdf::Weighting::InverseSquare;
+    cfg.max_weight = 2.0;
+    let world = shapes_world(
+        &[
+            floor(1.2),
+            Shape::Box {
+                min: Vec3::new(-0.5, -0.5, 2.5),
+                max: Vec3::new(0.5, 0.5, 3.5),
+            },
+        ],
+        4.0,
+        1,
+    );
+    let frames = [
+        at(0.0, 0.0, 0.0, 0.0),
+        at(0.4, -0.1, 0.2, 0.3),
+        at(0.0, 0.0, 0.0, 0.0),
+    ];
+    let p = check_parity(&ctx, &world, grid(), cfg, &frames, 1e-5);
+    assert!(p.blocks > 50 && p.observed > 10_000, "{p:?}");
+}
+
+/// One frame of the urban street with ground-truth depth at the bench's
+/// settings (v = 0.15 m, carving to 30 m).
+#[test]
+fn vulkan_matches_the_projective_twin_on_one_urban_frame() {
+    use crate::sim::sequence::{sequence_poses, SequenceSpec};
+    use crate::sim::{build_scene, SceneKind, SceneParams};
+    let Some(ctx) = vulkan() else { return };
+    let params = SceneParams::new(SceneKind::Urban, 7);
+    let scene = build_scene(&params);
+    let spec = SequenceSpec::new(params, 2);
+    let g = spec.gt_grid();
+    let poses: Vec<Se3> = sequence_poses(&scene, &spec)
+        .into_iter()
+        .map(|(_, p)| p)
+        .take(1)
+        .collect();
+    let p = check_parity(
+        &ctx,
+        &scene.world,
+        g,
+        IntegratorConfig::new(0.15),
+        &poses,
+        1e-5,
+    );
+    assert!(p.blocks > 2000, "{p:?}");
+}

@@ -1,0 +1,490 @@
+//! TSDF integration on the GPU: the projective strategy of
+//! `omnislam_core::tsdf` ([`ProjectiveIntegrator`], its CPU twin) with the
+//! voxels in device buffers.
+//!
+//! Per frame ([`GpuTsdf::integrate`]):
+//!
+//! 1. CPU: the pixels' ranges, guards, tangent planes and weights
+//!    ([`ProjectiveIntegrator::prepare`], the same code as the twin),
+//!    uploaded with the ray table;
+//! 2. GPU, `tsdf_alloc.comp`: each pixel's ray samples mark their blocks
+//!    in a dense flag grid over the box of blocks the frame can reach
+//!    (twin: [`for_each_frame_block`]);
+//! 3. CPU: the flags read back, their blocks found or allocated in the
+//!    caller's [`BlockStore`], which is the block table's CPU-side index:
+//!    the device slot of a block is its position in the store;
+//! 4. GPU, `tsdf_update.comp`: every voxel of the frame's blocks projected
+//!    and updated in place in the device's voxel buffer (twin:
+//!    [`update_block`]).
+//!
+//! [`GpuTsdf::read_back`] copies the blocks changed since the last read-back
+//! into the store's blocks, for meshing.
+//!
+//! Why a block table with a CPU-side index and not a hash table on the
+//! device: the allocation order (and with it the slots and which blocks a
+//! full store refuses) stays the CPU's, deterministic, with no atomics
+//! racing for slots; the flag grid the GPU writes is idempotent (`atomicOr`),
+//! so its content does not depend on the order of the invocations; and the
+//! mesher reads the same [`BlockStore`] as on the CPU. The price is one
+//! read-back of the flag grid per frame (`(2R/(S·v) + 4)³` words for the
+//! frame's reach `R`: 160 k at 0.15 m and 30 m) and a CPU pass over it.
+//!
+//! Device memory: the crate's buffers are host-visible and coherent (on
+//! lavapipe all memory is host memory); the voxel buffer holds
+//! `capacity × 512 × 3` words and must fit `maxStorageBufferRange`.
+//! Blocks of 8³ voxels only.
+
+use crate::buffer::Buffer;
+use crate::commands::Commands;
+use crate::context::Context;
+use crate::error::VkError;
+use crate::kernel::Kernel;
+use crate::shaders;
+use omnislam_core::math::Se3;
+#[cfg(doc)]
+use omnislam_core::tsdf::{for_each_frame_block, update_block};
+use omnislam_core::tsdf::{
+    BlockStore, DepthFrame, FullPolicy, IntegrationStats, IntegratorConfig, ProjectiveFrame,
+    ProjectiveIntegrator, ProjectivePixel, RayTable, TsdfError, Voxel,
+};
+use std::time::Instant;
+
+/// Block side the kernels handle.
+pub const GPU_BLOCK_SIDE: usize = 8;
+
+/// Voxels per block.
+const BLOCK_VOXELS: usize = GPU_BLOCK_SIDE * GPU_BLOCK_SIDE * GPU_BLOCK_SIDE;
+
+/// Words per voxel on the device: distance, weight, observations | stamp << 16.
+const VOXEL_WORDS: usize = 3;
+
+/// Push-constant words of `tsdf_alloc.comp` and `tsdf_update.comp`.
+const ALLOC_PUSH: u32 = 26;
+const UPDATE_PUSH: u32 = 27;
+
+/// Why a GPU integration failed.
+#[derive(Debug)]
+pub enum GpuTsdfError {
+    /// A Vulkan step failed.
+    Vulkan(VkError),
+    /// The TSDF refused the input or the store is full (under
+    /// [`FullPolicy::Error`]).
+    Tsdf(TsdfError),
+}
+
+impl core::fmt::Display for GpuTsdfError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Self::Vulkan(e) => write!(f, "{e}"),
+            Self::Tsdf(e) => write!(f, "{e}"),
+        }
+    }
+}
+
+impl std::error::Error for GpuTsdfError {}
+
+impl From<VkError> for GpuTsdfError {
+    fn from(e: VkError) -> Self {
+        Self::Vulkan(e)
+    }
+}
+
+impl From<TsdfError> for GpuTsdfError {
+    fn from(e: TsdfError) -> Self {
+        Self::Tsdf(e)
+    }
+}
+
+/// Seconds spent in each step of one frame (submission and wait included).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct GpuTsdfTimes {
+    /// Step 1 on the CPU and the upload of the pixels.
+    pub prepare: f64,
+    /// The allocation kernel (with the clearing of the flag grid).
+    pub alloc: f64,
+    /// The CPU pass over the flags: blocks found or allocated in the store.
+    pub index: f64,
+    /// The update kernel.
+    pub update: f64,
+}
+
+/// The projective TSDF integration on a Vulkan device, for depth maps of
+/// one size, one configuration and a store of at most `capacity` blocks.
+pub struct GpuTsdf {
+    // Buffers and kernels before the recorder and the context (drop order).
+    pixels: Buffer,
+    rays: Buffer,
+    flags: Buffer,
+    list: Buffer,
+    voxels: Buffer,
+    surface: Buffer,
+    counter: Buffer,
+    alloc: Kernel,
+    update: Kernel,
+    cmds: Commands,
+    ctx: Context,
+    cfg: IntegratorConfig,
+    width: usize,
+    height: usize,
+    capacity: usize,
+    /// Most flag words (the box of the largest reach).
+    box_words: usize,
+    host_pixels: Vec<ProjectivePixel>,
+    host_ranges: Vec<[f32; 2]>,
+    /// Per slot: changed on the device since the last read-back.
+    dirty: Vec<bool>,
+    dirty_slots: Vec<u32>,
+}
+
+/// The frame's box of blocks: lowest block index and size per axis.
+#[derive(Clone, Copy, Debug)]
+struct BlockBox {
+    min: [i32; 3],
+    dims: [u32; 3],
+}
+
+impl BlockBox {
+    fn words(&self) -> usize {
+        self.dims.iter().map(|&d| d as usize).product()
+    }
+}
+
+/// Blocks per axis of the box around a rig reaching `reach` metres
+/// (`inv_block` = 1/(S·v)): its floors at both ends and a block of margin
+/// each side.
+fn box_side(reach: f32, inv_block: f32) -> usize {
+    (2.0 * reach * inv_block).ceil() as usize + 4
+}
+
+impl GpuTsdf {
+    /// The kernels and buffers for `width × height` depth maps integrated
+    /// with `cfg` into stores of at most `capacity` blocks of 8³ voxels.
+    pub fn new(
+        ctx: &Context,
+        width: usize,
+        height: usize,
+        cfg: IntegratorConfig,
+        capacity: usize,
+    ) -> Result<Self, GpuTsdfError> {
+        cfg.validate()?;
+        if width == 0 || height == 0 {
+            return Err(VkError::BadInput("an empty depth map".into()).into());
+        }
+        let d = ctx.device();
+        let n = width * height;
+        let v = cfg.voxel_size;
+        let inv_block = 1.0 / (GPU_BLOCK_SIDE as f32 * v);
+        let reach = cfg.max_ray_length + cfg.truncation + v;
+        let side = box_side(reach, inv_block);
+        let box_words = side * side * side;
+        let capacity = capacity.max(1);
+        let mut voxels = Buffer::new(d, capacity * BLOCK_VOXELS * VOXEL_WORDS)?;
+        let mut surface = Buffer::new(d, capacity)?;
+        voxels.words_mut().fill(0);
+        surface.words_mut().fill(0);
+        Ok(Self {
+            pixels: Buffer::new(d, 8 * n)?,
+            rays: Buffer::new(d, 2 * (width + height))?,
+            flags: Buffer::new(d, box_words + 1)?,
+            list: Buffer::new(d, 4 * capacity)?,
+            voxels,
+            surface,
+            counter: Buffer::new(d, 1)?,
+            alloc: Kernel::new(d, "tsdf_alloc", shaders::TSDF_ALLOC, 3, ALLOC_PUSH, 64)?,
+            update: Kernel::new(d, "tsdf_update", shaders::TSDF_UPDATE, 6, UPDATE_PUSH, 64)?,
+            cmds: Commands::new(d)?,
+            ctx: ctx.clone(),
+            cfg,
+            width,
+            height,
+            capacity,
+            box_words,
+            host_pixels: vec![ProjectivePixel::EMPTY; n],
+            host_ranges: vec![[0.0; 2]; n],
+            dirty: vec![false; capacity],
+            dirty_slots: Vec::new(),
+        })
+    }
+
+    /// The device's name.
+    pub fn device_name(&self) -> &str {
+        self.ctx.name()
+    }
+
+    /// The integration parameters.
+    pub fn config(&self) -> &IntegratorConfig {
+        &self.cfg
+    }
+
+    /// Block capacity of the device's voxel buffer.
+    pub fn capacity(&self) -> usize {
+        self.capacity
+    }
+
+    /// Fuses one depth map taken at `T_world_rig` into the device's voxels,
+    /// allocating its new blocks in `store` (the CPU-side index: pass the
+    /// same store, of at most [`GpuTsdf::capacity`] blocks, every frame).
+    /// The store's blocks get `changed` (this frame's epoch) at once and
+    /// their voxels and `surface` flags at [`GpuTsdf::read_back`].
+    ///
+    /// Counters as [`ProjectiveIntegrator`]'s, except that a block the full
+    /// store refuses counts once per frame (the twin counts it once per
+    /// visit); under [`FullPolicy::Error`] the first such block stops the
+    /// frame before any voxel is updated.
+    pub fn integrate(
+        &mut self,
+        store: &mut BlockStore<'_, GPU_BLOCK_SIDE>,
+        frame: &DepthFrame<'_>,
+        rays: &RayTable<'_>,
+        T_world_rig: &Se3,
+    ) -> Result<(IntegrationStats, GpuTsdfTimes), GpuTsdfError> {
+        if rays.width() != self.width || rays.height() != self.height {
+            return Err(TsdfError::SizeMismatch {
+                expected: self.width * self.height,
+                found: rays.width() * rays.height(),
+            }
+            .into());
+        }
+        if store.capacity() > self.capacity {
+            return Err(VkError::BadInput(format!(
+                "a store of {} blocks for a device buffer of {}",
+                store.capacity(),
+                self.capacity
+            ))
+            .into());
+        }
+        let mut times = GpuTsdfTimes::default();
+        let mut stats = IntegrationStats::default();
+        let t0 = Instant::now();
+        let stamp = store.next_stamp();
+        let epoch = store.epoch();
+        let pf = {
+            let mut twin =
+                ProjectiveIntegrator::new(self.cfg, &mut self.host_pixels, &mut self.host_ranges)?;
+            twin.prepare::<GPU_BLOCK_SIDE>(frame, rays, T_world_rig, stamp, epoch, &mut stats)?
+        };
+        let mut reach = 0.0f32;
+        for (px, words) in self
+            .host_pixels
+            .iter()
+            .zip(self.pixels.words_mut().chunks_exact_mut(8))
+        {
+            for (w, x) in words.iter_mut().zip(px.words()) {
+                *w = x.to_bits();
+            }
+            let (segs, count) = pf.segments(px);
+            for s in &segs[..count] {
+                reach = reach.max(s[1]);
+            }
+        }
+        {
+            let words = self.rays.words_mut();
+            let cells = rays.columns().iter().chain(rays.rows());
+            for (pair, c) in words.chunks_exact_mut(2).zip(cells) {
+                pair[0] = c[0].to_bits();
+                pair[1] = c[1].to_bits();
+            }
+        }
+        let bbox = self.block_box(&pf, reach)?;
+        times.prepare = t0.elapsed().as_secs_f64();
+
+        let t1 = Instant::now();
+        self.cmds.fill_zero(&self.flags)?;
+        let push = alloc_push(&pf, &bbox);
+        self.cmds.dispatch(
+            &self.alloc,
+            &[&self.pixels, &self.rays, &self.flags],
+            &push,
+            (self.width * self.height) as u64,
+        )?;
+        self.cmds.submit()?;
+        times.alloc = t1.elapsed().as_secs_f64();
+
+        let t2 = Instant::now();
+        let nb = bbox.words();
+        let flags = self.flags.words_mut();
+        if flags[nb] != 0 {
+            return Err(VkError::Unsupported(format!(
+                "{} ray samples fell outside the frame's box of blocks",
+                flags[nb]
+            ))
+            .into());
+        }
+        let [nx, ny, _] = bbox.dims.map(|d| d as usize);
+        let mut entries = 0usize;
+        let list = self.list.words_mut();
+        for (cell, &flag) in flags[..nb].iter().enumerate() {
+            if flag == 0 {
+                continue;
+            }
+            let rel = [cell % nx, (cell / nx) % ny, cell / (nx * ny)];
+            let b = [0, 1, 2].map(|a| bbox.min[a] + rel[a] as i32);
+            let pos = match store.find_or_insert(b) {
+                Ok(p) => p,
+                Err(e) if self.cfg.full_policy == FullPolicy::Error => return Err(e.into()),
+                Err(_) => {
+                    stats.blocks_hit_full += 1;
+                    stats.voxels_dropped += BLOCK_VOXELS as u64;
+                    continue;
+                }
+            };
+            if let Some(blk) = store.block_mut(pos) {
+                blk.changed = epoch;
+            }
+            let e = &mut list[4 * entries..4 * entries + 4];
+            e[0] = pos as u32;
+            e[1] = b[0] as u32;
+            e[2] = b[1] as u32;
+            e[3] = b[2] as u32;
+            entries += 1;
+            if !self.dirty[pos] {
+                self.dirty[pos] = true;
+                self.dirty_slots.push(pos as u32);
+            }
+        }
+        times.index = t2.elapsed().as_secs_f64();
+
+        let t3 = Instant::now();
+        self.counter.words_mut()[0] = 0;
+        if entries > 0 {
+            let push = update_push(&pf, entries as u32);
+            self.cmds.dispatch(
+                &self.update,
+                &[
+                    &self.pixels,
+                    &self.rays,
+                    &self.list,
+                    &self.voxels,
+                    &self.surface,
+                    &self.counter,
+                ],
+                &push,
+                (entries * 64) as u64,
+            )?;
+            self.cmds.submit()?;
+        }
+        stats.voxel_updates = u64::from(self.counter.words_mut()[0]);
+        stats.cells_projected = entries as u32;
+        times.update = t3.elapsed().as_secs_f64();
+        Ok((stats, times))
+    }
+
+    /// The box of blocks that samples up to `reach` metres from the rig fall in.
+    fn block_box(&self, pf: &ProjectiveFrame, reach: f32) -> Result<BlockBox, VkError> {
+        let side = box_side(reach, pf.inv_block);
+        let min = pf
+            .origin
+            .map(|o| ((o - reach) * pf.inv_block).floor() as i32 - 1);
+        let dims = [side as u32; 3];
+        let b = BlockBox { min, dims };
+        if b.words() > self.box_words {
+            return Err(VkError::BadInput(format!(
+                "a reach of {reach} m beyond the configured maximum ray length"
+            )));
+        }
+        Ok(b)
+    }
+
+    /// Copies the voxels and surface flags of the blocks changed on the
+    /// device since the last read-back into `store` (the store of
+    /// [`GpuTsdf::integrate`]); returns how many blocks were copied.
+    pub fn read_back(
+        &mut self,
+        store: &mut BlockStore<'_, GPU_BLOCK_SIDE>,
+    ) -> Result<usize, GpuTsdfError> {
+        let voxels = self.voxels.words_mut();
+        let surface = self.surface.words_mut();
+        let mut copied = 0;
+        for &slot in &self.dirty_slots {
+            let slot = slot as usize;
+            self.dirty[slot] = false;
+            let Some(blk) = store.block_mut(slot) else {
+                continue;
+            };
+            let src =
+                &voxels[slot * BLOCK_VOXELS * VOXEL_WORDS..(slot + 1) * BLOCK_VOXELS * VOXEL_WORDS];
+            for (dst, w) in blk
+                .voxels
+                .iter_mut()
+                .flatten()
+                .flatten()
+                .zip(src.chunks_exact(VOXEL_WORDS))
+            {
+                *dst = Voxel {
+                    distance: f32::from_bits(w[0]),
+                    weight: f32::from_bits(w[1]),
+                    observations: (w[2] & 0xffff) as u16,
+                    stamp: (w[2] >> 16) as u16,
+                };
+            }
+            blk.surface |= surface[slot] != 0;
+            copied += 1;
+        }
+        self.dirty_slots.clear();
+        Ok(copied)
+    }
+}
+
+fn f(v: f32) -> u32 {
+    v.to_bits()
+}
+
+/// The rotation, row-major, then the origin (12 words).
+fn pose_words(pf: &ProjectiveFrame) -> [u32; 12] {
+    let r = pf.r_world_rig;
+    [
+        f(r[0][0]),
+        f(r[0][1]),
+        f(r[0][2]),
+        f(r[1][0]),
+        f(r[1][1]),
+        f(r[1][2]),
+        f(r[2][0]),
+        f(r[2][1]),
+        f(r[2][2]),
+        f(pf.origin[0]),
+        f(pf.origin[1]),
+        f(pf.origin[2]),
+    ]
+}
+
+/// Push constants of `tsdf_alloc.comp`.
+fn alloc_push(pf: &ProjectiveFrame, b: &BlockBox) -> Vec<u32> {
+    let mut p = pose_words(pf).to_vec();
+    p.extend(b.min.map(|m| m as u32));
+    p.extend(b.dims);
+    p.extend([
+        f(pf.inv_block),
+        f(pf.step),
+        f(pf.inv_step),
+        f(pf.truncation),
+        f(pf.voxel_size),
+        pf.carve as u32,
+        pf.width,
+        pf.height,
+    ]);
+    p
+}
+
+/// Push constants of `tsdf_update.comp` for `blocks` listed blocks.
+fn update_push(pf: &ProjectiveFrame, blocks: u32) -> Vec<u32> {
+    let mut p = pose_words(pf).to_vec();
+    p.extend([
+        pf.width,
+        pf.height,
+        f(pf.kx),
+        f(pf.ky),
+        f(pf.y0),
+        f(pf.cone2),
+        f(pf.fan),
+        f(pf.min_t2),
+        f(pf.min_along),
+        f(pf.max_along),
+        f(pf.voxel_size),
+        f(pf.truncation),
+        f(pf.max_weight),
+        u32::from(pf.stamp),
+        blocks,
+    ]);
+    p
+}

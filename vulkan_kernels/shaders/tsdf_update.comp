@@ -1,7 +1,8 @@
 // Per-voxel projective TSDF update of the blocks of a frame, twin of
 // core::tsdf::update_block (the same f32 operations in the same order, no
 // contraction: `precise`). One workgroup of 64 invocations per listed
-// block (list: slot, block index xyz), each invocation one row of 8 voxels
+// block (list: slot, block index xyz; entries `first …` of one voxel page
+// whose first slot is `page_base`), each invocation one row of 8 voxels
 // along x (y = lane % 8, z = lane / 8). Each voxel is projected into the
 // equirectangular depth map (the hybrid strategy's fast atan2), and each
 // of the four pixels around its direction whose cone holds its centre adds
@@ -9,8 +10,8 @@
 // observations, guard, carving rule); the sum is one running-average
 // update with the frame's stamp.
 //
-// Voxels: 3 words each (distance, weight, observations | stamp << 16), 512
-// per block slot, slot-major; surface: one word per slot (set when a voxel
+// Voxels (the page): 3 words each (distance, weight, observations | stamp
+// << 16), 512 per block slot, slot-major from `page_base`; surface: one word per slot (set when a voxel
 // gets a negative distance); counter[0]: voxels updated.
 #version 450
 layout(local_size_x = 64) in;
@@ -40,6 +41,8 @@ layout(push_constant) uniform Push {
     float max_weight;
     uint stamp;
     uint blocks;
+    uint first;
+    uint page_base;
 } pc;
 
 // The f32 values of core's constants (f32::consts::PI, FRAC_PI_2 and the
@@ -102,8 +105,9 @@ void main() {
     uint lane = gid % 64u;
     uint j = lane % 8u;
     uint k = lane / 8u;
-    ivec4 e = list[entry];
+    ivec4 e = list[pc.first + entry];
     uint slot = uint(e.x);
+    uint local = slot - pc.page_base;
     uint w = pc.width;
     uint h = pc.height;
     uint updated = 0u;
@@ -177,7 +181,7 @@ void main() {
             precise float d = swd / sw;
             negative = negative || d < 0.0;
             uint obs = so < 65535u ? so : 65535u;
-            uint at = 3u * ((slot * 8u + k) * 64u + j * 8u + i);
+            uint at = 3u * ((local * 8u + k) * 64u + j * 8u + i);
             float dist = uintBitsToFloat(vox[at]);
             float weight = uintBitsToFloat(vox[at + 1u]);
             uint packed = vox[at + 2u];

@@ -30,9 +30,11 @@
 //! frame's reach `R`: 160 k at 0.15 m and 30 m) and a CPU pass over it.
 //!
 //! Device memory: the crate's buffers are host-visible and coherent (on
-//! lavapipe all memory is host memory); the voxel buffer holds
-//! `capacity × 512 × 3` words and must fit `maxStorageBufferRange`.
-//! Blocks of 8³ voxels only.
+//! lavapipe all memory is host memory); the voxels, `capacity × 512 × 3`
+//! words, are split into pages of consecutive slots, each one buffer that
+//! fits `maxStorageBufferRange` (128 MiB on lavapipe: 21 845 blocks), and
+//! the update kernel is dispatched once per page that holds blocks of the
+//! frame. Blocks of 8³ voxels only.
 
 use crate::buffer::Buffer;
 use crate::commands::Commands;
@@ -58,9 +60,12 @@ const BLOCK_VOXELS: usize = GPU_BLOCK_SIDE * GPU_BLOCK_SIDE * GPU_BLOCK_SIDE;
 /// Words per voxel on the device: distance, weight, observations | stamp << 16.
 const VOXEL_WORDS: usize = 3;
 
+/// Bytes of one block on the device.
+const BLOCK_BYTES: usize = BLOCK_VOXELS * VOXEL_WORDS * 4;
+
 /// Push-constant words of `tsdf_alloc.comp` and `tsdf_update.comp`.
 const ALLOC_PUSH: u32 = 26;
-const UPDATE_PUSH: u32 = 27;
+const UPDATE_PUSH: u32 = 29;
 
 /// Why a GPU integration failed.
 #[derive(Debug)]
@@ -116,7 +121,8 @@ pub struct GpuTsdf {
     rays: Buffer,
     flags: Buffer,
     list: Buffer,
-    voxels: Buffer,
+    /// The voxels, `page_blocks` slots a buffer (the last one may be shorter).
+    pages: Vec<Buffer>,
     surface: Buffer,
     counter: Buffer,
     alloc: Kernel,
@@ -127,6 +133,8 @@ pub struct GpuTsdf {
     width: usize,
     height: usize,
     capacity: usize,
+    /// Block slots per voxel page.
+    page_blocks: usize,
     /// Most flag words (the box of the largest reach).
     box_words: usize,
     host_pixels: Vec<ProjectivePixel>,
@@ -134,6 +142,8 @@ pub struct GpuTsdf {
     /// Per slot: changed on the device since the last read-back.
     dirty: Vec<bool>,
     dirty_slots: Vec<u32>,
+    /// This frame's list entries (slot, block index), sorted by slot.
+    entries: Vec<[u32; 4]>,
 }
 
 /// The frame's box of blocks: lowest block index and size per axis.
@@ -158,13 +168,27 @@ fn box_side(reach: f32, inv_block: f32) -> usize {
 
 impl GpuTsdf {
     /// The kernels and buffers for `width × height` depth maps integrated
-    /// with `cfg` into stores of at most `capacity` blocks of 8³ voxels.
+    /// with `cfg` into stores of at most `capacity` blocks of 8³ voxels,
+    /// in voxel pages as large as the device allows.
     pub fn new(
         ctx: &Context,
         width: usize,
         height: usize,
         cfg: IntegratorConfig,
         capacity: usize,
+    ) -> Result<Self, GpuTsdfError> {
+        Self::with_page_limit(ctx, width, height, cfg, capacity, usize::MAX)
+    }
+
+    /// [`GpuTsdf::new`] with at most `page_blocks` blocks in each voxel
+    /// page (at least 1; small pages test the paging).
+    pub fn with_page_limit(
+        ctx: &Context,
+        width: usize,
+        height: usize,
+        cfg: IntegratorConfig,
+        capacity: usize,
+        page_blocks: usize,
     ) -> Result<Self, GpuTsdfError> {
         cfg.validate()?;
         if width == 0 || height == 0 {
@@ -178,16 +202,23 @@ impl GpuTsdf {
         let side = box_side(reach, inv_block);
         let box_words = side * side * side;
         let capacity = capacity.max(1);
-        let mut voxels = Buffer::new(d, capacity * BLOCK_VOXELS * VOXEL_WORDS)?;
+        let range = d.limits().max_storage_buffer_range as usize;
+        let page_blocks = page_blocks.min(range / BLOCK_BYTES).max(1);
+        let mut pages = Vec::with_capacity(capacity.div_ceil(page_blocks));
+        for first in (0..capacity).step_by(page_blocks) {
+            let blocks = page_blocks.min(capacity - first);
+            let mut page = Buffer::new(d, blocks * BLOCK_VOXELS * VOXEL_WORDS)?;
+            page.words_mut().fill(0);
+            pages.push(page);
+        }
         let mut surface = Buffer::new(d, capacity)?;
-        voxels.words_mut().fill(0);
         surface.words_mut().fill(0);
         Ok(Self {
             pixels: Buffer::new(d, 8 * n)?,
             rays: Buffer::new(d, 2 * (width + height))?,
             flags: Buffer::new(d, box_words + 1)?,
             list: Buffer::new(d, 4 * capacity)?,
-            voxels,
+            pages,
             surface,
             counter: Buffer::new(d, 1)?,
             alloc: Kernel::new(d, "tsdf_alloc", shaders::TSDF_ALLOC, 3, ALLOC_PUSH, 64)?,
@@ -198,11 +229,13 @@ impl GpuTsdf {
             width,
             height,
             capacity,
+            page_blocks,
             box_words,
             host_pixels: vec![ProjectivePixel::EMPTY; n],
             host_ranges: vec![[0.0; 2]; n],
             dirty: vec![false; capacity],
             dirty_slots: Vec::new(),
+            entries: Vec::new(),
         })
     }
 
@@ -216,9 +249,19 @@ impl GpuTsdf {
         &self.cfg
     }
 
-    /// Block capacity of the device's voxel buffer.
+    /// Block capacity of the device's voxel pages.
     pub fn capacity(&self) -> usize {
         self.capacity
+    }
+
+    /// Block slots per voxel page (slot `s` is in page `s / page_blocks`).
+    pub fn page_blocks(&self) -> usize {
+        self.page_blocks
+    }
+
+    /// Number of voxel pages (device buffers).
+    pub fn pages(&self) -> usize {
+        self.pages.len()
     }
 
     /// Fuses one depth map taken at `T_world_rig` into the device's voxels,
@@ -311,8 +354,7 @@ impl GpuTsdf {
             .into());
         }
         let [nx, ny, _] = bbox.dims.map(|d| d as usize);
-        let mut entries = 0usize;
-        let list = self.list.words_mut();
+        self.entries.clear();
         for (cell, &flag) in flags[..nb].iter().enumerate() {
             if flag == 0 {
                 continue;
@@ -331,40 +373,53 @@ impl GpuTsdf {
             if let Some(blk) = store.block_mut(pos) {
                 blk.changed = epoch;
             }
-            let e = &mut list[4 * entries..4 * entries + 4];
-            e[0] = pos as u32;
-            e[1] = b[0] as u32;
-            e[2] = b[1] as u32;
-            e[3] = b[2] as u32;
-            entries += 1;
+            self.entries
+                .push([pos as u32, b[0] as u32, b[1] as u32, b[2] as u32]);
             if !self.dirty[pos] {
                 self.dirty[pos] = true;
                 self.dirty_slots.push(pos as u32);
             }
         }
+        // Slot order: each page's blocks one run of the list.
+        self.entries.sort_unstable_by_key(|e| e[0]);
+        for (dst, e) in self.list.words_mut().chunks_exact_mut(4).zip(&self.entries) {
+            dst.copy_from_slice(e);
+        }
         times.index = t2.elapsed().as_secs_f64();
 
         let t3 = Instant::now();
         self.counter.words_mut()[0] = 0;
-        if entries > 0 {
-            let push = update_push(&pf, entries as u32);
+        let mut first = 0usize;
+        while first < self.entries.len() {
+            let page = self.entries[first][0] as usize / self.page_blocks;
+            let count = self.entries[first..]
+                .iter()
+                .take_while(|e| e[0] as usize / self.page_blocks == page)
+                .count();
+            let push = update_push(
+                &pf,
+                count as u32,
+                first as u32,
+                (page * self.page_blocks) as u32,
+            );
             self.cmds.dispatch(
                 &self.update,
                 &[
                     &self.pixels,
                     &self.rays,
                     &self.list,
-                    &self.voxels,
+                    &self.pages[page],
                     &self.surface,
                     &self.counter,
                 ],
                 &push,
-                (entries * 64) as u64,
+                (count * 64) as u64,
             )?;
-            self.cmds.submit()?;
+            first += count;
         }
+        self.cmds.submit()?;
         stats.voxel_updates = u64::from(self.counter.words_mut()[0]);
-        stats.cells_projected = entries as u32;
+        stats.cells_projected = self.entries.len() as u32;
         times.update = t3.elapsed().as_secs_f64();
         Ok((stats, times))
     }
@@ -392,7 +447,6 @@ impl GpuTsdf {
         &mut self,
         store: &mut BlockStore<'_, GPU_BLOCK_SIDE>,
     ) -> Result<usize, GpuTsdfError> {
-        let voxels = self.voxels.words_mut();
         let surface = self.surface.words_mut();
         let mut copied = 0;
         for &slot in &self.dirty_slots {
@@ -401,8 +455,12 @@ impl GpuTsdf {
             let Some(blk) = store.block_mut(slot) else {
                 continue;
             };
-            let src =
-                &voxels[slot * BLOCK_VOXELS * VOXEL_WORDS..(slot + 1) * BLOCK_VOXELS * VOXEL_WORDS];
+            let Some(page) = self.pages.get_mut(slot / self.page_blocks) else {
+                continue;
+            };
+            let local = slot % self.page_blocks;
+            let words = BLOCK_VOXELS * VOXEL_WORDS;
+            let src = &page.words_mut()[local * words..(local + 1) * words];
             for (dst, w) in blk
                 .voxels
                 .iter_mut()
@@ -466,8 +524,9 @@ fn alloc_push(pf: &ProjectiveFrame, b: &BlockBox) -> Vec<u32> {
     p
 }
 
-/// Push constants of `tsdf_update.comp` for `blocks` listed blocks.
-fn update_push(pf: &ProjectiveFrame, blocks: u32) -> Vec<u32> {
+/// Push constants of `tsdf_update.comp` for the `blocks` list entries from
+/// `first`, all in the page whose first slot is `page_base`.
+fn update_push(pf: &ProjectiveFrame, blocks: u32, first: u32, page_base: u32) -> Vec<u32> {
     let mut p = pose_words(pf).to_vec();
     p.extend([
         pf.width,
@@ -485,6 +544,8 @@ fn update_push(pf: &ProjectiveFrame, blocks: u32) -> Vec<u32> {
         f(pf.max_weight),
         u32::from(pf.stamp),
         blocks,
+        first,
+        page_base,
     ]);
     p
 }

@@ -62,8 +62,27 @@ impl VulkanTsdf {
         cfg: IntegratorConfig,
         max_blocks: usize,
     ) -> Result<Self, GpuTsdfError> {
+        Self::with_page_limit(ctx, grid, cfg, max_blocks, usize::MAX)
+    }
+
+    /// [`VulkanTsdf::with_context`] with at most `page_blocks` blocks in
+    /// each of the device's voxel buffers (`GpuTsdf::with_page_limit`).
+    pub fn with_page_limit(
+        ctx: &Context,
+        grid: EquirectGrid,
+        cfg: IntegratorConfig,
+        max_blocks: usize,
+        page_blocks: usize,
+    ) -> Result<Self, GpuTsdfError> {
         let map = HostTsdf::new(grid, cfg, Strategy::Projective, max_blocks)?;
-        let gpu = GpuTsdf::new(ctx, grid.width, grid.height, cfg, map.block_capacity())?;
+        let gpu = GpuTsdf::with_page_limit(
+            ctx,
+            grid.width,
+            grid.height,
+            cfg,
+            map.block_capacity(),
+            page_blocks,
+        )?;
         Ok(Self {
             gpu,
             map,
@@ -75,6 +94,11 @@ impl VulkanTsdf {
     /// The device's name.
     pub fn device_name(&self) -> &str {
         self.gpu.device_name()
+    }
+
+    /// Number of the device's voxel buffers (pages).
+    pub fn pages(&self) -> usize {
+        self.gpu.pages()
     }
 
     /// Fuses one depth map (row-major on the grid, encoded as `encoding`,

@@ -108,8 +108,9 @@ fn counters(s: &IntegrationStats) -> [u64; 7] {
 }
 
 /// Fuses `frames` (depth from `world` at each pose) into the twin and the
-/// GPU map, comparing after every frame; values within `tol` metres (and
-/// weights within `tol` relative). Returns the last comparison.
+/// GPU map (30 000 blocks, at most `page_blocks` in a device buffer),
+/// comparing after every frame; values within `tol` metres (and weights
+/// within `tol` relative). Returns the last comparison.
 fn check_parity(
     ctx: &Context,
     world: &World,
@@ -117,9 +118,10 @@ fn check_parity(
     cfg: IntegratorConfig,
     frames: &[Se3],
     tol: f32,
+    page_blocks: usize,
 ) -> Parity {
-    let mut twin = HostTsdf::new(g, cfg, Strategy::Projective, 20_000).unwrap();
-    let mut gpu = match VulkanTsdf::with_context(ctx, g, cfg, 20_000) {
+    let mut twin = HostTsdf::new(g, cfg, Strategy::Projective, 30_000).unwrap();
+    let mut gpu = match VulkanTsdf::with_page_limit(ctx, g, cfg, 30_000, page_blocks) {
         Ok(m) => m,
         Err(GpuTsdfError::Vulkan(VkError::NoVulkan(m))) => {
             skip(&m);
@@ -127,6 +129,7 @@ fn check_parity(
         }
         Err(e) => panic!("VulkanTsdf: {e}"),
     };
+    eprintln!("{} voxel pages", gpu.pages());
     let mut last = Parity::default();
     for (k, pose) in frames.iter().enumerate() {
         let depth = omnidepth(world, &g, pose);
@@ -161,14 +164,15 @@ fn check_parity(
 }
 
 /// The floor and sphere of the map tests, the eight poses around and
-/// above it, v = 0.1 m, carving to 8 m.
+/// above it, v = 0.1 m, carving to 8 m; device pages of 1 000 blocks, so
+/// that the frames' blocks span several pages.
 #[test]
 fn vulkan_matches_the_projective_twin_on_plane_and_sphere() {
     let Some(ctx) = vulkan() else { return };
     let mut cfg = IntegratorConfig::new(0.1);
     cfg.max_ray_length = 8.0;
-    let p = check_parity(&ctx, &plane_and_sphere(), grid(), cfg, &poses(), 1e-5);
-    assert!(p.blocks > 500 && p.observed > 100_000, "{p:?}");
+    let p = check_parity(&ctx, &plane_and_sphere(), grid(), cfg, &poses(), 1e-5, 1000);
+    assert!(p.blocks > 5000 && p.observed > 100_000, "{p:?}");
 }
 
 /// Without carving, with the inverse-square weight and a weight cap that
@@ -197,7 +201,7 @@ fn vulkan_matches_the_projective_twin_without_carving() {
         at(0.4, -0.1, 0.2, 0.3),
         at(0.0, 0.0, 0.0, 0.0),
     ];
-    let p = check_parity(&ctx, &world, grid(), cfg, &frames, 1e-5);
+    let p = check_parity(&ctx, &world, grid(), cfg, &frames, 1e-5, usize::MAX);
     assert!(p.blocks > 50 && p.observed > 10_000, "{p:?}");
 }
 
@@ -224,6 +228,7 @@ fn vulkan_matches_the_projective_twin_on_one_urban_frame() {
         IntegratorConfig::new(0.15),
         &poses,
         1e-5,
+        usize::MAX,
     );
     assert!(p.blocks > 2000, "{p:?}");
 }

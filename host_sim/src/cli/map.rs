@@ -7,11 +7,13 @@
 //! `omnimvs_sweep_min_depth` and `--ndepth`) at the poses of
 //! `--poses gt` (`DIR/trajectory_gt.tum`) or a TUM file (rig→world), and
 //! writes `OUT/mesh.ply` (binary, metres, world frame) and `OUT/map.json`:
-//! the job [`crate::map::fuse_dataset`] with its options parsed.
+//! the job [`crate::map::fuse_dataset`] with its options parsed. `--backend
+//! vulkan` integrates on a Vulkan device ([`crate::map::VulkanTsdf`], the
+//! projective strategy), `--backend cpu` (the default) with `--strategy`.
 
 use super::progress::{Bar, FRAMES};
 use crate::map::dataset::{DepthSource, PoseSource};
-use crate::map::{fuse_dataset, MapParams, MapReport, Strategy};
+use crate::map::{fuse_dataset, MapBackend, MapParams, MapReport, Strategy};
 use clap::Args;
 use std::path::PathBuf;
 
@@ -50,6 +52,11 @@ pub struct MapArgs {
     /// `omnislam bench tsdf` and the urban GT test of `map::tests`).
     #[arg(long, value_enum, default_value_t = Strategy::Hybrid)]
     pub strategy: Strategy,
+    /// Implementation: `cpu` (the `--strategy` integrator) or `vulkan` (the
+    /// projective strategy on a Vulkan device, lavapipe without a GPU;
+    /// falls back to `cpu` with a warning when no Vulkan driver exists).
+    #[arg(long, value_enum, default_value_t = MapBackend::Cpu)]
+    pub backend: MapBackend,
     /// Per-ray weight ρ = 1/|P−O|² instead of 1.
     #[arg(long)]
     pub inverse_square_weight: bool,
@@ -86,6 +93,7 @@ impl MapArgs {
             max_range: self.max_range,
             min_range: self.min_range,
             strategy: self.strategy,
+            backend: self.backend,
             inverse_square_weight: self.inverse_square_weight,
             carving: !self.no_carving,
             ndepth: self.ndepth,
@@ -110,12 +118,14 @@ pub fn run(args: &MapArgs) -> anyhow::Result<()> {
 /// The one-line summary of a fusion on stdout.
 pub fn print_report(report: &MapReport) {
     println!(
-        "{} blocks ({} observed voxels), {} vertices, {} triangles; integration {:.1} ms/frame, meshing {:.1} ms; wrote {}",
+        "{} blocks ({} observed voxels), {} vertices, {} triangles; integration {:.1} ms/frame ({:?} on {}), meshing {:.1} ms; wrote {}",
         report.blocks,
         report.observed_voxels,
         report.vertices,
         report.triangles,
         report.integration_ms_per_frame,
+        report.strategy,
+        report.backend,
         report.meshing_ms,
         report.mesh.display()
     );
@@ -146,6 +156,7 @@ mod tests {
             max_range: 10.0,
             min_range: 0.1,
             strategy: Strategy::Merged,
+            backend: MapBackend::Cpu,
             inverse_square_weight: false,
             no_carving: false,
             ndepth: 192,
@@ -241,6 +252,37 @@ mod tests {
         let mut pred = args(data.clone(), root.join("bad"));
         pred.depth = root.join("no_depth_dir").display().to_string();
         assert!(run(&pred).is_err());
+        let _ = std::fs::remove_dir_all(&root);
+    }
+
+    /// `--backend vulkan` writes the mesh of its CPU twin (`--backend cpu
+    /// --strategy projective`), vertex for vertex, and `map.json` says
+    /// which backend and strategy ran (skipped loudly without a Vulkan
+    /// driver, a failure under `CI=true`).
+    #[test]
+    fn map_on_vulkan_writes_the_mesh_of_its_cpu_twin() {
+        let (root, data) = gt_dataset("vulkan");
+        let mut twin = args(data.clone(), root.join("twin"));
+        twin.strategy = Strategy::Projective;
+        run(&twin).unwrap();
+        let mut vk = args(data.clone(), root.join("vk"));
+        vk.backend = MapBackend::Vulkan;
+        run(&vk).unwrap();
+        let report: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(root.join("vk").join("map.json")).unwrap(),
+        )
+        .unwrap();
+        let backend = report["backend"].as_str().unwrap().to_owned();
+        if !backend.starts_with("vulkan") {
+            crate::samples::skip("no Vulkan device for `omnislam map --backend vulkan`");
+            let _ = std::fs::remove_dir_all(&root);
+            return;
+        }
+        assert_eq!(report["strategy"], "Projective");
+        let mesh = |n: &str| read_ply(&root.join(n).join("mesh.ply")).unwrap().vertices;
+        let (a, b) = (mesh("twin"), mesh("vk"));
+        assert!(a.len() > 1000, "{} vertices", a.len());
+        assert!(a == b, "twin {} vertices, vulkan {}", a.len(), b.len());
         let _ = std::fs::remove_dir_all(&root);
     }
 

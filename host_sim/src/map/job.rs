@@ -4,7 +4,7 @@
 //! options parsed.
 
 use super::dataset::{load_mapping_input, DepthSource, PoseSource};
-use super::{write_ply, HostTsdf, Strategy};
+use super::{write_ply, Fusion, MapBackend, Strategy};
 use crate::io::depth_output::first_non_index;
 use crate::progress::Progress;
 use anyhow::{bail, Context};
@@ -35,6 +35,11 @@ pub struct MapParams {
     /// Integration strategy; default [`Strategy::Hybrid`] (the fastest at
     /// the same accuracy).
     pub strategy: Strategy,
+    /// Where the depth maps are integrated; default [`MapBackend::Cpu`]
+    /// (with [`MapParams::strategy`]). On Vulkan the strategy is the
+    /// projective one on the device (falling back to the CPU and
+    /// [`MapParams::strategy`] with a warning when no Vulkan driver exists).
+    pub backend: MapBackend,
     /// Per-ray weight ρ = 1/|P−O|² instead of 1; default off.
     pub inverse_square_weight: bool,
     /// Voxel carving (off: only the ±δ band is updated); default on.
@@ -61,6 +66,7 @@ impl Default for MapParams {
             max_range: 30.0,
             min_range: 0.1,
             strategy: Strategy::Hybrid,
+            backend: MapBackend::Cpu,
             inverse_square_weight: false,
             carving: true,
             ndepth: 192,
@@ -79,8 +85,10 @@ pub struct MapReport {
     pub voxel_size: f32,
     /// Truncation distance δ, metres.
     pub truncation: f32,
-    /// Integration strategy.
+    /// Integration strategy (`projective` on Vulkan).
     pub strategy: Strategy,
+    /// Where the maps were integrated: `cpu` or `vulkan (device name)`.
+    pub backend: String,
     /// Blocks allocated.
     pub blocks: usize,
     /// Block capacity.
@@ -162,16 +170,23 @@ pub fn fuse_dataset(
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let first = input.read_depth(0)?;
     let grid = EquirectGrid::new(first.width, first.height, std::f64::consts::FRAC_PI_4);
+    let mut fusion = Fusion::new(
+        grid,
+        cfg,
+        params.strategy,
+        params.max_blocks,
+        params.backend,
+    )?;
     progress.message(&format!(
-        "fusing {} frames of {}×{} at v = {} m, δ = {} m, {:?}",
+        "fusing {} frames of {}×{} at v = {} m, δ = {} m, {:?} on {}",
         input.frames.len(),
         grid.width,
         grid.height,
         cfg.voxel_size,
         cfg.truncation,
-        params.strategy
+        fusion.strategy(),
+        fusion.backend_name()
     ));
-    let mut map = HostTsdf::new(grid, cfg, params.strategy, params.max_blocks)?;
     progress.start(input.frames.len());
     let (mut rays, mut updates, mut dropped) = (0u64, 0u64, 0u64);
     let mut integrate_s = 0.0f64;
@@ -211,7 +226,7 @@ pub fn fuse_dataset(
             None
         };
         let t0 = Instant::now();
-        let st = map
+        let (st, _) = fusion
             .integrate(
                 &depth.data,
                 input.encoding,
@@ -223,9 +238,12 @@ pub fn fuse_dataset(
         rays += st.rays_cast as u64;
         updates += st.voxel_updates;
         dropped += st.voxels_dropped;
-        progress.advance(i + 1, &format!("{} blocks", map.block_count()));
+        progress.advance(i + 1, &format!("{} blocks", fusion.map().block_count()));
     }
     progress.finish();
+    let backend = fusion.backend_name();
+    let strategy = fusion.strategy();
+    let map = fusion.map();
     if dropped > 0 {
         progress.message(&format!(
             "warning: the block store filled up ({} blocks); {dropped} voxel updates were dropped (raise --max-blocks)",
@@ -247,7 +265,8 @@ pub fn fuse_dataset(
         frames: input.frames.len(),
         voxel_size: cfg.voxel_size,
         truncation: cfg.truncation,
-        strategy: params.strategy,
+        strategy,
+        backend,
         blocks: map.block_count(),
         block_capacity: map.block_capacity(),
         observed_voxels: map.observed_voxels(),

@@ -7,6 +7,7 @@
 //! worlds are the simulator's ([`crate::sim::scenes::analytic`]).
 #![allow(non_snake_case)] // frame-annotated names such as `T_world_rig`
 
+pub mod backend;
 pub mod dataset;
 pub mod eval;
 pub mod fusion;
@@ -20,6 +21,7 @@ pub mod ply;
 #[cfg(test)]
 mod tests;
 
+pub use backend::{Fusion, MapBackend};
 pub use eval::{evaluate_map, MapEvaluation, ThresholdScore};
 pub use fusion::{HostTsdf, Strategy, BLOCK_SIDE};
 pub use gpu::{VulkanFrameTimes, VulkanTsdf};

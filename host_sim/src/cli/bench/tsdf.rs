@@ -5,9 +5,15 @@
 //! drive, then times each integration strategy at each voxel size with
 //! carving, clearing and a 30 m maximum range (the setting), and the
 //! mesh extraction after the last frame, full and incremental (the blocks
-//! changed by the last frame only). Single-threaded by construction.
+//! changed by the last frame only). Single-threaded by construction on the
+//! CPU; `--backend vulkan` times the Vulkan integration instead (the
+//! projective strategy on the device, its steps' times in `gpu_ms`; on
+//! lavapipe the kernels run on lavapipe's own worker threads, one per core
+//! unless `LP_NUM_THREADS` says otherwise).
 
-use crate::map::{HostTsdf, IncrementalMesher, IncrementalStats, Strategy};
+use crate::map::{
+    Fusion, IncrementalMesher, IncrementalStats, MapBackend, Strategy, VulkanFrameTimes,
+};
 use crate::sim::ground_truth::omnidepth;
 use crate::sim::scenes::analytic::street_canyon;
 use anyhow::bail;
@@ -38,6 +44,11 @@ pub struct BenchTsdfArgs {
         default_value = "hybrid,merged,simple"
     )]
     pub strategies: Vec<Strategy>,
+    /// Implementation: `cpu` (the `--strategies`) or `vulkan` (the
+    /// projective strategy on a Vulkan device; `--strategies` is ignored;
+    /// falls back to the CPU with a warning when no Vulkan driver exists).
+    #[arg(long, value_enum, default_value_t = MapBackend::Cpu)]
+    pub backend: MapBackend,
     /// Fast carving: stop a ray after this many voxels in a row already
     /// updated in the frame (0: off for simple and merged, the default of
     /// `FAST_STOP_AFTER` for hybrid).
@@ -58,6 +69,8 @@ pub struct BenchTsdfArgs {
 #[derive(Debug, serde::Serialize)]
 struct BenchRow {
     strategy: Strategy,
+    /// `cpu` or `vulkan (device name)`.
+    backend: String,
     voxel_size: f32,
     /// Fast carving's stop count in effect (0: off).
     carving_stop_after: u16,
@@ -67,6 +80,8 @@ struct BenchRow {
     /// CPU time of this thread per frame (Linux `schedstat`), immune to
     /// other processes' load; `None` where unavailable.
     cpu_ms_per_frame: Option<f64>,
+    /// Vulkan backend: milliseconds per frame of each step (means).
+    gpu_ms: Option<GpuStepMs>,
     pixel_rays_per_s: f64,
     rays_cast_per_frame: f64,
     voxel_updates_per_frame: f64,
@@ -89,6 +104,42 @@ struct BenchRow {
     incremental_meshing_ms: f64,
     incremental: IncrementalStats,
     incremental_equals_full: bool,
+}
+
+/// Mean milliseconds per frame of the Vulkan integration's steps
+/// ([`VulkanFrameTimes`]).
+#[derive(Debug, Default, serde::Serialize)]
+struct GpuStepMs {
+    /// The pixels' classification on the CPU and their upload.
+    prepare: f64,
+    /// The allocation kernel (flag grid over the frame's box of blocks).
+    alloc: f64,
+    /// The CPU pass over the flags: blocks found or allocated.
+    index: f64,
+    /// The per-voxel update kernel.
+    update: f64,
+    /// The read-back of the changed blocks into the host store.
+    read_back: f64,
+}
+
+impl GpuStepMs {
+    fn add(&mut self, t: &VulkanFrameTimes) {
+        self.prepare += t.gpu.prepare * 1e3;
+        self.alloc += t.gpu.alloc * 1e3;
+        self.index += t.gpu.index * 1e3;
+        self.update += t.gpu.update * 1e3;
+        self.read_back += t.read_back * 1e3;
+    }
+
+    fn mean(self, n: f64) -> Self {
+        Self {
+            prepare: self.prepare / n,
+            alloc: self.alloc / n,
+            index: self.index / n,
+            update: self.update / n,
+            read_back: self.read_back / n,
+        }
+    }
 }
 
 /// Runs `omnislam bench tsdf`.
@@ -117,10 +168,14 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
     if let Some(dir) = &args.dump_frames {
         dump_frames(dir, &grid, &poses, &depths)?;
     }
+    let strategies = match args.backend {
+        MapBackend::Cpu => args.strategies.clone(),
+        MapBackend::Vulkan => vec![Strategy::Projective],
+    };
     let configs: Vec<(Strategy, f32)> = args
         .voxels
         .iter()
-        .flat_map(|&v| args.strategies.iter().map(move |&s| (s, v)))
+        .flat_map(|&v| strategies.iter().map(move |&s| (s, v)))
         .collect();
     let bar = ProgressBar::new((configs.len() * args.frames) as u64);
     bar.set_style(
@@ -139,7 +194,15 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         // allocated up front, at most 450 000 = 2.6 GiB); a full store
         // skips and counts (`voxels_dropped`).
         let max_blocks = (16_000.0 * (0.15 / v as f64).powi(3)).ceil() as usize;
-        let mut map = HostTsdf::new(grid, cfg, strategy, max_blocks.clamp(1024, 450_000))?;
+        let mut fusion = Fusion::new(
+            grid,
+            cfg,
+            strategy,
+            max_blocks.clamp(1024, 450_000),
+            args.backend,
+        )?;
+        let backend = fusion.backend_name();
+        let mut gpu_ms: Option<GpuStepMs> = None;
         let mut dropped = 0u64;
         let (mut total, mut worst, mut pixels, mut cast, mut updates) =
             (0.0, 0.0f64, 0u64, 0u64, 0u64);
@@ -149,12 +212,15 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         for (i, (d, p)) in depths.iter().zip(&poses).enumerate() {
             if i + 1 == depths.len() {
                 // The mesh before the last frame, untimed.
-                mesher.update(&mut map)?;
+                mesher.update(fusion.map())?;
             }
             let c0 = thread_cpu_seconds();
             let t0 = Instant::now();
-            let st = map.integrate(d, DepthEncoding::InverseDepth, None, p)?;
+            let (st, gpu_times) = fusion.integrate(d, DepthEncoding::InverseDepth, None, p)?;
             let dt = t0.elapsed().as_secs_f64();
+            if let Some(t) = gpu_times {
+                gpu_ms.get_or_insert_with(GpuStepMs::default).add(&t);
+            }
             cpu_total = match (cpu_total, c0, thread_cpu_seconds()) {
                 (Some(acc), Some(a), Some(b)) => Some(acc + (b - a)),
                 _ => None,
@@ -172,7 +238,9 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             bar.inc(1);
         }
         let t0 = Instant::now();
-        let incremental_mesh = mesher.update(&mut map)?;
+        let strategy = fusion.strategy();
+        let map = fusion.map();
+        let incremental_mesh = mesher.update(map)?;
         let incremental_meshing_ms = t0.elapsed().as_secs_f64() * 1e3;
         let t0 = Instant::now();
         let mesh = map.mesh(&MeshConfig::default())?;
@@ -180,6 +248,7 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         let n = args.frames as f64;
         rows.push(BenchRow {
             strategy,
+            backend,
             voxel_size: v,
             carving_stop_after: match (strategy, args.carving_stop_after) {
                 (Strategy::Hybrid, 0) => FAST_STOP_AFTER,
@@ -188,7 +257,9 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
             frames: args.frames,
             ms_per_frame: total * 1e3 / n,
             ms_per_frame_max: worst * 1e3,
-            cpu_ms_per_frame: cpu_total.map(|c| c * 1e3 / n),
+            // The kernels of the Vulkan path run on other threads.
+            cpu_ms_per_frame: cpu_total.filter(|_| gpu_ms.is_none()).map(|c| c * 1e3 / n),
+            gpu_ms: gpu_ms.map(|g| g.mean(n)),
             pixel_rays_per_s: pixels as f64 / total,
             rays_cast_per_frame: cast as f64 / n,
             voxel_updates_per_frame: updates as f64 / n,

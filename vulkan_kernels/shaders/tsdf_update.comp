@@ -16,8 +16,11 @@
 #version 450
 layout(local_size_x = 64) in;
 
-layout(std430, binding = 0) readonly buffer Pixels { float px[]; };
-layout(std430, binding = 1) readonly buffer Rays { vec2 rays[]; };
+// Pixels (two vec4 texels each: range, carve limit, band, q; n.xyz, rho)
+// and rays (scalar texels) through texel views: on llvmpipe a texel fetch
+// costs ~2–3 ns a lane, a storage-buffer load ~4 ns a component.
+layout(binding = 0) uniform samplerBuffer px;
+layout(binding = 1) uniform samplerBuffer rays;
 layout(std430, binding = 2) readonly buffer List { ivec4 list[]; };
 layout(std430, binding = 3) buffer Voxels { uint vox[]; };
 layout(std430, binding = 4) buffer Surface { uint surface[]; };
@@ -140,10 +143,12 @@ void main() {
                 continue;
             }
             uint ri = uint(rr);
-            vec2 rs = rays[w + ri];
+            uint rrow = 2u * (w + ri);
+            vec2 rs = vec2(texelFetch(rays, int(rrow)).x, texelFetch(rays, int(rrow + 1u)).x);
             for (uint q = 0u; q < 2u; ++q) {
                 uint ci = cols[q];
-                vec2 cs = rays[ci];
+                vec2 cs = vec2(texelFetch(rays, int(2u * ci)).x,
+                               texelFetch(rays, int(2u * ci + 1u)).x);
                 precise float ray0 = rs.y * cs.x;
                 float ray1 = rs.x;
                 precise float ray2 = rs.y * cs.y;
@@ -154,21 +159,27 @@ void main() {
                 if (!(t > 0.0) || lateral > cone) {
                     continue;
                 }
-                uint base = 8u * (ri * w + ci);
-                float range = px[base];
-                float carve_limit = px[base + 1u];
-                float band = px[base + 2u];
+                int base = int(2u * (ri * w + ci));
+                vec4 pa = texelFetch(px, base);
+                float range = pa.x;
+                float carve_limit = pa.y;
+                float band = pa.z;
                 precise float along = range - t;
-                precise float plane = px[base + 4u] * c0 + px[base + 5u] * c1 + px[base + 6u] * c2
-                    - px[base + 3u];
-                float d = along < band ? plane : along;
-                if (!(along >= pc.min_along && along <= pc.max_along)
-                    || (d >= pc.delta && t > carve_limit)) {
+                if (!(along >= pc.min_along && along <= pc.max_along)) {
+                    continue;
+                }
+                vec4 pb = texelFetch(px, base + 1);
+                float d = along;
+                if (along < band) {
+                    precise float plane = pb.x * c0 + pb.y * c1 + pb.z * c2 - pa.w;
+                    d = plane;
+                }
+                if (d >= pc.delta && t > carve_limit) {
                     continue;
                 }
                 precise float f = pc.fan / (tt > pc.min_t2 ? tt : pc.min_t2);
                 f = f > 1.0 ? f : 1.0;
-                precise float rho_f = px[base + 7u] * f;
+                precise float rho_f = pb.w * f;
                 float wt = dropoff_weight(d, rho_f);
                 if (wt > 0.0) {
                     sw = sw + wt;

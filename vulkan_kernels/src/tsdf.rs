@@ -40,7 +40,7 @@ use crate::buffer::Buffer;
 use crate::commands::Commands;
 use crate::context::Context;
 use crate::error::VkError;
-use crate::kernel::Kernel;
+use crate::kernel::{scalar_texel_bit, Kernel};
 use crate::shaders;
 use omnislam_core::math::Se3;
 #[cfg(doc)]
@@ -222,7 +222,17 @@ impl GpuTsdf {
             surface,
             counter: Buffer::new(d, 1)?,
             alloc: Kernel::new(d, "tsdf_alloc", shaders::TSDF_ALLOC, 3, ALLOC_PUSH, 64)?,
-            update: Kernel::new(d, "tsdf_update", shaders::TSDF_UPDATE, 6, UPDATE_PUSH, 64)?,
+            // Pixels (binding 0) as vec4 texels, rays (1) as scalar texels.
+            update: Kernel::specialized(
+                d,
+                "tsdf_update",
+                shaders::TSDF_UPDATE,
+                6,
+                UPDATE_PUSH,
+                64,
+                &[],
+                1 | scalar_texel_bit(1),
+            )?,
             cmds: Commands::new(d)?,
             ctx: ctx.clone(),
             cfg,

@@ -221,6 +221,11 @@ fn plane_and_sphere_mesh_within_half_voxel_hybrid() {
 }
 
 #[test]
+fn plane_and_sphere_mesh_within_half_voxel_projective() {
+    check_within_half_voxel(Strategy::Projective);
+}
+
+#[test]
 fn mesh_is_watertight_on_the_sphere() {
     check_watertight_on_the_sphere(Strategy::Merged);
 }
@@ -233,6 +238,11 @@ fn mesh_is_watertight_on_the_sphere_simple() {
 #[test]
 fn mesh_is_watertight_on_the_sphere_hybrid() {
     check_watertight_on_the_sphere(Strategy::Hybrid);
+}
+
+#[test]
+fn mesh_is_watertight_on_the_sphere_projective() {
+    check_watertight_on_the_sphere(Strategy::Projective);
 }
 
 fn check_watertight_on_the_sphere(strategy: Strategy) {
@@ -293,6 +303,11 @@ fn carving_removes_an_object_that_left_simple() {
 #[test]
 fn carving_removes_an_object_that_left_hybrid() {
     check_carving_removes_an_object_that_left(Strategy::Hybrid);
+}
+
+#[test]
+fn carving_removes_an_object_that_left_projective() {
+    check_carving_removes_an_object_that_left(Strategy::Projective);
 }
 
 fn check_carving_removes_an_object_that_left(strategy: Strategy) {
@@ -435,6 +450,11 @@ fn urban_with_ground_truth_is_complete_and_accurate_simple() {
 #[test]
 fn urban_with_ground_truth_is_complete_and_accurate_hybrid() {
     check_urban_with_ground_truth(Strategy::Hybrid);
+}
+
+#[test]
+fn urban_with_ground_truth_is_complete_and_accurate_projective() {
+    check_urban_with_ground_truth(Strategy::Projective);
 }
 
 fn check_urban_with_ground_truth(strategy: Strategy) {

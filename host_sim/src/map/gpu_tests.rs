@@ -232,3 +232,71 @@ fn vulkan_matches_the_projective_twin_on_one_urban_frame() {
     );
     assert!(p.blocks > 2000, "{p:?}");
 }
+
+/// A store too small for the frame: under skip-and-count the device fills
+/// it, counts the refused blocks (once per frame each, the twin once per
+/// visit) and updates the blocks it holds as the twin does (the twin
+/// allocates in ray order, the device in flag-grid order, so only the
+/// blocks both hold are compared); under the error policy the frame stops
+/// with `StoreFull` before any voxel is updated.
+#[test]
+fn vulkan_with_a_full_store_skips_and_counts_or_stops() {
+    use omnislam_core::tsdf::{FullPolicy, TsdfError};
+    let Some(ctx) = vulkan() else { return };
+    let mut cfg = IntegratorConfig::new(0.1);
+    cfg.max_ray_length = 8.0;
+    let pose = poses()[0];
+    let depth = omnidepth(&plane_and_sphere(), &grid(), &pose);
+    let mut twin = HostTsdf::new(grid(), cfg, Strategy::Projective, 300).unwrap();
+    let mut gpu = VulkanTsdf::with_context(&ctx, grid(), cfg, 300).unwrap();
+    let a = twin
+        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
+        .unwrap();
+    let (b, _) = gpu
+        .integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
+        .unwrap();
+    assert_eq!((twin.block_count(), gpu.map().block_count()), (300, 300));
+    assert!(
+        a.blocks_hit_full > 0 && b.blocks_hit_full > 0,
+        "{a:?} {b:?}"
+    );
+    assert!(b.blocks_hit_full <= a.blocks_hit_full, "{a:?} {b:?}");
+    assert!(b.voxel_updates > 0 && b.cells_projected == 300, "{b:?}");
+    let mut common = 0;
+    twin.with_store(|ta| {
+        gpu.map()
+            .with_store(|gb| {
+                for blk in gb.blocks() {
+                    let Some(tb) = ta.get(blk.index) else {
+                        continue;
+                    };
+                    common += 1;
+                    for z in 0..8 {
+                        for y in 0..8 {
+                            for x in 0..8 {
+                                let (u, v) =
+                                    (tb.value([x, y, z]).unwrap(), blk.value([x, y, z]).unwrap());
+                                assert_eq!(
+                                    (u.distance.to_bits(), u.weight.to_bits(), u.observations),
+                                    (v.distance.to_bits(), v.weight.to_bits(), v.observations),
+                                    "block {:?} voxel {x} {y} {z}",
+                                    blk.index
+                                );
+                            }
+                        }
+                    }
+                }
+            })
+            .unwrap()
+    })
+    .unwrap();
+    assert!(common > 0);
+    cfg.full_policy = FullPolicy::Error;
+    let mut strict = VulkanTsdf::with_context(&ctx, grid(), cfg, 300).unwrap();
+    match strict.integrate(&depth, DepthEncoding::InverseDepth, None, &pose) {
+        Err(GpuTsdfError::Tsdf(TsdfError::StoreFull { capacity: 300 })) => {}
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(strict.map().block_count(), 300);
+    assert_eq!(strict.map().observed_voxels(), 0);
+}

@@ -192,6 +192,8 @@ fn rotate(r: &[[f32; 3]; 3], v: [f32; 3]) -> [f32; 3] {
 /// blocks along a ray (a block may be visited several times in all).
 /// Only additions, multiplications and floors: the Vulkan kernel finds the
 /// same blocks. `f` gets the block indices; its first error stops the walk.
+/// `pixels` holds the `W·H` pixels of [`ProjectiveIntegrator::prepare`]
+/// (row-major); a shorter slice ends the walk at its end.
 pub fn for_each_frame_block<E>(
     pf: &ProjectiveFrame,
     pixels: &[ProjectivePixel],
@@ -237,7 +239,9 @@ pub fn for_each_frame_block<E>(
 /// documentation) with the frame's stamp, and marks the block as changed
 /// in the frame's epoch (and as holding a surface when a voxel gets a
 /// negative distance). Writes out any carve the block holds first.
-/// Returns the number of voxels updated.
+/// `pixels` holds the `W·H` pixels of [`ProjectiveIntegrator::prepare`]
+/// (row-major; a pixel past its end adds nothing). Returns the number of
+/// voxels updated.
 pub fn update_block<const S: usize>(
     pf: &ProjectiveFrame,
     pixels: &[ProjectivePixel],

@@ -304,3 +304,77 @@ fn identical_input_gives_an_identical_mesh() {
         assert!(bits(&a) == bits(&b), "{strategy}");
     }
 }
+
+/// The projective strategy's result does not depend on where its blocks
+/// sit in the store nor on the order they are updated in (what lets the
+/// Vulkan path allocate in its own order and update blocks in parallel):
+/// the same two frames through its steps with the frame's blocks
+/// allocated, then updated, in reverse order give the same voxels, change
+/// epochs and surface flags, bit for bit.
+#[test]
+fn projective_result_does_not_depend_on_the_block_order() {
+    use super::{for_each_frame_block, update_block, ProjectiveIntegrator};
+    let scene = Scene { sphere: true };
+    let poses = poses();
+    let mut a = Map::new(config(0.1), Strategy::Projective, 30_000);
+    let mut b = Map::new(config(0.1), Strategy::Projective, 30_000);
+    let (mut c, mut r) = (vec![[0.0; 2]; b.grid.width], vec![[0.0; 2]; b.grid.height]);
+    let rays = RayTable::fill(&b.grid, &mut c, &mut r).unwrap();
+    for p in &poses[..2] {
+        a.integrate(scene, p).unwrap();
+        let depth = scene.render(&b.grid, p);
+        let frame = DepthFrame {
+            values: &depth,
+            encoding: DepthEncoding::InverseDepth,
+            confidence: None,
+        };
+        let mut store = BlockStore::resume(&mut b.blocks, &mut b.table, b.state).unwrap();
+        let stamp = store.next_stamp();
+        let epoch = store.epoch();
+        let mut twin = ProjectiveIntegrator::new(b.cfg, &mut b.pixels, &mut b.pyramid).unwrap();
+        let mut stats = IntegrationStats::default();
+        let pf = twin
+            .prepare::<8>(&frame, &rays, p, stamp, epoch, &mut stats)
+            .unwrap();
+        let mut visited = Vec::new();
+        for_each_frame_block(&pf, twin.pixels(), &rays, |bi| {
+            visited.push(bi);
+            Ok::<(), ()>(())
+        })
+        .unwrap();
+        for &bi in visited.iter().rev() {
+            let pos = store.find_or_insert(bi).unwrap();
+            store.block_mut(pos).unwrap().changed = epoch;
+        }
+        for blk in store.blocks_mut().iter_mut().rev() {
+            if blk.changed == epoch {
+                update_block(&pf, twin.pixels(), &rays, blk);
+            }
+        }
+        b.state = store.state();
+    }
+    let (sa, sb) = (a.store(), b.store());
+    assert_eq!(sa.len(), sb.len());
+    assert!(sa.len() > 1000, "{} blocks", sa.len());
+    let mut differently_placed = 0;
+    for (pos, ba) in sa.blocks().iter().enumerate() {
+        let bb = sb.get(ba.index).unwrap();
+        differently_placed += usize::from(sb.blocks()[pos].index != ba.index);
+        assert_eq!((ba.changed, ba.surface), (bb.changed, bb.surface));
+        for z in 0..8 {
+            for y in 0..8 {
+                for x in 0..8 {
+                    let (u, v) = (ba.value([x, y, z]).unwrap(), bb.value([x, y, z]).unwrap());
+                    assert_eq!(
+                        (u.distance.to_bits(), u.weight.to_bits()),
+                        (v.distance.to_bits(), v.weight.to_bits()),
+                        "{:?} {x} {y} {z}",
+                        ba.index
+                    );
+                    assert_eq!((u.observations, u.stamp), (v.observations, v.stamp));
+                }
+            }
+        }
+    }
+    assert!(differently_placed > sa.len() / 2, "{differently_placed}");
+}

@@ -283,7 +283,10 @@ pub fn run(args: &BenchTsdfArgs) -> anyhow::Result<()> {
         "carving": true,
         "clearing_beyond_max": !args.no_clearing,
         "carving_stop_after": args.carving_stop_after,
+        // The integrating thread; on Vulkan lavapipe's own workers run the
+        // kernels (`LP_NUM_THREADS`, default one per core).
         "threads": 1,
+        "backend": args.backend,
         "results": rows,
     });
     println!("{}", serde_json::to_string_pretty(&out)?);

@@ -14,11 +14,11 @@ use omnislam_core::math::{Se3, Vector3};
 use omnislam_core::sweep::EquirectGrid;
 use omnislam_core::tsdf::{DepthEncoding, IntegratorConfig, MeshConfig};
 
-fn grid() -> EquirectGrid {
+pub(super) fn grid() -> EquirectGrid {
     EquirectGrid::default()
 }
 
-fn at(x: f64, y: f64, z: f64, yaw: f64) -> Se3 {
+pub(super) fn at(x: f64, y: f64, z: f64, yaw: f64) -> Se3 {
     Se3::from_axis_angle_translation(&Vector3::new(0.0, yaw, 0.0), &Vector3::new(x, y, z))
 }
 
@@ -27,7 +27,7 @@ fn at(x: f64, y: f64, z: f64, yaw: f64) -> Se3 {
 /// twice the truncation distance (3v at v ≤ 0.1 m), so the two surfaces'
 /// truncation bands do not overlap — closer than δ, a TSDF cannot hold both
 /// (the voxels between get the floor's and the sphere's distances at once).
-fn plane_and_sphere() -> World {
+pub(super) fn plane_and_sphere() -> World {
     shapes_world(
         &[
             floor(1.6),
@@ -42,7 +42,7 @@ fn plane_and_sphere() -> World {
 }
 
 /// A floor `y` metres below the rig, 100 m × 100 m around it.
-fn floor(y: f32) -> Shape {
+pub(super) fn floor(y: f32) -> Shape {
     Shape::rect(Vec3::new(-50.0, y, -50.0), Vec3::new(50.0, y, 50.0))
 }
 
@@ -51,7 +51,7 @@ fn distance(world: &World, q: &Vector3<f64>) -> f64 {
     world.surface_distance([q.x, q.y, q.z])
 }
 
-fn poses() -> Vec<Se3> {
+pub(super) fn poses() -> Vec<Se3> {
     vec![
         at(0.0, 0.0, 0.0, 0.0),
         at(1.0, -0.2, 0.5, 0.3),
@@ -221,6 +221,11 @@ fn plane_and_sphere_mesh_within_half_voxel_hybrid() {
 }
 
 #[test]
+fn plane_and_sphere_mesh_within_half_voxel_projective() {
+    check_within_half_voxel(Strategy::Projective);
+}
+
+#[test]
 fn mesh_is_watertight_on_the_sphere() {
     check_watertight_on_the_sphere(Strategy::Merged);
 }
@@ -233,6 +238,11 @@ fn mesh_is_watertight_on_the_sphere_simple() {
 #[test]
 fn mesh_is_watertight_on_the_sphere_hybrid() {
     check_watertight_on_the_sphere(Strategy::Hybrid);
+}
+
+#[test]
+fn mesh_is_watertight_on_the_sphere_projective() {
+    check_watertight_on_the_sphere(Strategy::Projective);
 }
 
 fn check_watertight_on_the_sphere(strategy: Strategy) {
@@ -293,6 +303,11 @@ fn carving_removes_an_object_that_left_simple() {
 #[test]
 fn carving_removes_an_object_that_left_hybrid() {
     check_carving_removes_an_object_that_left(Strategy::Hybrid);
+}
+
+#[test]
+fn carving_removes_an_object_that_left_projective() {
+    check_carving_removes_an_object_that_left(Strategy::Projective);
 }
 
 fn check_carving_removes_an_object_that_left(strategy: Strategy) {
@@ -435,6 +450,11 @@ fn urban_with_ground_truth_is_complete_and_accurate_simple() {
 #[test]
 fn urban_with_ground_truth_is_complete_and_accurate_hybrid() {
     check_urban_with_ground_truth(Strategy::Hybrid);
+}
+
+#[test]
+fn urban_with_ground_truth_is_complete_and_accurate_projective() {
+    check_urban_with_ground_truth(Strategy::Projective);
 }
 
 fn check_urban_with_ground_truth(strategy: Strategy) {

@@ -14,8 +14,8 @@
 use omnislam_core::math::Se3;
 use omnislam_core::tsdf::{
     extract_mesh, BlockStore, DepthFrame, HybridIntegrator, IntegrationStats, Integrator,
-    MergedIntegrator, MeshBuffers, MeshConfig, MeshCounts, RayTable, SimpleIntegrator, TsdfError,
-    DEFAULT_BLOCK_SIDE,
+    MergedIntegrator, MeshBuffers, MeshConfig, MeshCounts, ProjectiveIntegrator, RayTable,
+    SimpleIntegrator, TsdfError, DEFAULT_BLOCK_SIDE,
 };
 use omnislam_core::vo::odometry::{CameraFrame, FrameReport, Odometry, OdometryScratch};
 use omnislam_core::vo::RigDepth;
@@ -81,6 +81,11 @@ integrate_probe!(
     stack_probe_tsdf_hybrid,
     HybridIntegrator<'_>,
     "`HybridIntegrator`"
+);
+integrate_probe!(
+    stack_probe_tsdf_projective,
+    ProjectiveIntegrator<'_>,
+    "`ProjectiveIntegrator` (the Vulkan integration's twin)"
 );
 
 /// Mesh extraction of the default block store.

@@ -55,10 +55,11 @@ pub struct HealthCounters {
     ///
     /// Only the numbers are evidence: the timestamps are not. A driver
     /// stamps a buffer when it fills it, and that moment moves with the
-    /// driver's scheduling (vivid under qemu's TCG stamps frames one number
-    /// apart from half to nearly two frame periods apart, see
-    /// docs/reliability.md), so a count of frame periods between
-    /// timestamps would report drops that did not happen.
+    /// driver's scheduling (vivid under qemu's TCG stamps 14 % of the
+    /// frames one number apart more than half a period off one period
+    /// apart, 0.01 to 4.35 periods, see docs/reliability.md), so a count of
+    /// frame periods between timestamps would report drops that did not
+    /// happen.
     pub drops: u64,
     /// Frames that carried the same sequence number as the frame before
     /// them (the driver gave one number to two buffers; not a drop, and not

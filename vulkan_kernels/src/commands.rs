@@ -397,11 +397,34 @@ impl Commands {
         Ok(())
     }
 
-    /// Submits what was recorded and waits for it to finish.
+    /// Makes the recorded shader and transfer writes visible to the host's
+    /// reads through mapped memory: a fence wait alone does not (the
+    /// Vulkan spec's host-access rules).
+    fn host_read_barrier(&self) {
+        let mb = [vk::MemoryBarrier::default()
+            .src_access_mask(vk::AccessFlags::SHADER_WRITE | vk::AccessFlags::TRANSFER_WRITE)
+            .dst_access_mask(vk::AccessFlags::HOST_READ)];
+        // SAFETY: recording is active.
+        unsafe {
+            self.device.raw().cmd_pipeline_barrier(
+                self.cmd,
+                vk::PipelineStageFlags::COMPUTE_SHADER | vk::PipelineStageFlags::TRANSFER,
+                vk::PipelineStageFlags::HOST,
+                vk::DependencyFlags::empty(),
+                &mb,
+                &[],
+                &[],
+            )
+        };
+    }
+
+    /// Submits what was recorded and waits for it to finish; the device's
+    /// writes are then visible to the host.
     pub fn submit(&mut self) -> Result<(), VkError> {
         if !self.recording {
             return Ok(());
         }
+        self.host_read_barrier();
         let d = self.device.raw();
         self.recording = false;
         let cmds = [self.cmd];

@@ -47,7 +47,7 @@ use omnislam_core::math::Se3;
 use omnislam_core::tsdf::{for_each_frame_block, update_block};
 use omnislam_core::tsdf::{
     BlockStore, DepthFrame, FullPolicy, IntegrationStats, IntegratorConfig, ProjectiveFrame,
-    ProjectiveIntegrator, ProjectivePixel, RayTable, TsdfError, Voxel,
+    ProjectiveIntegrator, ProjectivePixel, RayTable, StoreState, TsdfError, Voxel,
 };
 use std::time::Instant;
 
@@ -144,6 +144,11 @@ pub struct GpuTsdf {
     dirty_slots: Vec<u32>,
     /// This frame's list entries (slot, block index), sorted by slot.
     entries: Vec<[u32; 4]>,
+    /// The store as the last frame left it (`None` before the first): the
+    /// device's voxels mirror that store slot for slot, so a store changed
+    /// in between (cleared, integrated on the CPU, another store) is
+    /// refused rather than silently out of step.
+    store_state: Option<StoreState>,
 }
 
 /// The frame's box of blocks: lowest block index and size per axis.
@@ -200,9 +205,20 @@ impl GpuTsdf {
         let inv_block = 1.0 / (GPU_BLOCK_SIDE as f32 * v);
         let reach = cfg.max_ray_length + cfg.truncation + v;
         let side = box_side(reach, inv_block);
-        let box_words = side * side * side;
-        let capacity = capacity.max(1);
         let range = d.limits().max_storage_buffer_range as usize;
+        // The flag grid is one storage buffer, indexed by a `uint` in the
+        // shader: it must fit both.
+        let box_words = side
+            .checked_mul(side)
+            .and_then(|a| a.checked_mul(side))
+            .filter(|&w| w < u32::MAX as usize && (w + 1) * 4 <= range)
+            .ok_or_else(|| {
+                VkError::Unsupported(format!(
+                    "a flag grid of {side}³ blocks (voxel {v} m, reach {reach} m) exceeds \
+                     the device's storage buffer range of {range} bytes"
+                ))
+            })?;
+        let capacity = capacity.max(1);
         let page_blocks = page_blocks.min(range / BLOCK_BYTES).max(1);
         let mut pages = Vec::with_capacity(capacity.div_ceil(page_blocks));
         for first in (0..capacity).step_by(page_blocks) {
@@ -213,9 +229,20 @@ impl GpuTsdf {
         }
         let mut surface = Buffer::new(d, capacity)?;
         surface.words_mut().fill(0);
+        // The update reads pixels and rays through texel views, which a
+        // buffer goes without when the device's texel limit is too small:
+        // refuse here rather than at the first frame.
+        let pixels = Buffer::new(d, 8 * n)?;
+        let rays = Buffer::new(d, 2 * (width + height))?;
+        if pixels.view().is_none() || rays.scalar_view().is_none() {
+            return Err(VkError::Unsupported(format!(
+                "{width} × {height} pixels exceed the device's texel buffer elements"
+            ))
+            .into());
+        }
         Ok(Self {
-            pixels: Buffer::new(d, 8 * n)?,
-            rays: Buffer::new(d, 2 * (width + height))?,
+            pixels,
+            rays,
             flags: Buffer::new(d, box_words + 1)?,
             list: Buffer::new(d, 4 * capacity)?,
             pages,
@@ -246,6 +273,7 @@ impl GpuTsdf {
             dirty: vec![false; capacity],
             dirty_slots: Vec::new(),
             entries: Vec::new(),
+            store_state: None,
         })
     }
 
@@ -285,6 +313,41 @@ impl GpuTsdf {
     /// visit); under [`FullPolicy::Error`] the first such block stops the
     /// frame before any voxel is updated.
     pub fn integrate(
+        &mut self,
+        store: &mut BlockStore<'_, GPU_BLOCK_SIDE>,
+        frame: &DepthFrame<'_>,
+        rays: &RayTable<'_>,
+        T_world_rig: &Se3,
+    ) -> Result<(IntegrationStats, GpuTsdfTimes), GpuTsdfError> {
+        self.check_store(store)?;
+        let result = self.integrate_frame(store, frame, rays, T_world_rig);
+        self.store_state = Some(store.state());
+        result
+    }
+
+    /// Refuses a store that is not the one the device mirrors: before the
+    /// first frame an empty one, after it the store as the last frame left
+    /// it.
+    fn check_store(&self, store: &BlockStore<'_, GPU_BLOCK_SIDE>) -> Result<(), GpuTsdfError> {
+        let same = match self.store_state {
+            None => store.state().len == 0,
+            Some(state) => store.state() == state,
+        };
+        if same {
+            Ok(())
+        } else {
+            Err(VkError::BadInput(format!(
+                "the block store ({:?}) is not the one the device holds ({:?}): it changed \
+                 outside the GPU integration",
+                store.state(),
+                self.store_state
+            ))
+            .into())
+        }
+    }
+
+    /// [`GpuTsdf::integrate`] once the store is known to be the device's.
+    fn integrate_frame(
         &mut self,
         store: &mut BlockStore<'_, GPU_BLOCK_SIDE>,
         frame: &DepthFrame<'_>,
@@ -457,6 +520,7 @@ impl GpuTsdf {
         &mut self,
         store: &mut BlockStore<'_, GPU_BLOCK_SIDE>,
     ) -> Result<usize, GpuTsdfError> {
+        self.check_store(store)?;
         let surface = self.surface.words_mut();
         let mut copied = 0;
         for &slot in &self.dirty_slots {

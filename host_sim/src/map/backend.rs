@@ -8,7 +8,7 @@ use super::gpu::{VulkanFrameTimes, VulkanTsdf};
 use omnislam_core::math::Se3;
 use omnislam_core::sweep::EquirectGrid;
 use omnislam_core::tsdf::{DepthEncoding, IntegrationStats, IntegratorConfig};
-use omnislam_vulkan::GpuTsdfError;
+use omnislam_vulkan::{GpuTsdfError, VkError};
 
 /// Which implementation integrates the depth maps.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -36,8 +36,9 @@ impl Fusion {
     /// holding at most `max_blocks` blocks, on `backend`: on the CPU with
     /// `strategy`; on Vulkan with the projective strategy on the device
     /// chosen by `OMNISLAM_VULKAN_DEVICE` (else the best available), or,
-    /// when no Vulkan device can be opened, on the CPU with `strategy` and
-    /// a warning on stderr.
+    /// when there is no Vulkan driver or device at all
+    /// ([`VkError::NoVulkan`]), on the CPU with `strategy` and a warning on
+    /// stderr; every other Vulkan failure is an error.
     pub fn new(
         grid: EquirectGrid,
         cfg: IntegratorConfig,
@@ -51,7 +52,10 @@ impl Fusion {
                     log::info!("TSDF integration on Vulkan device `{}`", v.device_name());
                     return Ok(Self::Vulkan(Box::new(v)));
                 }
-                Err(GpuTsdfError::Vulkan(e)) => {
+                // Only a missing driver falls back: any other failure (out
+                // of memory, a limit, a device that is not there) is the
+                // user's to see, not a CPU run under a Vulkan label.
+                Err(GpuTsdfError::Vulkan(e @ VkError::NoVulkan(_))) => {
                     log::warn!("Vulkan backend unavailable ({e}); integrating on the CPU");
                     eprintln!(
                         "warning: Vulkan backend unavailable ({e}); integrating on the CPU ({strategy:?})"

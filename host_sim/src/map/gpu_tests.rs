@@ -109,15 +109,14 @@ fn counters(s: &IntegrationStats) -> [u64; 7] {
 
 /// Fuses `frames` (depth from `world` at each pose) into the twin and the
 /// GPU map (30 000 blocks, at most `page_blocks` in a device buffer),
-/// comparing after every frame; values within `tol` metres (and weights
-/// within `tol` relative). Returns the last comparison.
+/// comparing after every frame: every voxel the same bits, then the same
+/// mesh. Returns the last comparison.
 fn check_parity(
     ctx: &Context,
     world: &World,
     g: EquirectGrid,
     cfg: IntegratorConfig,
     frames: &[Se3],
-    tol: f32,
     page_blocks: usize,
 ) -> Parity {
     let mut twin = HostTsdf::new(g, cfg, Strategy::Projective, 30_000).unwrap();
@@ -143,23 +142,19 @@ fn check_parity(
         assert_eq!(a.voxels_dropped, 0);
         last = compare(&mut twin, gpu.map());
         eprintln!("frame {k}: {last:?}");
-        assert!(
-            last.max_distance <= tol && last.max_weight_rel <= tol,
-            "frame {k}: {last:?}"
+        // Bit-exact: every voxel of every block.
+        assert_eq!(
+            last.exact,
+            last.blocks * 512,
+            "frame {k}: distances up to {} m and weights up to {} (relative) apart",
+            last.max_distance,
+            last.max_weight_rel
         );
     }
-    // The meshes agree as well (vertex counts within the voxels that sit
-    // on a rounding difference).
+    // And so the same mesh.
     let ma = twin.mesh(&MeshConfig::default()).unwrap();
     let mb = gpu.map().mesh(&MeshConfig::default()).unwrap();
-    eprintln!(
-        "vertices: twin {}, gpu {}",
-        ma.vertices.len(),
-        mb.vertices.len()
-    );
-    if last.exact == last.blocks * 512 {
-        assert_eq!(ma.vertices, mb.vertices);
-    }
+    assert_eq!(ma.vertices, mb.vertices);
     last
 }
 
@@ -171,7 +166,7 @@ fn vulkan_matches_the_projective_twin_on_plane_and_sphere() {
     let Some(ctx) = vulkan() else { return };
     let mut cfg = IntegratorConfig::new(0.1);
     cfg.max_ray_length = 8.0;
-    let p = check_parity(&ctx, &plane_and_sphere(), grid(), cfg, &poses(), 1e-5, 1000);
+    let p = check_parity(&ctx, &plane_and_sphere(), grid(), cfg, &poses(), 1000);
     assert!(p.blocks > 5000 && p.observed > 100_000, "{p:?}");
 }
 
@@ -201,7 +196,7 @@ fn vulkan_matches_the_projective_twin_without_carving() {
         at(0.4, -0.1, 0.2, 0.3),
         at(0.0, 0.0, 0.0, 0.0),
     ];
-    let p = check_parity(&ctx, &world, grid(), cfg, &frames, 1e-5, usize::MAX);
+    let p = check_parity(&ctx, &world, grid(), cfg, &frames, usize::MAX);
     assert!(p.blocks > 50 && p.observed > 10_000, "{p:?}");
 }
 
@@ -227,7 +222,6 @@ fn vulkan_matches_the_projective_twin_on_one_urban_frame() {
         g,
         IntegratorConfig::new(0.15),
         &poses,
-        1e-5,
         usize::MAX,
     );
     assert!(p.blocks > 2000, "{p:?}");
@@ -299,4 +293,26 @@ fn vulkan_with_a_full_store_skips_and_counts_or_stops() {
     }
     assert_eq!(strict.map().block_count(), 300);
     assert_eq!(strict.map().observed_voxels(), 0);
+}
+
+/// The device mirrors its store slot for slot: a store changed outside
+/// the GPU integration (here cleared) is refused at the next frame instead
+/// of being updated from voxels it no longer holds.
+#[test]
+fn vulkan_refuses_a_store_changed_behind_its_back() {
+    let Some(ctx) = vulkan() else { return };
+    let mut cfg = IntegratorConfig::new(0.1);
+    cfg.max_ray_length = 8.0;
+    let pose = poses()[0];
+    let depth = omnidepth(&plane_and_sphere(), &grid(), &pose);
+    let mut gpu = VulkanTsdf::with_context(&ctx, grid(), cfg, 30_000).unwrap();
+    gpu.integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
+        .unwrap();
+    gpu.integrate(&depth, DepthEncoding::InverseDepth, None, &pose)
+        .unwrap();
+    gpu.map().with_store_mut(|s| s.clear()).unwrap();
+    match gpu.integrate(&depth, DepthEncoding::InverseDepth, None, &pose) {
+        Err(GpuTsdfError::Vulkan(VkError::BadInput(m))) => assert!(m.contains("changed"), "{m}"),
+        other => panic!("{other:?}"),
+    }
 }

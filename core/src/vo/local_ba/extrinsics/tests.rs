@@ -157,7 +157,7 @@ fn a_perturbed_camera_is_pulled_back_to_the_truth() {
     // What is left is the prior's pull towards where camera 2 started; the
     // others move by as much through the landmarks they share with it.
     let (t, r) = error(&cams[2], &s.truth[2]);
-    assert!(t < 2e-4 && r < 1e-5, "camera 3 left {t} m, {r} rad off");
+    assert!(t < 2e-4 && r < 1e-5, "camera 2 left {t} m, {r} rad off");
     assert_eq!(cams[0], s.truth[0]);
     for c in [1, 3] {
         let (t, r) = error(&cams[c], &s.truth[c]);

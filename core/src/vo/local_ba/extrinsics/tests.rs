@@ -411,3 +411,39 @@ fn bad_input_is_refused() {
         Err(ExtrinsicsError::BadSettings)
     );
 }
+
+#[test]
+fn landmarks_of_one_camera_refine_it_only_when_allowed() {
+    // Every landmark camera 2 sees is kept for camera 2 alone (the others'
+    // observations of it dropped): under the default two-camera rule it
+    // takes no part and camera 2 stays where it was; with one camera
+    // allowed it is refined.
+    let mut s = scene(6, 300, 5);
+    let of_two: Vec<bool> = (0..s.landmarks.len())
+        .map(|j| {
+            s.observations
+                .iter()
+                .any(|o| o.landmark == j && o.camera == 2)
+        })
+        .collect();
+    s.observations
+        .retain(|o| !of_two[o.landmark] || o.camera == 2);
+    let start = perturbed(&s.truth[2], 1.0, 0.02);
+    let refined = |min_landmark_cameras: u32| {
+        let mut cams = s.truth;
+        cams[2] = start;
+        let settings = ExtrinsicsRefinement {
+            min_landmark_cameras,
+            ..loose()
+        };
+        let (report, _) = s.refine(&mut cams, &settings);
+        (report, cams[2])
+    };
+    let (two, cam2) = refined(2);
+    assert_eq!(two.cameras, 2, "{two:?}");
+    assert_eq!(cam2, start);
+    let (one, cam2) = refined(1);
+    assert_eq!(one.cameras, 3, "{one:?}");
+    assert!(one.landmarks > two.landmarks, "{one:?} {two:?}");
+    assert_ne!(cam2, start);
+}

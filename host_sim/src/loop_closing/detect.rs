@@ -52,6 +52,11 @@ pub struct DetectParams {
     /// pass the check with a pose metres off when its landmarks are far;
     /// the odometry, a few per cent off at most, rules that out.
     pub drift_share: f64,
+    /// Most loops one query keyframe may close (its consistent candidates
+    /// are checked in score order until this many pass): loops of one query
+    /// against neighbouring candidates rest on different candidate depth
+    /// maps, so their errors partly average out in the pose graph.
+    pub loops_per_query: usize,
     /// Temporal consistency of the candidates.
     pub consistency: ConsistencyParams,
     /// The geometric check.
@@ -69,7 +74,9 @@ impl Default for DetectParams {
     /// the simulator's street reach 73–440 inliers and false ones at most
     /// 43, none with a second camera above 14: `docs/loop-closure.md`),
     /// loops at most 10 m long and within 1 m + 5 % of the path between
-    /// them of the odometry.
+    /// them of the odometry, up to 3 loops per query (on the simulator's
+    /// revisit route 3 brought the closed error from 0.078 to 0.067 m:
+    /// `docs/loop-closure.md`).
     fn default() -> Self {
         Self {
             recent: 10,
@@ -79,6 +86,7 @@ impl Default for DetectParams {
             max_distance_m: 10.0,
             drift_m: 1.0,
             drift_share: 0.05,
+            loops_per_query: 3,
             consistency: ConsistencyParams {
                 span: 3,
                 required: 2,
@@ -196,7 +204,11 @@ pub fn detect_loops(
             consistency
                 .update::<CANDIDATES>(id, &candidates, &mut accepted)
                 .map_err(|e| anyhow::anyhow!("temporal consistency: {e:?}"))?;
+            let mut closed = 0;
             for c in accepted.iter() {
+                if closed == params.loops_per_query {
+                    break;
+                }
                 let cand = &keyframes[c.keyframe as usize];
                 let t = Instant::now();
                 let result = check_pair(&keyframes[i], cand, T_rig_cam, &params.check, &mut rng)?;
@@ -219,7 +231,7 @@ pub fn detect_loops(
                             score: c.score,
                             T_cand_query: m.T_cand_query,
                         });
-                        break;
+                        closed += 1;
                     }
                     None => out.rejected += 1,
                 }

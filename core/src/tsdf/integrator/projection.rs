@@ -253,6 +253,92 @@ impl Pyramid<'_> {
     }
 }
 
+/// The constants of one frame's four-pixel voxel update ([`pixel_sums`]).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct VoxelUpdate {
+    /// Squared tangent of the cone a pixel's ray must pass a voxel within.
+    pub(super) cone2: f32,
+    /// Range of the distance along the ray, behind (negative) and in front
+    /// of the surface, that a pixel updates (metres).
+    pub(super) min_along: f32,
+    /// See `min_along`.
+    pub(super) max_along: f32,
+    /// Fan-out numerator: a voxel at range `t` stands for `fan / t²` rays.
+    pub(super) fan: f32,
+    /// Smallest `t²` the fan-out divides by.
+    pub(super) min_t2: f32,
+    /// Voxel edge (metres).
+    pub(super) voxel: f32,
+    /// Truncation distance δ (metres).
+    pub(super) truncation: f32,
+}
+
+/// The weighted sums `(Σ w, Σ w · min(d, δ), Σ observations)` that the (up
+/// to) four pixels around `(col, row)`, the projection of the voxel centre
+/// `c` (rig frame, `t2 = |c|²`), give the voxel: those whose ray passes it
+/// within the cone, whose surface band or free space reaches it and that
+/// may carve it. One function for the hybrid strategy's near cells and the
+/// projective strategy, the Vulkan integration's twin, whose shader repeats
+/// these operations in this order (the twin's parity is bit for bit).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(super) fn pixel_sums(
+    k: &VoxelUpdate,
+    c: [f32; 3],
+    t2: f32,
+    col: f32,
+    row: f32,
+    pixels: &[ProjectivePixel],
+    columns: &[[f32; 2]],
+    rows: &[[f32; 2]],
+) -> (f32, f32, u32) {
+    let (w, h) = (columns.len(), rows.len());
+    let delta = k.truncation;
+    let (cf, rf) = (col as usize, floor_f32(row));
+    let cols = [wrap_column(cf, w), wrap_column(cf + 1, w)];
+    let (mut sw, mut swd, mut so) = (0.0f32, 0.0f32, 0u32);
+    for dr in 0..2 {
+        let rr = rf + dr as f32;
+        if !(rr >= 0.0 && rr < h as f32) {
+            continue;
+        }
+        let ri = rr as usize;
+        let Some(&[sp, cp]) = rows.get(ri) else {
+            continue;
+        };
+        for &ci in &cols {
+            let (Some(&[sl, cl]), Some(px)) = (columns.get(ci), pixels.get(ri * w + ci)) else {
+                continue;
+            };
+            let ray = [cp * sl, sp, cp * cl];
+            let t = dot3(ray, c);
+            let tt = t * t;
+            if !(t > 0.0) || t2 - tt > k.cone2 * tt {
+                continue;
+            }
+            let along = px.range - t;
+            let d = if along < px.band {
+                dot3(px.n, c) - px.q
+            } else {
+                along
+            };
+            if !(along >= k.min_along && along <= k.max_along) || (d >= delta && t > px.carve_limit)
+            {
+                continue;
+            }
+            let f = k.fan / if tt > k.min_t2 { tt } else { k.min_t2 };
+            let f = if f > 1.0 { f } else { 1.0 };
+            let wt = dropoff_weight(d, px.rho * f, k.voxel, delta);
+            if wt > 0.0 {
+                sw += wt;
+                swd += wt * if d < delta { d } else { delta };
+                so += round_count(f) as u32;
+            }
+        }
+    }
+    (sw, swd, so)
+}
+
 /// The voxels of one frame: classification, carving and per-voxel updates.
 pub(super) struct Fuser<'f, 'a, const S: usize> {
     pub(super) store: &'f mut BlockStore<'a, S>,
@@ -565,6 +651,15 @@ impl<const S: usize> Fuser<'_, '_, S> {
         }
         let cfg = self.cfg;
         let (v, delta) = (cfg.voxel_size, cfg.truncation);
+        let update = VoxelUpdate {
+            cone2: self.cone2,
+            min_along: self.min_along,
+            max_along: self.max_along,
+            fan: self.fan,
+            min_t2: self.min_t2,
+            voxel: cfg.voxel_size,
+            truncation: cfg.truncation,
+        };
         let touch = lim[1] * (1.0 + self.cone2) + 1e-4 * v;
         let touch2 = touch * touch;
         let carve2 = if self.bulk && lim[0] > 0.0 {
@@ -574,7 +669,6 @@ impl<const S: usize> Fuser<'_, '_, S> {
         };
         let p = &self.proj;
         let o = p.origin;
-        let (w, h) = (p.width, p.height);
         let m = size.min(LEAF);
         let mut upd = [(0.0f32, 0.0f32, 0u16); LEAF * LEAF * LEAF];
         let mut n = 0u64;
@@ -605,45 +699,16 @@ impl<const S: usize> Fuser<'_, '_, S> {
                         continue;
                     }
                     let (col, row) = p.pixel_coords(c, libm::sqrtf(hz2));
-                    let (cf, rf) = (col as usize, floor_f32(row));
-                    let cols = [wrap_column(cf, w), wrap_column(cf + 1, w)];
-                    let (mut sw, mut swd, mut so) = (0.0f32, 0.0f32, 0u32);
-                    for dr in 0..2 {
-                        let rr = rf + dr as f32;
-                        if !(rr >= 0.0 && rr < h as f32) {
-                            continue;
-                        }
-                        let ri = rr as usize;
-                        let [sp, cp] = self.rows[ri];
-                        for &ci in &cols {
-                            let [sl, cl] = self.columns[ci];
-                            let ray = [cp * sl, sp, cp * cl];
-                            let t = dot3(ray, c);
-                            let tt = t * t;
-                            if !(t > 0.0) || t2 - tt > self.cone2 * tt {
-                                continue;
-                            }
-                            let px = &self.pixels[ri * w + ci];
-                            let along = px.range - t;
-                            let d = if along < px.band {
-                                dot3(px.n, c) - px.q
-                            } else {
-                                along
-                            };
-                            if !(along >= self.min_along && along <= self.max_along)
-                                || (d >= delta && t > px.carve_limit)
-                            {
-                                continue;
-                            }
-                            let f = (self.fan / tt.max(self.min_t2)).max(1.0);
-                            let wt = dropoff_weight(d, px.rho * f, v, delta);
-                            if wt > 0.0 {
-                                sw += wt;
-                                swd += wt * d.min(delta);
-                                so += round_count(f) as u32;
-                            }
-                        }
-                    }
+                    let (sw, swd, so) = pixel_sums(
+                        &update,
+                        c,
+                        t2,
+                        col,
+                        row,
+                        self.pixels,
+                        self.columns,
+                        self.rows,
+                    );
                     if sw > 0.0 {
                         let d = swd / sw;
                         negative |= d < 0.0;

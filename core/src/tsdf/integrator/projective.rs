@@ -34,10 +34,9 @@
 //! does not depend on the order in which blocks are updated.
 
 use super::hybrid::HybridIntegrator;
-use super::projection::{Projection, ProjectivePixel};
+use super::projection::{pixel_sums, Projection, ProjectivePixel, VoxelUpdate};
 use super::{
-    check_sizes, dot3, fan_out, pixel_spread, round_count, wrap_column, FrameGeometry,
-    IntegrationStats, Integrator,
+    check_sizes, dot3, fan_out, pixel_spread, FrameGeometry, IntegrationStats, Integrator,
 };
 use crate::math::{floor_f32, Se3};
 use crate::tsdf::block::{Block, BlockIndex};
@@ -45,7 +44,6 @@ use crate::tsdf::block_store::BlockStore;
 use crate::tsdf::config::{FullPolicy, IntegratorConfig};
 use crate::tsdf::error::TsdfError;
 use crate::tsdf::frame::{DepthFrame, RayTable};
-use crate::tsdf::weight::dropoff_weight;
 
 /// Most samples [`for_each_frame_block`] takes along one segment of a ray
 /// (a guard against absurd input: 30 m at 1 cm is 3 000).
@@ -249,8 +247,16 @@ pub fn update_block<const S: usize>(
     block: &mut Block<S>,
 ) -> u32 {
     let proj = pf.projection();
-    let (w, h) = (pf.width as usize, pf.height as usize);
     let (v, delta) = (pf.voxel_size, pf.truncation);
+    let update = VoxelUpdate {
+        cone2: pf.cone2,
+        min_along: pf.min_along,
+        max_along: pf.max_along,
+        fan: pf.fan,
+        min_t2: pf.min_t2,
+        voxel: v,
+        truncation: delta,
+    };
     let o = pf.origin;
     let s = S as i32;
     let b = block.index;
@@ -271,52 +277,8 @@ pub fn update_block<const S: usize>(
                 let c = proj.to_rig(cw);
                 let t2 = dot3(c, c);
                 let hz2 = c[0] * c[0] + c[2] * c[2];
-                let (col, rowf) = proj.pixel_coords(c, libm::sqrtf(hz2));
-                let (cf, rf) = (col as usize, floor_f32(rowf));
-                let cols = [wrap_column(cf, w), wrap_column(cf + 1, w)];
-                let (mut sw, mut swd, mut so) = (0.0f32, 0.0f32, 0u32);
-                for dr in 0..2 {
-                    let rr = rf + dr as f32;
-                    if !(rr >= 0.0 && rr < h as f32) {
-                        continue;
-                    }
-                    let ri = rr as usize;
-                    let Some(&[sp, cp]) = rows.get(ri) else {
-                        continue;
-                    };
-                    for &ci in &cols {
-                        let (Some(&[sl, cl]), Some(px)) =
-                            (columns.get(ci), pixels.get(ri * w + ci))
-                        else {
-                            continue;
-                        };
-                        let ray = [cp * sl, sp, cp * cl];
-                        let t = dot3(ray, c);
-                        let tt = t * t;
-                        if !(t > 0.0) || t2 - tt > pf.cone2 * tt {
-                            continue;
-                        }
-                        let along = px.range - t;
-                        let d = if along < px.band {
-                            dot3(px.n, c) - px.q
-                        } else {
-                            along
-                        };
-                        if !(along >= pf.min_along && along <= pf.max_along)
-                            || (d >= delta && t > px.carve_limit)
-                        {
-                            continue;
-                        }
-                        let f = pf.fan / if tt > pf.min_t2 { tt } else { pf.min_t2 };
-                        let f = if f > 1.0 { f } else { 1.0 };
-                        let wt = dropoff_weight(d, px.rho * f, v, delta);
-                        if wt > 0.0 {
-                            sw += wt;
-                            swd += wt * if d < delta { d } else { delta };
-                            so += round_count(f) as u32;
-                        }
-                    }
-                }
+                let (col, row) = proj.pixel_coords(c, libm::sqrtf(hz2));
+                let (sw, swd, so) = pixel_sums(&update, c, t2, col, row, pixels, columns, rows);
                 if sw > 0.0 {
                     let d = swd / sw;
                     negative |= d < 0.0;

@@ -74,9 +74,9 @@ impl Default for DetectParams {
     /// the simulator's street reach 73–440 inliers and false ones at most
     /// 43, none with a second camera above 14: `docs/loop-closure.md`),
     /// loops at most 10 m long and within 1 m + 5 % of the path between
-    /// them of the odometry, up to 3 loops per query (on the simulator's
-    /// revisit route 3 brought the closed error from 0.078 to 0.067 m:
-    /// `docs/loop-closure.md`).
+    /// them of the odometry, up to 5 loops per query (on the simulator's
+    /// whole revisit route 5 brought the closed error from 0.104 to
+    /// 0.073 m: `docs/loop-closure.md`).
     fn default() -> Self {
         Self {
             recent: 10,
@@ -86,7 +86,7 @@ impl Default for DetectParams {
             max_distance_m: 10.0,
             drift_m: 1.0,
             drift_share: 0.05,
-            loops_per_query: 3,
+            loops_per_query: 5,
             consistency: ConsistencyParams {
                 span: 3,
                 required: 2,

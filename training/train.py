@@ -178,6 +178,21 @@ def validate(model, samples, cache, a, n):
     return se / max(cnt, 1), 100.0 * s3 / max(cnt, 1)
 
 
+def load_exported(model, path):
+    """Loads a safetensors file written by ``omnimvs.export`` into ``model``: the same
+    ``state_dict`` names less BN's ``num_batches_tracked``, which are the only keys it may lack."""
+    from safetensors.torch import load_file
+
+    try:
+        missing, unexpected = model.load_state_dict(load_file(path), strict=False)
+    except RuntimeError as e:  # tensors of other shapes: another channel width
+        raise SystemExit(f"{path}: not weights of this network: {e}") from e
+    missing = [k for k in missing if not k.endswith("num_batches_tracked")]
+    if missing or unexpected:
+        raise SystemExit(f"{path}: not weights of this network (missing {missing[:3]}, "
+                         f"unexpected {unexpected[:3]})")
+
+
 def save_atomic(obj, path):
     """``torch.save`` to a temporary file, then renamed over ``path``."""
     torch.save(obj, path + ".tmp")
@@ -218,6 +233,10 @@ def parse_args(argv=None):
                     help="validate and log every this many steps too (0: at epoch ends only)")
     ap.add_argument("--max-steps", type=int, default=None, help="stop after this many steps in all (tests)")
     ap.add_argument("--cache", default=None, help="table cache (default RUNS/cache)")
+    ap.add_argument("--init-weights", default=None, metavar="FILE",
+                    help="start from these weights (a safetensors file of omnimvs.export, such as "
+                         "the shipped host_sim/src/depth/weights/tiny.safetensors) instead of a "
+                         "random initialisation; the optimiser starts fresh")
     return ap.parse_args(argv)
 
 
@@ -246,6 +265,9 @@ def main(argv=None):
     opt = torch.optim.Adam(model.parameters(), lr=a.lr)
     state = {"epoch": 0, "step_in_epoch": 0, "steps": 0, "log": [], "loss_sum": 0.0,
              "best": math.inf, "seconds": 0.0, "steps_at_log": 0}
+    if not resuming and a.init_weights:
+        load_exported(model, a.init_weights)
+        print(f"initialised from {a.init_weights}", flush=True)
     if resuming:
         ck = torch.load(ckpt_path, weights_only=False)
         model.load_state_dict(ck["model"])

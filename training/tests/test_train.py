@@ -18,6 +18,7 @@ from train import (  # noqa: E402
     depth_error,
     epoch_order,
     index_of_inverse_depth,
+    load_exported,
     step_generator,
     train_step,
 )
@@ -102,6 +103,30 @@ class TrainingStep(unittest.TestCase):
         a = torch.rand(3, generator=step_generator(1, 2, 3))
         b = torch.rand(3, generator=step_generator(1, 2, 3))
         self.assertTrue(torch.equal(a, b))
+
+
+class InitWeights(unittest.TestCase):
+    def test_exported_weights_load_back_and_others_are_refused(self):
+        import tempfile
+
+        from omnimvs.export import export_safetensors
+
+        torch.manual_seed(3)
+        a = OmniMVSNet(2)
+        with torch.no_grad():
+            for m in a.modules():
+                if isinstance(m, torch.nn.BatchNorm3d):
+                    m.running_mean.uniform_(-1, 1)  # not the defaults a fresh net has
+        with tempfile.TemporaryDirectory() as d:
+            path = os.path.join(d, "w.safetensors")
+            export_safetensors(a.eval(), path)
+            torch.manual_seed(4)
+            b = OmniMVSNet(2)
+            load_exported(b, path)
+            for (k, x), y in zip(a.state_dict().items(), b.state_dict().values()):
+                self.assertTrue(torch.equal(x, y), k)
+            with self.assertRaises(SystemExit):
+                load_exported(OmniMVSNet(4), path)  # another width: shapes differ
 
 
 class DepthError(unittest.TestCase):

@@ -51,7 +51,7 @@ mod tests;
 pub use dense_ldlt::{ldlt_factor, ldlt_solve, DenseLdltError};
 pub use extrinsics::{
     extrinsics_scratch_len, refine_extrinsics, ExtrinsicsError, ExtrinsicsRefinement,
-    ExtrinsicsReport, ExtrinsicsWindow, MAX_CAMERAS,
+    ExtrinsicsReport, ExtrinsicsWindow, MAX_CAMERAS, MAX_FREE_KEYFRAMES,
 };
 pub use problem::{
     scratch_len, BaKeyframe, BaLandmark, BaObservation, LocalBaError, LocalBaOptions,

@@ -116,7 +116,7 @@ impl OdometryScratch<'_> {
         let obs = keyframes * observations;
         // The extrinsics refinement borrows local BA's scratch after it.
         let ba = scratch_len(keyframes, cams, landmarks, obs);
-        let extrinsics = extrinsics_scratch_len(cams, landmarks, obs);
+        let extrinsics = extrinsics_scratch_len(cams, keyframes, landmarks, obs);
         ScratchLengths {
             ba_landmarks: landmarks,
             ba_observations: obs,

@@ -2,10 +2,22 @@
 //! windows (ROVO's back end).
 //!
 //! After local BA has refined the window's keyframe poses and landmarks,
-//! the cameras' `T_rig_cam` are refined jointly with the landmarks, the
-//! poses held: robust Gauss–Newton on the bearing residuals, each landmark
-//! eliminated by its Schur complement ([`landmark`]), so the system left is
-//! the cameras' own, `6·C` square.
+//! the cameras' `T_rig_cam` are refined jointly with the landmarks and,
+//! optionally, the free keyframes' poses (ROVO's local BA with the
+//! extrinsics as variables):
+//! robust Gauss–Newton on the bearing residuals, each landmark eliminated by
+//! its Schur complement ([`landmark`]), so the system left is `6·(K + C)`
+//! square for `K` free keyframes and `C` cameras, the poses' blocks first.
+//! The poses are nuisance variables here: the caller's keyframes are not
+//! changed (the next local BA re-estimates them with the refined cameras).
+//!
+//! Why the poses move with the cameras: held, a keyframe's pose error (a
+//! window's poses are only as good as the extrinsics they were adjusted
+//! with) is explained by moves of the cameras, most of all of their
+//! translations, which a window sees least; free, each error goes where it
+//! belongs. [`ExtrinsicsRefinement::free_poses`] says whether they move:
+//! off by default, since on the simulator's urban loop it measured no
+//! better than holding them (`docs/vo-extrinsics.md`).
 //!
 //! Why the landmarks move with the cameras: most landmarks were placed by
 //! the depth map along the ray of the camera that first saw them, with its
@@ -36,21 +48,31 @@
 //! common motion of all cameras, undone by the rig poses at the next local
 //! BA, is held by the prior alone.
 //!
+//! A camera's belief grows by its block of the window's system with the
+//! landmarks *and the poses* eliminated (the marginal information: the
+//! trailing block of the LDLᵀ factor, `L₂₂ D₂ L₂₂ᵀ`, since the poses come
+//! first).
+//!
 //! The camera is perturbed on the right, `T_rig_cam ← T_rig_cam · exp(δ)`,
 //! `δ = [υ; ω]`: `p_cam = exp(δ)⁻¹ · p_cam ≈ p_cam − υ + [p_cam]× ω`, so
 //! `∂r/∂δ = ∂r/∂p_cam · [−I | [p_cam]×]`; `∂e/∂δ ≈ I` (a window moves a
-//! camera by hundredths of a degree).
+//! camera by hundredths of a degree). A pose is perturbed on the right
+//! too, `T_world_rig ← T_world_rig · exp(ε)`.
 
 mod landmark;
 
 use super::problem::ScratchLen;
 use super::{BaKeyframe, BaLandmark, BaObservation};
 use crate::math::{Se3, So3};
-use landmark::{add_block, coupling_block, CameraTerms, Linearisation};
-use nalgebra::{Matrix6, UnitQuaternion, Vector3, Vector6};
+use landmark::{add_block, coupling_block, Linearisation, OwnTerms, HELD};
+use nalgebra::{Matrix6, Quaternion, UnitQuaternion, Vector3, Vector6};
 
 /// Most cameras [`refine_extrinsics`] refines in one rig.
 pub const MAX_CAMERAS: usize = 8;
+
+/// Most free keyframes [`refine_extrinsics`] refines with the cameras (a
+/// landmark's blocks are the bits of a `u64`).
+pub const MAX_FREE_KEYFRAMES: usize = 64 - MAX_CAMERAS;
 
 /// Settings of [`refine_extrinsics`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -90,6 +112,11 @@ pub struct ExtrinsicsRefinement {
     /// refine the cameras (1 = all): a landmark one camera sees alone moves
     /// with that camera and carries no information about it.
     pub min_landmark_cameras: u32,
+    /// The window's free keyframes (those not `fixed`) are refined with the
+    /// cameras; `false` holds them where local BA left them. A free
+    /// keyframe with fewer than [`Self::min_observations`] observations of
+    /// the landmarks taken is held all the same.
+    pub free_poses: bool,
 }
 
 impl Default for ExtrinsicsRefinement {
@@ -98,7 +125,8 @@ impl Default for ExtrinsicsRefinement {
     /// 0.5 m of where local BA left them, the local BA's Huber scale of
     /// 0.01 rad, 50 observations, 3 iterations, moves of at most 0.05° and
     /// 2 mm per window, the first camera held, a belief that forgets nothing,
-    /// landmarks of two cameras or more.
+    /// landmarks of two cameras or more, the poses held (freeing them
+    /// measured no better on the urban loop: `docs/vo-extrinsics.md`).
     fn default() -> Self {
         Self {
             sigma_rotation: 2f64.to_radians(),
@@ -113,6 +141,7 @@ impl Default for ExtrinsicsRefinement {
             reference: Some(0),
             memory: 1.0,
             min_landmark_cameras: 2,
+            free_poses: false,
         }
     }
 }
@@ -141,6 +170,9 @@ pub enum ExtrinsicsError {
     OutlierFlagsLength,
     /// More cameras than [`MAX_CAMERAS`].
     TooManyCameras,
+    /// More free keyframes than [`MAX_FREE_KEYFRAMES`] (with
+    /// [`ExtrinsicsRefinement::free_poses`]).
+    TooManyKeyframes,
     /// A scratch slice is shorter than [`extrinsics_scratch_len`] says.
     Scratch,
     /// An observation names a keyframe, camera or landmark that is not
@@ -170,10 +202,11 @@ pub struct ExtrinsicsReport {
     pub max_translation: f64,
 }
 
-/// An adjusted window as the refinement reads it (all held).
+/// An adjusted window as the refinement reads it (none of it changed).
 #[derive(Clone, Copy, Debug)]
 pub struct ExtrinsicsWindow<'a> {
-    /// The keyframes' poses.
+    /// The keyframes' poses; those not `fixed` are refined with the cameras
+    /// when [`ExtrinsicsRefinement::free_poses`] is set.
     pub keyframes: &'a [BaKeyframe],
     /// The landmarks' positions.
     pub landmarks: &'a [BaLandmark],
@@ -183,31 +216,35 @@ pub struct ExtrinsicsWindow<'a> {
     pub outliers: &'a [bool],
 }
 
-/// Scratch [`refine_extrinsics`] needs for `cameras` cameras, `landmarks`
-/// landmarks and `observations` observations: per landmark its position
-/// (3 reals) and where its observations start; the cameras' system
-/// (`(6·C)²`), its right-hand side, beliefs and one landmark's couplings;
-/// the observations grouped by landmark. Local BA's scratch for the same
-/// window is larger, so a caller may lend that one once local BA is done.
+/// Scratch [`refine_extrinsics`] needs for `cameras` cameras, `keyframes`
+/// keyframes, `landmarks` landmarks and `observations` observations: per
+/// landmark its position (3 reals) and where its observations start; per
+/// keyframe its pose (7 reals) and block; the system of `B = K + C` blocks
+/// (`(6·B)²`), its right-hand side, the cameras' beliefs and one landmark's
+/// couplings (`18·B`); the observations grouped by landmark. A caller may
+/// lend local BA's scratch for the same window once local BA is done with
+/// it, sized for the larger of the two.
 pub const fn extrinsics_scratch_len(
     cameras: usize,
+    keyframes: usize,
     landmarks: usize,
     observations: usize,
 ) -> ScratchLen {
-    let n = 6 * cameras;
+    let blocks = cameras + keyframes;
+    let n = 6 * blocks;
     ScratchLen {
-        reals: 3 * landmarks + n * n + n + 36 * cameras + 18 * cameras,
-        indices: observations + landmarks + 1,
+        reals: 3 * landmarks + 7 * keyframes + n * n + n + 36 * cameras + 18 * blocks,
+        indices: observations + landmarks + 1 + keyframes,
     }
 }
 
 /// Adds the window's observations (those not flagged in `outliers`) to the
 /// cameras' beliefs: `T_rig_cam` (the estimates) and `information` (their
 /// information matrices, tangent `[υ; ω]`), both updated in place, the
-/// window's `keyframes` held and its landmarks refined with the cameras
-/// (see the module documentation; the window's own landmarks are not
-/// changed). A camera's move is clamped to the settings' step limits.
-/// `reals` and `indices` are scratch ([`extrinsics_scratch_len`]).
+/// window's landmarks and free keyframes refined with the cameras (see the
+/// module documentation; the window itself is not changed). A camera's
+/// move is clamped to the settings' step limits. `reals` and `indices` are
+/// scratch ([`extrinsics_scratch_len`]).
 pub fn refine_extrinsics(
     T_rig_cam: &mut [Se3],
     information: &mut [Matrix6<f64>],
@@ -223,19 +260,16 @@ pub fn refine_extrinsics(
         outliers,
     } = *window;
     check(T_rig_cam, information, window, settings)?;
-    let (nc, nl) = (T_rig_cam.len(), landmarks.len());
-    let need = extrinsics_scratch_len(nc, nl, observations.len());
+    let (nc, nk, nl) = (T_rig_cam.len(), keyframes.len(), landmarks.len());
+    let need = extrinsics_scratch_len(nc, nk, nl, observations.len());
     if reals.len() < need.reals || indices.len() < need.indices {
         return Err(ExtrinsicsError::Scratch);
     }
-    let n = 6 * nc;
     let (points, rest) = reals.split_at_mut(3 * nl);
-    let (system, rest) = rest.split_at_mut(n * n);
-    let (rhs, rest) = rest.split_at_mut(n);
-    let (beliefs, rest) = rest.split_at_mut(36 * nc);
-    let coupling = &mut rest[..18 * nc];
+    let (poses, reals) = rest.split_at_mut(7 * nk);
     let (order, rest) = indices.split_at_mut(observations.len());
-    let starts = &mut rest[..nl + 1];
+    let (starts, rest) = rest.split_at_mut(nl + 1);
+    let pose_block = &mut rest[..nk];
     group_by_landmark(observations, outliers, order, starts);
     let cameras_of = |group: &[usize]| -> u32 {
         group
@@ -247,13 +281,16 @@ pub fn refine_extrinsics(
         (cameras_of(group).count_ones() >= settings.min_landmark_cameras).then_some(group)
     };
 
-    // The cameras that move: not the reference, enough observations.
+    // The cameras that move (not the reference, enough observations) and
+    // the keyframes that move with them (free, enough observations).
     let mut used = [0usize; MAX_CAMERAS];
+    pose_block.fill(0);
     let mut report = ExtrinsicsReport::default();
     for group in (0..nl).filter_map(shared) {
         report.landmarks += 1;
         for &i in group {
             used[observations[i].camera] += 1;
+            pose_block[observations[i].keyframe] += 1;
         }
     }
     let mut moving = 0u32;
@@ -267,7 +304,22 @@ pub fn refine_extrinsics(
     if moving == 0 {
         return Ok(ExtrinsicsReport::default());
     }
+    let mut nf = 0;
+    for (b, kf) in pose_block.iter_mut().zip(keyframes) {
+        let free = settings.free_poses && !kf.fixed && *b >= settings.min_observations;
+        *b = if free { nf } else { HELD };
+        nf += usize::from(free);
+    }
+    if nf > MAX_FREE_KEYFRAMES {
+        return Err(ExtrinsicsError::TooManyKeyframes);
+    }
     let is_moving = |c: &usize| moving & (1 << c) != 0;
+    let blocks = nf + nc;
+    let n = 6 * blocks;
+    let (system, rest) = reals.split_at_mut(n * n);
+    let (rhs, rest) = rest.split_at_mut(n);
+    let (beliefs, rest) = rest.split_at_mut(36 * nc);
+    let coupling = &mut rest[..18 * blocks];
 
     let before: [Se3; MAX_CAMERAS] =
         core::array::from_fn(|c| T_rig_cam.get(c).copied().unwrap_or_else(Se3::identity));
@@ -276,6 +328,9 @@ pub fn refine_extrinsics(
     }
     for (p, l) in points.chunks_exact_mut(3).zip(landmarks) {
         p.copy_from_slice(l.position_world.as_slice());
+    }
+    for (p, kf) in poses.chunks_exact_mut(7).zip(keyframes) {
+        write_pose(p, &kf.T_world_rig);
     }
     let w_landmark = 1.0 / (settings.sigma_landmark * settings.sigma_landmark);
     let point = |points: &[f64], j: usize| Vector3::from_column_slice(&points[3 * j..3 * j + 3]);
@@ -286,44 +341,48 @@ pub fn refine_extrinsics(
         system.fill(0.0);
         rhs.fill(0.0);
         for c in 0..nc {
+            let b = nf + c;
             if is_moving(&c) {
                 let belief = Matrix6::from_column_slice(&beliefs[36 * c..36 * c + 36]);
                 let e = before[c].inverse().compose(&T_rig_cam[c]).log();
-                add_block(system, n, c, c, &belief);
-                rhs[6 * c..6 * c + 6].copy_from_slice((belief * e).as_slice());
+                add_block(system, n, b, b, &belief);
+                rhs[6 * b..6 * b + 6].copy_from_slice((belief * e).as_slice());
             } else {
-                add_block(system, n, c, c, &Matrix6::identity());
+                add_block(system, n, b, b, &Matrix6::identity());
             }
         }
         let lin = Linearisation {
-            keyframes,
+            poses,
+            pose_block,
             observations,
             T_rig_cam,
             moving,
+            first_camera: nf,
             w_bearing: 1.0 / (settings.sigma_bearing * settings.sigma_bearing),
             huber_scale: settings.huber_scale,
             w_landmark,
         };
         for (j, landmark) in landmarks.iter().enumerate() {
             let Some(group) = shared(j) else { continue };
-            let terms = CameraTerms {
+            let terms = OwnTerms {
                 system: &mut *system,
                 rhs: &mut *rhs,
             };
             let X = point(points, j);
-            lin.landmark(group, &X, &landmark.position_world, coupling, Some(terms));
-        }
-        for c in (0..nc).filter(is_moving) {
-            let mut block = Matrix6::zeros();
-            for r in 0..6 {
-                for s in 0..6 {
-                    block[(r, s)] = system[(6 * c + r) * n + 6 * c + s];
-                }
-            }
-            information[c] = block;
+            lin.landmark(
+                group,
+                &X,
+                &landmark.position_world,
+                blocks,
+                coupling,
+                Some(terms),
+            );
         }
         if super::ldlt_factor(system, n).is_err() {
             break;
+        }
+        for c in (0..nc).filter(is_moving) {
+            information[c] = marginal_block(system, n, nf + c, 6 * nf);
         }
         for g in rhs.iter_mut() {
             *g = -*g;
@@ -331,26 +390,35 @@ pub fn refine_extrinsics(
         if super::ldlt_solve(system, n, rhs).is_err() || !rhs.iter().all(|v| v.is_finite()) {
             break;
         }
-        // The landmarks' steps (back-substitution, at the cameras before
-        // their step), then the cameras'.
+        // The landmarks' steps (back-substitution, at the blocks before
+        // their step), then the poses' and the cameras'.
         for (j, landmark) in landmarks.iter().enumerate() {
             let Some(group) = shared(j) else { continue };
             let X = point(points, j);
-            let Some(b) = lin.landmark(group, &X, &landmark.position_world, coupling, None) else {
+            let Some(lb) =
+                lin.landmark(group, &X, &landmark.position_world, blocks, coupling, None)
+            else {
                 continue;
             };
-            let mut g = b.gradient;
-            for c in (0..nc).filter(|c| b.cameras & (1 << c) != 0) {
-                g += coupling_block(coupling, c)
-                    * Vector6::from_column_slice(&rhs[6 * c..6 * c + 6]);
+            let mut g = lb.gradient;
+            for b in (0..blocks).filter(|b| lb.blocks & (1 << b) != 0) {
+                g += coupling_block(coupling, b)
+                    * Vector6::from_column_slice(&rhs[6 * b..6 * b + 6]);
             }
-            let step = -(b.v_inverse * g);
+            let step = -(lb.v_inverse * g);
             for (p, s) in points[3 * j..3 * j + 3].iter_mut().zip(step.iter()) {
                 *p += s;
             }
         }
+        for (k, &b) in pose_block.iter().enumerate().filter(|(_, &b)| b != HELD) {
+            let step = Vector6::from_column_slice(&rhs[6 * b..6 * b + 6]);
+            let pose = &mut poses[7 * k..7 * k + 7];
+            let moved = renormalised(&read_pose(pose).compose(&Se3::exp(&step)));
+            write_pose(pose, &moved);
+        }
         for c in (0..nc).filter(is_moving) {
-            let step = Vector6::from_column_slice(&rhs[6 * c..6 * c + 6]);
+            let b = nf + c;
+            let step = Vector6::from_column_slice(&rhs[6 * b..6 * b + 6]);
             T_rig_cam[c] = renormalised(&T_rig_cam[c].compose(&Se3::exp(&step)));
         }
     }
@@ -362,6 +430,35 @@ pub fn refine_extrinsics(
         T_rig_cam[c] = moved;
     }
     Ok(report)
+}
+
+/// Block `b` (6 × 6) of the Schur complement of the system's first `lead`
+/// rows and columns, from its LDLᵀ `factor` (`n` square, row-major): the
+/// trailing part of the factor is that complement's own, `L₂₂ D₂ L₂₂ᵀ`.
+fn marginal_block(factor: &[f64], n: usize, b: usize, lead: usize) -> Matrix6<f64> {
+    let l = |i: usize, k: usize| match i.cmp(&k) {
+        core::cmp::Ordering::Greater => factor[i * n + k],
+        core::cmp::Ordering::Equal => 1.0,
+        core::cmp::Ordering::Less => 0.0,
+    };
+    Matrix6::from_fn(|r, s| {
+        let (i, j) = (6 * b + r, 6 * b + s);
+        (lead..=i.min(j))
+            .map(|k| l(i, k) * factor[k * n + k] * l(j, k))
+            .sum()
+    })
+}
+
+/// A pose from its 7 reals (quaternion `x, y, z, w`, then translation).
+pub(super) fn read_pose(p: &[f64]) -> Se3 {
+    let q = UnitQuaternion::new_normalize(Quaternion::new(p[3], p[0], p[1], p[2]));
+    Se3::new(So3::from_quaternion(q), Vector3::new(p[4], p[5], p[6]))
+}
+
+/// Writes a pose as [`read_pose`] reads it.
+fn write_pose(p: &mut [f64], t: &Se3) {
+    p[..4].copy_from_slice(t.rotation.quaternion().coords.as_slice());
+    p[4..7].copy_from_slice(t.translation.as_slice());
 }
 
 /// The checks of [`refine_extrinsics`] on its settings and input.

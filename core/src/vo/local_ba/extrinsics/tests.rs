@@ -7,14 +7,19 @@ use nalgebra::Vector2;
 use std::vec::Vec;
 
 /// Scratch of [`refine_extrinsics`] for four cameras.
-fn scratch(landmarks: &[BaLandmark], observations: &[BaObservation]) -> (Vec<f64>, Vec<usize>) {
-    let need = extrinsics_scratch_len(4, landmarks.len(), observations.len());
+fn scratch(
+    keyframes: &[BaKeyframe],
+    landmarks: &[BaLandmark],
+    observations: &[BaObservation],
+) -> (Vec<f64>, Vec<usize>) {
+    let need = extrinsics_scratch_len(4, keyframes.len(), landmarks.len(), observations.len());
     (std::vec![0.0; need.reals], std::vec![0; need.indices])
 }
 
 /// A rig of four cameras facing the diagonals, 0.3 m out, on a straight
 /// and turning path of `n` keyframes among `m` random landmarks 3–15 m
-/// away; bearings exact for `truth`.
+/// away; bearings exact for `truth`. The first keyframe is fixed, as the
+/// odometry's window has it.
 struct Scene {
     truth: [Se3; 4],
     keyframes: Vec<BaKeyframe>,
@@ -38,7 +43,7 @@ fn scene(n: usize, m: usize, seed: u64) -> Scene {
                     So3::exp(&(Vector3::y() * yaw)),
                     Vector3::new(0.4 * s, 0.02 * s, 1.0 * s),
                 ),
-                fixed: false,
+                fixed: k == 0,
             }
         })
         .collect();
@@ -96,7 +101,8 @@ impl Scene {
     ) -> (ExtrinsicsReport, [Matrix6<f64>; 4]) {
         let mut information = [settings.prior_information(); 4];
         let outliers = std::vec![false; self.observations.len()];
-        let (mut reals, mut indices) = scratch(&self.landmarks, &self.observations);
+        let (mut reals, mut indices) =
+            scratch(&self.keyframes, &self.landmarks, &self.observations);
         let window = ExtrinsicsWindow {
             keyframes: &self.keyframes,
             landmarks: &self.landmarks,
@@ -178,12 +184,10 @@ fn the_jacobians_match_finite_differences() {
     let X = Vector3::new(4.0, -1.0, 9.0);
     let p = rig.compose(&cam).inverse().transform_point(&X);
     let bearing = (p + Vector3::new(0.05, -0.02, 0.0)).normalize();
-    let residual = |cam: &Se3, X: &Vector3<f64>| {
-        landmark::linearise(&rig.compose(cam), X, &bearing)
-            .unwrap()
-            .0
+    let residual = |rig: &Se3, cam: &Se3, X: &Vector3<f64>| {
+        landmark::linearise(rig, cam, X, &bearing).unwrap().residual
     };
-    let (_, j_point, j_camera) = landmark::linearise(&rig.compose(&cam), &X, &bearing).unwrap();
+    let lin = landmark::linearise(&rig, &cam, &X, &bearing).unwrap();
     let h = 1e-6;
     let close = |numeric: Vector2<f64>, analytic: Vector2<f64>, what: &str| {
         assert!(
@@ -194,19 +198,89 @@ fn the_jacobians_match_finite_differences() {
     for d in 0..6 {
         let mut e = Vector6::zeros();
         e[d] = h;
-        let plus = residual(&cam.compose(&Se3::exp(&e)), &X);
-        let minus = residual(&cam.compose(&Se3::exp(&(-e))), &X);
-        close(
-            (plus - minus) / (2.0 * h),
-            j_camera.column(d).into(),
-            "camera",
-        );
+        let (plus, minus) = (Se3::exp(&e), Se3::exp(&(-e)));
+        let numeric =
+            residual(&rig, &cam.compose(&plus), &X) - residual(&rig, &cam.compose(&minus), &X);
+        close(numeric / (2.0 * h), lin.camera.column(d).into(), "camera");
+        let numeric =
+            residual(&rig.compose(&plus), &cam, &X) - residual(&rig.compose(&minus), &cam, &X);
+        close(numeric / (2.0 * h), lin.pose.column(d).into(), "pose");
     }
     for d in 0..3 {
         let e = Vector3::ith(d, h);
-        let numeric = (residual(&cam, &(X + e)) - residual(&cam, &(X - e))) / (2.0 * h);
-        close(numeric, j_point.column(d).into(), "point");
+        let numeric = residual(&rig, &cam, &(X + e)) - residual(&rig, &cam, &(X - e));
+        close(numeric / (2.0 * h), lin.point.column(d).into(), "point");
     }
+}
+
+#[test]
+fn the_marginal_information_is_the_schur_complement_of_the_poses() {
+    // A random positive definite 18 × 18 system: its last 12 rows after
+    // eliminating the first 6, against nalgebra's dense Schur complement.
+    let mut rng = Rng::new(11);
+    let a = nalgebra::SMatrix::<f64, 18, 18>::from_fn(|_, _| rng.uniform(-1.0, 1.0));
+    let h = a * a.transpose() + nalgebra::SMatrix::<f64, 18, 18>::identity();
+    let (lead, n) = (6, 18);
+    let schur = h.fixed_view::<12, 12>(lead, lead)
+        - h.fixed_view::<12, 6>(lead, 0)
+            * h.fixed_view::<6, 6>(0, 0).try_inverse().unwrap()
+            * h.fixed_view::<6, 12>(0, lead);
+    let mut factor: Vec<f64> = (0..n * n).map(|i| h[(i / n, i % n)]).collect();
+    super::super::ldlt_factor(&mut factor, n).unwrap();
+    for b in [1, 2] {
+        let m = marginal_block(&factor, n, b, lead);
+        let want = schur.fixed_view::<6, 6>(6 * (b - 1), 6 * (b - 1));
+        assert!(
+            (m - want).norm() < 1e-9 * want.norm(),
+            "block {b}: {m} vs {want}"
+        );
+    }
+}
+
+#[test]
+fn freed_poses_stop_a_window_s_pose_errors_from_moving_the_cameras() {
+    // The window's free poses are off by millimetres and hundredths of a
+    // degree (as local BA leaves them), camera 2 by 1° and 2 cm: held, the
+    // pose errors pull the cameras; freed, camera 2 comes back to the truth
+    // and the others stay.
+    let mut s = scene(6, 300, 12);
+    let mut rng = Rng::new(13);
+    for kf in s.keyframes.iter_mut().filter(|k| !k.fixed) {
+        let mut e = Vector6::zeros();
+        for d in 0..3 {
+            e[d] = rng.uniform(-0.01, 0.01);
+            e[d + 3] = rng.uniform(-0.001, 0.001);
+        }
+        kf.T_world_rig = kf.T_world_rig.compose(&Se3::exp(&e));
+    }
+    let refined = |free_poses: bool| {
+        let mut cams = s.truth;
+        cams[2] = perturbed(&s.truth[2], 1.0, 0.02);
+        let settings = ExtrinsicsRefinement {
+            free_poses,
+            iterations: 8,
+            ..loose()
+        };
+        s.refine(&mut cams, &settings);
+        cams
+    };
+    let worst = |cams: &[Se3; 4]| {
+        (1..4).fold((0.0f64, 0.0f64), |(t, r), c| {
+            let (tc, rc) = error(&cams[c], &s.truth[c]);
+            (t.max(tc), r.max(rc))
+        })
+    };
+    let (t_held, r_held) = worst(&refined(false));
+    let (t_free, r_free) = worst(&refined(true));
+    assert!(t_held > 2e-3, "held: {t_held} m");
+    assert!(
+        t_free < 2e-4 && r_free < 2e-5,
+        "free: {t_free} m, {r_free} rad"
+    );
+    assert!(
+        r_free < 0.1 * r_held,
+        "rotation free {r_free}, held {r_held}"
+    );
 }
 
 #[test]
@@ -324,7 +398,7 @@ fn the_prior_holds_a_camera_that_sees_nothing_consistent() {
             observations: &observations,
             outliers: &outliers,
         };
-        let (mut reals, mut indices) = scratch(&s.landmarks, &observations);
+        let (mut reals, mut indices) = scratch(&s.keyframes, &s.landmarks, &observations);
         refine_extrinsics(
             &mut cams,
             &mut information,
@@ -350,7 +424,7 @@ fn bad_input_is_refused() {
     let mut info = [loose().prior_information(); 4];
     let mut call = |cams: &mut [Se3], n: usize, out: &[bool], st: &ExtrinsicsRefinement| {
         let info = &mut info[..n];
-        let (mut reals, mut indices) = scratch(&s.landmarks, &s.observations);
+        let (mut reals, mut indices) = scratch(&s.keyframes, &s.landmarks, &s.observations);
         let (k, l, o) = (&s.keyframes, &s.landmarks, &s.observations);
         let window = ExtrinsicsWindow {
             keyframes: k,
@@ -375,7 +449,7 @@ fn bad_input_is_refused() {
         observations: &s.observations,
         outliers: &outliers,
     };
-    let (mut reals, mut indices) = scratch(&s.landmarks, &s.observations);
+    let (mut reals, mut indices) = scratch(&s.keyframes, &s.landmarks, &s.observations);
     let short = refine_extrinsics(
         &mut cams,
         &mut info,
@@ -401,6 +475,32 @@ fn bad_input_is_refused() {
     assert_eq!(
         call(&mut cams, 4, &outliers, &bad),
         Err(ExtrinsicsError::BadSettings)
+    );
+    let long = scene(MAX_FREE_KEYFRAMES + 2, 40, 9);
+    let outliers = std::vec![false; long.observations.len()];
+    let window = ExtrinsicsWindow {
+        keyframes: &long.keyframes,
+        landmarks: &long.landmarks,
+        observations: &long.observations,
+        outliers: &outliers,
+    };
+    let (mut reals, mut indices) = scratch(&long.keyframes, &long.landmarks, &long.observations);
+    let settings = ExtrinsicsRefinement {
+        min_observations: 1,
+        free_poses: true,
+        ..loose()
+    };
+    let mut info = [loose().prior_information(); 4];
+    assert_eq!(
+        refine_extrinsics(
+            &mut cams,
+            &mut info,
+            &window,
+            &mut reals,
+            &mut indices,
+            &settings
+        ),
+        Err(ExtrinsicsError::TooManyKeyframes)
     );
     let forgetful = ExtrinsicsRefinement {
         memory: 0.0,

@@ -176,3 +176,57 @@ fn a_sudden_turn_is_recovered_by_descriptor_matching() {
         "the recovery is what carries the turn: {without_report:?}"
     );
 }
+
+#[test]
+fn the_tracks_are_measured_against_the_truth_and_the_warp_keeps_them_closer() {
+    // `track_truth` on the short street, with the predicted warp and as
+    // pure translations: every group is measured, a first KLT step is
+    // sub-pixel in the median, and the warp keeps the tracks of a few
+    // frame sets closer to their scene points. Without scene.json the
+    // comparison is refused with a clear error.
+    let root = scratch_dir("vo-truth");
+    let data = root.join("data");
+    let sim = SimParams {
+        supersample: 1,
+        write_ply: false,
+        ..SimParams::new(SceneKind::Urban, FRAMES)
+    };
+    simulate(&sim, &data, &Silent).unwrap();
+    let truth = |name: &str, klt_warp: bool| {
+        let job = VoJob {
+            depth: DepthSource::GroundTruth,
+            klt_warp,
+            track_truth: true,
+            ..VoJob::new(data.clone(), root.join(name))
+        };
+        run_vo(&job, &Silent).unwrap().track_truth.unwrap()
+    };
+    let (warped, plain) = (truth("warp", true), truth("plain", false));
+    let young = |t: &omnislam_sim::vo::track_truth::TrackTruthSummary| {
+        let f = &t.by_age[1];
+        eprintln!(
+            "{}: {} comparisons, median {:.3} px",
+            f.group, f.count, f.median_px
+        );
+        f.median_px
+    };
+    for t in [&warped, &plain] {
+        assert!(t.tracks > 1000, "{t:?}");
+        assert!(
+            t.by_age[0].count > 500 && t.by_age[0].median_px < 1.0,
+            "{t:?}"
+        );
+        assert!(t.by_age[0].median_step_px.is_none());
+    }
+    // Measured on these 16 frame sets (supersample 1): ages 2–3 median
+    // 0.93 px warped, 1.12 px as translations.
+    assert!(young(&warped) < young(&plain), "{warped:?}\n{plain:?}");
+
+    std::fs::remove_file(data.join("scene.json")).unwrap();
+    let job = VoJob {
+        track_truth: true,
+        ..VoJob::new(data.clone(), root.join("no-scene"))
+    };
+    let e = run_vo(&job, &Silent).unwrap_err().to_string();
+    assert!(e.contains("scene.json"), "{e}");
+}

@@ -57,6 +57,11 @@ pub struct RunArgs {
     /// calibration) and write the refined rig as `rig_refined.yaml`.
     #[arg(long, value_enum, default_value_t = OnOff::Off)]
     pub refine_extrinsics: OnOff,
+    /// KLT expects each landmark's patch to deform as the landmark's range
+    /// and the predicted motion say (`off` only to measure what the warp
+    /// does).
+    #[arg(long, value_enum, default_value_t = OnOff::On)]
+    pub klt_warp: OnOff,
     /// Sweep shape and parameters.
     #[command(flatten)]
     pub sweep: SweepOptions,
@@ -98,6 +103,7 @@ impl RunArgs {
             serial: self.serial,
             loop_closing: self.loop_closing == OnOff::On,
             refine_extrinsics: self.refine_extrinsics == OnOff::On,
+            klt_warp: self.klt_warp == OnOff::On,
             ..RunJob::new(self.data.clone(), self.out.clone())
         }
     }

@@ -37,6 +37,16 @@ pub struct VoArgs {
     /// calibration) and write the refined rig as `rig_refined.yaml`.
     #[arg(long, default_value = "off", value_parser = ["on", "off"])]
     pub refine_extrinsics: String,
+    /// KLT expects each landmark's patch to deform as the landmark's range
+    /// and the predicted motion say (`off` only to measure what the warp
+    /// does).
+    #[arg(long, default_value = "on", value_parser = ["on", "off"])]
+    pub klt_warp: String,
+    /// Compare the tracks with the simulator's truth (a dataset of
+    /// `omnislam sim`, its config taken as the true rig): pixel error by
+    /// track age and by range, printed and in vo.json (`track_truth`).
+    #[arg(long)]
+    pub track_truth: bool,
 }
 
 impl VoArgs {
@@ -49,6 +59,8 @@ impl VoArgs {
             max_frames: self.frames,
             recovery: self.recovery == "on",
             refine_extrinsics: self.refine_extrinsics == "on",
+            klt_warp: self.klt_warp == "on",
+            track_truth: self.track_truth,
             ..VoJob::new(self.data.clone(), self.out.clone())
         }
     }
@@ -74,6 +86,25 @@ pub fn run(args: &VoArgs) -> anyhow::Result<()> {
             "camera {}: refined extrinsics {:.4} m, {:.3}° from the calibration",
             d.cam_id, d.translation_m, d.rotation_deg
         );
+    }
+    if let Some(t) = &summary.track_truth {
+        println!(
+            "tracks against the truth ({} tracks; pixels of the hybrid image):",
+            t.tracks
+        );
+        for f in t.by_age.iter().chain(&t.first_step_by_range) {
+            let step = f
+                .median_step_px
+                .map_or(String::new(), |s| format!(", step median {s:.3}"));
+            println!(
+                "  {:<16} {:>7} median {:.3} p90 {:.3}, beyond 2 px {:>5.1} %{step}",
+                f.group,
+                f.count,
+                f.median_px,
+                f.p90_px,
+                100.0 * f.beyond_2px
+            );
+        }
     }
     for p in &summary.written {
         println!("wrote {}", p.display());

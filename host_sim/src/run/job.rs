@@ -46,6 +46,10 @@ pub struct RunJob {
     /// about the calibration) and write the refined rig as
     /// `rig_refined.yaml`; default off.
     pub refine_extrinsics: bool,
+    /// KLT expects each landmark's patch to deform as its range and the
+    /// predicted motion say (`OdometryParams::predict_warp`); default on,
+    /// off only to measure what it does.
+    pub klt_warp: bool,
 }
 
 impl RunJob {
@@ -67,6 +71,7 @@ impl RunJob {
             previews: 4,
             loop_closing: true,
             refine_extrinsics: false,
+            klt_warp: true,
         }
     }
 

@@ -100,6 +100,7 @@ fn run_on_this_thread(
         bail!("{}: no frame sets", job.data.display());
     }
     let mut params = odometry_params(job.features)?;
+    params.predict_warp = job.klt_warp;
     if job.refine_extrinsics {
         params.refine_extrinsics = Some(ExtrinsicsRefinement::default());
     }

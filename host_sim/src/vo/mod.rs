@@ -9,6 +9,7 @@ mod cameras;
 mod depth_source;
 mod run;
 mod setup;
+pub mod track_truth;
 
 pub use cameras::{hybrid_for, HybridFrames, RigTables, RigViews};
 pub use depth_source::{DepthReader, DepthSource, FrameDepth};

@@ -17,6 +17,7 @@ use super::setup::{
     build_odometry, odometry_params, on_odometry_thread, start_pose, OdometryBuffers, RigOdometry,
     Trajectories, CAMS,
 };
+use super::track_truth::{TrackTruth, TrackTruthSummary};
 use crate::calib::omnimvs::write_config;
 use crate::calib::rig_diff::{extrinsics_difference, ExtrinsicsDifference};
 use crate::calib::RigConfig;
@@ -55,6 +56,13 @@ pub struct VoJob {
     /// prior about the dataset's calibration) and write the refined rig as
     /// `rig_refined.yaml`.
     pub refine_extrinsics: bool,
+    /// KLT expects each landmark's patch to deform as its range and the
+    /// predicted motion say (`OdometryParams::predict_warp`); off only to
+    /// measure what the warp does.
+    pub klt_warp: bool,
+    /// Compare the tracks with the simulator's truth
+    /// ([`super::track_truth`]; a dataset of `omnislam sim` only).
+    pub track_truth: bool,
 }
 
 impl VoJob {
@@ -71,6 +79,8 @@ impl VoJob {
             max_frames: None,
             recovery: true,
             refine_extrinsics: false,
+            klt_warp: true,
+            track_truth: false,
         }
     }
 }
@@ -180,6 +190,8 @@ pub struct VoSummary {
     /// With `refine_extrinsics`: how far each camera's refined extrinsics
     /// moved from the calibration.
     pub extrinsics: Option<Vec<ExtrinsicsDifference>>,
+    /// With `track_truth`: the tracks against the simulator's truth.
+    pub track_truth: Option<TrackTruthSummary>,
     /// Total time per stage.
     pub times: StageTimes,
     /// Per frame set.
@@ -202,6 +214,7 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
     if !job.recovery {
         params.recovery_share = 0.0;
     }
+    params.predict_warp = job.klt_warp;
     if job.refine_extrinsics {
         params.refine_extrinsics = Some(ExtrinsicsRefinement::default());
     }
@@ -228,6 +241,10 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
         job.seed,
     )?);
 
+    let mut truth = match job.track_truth {
+        true => Some(TrackTruth::for_dataset(&data)?),
+        false => None,
+    };
     progress.start(total);
     let mut times = StageTimes::default();
     let mut per_frame = Vec::with_capacity(total);
@@ -277,6 +294,9 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
             report.keyframe,
         );
         per_frame.push(record(number, &report, map.is_some(), dt));
+        if let (Some(truth), Some(pose)) = (&mut truth, gt.as_deref().and_then(|g| g.get(index))) {
+            truth.observe(&pose.T_world_rig, &T_rig_cam, &hybrid, odometry.tracks());
+        }
         progress.advance(index + 1, report.state.name());
     }
 
@@ -313,6 +333,7 @@ fn run_on_this_thread(job: &VoJob, progress: &dyn Progress) -> anyhow::Result<Vo
         features: job.features,
         recovered: per_frame.iter().filter(|f| f.recovered).count(),
         extrinsics,
+        track_truth: truth.as_ref().map(TrackTruth::summary),
         times,
         per_frame,
         written: Vec::new(),

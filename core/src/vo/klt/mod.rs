@@ -33,4 +33,4 @@ mod tests;
 pub use mask::{KltMask, MASK_BLOCK};
 pub use params::{KltParams, MAX_WINDOW};
 pub use status::{KltError, TrackStatus, TrackedPoint};
-pub use tracker::KltTracker;
+pub use tracker::{KltTracker, MIN_WARP_SCALE};

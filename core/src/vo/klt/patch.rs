@@ -89,6 +89,79 @@ pub(super) fn load_block(
     }
 }
 
+/// Samples `img` bilinearly on the `rows × b` grid around `centre` (level
+/// pixels) mapped through the 2 × 2 row-major `m`: grid cell `(i, j)` takes
+/// the value at `centre + m·(i − pad, j − pad)`, pixels outside the image
+/// the nearest border pixel. With `m` the identity this is the translated
+/// block that [`load_block`] and [`bilinear`] give (`pad` = the window's
+/// half-side plus its Scharr ring), one position per value instead of one
+/// set of weights per block: the template of a warped window.
+pub(super) fn warped_block(
+    img: &ImageView<'_>,
+    centre: [f32; 2],
+    pad: f32,
+    m: [f32; 4],
+    rows: usize,
+    b: usize,
+    out: &mut [f32],
+) {
+    let (w, h) = (img.width(), img.height());
+    if w == 0 || h == 0 {
+        return;
+    }
+    let data = img.data();
+    let stride = img.stride();
+    // The grid's corners bound its footprint (the map is linear): inside
+    // the image (with the bilinear neighbour) no sample needs clamping.
+    let corner = |i: f32, j: f32| {
+        let (ox, oy) = (i - pad, j - pad);
+        (
+            centre[0] + m[0] * ox + m[1] * oy,
+            centre[1] + m[2] * ox + m[3] * oy,
+        )
+    };
+    let (last_i, last_j) = ((b - 1) as f32, (rows.max(1) - 1) as f32);
+    let corners = [
+        corner(0.0, 0.0),
+        corner(last_i, 0.0),
+        corner(0.0, last_j),
+        corner(last_i, last_j),
+    ];
+    let inside = corners.iter().all(|&(x, y)| {
+        x >= 0.0 && y >= 0.0 && x + 1.0 < (w - 1) as f32 && y + 1.0 < (h - 1) as f32
+    });
+    let at = |c: f32, r: f32| -> f32 {
+        let (c, r) = (clamp_index(c, w - 1), clamp_index(r, h - 1));
+        f32::from(data.get(r * stride + c).copied().unwrap_or(0))
+    };
+    for (j, row) in out.chunks_exact_mut(b).take(rows).enumerate() {
+        let (mut x, mut y) = corner(0.0, j as f32);
+        for o in row.iter_mut() {
+            let (fx, fy) = (libm::floorf(x), libm::floorf(y));
+            let [w00, w10, w01, w11] = bilinear_weights(x - fx, y - fy);
+            *o = if inside {
+                let k = fy as usize * stride + fx as usize;
+                match (data.get(k..k + 2), data.get(k + stride..k + stride + 2)) {
+                    (Some(top), Some(bottom)) => {
+                        w00 * f32::from(top[0])
+                            + w10 * f32::from(top[1])
+                            + w01 * f32::from(bottom[0])
+                            + w11 * f32::from(bottom[1])
+                    }
+                    _ => 0.0,
+                }
+            } else {
+                w00 * at(fx, fy)
+                    + w10 * at(fx + 1.0, fy)
+                    + w01 * at(fx, fy + 1.0)
+                    + w11 * at(fx + 1.0, fy + 1.0)
+            };
+            x += m[0];
+            y += m[2];
+        }
+    }
+}
+
 /// `v` clamped into `0 … hi` as an index (NaN → 0).
 fn clamp_index(v: f32, hi: usize) -> usize {
     if !(v > 0.0) {

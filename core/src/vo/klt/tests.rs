@@ -762,3 +762,156 @@ fn cpu_ns() -> u64 {
         .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
         .unwrap_or(0)
 }
+
+/// `w × h` image of the texture turned by `angle` (radians) and scaled by
+/// `scale` about `centre`: the content at `q` of the plain texture is at
+/// `centre + scale·R(angle)·(q − centre)` here.
+fn render_warped(w: usize, h: usize, centre: [f64; 2], scale: f64, angle: f64) -> Vec<u8> {
+    let (s, c) = (libm::sin(angle), libm::cos(angle));
+    let mut img = vec![0u8; w * h];
+    for r in 0..h {
+        for col in 0..w {
+            let (dx, dy) = (col as f64 - centre[0], r as f64 - centre[1]);
+            // Inverse map: R(−angle)·d / scale.
+            let (qx, qy) = ((c * dx + s * dy) / scale, (-s * dx + c * dy) / scale);
+            let v = texture(centre[0] + qx, centre[1] + qy);
+            img[r * w + col] = libm::round(v).clamp(0.0, 255.0) as u8;
+        }
+    }
+    img
+}
+
+#[test]
+fn a_predicted_warp_tracks_a_growing_turning_patch() {
+    // The next image is the previous one scaled by 1.35 and turned by 12°
+    // about the centre; every point starts from a guess 1.5 px off where it
+    // went. With the warp given the fit lands within a few hundredths of a
+    // pixel and matches the patch (small photometric error); as a pure
+    // translation it is worse on both counts. An identity warp is the
+    // translational fit.
+    let (w, h) = (320, 280);
+    let centre = [160.0, 140.0];
+    let (scale, angle) = (1.35f64, 12f64.to_radians());
+    let mut a = Frame::new(render(w, h, [0.0, 0.0]), w, h);
+    let mut b = Frame::new(render_warped(w, h, centre, scale, angle), w, h);
+    let (s, c) = (libm::sin(angle), libm::cos(angle));
+    let pts: Vec<[f32; 2]> = grid(w, h, 0, 11)
+        .into_iter()
+        .filter(|p| libm::hypotf(p[0] - 160.0, p[1] - 140.0) < 70.0)
+        .collect();
+    let truth: Vec<[f64; 2]> = pts
+        .iter()
+        .map(|p| {
+            let (dx, dy) = (f64::from(p[0]) - centre[0], f64::from(p[1]) - centre[1]);
+            [
+                centre[0] + scale * (c * dx - s * dy),
+                centre[1] + scale * (s * dx + c * dy),
+            ]
+        })
+        .collect();
+    let guesses: Vec<[f32; 2]> = truth
+        .iter()
+        .map(|t| [(t[0] + 1.2) as f32, (t[1] - 0.9) as f32])
+        .collect();
+    let m = [scale * c, -scale * s, scale * s, scale * c].map(|v| v as f32);
+    let params = KltParams {
+        fb_threshold: None,
+        max_error: None,
+        ..KltParams::default()
+    };
+    let mut tracker = KltTracker::new(params).unwrap();
+    let mut stats = |warps: Option<Vec<Option<[f32; 4]>>>, a: &mut Frame, b: &mut Frame| {
+        let (pa, pb) = (a.pyramid(), b.pyramid());
+        let mut out = vec![blank(); pts.len()];
+        tracker
+            .track_warped(
+                pa.levels(),
+                pb.levels(),
+                None,
+                &pts,
+                Some(&guesses),
+                warps.as_deref(),
+                &mut out,
+            )
+            .unwrap();
+        let mut worst = 0.0f64;
+        let mut error = 0.0f32;
+        for (o, t) in out.iter().zip(&truth) {
+            assert_eq!(o.status, TrackStatus::Tracked, "{o:?}");
+            let e = libm::hypot(
+                f64::from(o.position[0]) - t[0],
+                f64::from(o.position[1]) - t[1],
+            );
+            worst = worst.max(e);
+            error += o.error / pts.len() as f32;
+        }
+        (out, worst, error)
+    };
+    let (_, worst_w, error_w) = stats(Some(vec![Some(m); pts.len()]), &mut a, &mut b);
+    let (plain, worst_t, error_t) = stats(None, &mut a, &mut b);
+    let (identity, _, _) = stats(
+        Some(vec![Some([1.0, 0.0, 0.0, 1.0]); pts.len()]),
+        &mut a,
+        &mut b,
+    );
+    std::println!(
+        "{} points: warped worst {worst_w:.4} px, photometric {error_w:.2}; \
+         translational worst {worst_t:.4} px, photometric {error_t:.2}",
+        pts.len()
+    );
+    assert!(worst_w < 0.05, "warped worst {worst_w} px");
+    assert!(worst_t > 2.0 * worst_w, "translational worst {worst_t} px");
+    assert!(
+        error_w < 0.5 * error_t,
+        "photometric {error_w} vs {error_t}"
+    );
+    for (i, p) in identity.iter().zip(&plain) {
+        let d = libm::hypotf(i.position[0] - p.position[0], i.position[1] - p.position[1]);
+        assert!(d < 1e-3, "identity warp {i:?} vs none {p:?}");
+    }
+}
+
+#[test]
+fn warps_that_fold_or_explode_are_ignored() {
+    // A singular, a mirrored and a 3× warp are each ignored: the point is
+    // tracked as a translation (the same result as with no warp).
+    let mut a = Frame::new(render(W, H, [0.0, 0.0]), W, H);
+    let shift = [2.4, 1.1];
+    let mut b = Frame::new(render(W, H, shift), W, H);
+    let pts = vec![[120.37f32, 100.61]; 4];
+    let warps = vec![
+        None,
+        Some([1.0, 1.0, 1.0, 1.0]),
+        Some([-1.0, 0.0, 0.0, 1.0]),
+        Some([3.0, 0.0, 0.0, 3.0]),
+    ];
+    let mut t = KltTracker::new(KltParams::default()).unwrap();
+    let (pa, pb) = (a.pyramid(), b.pyramid());
+    let mut out = vec![blank(); pts.len()];
+    t.track_warped(
+        pa.levels(),
+        pb.levels(),
+        None,
+        &pts,
+        None,
+        Some(&warps),
+        &mut out,
+    )
+    .unwrap();
+    for o in &out {
+        assert_eq!(o.position, out[0].position, "{o:?}");
+        assert_eq!(o.status, TrackStatus::Tracked);
+    }
+    let mut short = vec![blank(); pts.len()];
+    assert!(t
+        .track_warped(
+            pa.levels(),
+            pb.levels(),
+            None,
+            &pts,
+            None,
+            Some(&warps[1..]),
+            &mut short
+        )
+        .is_err());
+}

@@ -3,10 +3,21 @@
 //! squared differences over a square window, the template's gradients fixed
 //! (inverse-compositional flavour), with forward–backward and photometric
 //! checks.
+//!
+//! A point may come with a predicted *warp*: the 2 × 2 linear map that takes
+//! small offsets around it in the previous image to offsets around its
+//! position in the next (the odometry predicts it from the landmark's depth
+//! and the predicted motion). The template is then resampled through the
+//! warp's inverse, so that it looks as the patch should look in the next
+//! image, and the search stays a translation (its fast path, one set of
+//! bilinear weights per window, unchanged). Without it a patch that grows
+//! or shrinks between the frames (a near object as the rig drives by) pulls
+//! the translational fit towards its strongest gradients, a pixel or more
+//! off the point.
 
 use super::patch::{
     bilinear, bilinear_mismatch, bilinear_weights, block_stride, gradient_matrix, load_block,
-    masked_step_sums, mean_abs_difference, min_eigenvalue, scharr, BLOCK, MAX_STRIDE,
+    masked_step_sums, mean_abs_difference, min_eigenvalue, scharr, warped_block, BLOCK, MAX_STRIDE,
 };
 use super::{KltError, KltMask, KltParams, TrackStatus, TrackedPoint};
 use crate::image::ImageView;
@@ -105,6 +116,26 @@ impl KltTracker {
         guesses: Option<&[[f32; 2]]>,
         out: &mut [TrackedPoint],
     ) -> Result<usize, KltError> {
+        self.track_warped(prev, next, mask, points, guesses, None, out)
+    }
+
+    /// [`Self::track`] with a predicted warp per point (see the module
+    /// documentation): `warps[i]`, when given and `Some`, is the row-major
+    /// `[a₀₀, a₀₁, a₁₀, a₁₁]` that maps an offset around point `i` in `prev`
+    /// to the offset around it in `next` (pixels per pixel, the same at every
+    /// level). A warp that is not finite, or whose determinant is outside
+    /// [`MIN_WARP_SCALE`]² … `1/MIN_WARP_SCALE²`, is ignored.
+    #[allow(clippy::too_many_arguments)]
+    pub fn track_warped(
+        &mut self,
+        prev: &[ImageView<'_>],
+        next: &[ImageView<'_>],
+        mask: Option<&KltMask<'_>>,
+        points: &[[f32; 2]],
+        guesses: Option<&[[f32; 2]]>,
+        warps: Option<&[Option<[f32; 4]>]>,
+        out: &mut [TrackedPoint],
+    ) -> Result<usize, KltError> {
         let p = self.params;
         for pyr in [prev, next] {
             if pyr.len() < p.levels {
@@ -137,6 +168,14 @@ impl KltTracker {
                 });
             }
         }
+        if let Some(w) = warps {
+            if w.len() != points.len() {
+                return Err(KltError::GuessCountMismatch {
+                    points: points.len(),
+                    guesses: w.len(),
+                });
+            }
+        }
         if out.len() < points.len() {
             return Err(KltError::OutputTooShort {
                 needed: points.len(),
@@ -158,7 +197,10 @@ impl KltTracker {
         let mut tracked = 0;
         for (idx, (pt, o)) in points.iter().zip(out.iter_mut()).enumerate() {
             let guess = guesses.and_then(|g| g.get(idx)).copied().unwrap_or(*pt);
-            *o = self.track_point(&forward, &backward, *pt, guess);
+            let warp = warps
+                .and_then(|w| w.get(idx).copied().flatten())
+                .and_then(Warp::new);
+            *o = self.track_point(&forward, &backward, *pt, guess, warp);
             if o.status == TrackStatus::Tracked {
                 tracked += 1;
             }
@@ -173,8 +215,9 @@ impl KltTracker {
         backward: &Frames<'_, '_>,
         start: [f32; 2],
         guess: [f32; 2],
+        warp: Option<Warp>,
     ) -> TrackedPoint {
-        let (pos, status, error) = self.track_pass(forward, start, guess, Pass::Forward);
+        let (pos, status, error) = self.track_pass(forward, start, guess, warp, Pass::Forward);
         if status != TrackStatus::Tracked {
             return TrackedPoint::rejected(pos, status);
         }
@@ -198,7 +241,9 @@ impl KltTracker {
         };
         // The backward pass starts at the start (it only has to confirm it,
         // as VINS-Fusion's flow-back does), on the finest `fb_levels`.
-        let (back, back_status, _) = self.track_pass(backward, pos, start, Pass::Backward);
+        let back_warp = warp.map(|w| w.inverse());
+        let (back, back_status, _) =
+            self.track_pass(backward, pos, start, back_warp, Pass::Backward);
         let fb_distance = if back_status == TrackStatus::Tracked {
             libm::hypotf(back[0] - start[0], back[1] - start[1])
         } else {
@@ -217,13 +262,15 @@ impl KltTracker {
     }
 
     /// One coarse-to-fine Lucas–Kanade pass from `start` in `f.prev` towards
-    /// `guess` in `f.next`: the position found, its status and (forward pass)
-    /// the mean absolute difference of the windows.
+    /// `guess` in `f.next`, the template resampled through `warp` when one
+    /// is given: the position found, its status and (forward pass) the mean
+    /// absolute difference of the windows.
     fn track_pass(
         &mut self,
         f: &Frames<'_, '_>,
         start: [f32; 2],
         guess: [f32; 2],
+        warp: Option<Warp>,
         pass: Pass,
     ) -> ([f32; 2], TrackStatus, f32) {
         let p = self.params;
@@ -278,12 +325,19 @@ impl KltTracker {
                 (start[1] + 0.5) * ratio[1] - 0.5,
             ];
 
-            // Template: values and gradients of the previous image's window.
-            let (ox, oy) = (pk[0] - half - 1.0, pk[1] - half - 1.0);
-            let (fx, fy) = (libm::floorf(ox), libm::floorf(oy));
-            load_block(img_prev, fx, fy, n + 3, st, &mut s.block);
-            let w = bilinear_weights(ox - fx, oy - fy);
-            bilinear(&s.block, st, n + 2, w, &mut s.padded);
+            // Template: values and gradients of the previous image's window
+            // (resampled through the warp's inverse: as it should look in
+            // the next image).
+            match warp.filter(|_| k < WARP_LEVELS) {
+                None => {
+                    let (ox, oy) = (pk[0] - half - 1.0, pk[1] - half - 1.0);
+                    let (fx, fy) = (libm::floorf(ox), libm::floorf(oy));
+                    load_block(img_prev, fx, fy, n + 3, st, &mut s.block);
+                    let w = bilinear_weights(ox - fx, oy - fy);
+                    bilinear(&s.block, st, n + 2, w, &mut s.padded);
+                }
+                Some(w) => warped_block(img_prev, pk, half + 1.0, w.inv, n + 2, st, &mut s.padded),
+            }
             scharr(&s.padded, n, st, &mut s.val, &mut s.gx, &mut s.gy);
             // With a mask, windows whose footprints (the template's, and the
             // next image's over every place this level may reach: the runaway
@@ -449,6 +503,45 @@ impl KltTracker {
             0.0
         };
         (end, TrackStatus::Tracked, error)
+    }
+}
+
+/// The finest levels whose templates follow a point's warp: they set the
+/// accuracy; the coarser ones only bring the point within their reach,
+/// which a translation does as well at a quarter of the cost.
+const WARP_LEVELS: usize = 2;
+
+/// Smallest scale a warp may have along any direction (and largest its
+/// inverse): [`KltTracker::track_warped`] ignores warps whose determinant
+/// is outside `MIN_WARP_SCALE² … 1/MIN_WARP_SCALE²`.
+pub const MIN_WARP_SCALE: f32 = 0.5;
+
+/// A checked warp and its inverse (row-major 2 × 2).
+#[derive(Clone, Copy, Debug)]
+struct Warp {
+    fwd: [f32; 4],
+    inv: [f32; 4],
+}
+
+impl Warp {
+    /// The warp `m` when it is finite and its determinant is within the
+    /// bounds of [`MIN_WARP_SCALE`].
+    fn new(m: [f32; 4]) -> Option<Self> {
+        let det = m[0] * m[3] - m[1] * m[2];
+        let lo = MIN_WARP_SCALE * MIN_WARP_SCALE;
+        if !(m.iter().all(|v| v.is_finite()) && det >= lo && det <= 1.0 / lo) {
+            return None;
+        }
+        let inv = [m[3] / det, -m[1] / det, -m[2] / det, m[0] / det];
+        Some(Self { fwd: m, inv })
+    }
+
+    /// The warp from the next image back to the previous one.
+    fn inverse(self) -> Self {
+        Self {
+            fwd: self.inv,
+            inv: self.fwd,
+        }
     }
 }
 

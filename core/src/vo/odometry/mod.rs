@@ -11,6 +11,7 @@ mod recovery;
 mod report;
 mod step;
 mod track;
+mod warp;
 
 pub use interview::{match_along_epipolar, match_by_point, InterViewParams, ViewRays};
 pub use keyframe::{Keyframe, KeyframeObservation};

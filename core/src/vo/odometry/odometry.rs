@@ -22,6 +22,7 @@
 
 use super::interview::best_match;
 use super::step::FrameStep;
+use super::warp::{is_negligible, predicted_warp};
 use super::{
     match_along_epipolar, match_by_point, FrameReport, Keyframe, KeyframeObservation, LandmarkId,
     LandmarkOrigin, Landmarks, OdometryParams, StageMicros, Track, TrackingState, ViewRays,
@@ -164,6 +165,8 @@ pub struct Odometry<
     // Per-track scratch of one call (kept here so the stack stays small).
     points: heapless::Vec<[f32; 2], T>,
     guesses: heapless::Vec<[f32; 2], T>,
+    /// Per point of `points`, the patch's predicted warp (a landmark's).
+    warps: heapless::Vec<Option<[f32; 4]>, T>,
     klt_out: heapless::Vec<TrackedPoint, T>,
     keep: heapless::Vec<bool, T>,
     pub(super) correspondences: heapless::Vec<Correspondence, T>,
@@ -232,6 +235,7 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             T_world_keyframe: T_world_rig,
             points: heapless::Vec::new(),
             guesses: heapless::Vec::new(),
+            warps: heapless::Vec::new(),
             klt_out: heapless::Vec::new(),
             keep: heapless::Vec::new(),
             correspondences: heapless::Vec::new(),
@@ -484,21 +488,30 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         };
         self.points.clear();
         self.guesses.clear();
+        self.warps.clear();
         self.index_a.clear();
+        let T_cam_world_prev = self.T_world_rig.compose(&self.T_rig_cam[c]).inverse();
         for (i, t) in self.tracks.iter().enumerate() {
             if usize::from(t.camera) != c {
                 continue;
             }
-            let guess_bearing = match t.landmark.and_then(|id| self.landmarks.get(id)) {
+            let landmark = t.landmark.and_then(|id| self.landmarks.get(id));
+            let guess_bearing = match landmark {
                 Some(l) => T_cam_world_pred.transform_point(&l.point),
                 None => R_cam_prev_cam.transform_vector(&t.bearing),
             };
             let guess = hybrid
                 .bearing_to_pixel(&guess_bearing)
                 .map_or(t.pixel, |p| [p.x as f32, p.y as f32]);
+            let warp = landmark.filter(|_| self.params.predict_warp).and_then(|l| {
+                let range = T_cam_world_prev.transform_point(&l.point).dot(&t.bearing);
+                predicted_warp(hybrid, t.pixel, &t.bearing, range, &R_cam_prev_cam)
+                    .filter(|w| !is_negligible(w))
+            });
             // Capacities: at most T tracks, so at most T of each.
             let _ = self.points.push(t.pixel);
             let _ = self.guesses.push(guess);
+            let _ = self.warps.push(warp);
             let _ = self.index_a.push(i as u32);
         }
         let n = self.points.len();
@@ -510,12 +523,13 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             fb_distance: f32::INFINITY,
         };
         let _ = self.klt_out.resize(n, rejected);
-        let ok = self.klt.track(
+        let ok = self.klt.track_warped(
             prev.pyramid.levels(),
             cur.pyramid.levels(),
             cur.mask,
             &self.points,
             Some(&self.guesses),
+            Some(&self.warps),
             &mut self.klt_out,
         );
         if ok.is_err() {

@@ -68,6 +68,10 @@ pub struct OdometryParams {
     /// At a keyframe, a track moves onto the fresh ORB corner within this
     /// many pixels whose descriptor matches its own (0 = never).
     pub snap_radius: f32,
+    /// KLT expects each landmark's patch to deform as the landmark's range
+    /// and the predicted motion say ([`super::warp`]); `false` tracks every
+    /// patch as a pure translation.
+    pub predict_warp: bool,
     /// Tracks older than this many frame sets are dropped at a keyframe and
     /// found afresh (0 = never): KLT's position drifts along a long track.
     pub max_track_age: u32,
@@ -107,6 +111,7 @@ impl Default for OdometryParams {
             max_landmark_depth: 40.0,
             temporal_min_parallax: 2f64.to_radians(),
             fix_depth_landmarks: true,
+            predict_warp: true,
             max_track_age: 0,
             snap_radius: 3.0,
             max_new_landmark_error: 0.5f64.to_radians(),

@@ -94,6 +94,13 @@ pub enum KltError {
         /// Guesses.
         guesses: usize,
     },
+    /// The warps are not one per point.
+    WarpCountMismatch {
+        /// Points.
+        points: usize,
+        /// Warps.
+        warps: usize,
+    },
     /// The output slice is shorter than the points.
     OutputTooShort {
         /// Slots needed (one per point).

@@ -903,15 +903,20 @@ fn warps_that_fold_or_explode_are_ignored() {
         assert_eq!(o.status, TrackStatus::Tracked);
     }
     let mut short = vec![blank(); pts.len()];
-    assert!(t
-        .track_warped(
-            pa.levels(),
-            pb.levels(),
-            None,
-            &pts,
-            None,
-            Some(&warps[1..]),
-            &mut short
-        )
-        .is_err());
+    let mismatch = t.track_warped(
+        pa.levels(),
+        pb.levels(),
+        None,
+        &pts,
+        None,
+        Some(&warps[1..]),
+        &mut short,
+    );
+    assert_eq!(
+        mismatch,
+        Err(KltError::WarpCountMismatch {
+            points: 4,
+            warps: 3
+        })
+    );
 }

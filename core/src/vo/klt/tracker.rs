@@ -13,7 +13,9 @@
 //! bilinear weights per window, unchanged). Without it a patch that grows
 //! or shrinks between the frames (a near object as the rig drives by) pulls
 //! the translational fit towards its strongest gradients, a pixel or more
-//! off the point.
+//! off the point. With a mask, a warped template keeps the mask weights of
+//! its unwarped window (a warp changes the footprint by a few pixels at
+//! most; the mask is a broad field-of-view boundary).
 
 use super::patch::{
     bilinear, bilinear_mismatch, bilinear_weights, block_stride, gradient_matrix, load_block,
@@ -170,9 +172,9 @@ impl KltTracker {
         }
         if let Some(w) = warps {
             if w.len() != points.len() {
-                return Err(KltError::GuessCountMismatch {
+                return Err(KltError::WarpCountMismatch {
                     points: points.len(),
-                    guesses: w.len(),
+                    warps: w.len(),
                 });
             }
         }

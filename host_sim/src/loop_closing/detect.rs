@@ -57,6 +57,14 @@ pub struct DetectParams {
     /// against neighbouring candidates rest on different candidate depth
     /// maps, so their errors partly average out in the pose graph.
     pub loops_per_query: usize,
+    /// The loops of one query must agree on where it is: each puts the
+    /// query at its candidate's odometry pose composed with its
+    /// `T_cand_query`, and a loop whose position is farther than this (m)
+    /// from the median of its query's loops (two or more) is dropped. The
+    /// candidates of one query are neighbouring keyframes, whose relative
+    /// odometry is good to centimetres; a check that locked onto a wrong
+    /// pose (one camera without inliers, metres off) stands out.
+    pub query_agreement_m: f64,
     /// Temporal consistency of the candidates.
     pub consistency: ConsistencyParams,
     /// The geometric check.
@@ -87,6 +95,7 @@ impl Default for DetectParams {
             drift_m: 1.0,
             drift_share: 0.05,
             loops_per_query: 5,
+            query_agreement_m: 0.3,
             consistency: ConsistencyParams {
                 span: 3,
                 required: 2,
@@ -142,8 +151,12 @@ pub struct Detection {
     pub queries: usize,
     /// Candidates that passed temporal consistency and were checked.
     pub checked: usize,
-    /// Of those, rejected by the geometric check.
+    /// Of those, rejected by the geometric check or dropped for
+    /// disagreeing with the query's other loops.
     pub rejected: usize,
+    /// Loops dropped because the query's other loops put it elsewhere
+    /// ([`DetectParams::query_agreement_m`]).
+    pub disagreeing: usize,
     /// Mean database query time, ms.
     pub query_ms: f64,
     /// Mean geometric check time per checked candidate, ms.
@@ -205,6 +218,7 @@ pub fn detect_loops(
                 .update::<CANDIDATES>(id, &candidates, &mut accepted)
                 .map_err(|e| anyhow::anyhow!("temporal consistency: {e:?}"))?;
             let mut closed = 0;
+            let first = out.loops.len();
             for c in accepted.iter() {
                 if closed == params.loops_per_query {
                     break;
@@ -236,6 +250,24 @@ pub fn detect_loops(
                     None => out.rejected += 1,
                 }
             }
+            let positions: Vec<Vector3<f64>> = out.loops[first..]
+                .iter()
+                .map(|l| {
+                    keyframes[l.candidate]
+                        .T_world_rig
+                        .compose(&l.T_cand_query)
+                        .translation
+                })
+                .collect();
+            let agree = agreeing(&positions, params.query_agreement_m);
+            let mut k = 0;
+            out.loops.retain(|_| {
+                k += 1;
+                k <= first || agree[k - 1 - first]
+            });
+            let dropped = agree.iter().filter(|&&a| !a).count();
+            out.rejected += dropped;
+            out.disagreeing += dropped;
         }
         db.add(id, bow.as_ref())
             .map_err(|e| anyhow::anyhow!("keyframe database, keyframe {i}: {e:?}"))?;
@@ -243,6 +275,27 @@ pub fn detect_loops(
     out.query_ms = query_s * 1e3 / out.queries.max(1) as f64;
     out.check_ms = check_s * 1e3 / out.checked.max(1) as f64;
     Ok(out)
+}
+
+/// Which of one query's loop positions (world, m) lie within `max_m` of
+/// their component-wise median: all of them when there are fewer than two
+/// (nothing to compare with).
+pub fn agreeing(positions: &[Vector3<f64>], max_m: f64) -> Vec<bool> {
+    if positions.len() < 2 {
+        return vec![true; positions.len()];
+    }
+    let median = |axis: usize| {
+        let mut v: Vec<f64> = positions.iter().map(|p| p[axis]).collect();
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        }
+    };
+    let m = Vector3::new(median(0), median(1), median(2));
+    positions.iter().map(|p| (p - m).norm() <= max_m).collect()
 }
 
 /// Whether the loop `m` of `query` at `candidate` agrees with the

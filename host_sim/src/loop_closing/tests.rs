@@ -188,3 +188,27 @@ fn a_loop_must_agree_with_the_odometry_within_its_drift() {
         &params
     ));
 }
+
+#[test]
+fn a_query_s_loops_must_agree_on_where_it_is() {
+    // Four loops of one query within a few centimetres and one 1.4 m off
+    // (a check locked onto a wrong pose): the odd one is dropped. Two that
+    // disagree are both dropped (neither can be told right); one alone is
+    // kept.
+    let p = |x: f64, y: f64| Vector3::new(x, y, 0.0);
+    let five = [
+        p(10.0, 2.0),
+        p(10.05, 2.02),
+        p(9.97, 1.99),
+        p(11.4, 2.0),
+        p(10.02, 2.04),
+    ];
+    assert_eq!(
+        detect::agreeing(&five, 0.3),
+        [true, true, true, false, true]
+    );
+    assert_eq!(detect::agreeing(&five[2..4], 0.3), [false, false]);
+    assert_eq!(detect::agreeing(&five[..2], 0.3), [true, true]);
+    assert_eq!(detect::agreeing(&five[3..4], 0.3), [true]);
+    assert!(detect::agreeing(&[], 0.3).is_empty());
+}

@@ -37,6 +37,7 @@
 
 mod dense_ldlt;
 mod extrinsics;
+mod pose_reals;
 mod problem;
 mod residual;
 mod schur;

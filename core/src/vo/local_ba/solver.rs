@@ -4,13 +4,14 @@
 //! flags.
 
 use super::dense_ldlt::{ldlt_factor, ldlt_solve};
+use super::pose_reals::{read_pose, renormalised, write_pose, POSE_REALS};
 use super::problem::{LocalBaError, LocalBaOptions, LocalBaProblem, LocalBaReport, Termination};
 use super::residual::{behind_cost, huber, linearise, residual, RigidMatrix};
 use super::schur::{back_substitute, build_reduced_system, damping};
 use super::workspace::{Workspace, LM_FIXED, LM_FREE, LM_LEFT_FIXED, NOT_FREE};
-use crate::math::{Se3, So3};
+use crate::math::Se3;
 use crate::vo::tangent_basis;
-use nalgebra::{Matrix2x3, Matrix3, Matrix6, Quaternion, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix2x3, Matrix3, Matrix6, Vector3, Vector6};
 
 /// Past this damping the loop gives up: no step lowers the cost.
 const MAX_LAMBDA: f64 = 1e16;
@@ -486,15 +487,13 @@ fn max_step(ws: &Workspace<'_>) -> f64 {
 /// Saves the state, then applies `T ← T·exp(δ)` and `X ← X + δ`.
 pub(crate) fn apply_step(problem: &mut LocalBaProblem<'_>, ws: &mut Workspace<'_>) {
     for (k, kf) in problem.keyframes.iter_mut().enumerate() {
-        let b = &mut ws.kf_backup[7 * k..7 * k + 7];
-        b[..4].copy_from_slice(kf.T_world_rig.rotation.quaternion().coords.as_slice());
-        b[4..].copy_from_slice(kf.T_world_rig.translation.as_slice());
+        write_pose(
+            &mut ws.kf_backup[POSE_REALS * k..POSE_REALS * (k + 1)],
+            &kf.T_world_rig,
+        );
         if ws.kf_free[k] != NOT_FREE {
             let d = Vector6::from_column_slice(&ws.kf_step[6 * k..6 * k + 6]);
-            let t = kf.T_world_rig * Se3::exp(&d);
-            // Renormalised, so repeated steps do not drift off the unit sphere.
-            let q = UnitQuaternion::new_normalize(*t.rotation.quaternion().quaternion());
-            kf.T_world_rig = Se3::new(So3::from_quaternion(q), t.translation);
+            kf.T_world_rig = renormalised(&(kf.T_world_rig * Se3::exp(&d)));
         }
     }
     for (j, lm) in problem.landmarks.iter_mut().enumerate() {
@@ -508,12 +507,7 @@ pub(crate) fn apply_step(problem: &mut LocalBaProblem<'_>, ws: &mut Workspace<'_
 /// Puts back the state saved by [`apply_step`].
 pub(crate) fn restore(problem: &mut LocalBaProblem<'_>, ws: &Workspace<'_>) {
     for (k, kf) in problem.keyframes.iter_mut().enumerate() {
-        let b = &ws.kf_backup[7 * k..7 * k + 7];
-        let q = Quaternion::new(b[3], b[0], b[1], b[2]);
-        kf.T_world_rig = Se3::new(
-            So3::from_quaternion(UnitQuaternion::new_unchecked(q)),
-            Vector3::new(b[4], b[5], b[6]),
-        );
+        kf.T_world_rig = read_pose(&ws.kf_backup[POSE_REALS * k..POSE_REALS * (k + 1)]);
     }
     for (j, lm) in problem.landmarks.iter_mut().enumerate() {
         lm.position_world = Vector3::from_column_slice(&ws.lm_backup[3 * j..3 * j + 3]);

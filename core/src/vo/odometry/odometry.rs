@@ -482,15 +482,13 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             return 0;
         };
         let T_cam_world_pred = T_pred.compose(&self.T_rig_cam[c]).inverse();
-        let R_cam_prev_cam = {
-            let T_world_cam = self.T_world_rig.compose(&self.T_rig_cam[c]);
-            T_cam_world_pred.compose(&T_world_cam)
-        };
+        let T_world_cam_prev = self.T_world_rig.compose(&self.T_rig_cam[c]);
+        let R_cam_prev_cam = T_cam_world_pred.compose(&T_world_cam_prev);
+        let T_cam_world_prev = T_world_cam_prev.inverse();
         self.points.clear();
         self.guesses.clear();
         self.warps.clear();
         self.index_a.clear();
-        let T_cam_world_prev = self.T_world_rig.compose(&self.T_rig_cam[c]).inverse();
         for (i, t) in self.tracks.iter().enumerate() {
             if usize::from(t.camera) != c {
                 continue;

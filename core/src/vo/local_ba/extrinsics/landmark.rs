@@ -13,6 +13,7 @@
 //! once the blocks' step `δ` is solved, the landmark's own step is
 //! `Δx = −V⁻¹ (g + Σ W_b δ_b)`.
 
+use super::super::pose_reals::{read_pose, POSE_REALS};
 use super::super::residual::huber;
 use super::super::BaObservation;
 use crate::math::{hat, Se3};
@@ -25,8 +26,7 @@ pub(super) const HELD: usize = usize::MAX;
 /// The parts of the window and the weights a landmark's linearisation
 /// reads.
 pub(super) struct Linearisation<'a> {
-    /// The keyframes' current poses `T_world_rig`, 7 reals each
-    /// ([`super::read_pose`]).
+    /// The keyframes' current poses `T_world_rig`, [`POSE_REALS`] each.
     pub poses: &'a [f64],
     /// Per keyframe its block, or [`HELD`].
     pub pose_block: &'a [usize],
@@ -89,7 +89,8 @@ impl Linearisation<'_> {
         let mut seen = 0u64;
         for &i in group {
             let o = &self.observations[i];
-            let T_world_rig = super::read_pose(&self.poses[7 * o.keyframe..7 * o.keyframe + 7]);
+            let k = o.keyframe;
+            let T_world_rig = read_pose(&self.poses[POSE_REALS * k..POSE_REALS * (k + 1)]);
             let Some(lin) = linearise(&T_world_rig, &self.T_rig_cam[o.camera], X, &o.bearing)
             else {
                 continue;

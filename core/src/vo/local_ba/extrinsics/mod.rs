@@ -61,11 +61,12 @@
 
 mod landmark;
 
+use super::pose_reals::{read_pose, renormalised, write_pose, POSE_REALS};
 use super::problem::ScratchLen;
 use super::{BaKeyframe, BaLandmark, BaObservation};
-use crate::math::{Se3, So3};
+use crate::math::Se3;
 use landmark::{add_block, coupling_block, Linearisation, OwnTerms, HELD};
-use nalgebra::{Matrix6, Quaternion, UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Matrix6, Vector3, Vector6};
 
 /// Most cameras [`refine_extrinsics`] refines in one rig.
 pub const MAX_CAMERAS: usize = 8;
@@ -233,7 +234,7 @@ pub const fn extrinsics_scratch_len(
     let blocks = cameras + keyframes;
     let n = 6 * blocks;
     ScratchLen {
-        reals: 3 * landmarks + 7 * keyframes + n * n + n + 36 * cameras + 18 * blocks,
+        reals: 3 * landmarks + POSE_REALS * keyframes + n * n + n + 36 * cameras + 18 * blocks,
         indices: observations + landmarks + 1 + keyframes,
     }
 }
@@ -266,7 +267,7 @@ pub fn refine_extrinsics(
         return Err(ExtrinsicsError::Scratch);
     }
     let (points, rest) = reals.split_at_mut(3 * nl);
-    let (poses, reals) = rest.split_at_mut(7 * nk);
+    let (poses, reals) = rest.split_at_mut(POSE_REALS * nk);
     let (order, rest) = indices.split_at_mut(observations.len());
     let (starts, rest) = rest.split_at_mut(nl + 1);
     let pose_block = &mut rest[..nk];
@@ -329,7 +330,7 @@ pub fn refine_extrinsics(
     for (p, l) in points.chunks_exact_mut(3).zip(landmarks) {
         p.copy_from_slice(l.position_world.as_slice());
     }
-    for (p, kf) in poses.chunks_exact_mut(7).zip(keyframes) {
+    for (p, kf) in poses.chunks_exact_mut(POSE_REALS).zip(keyframes) {
         write_pose(p, &kf.T_world_rig);
     }
     let w_landmark = 1.0 / (settings.sigma_landmark * settings.sigma_landmark);
@@ -412,7 +413,7 @@ pub fn refine_extrinsics(
         }
         for (k, &b) in pose_block.iter().enumerate().filter(|(_, &b)| b != HELD) {
             let step = Vector6::from_column_slice(&rhs[6 * b..6 * b + 6]);
-            let pose = &mut poses[7 * k..7 * k + 7];
+            let pose = &mut poses[POSE_REALS * k..POSE_REALS * (k + 1)];
             let moved = renormalised(&read_pose(pose).compose(&Se3::exp(&step)));
             write_pose(pose, &moved);
         }
@@ -447,18 +448,6 @@ fn marginal_block(factor: &[f64], n: usize, b: usize, lead: usize) -> Matrix6<f6
             .map(|k| l(i, k) * factor[k * n + k] * l(j, k))
             .sum()
     })
-}
-
-/// A pose from its 7 reals (quaternion `x, y, z, w`, then translation).
-pub(super) fn read_pose(p: &[f64]) -> Se3 {
-    let q = UnitQuaternion::new_normalize(Quaternion::new(p[3], p[0], p[1], p[2]));
-    Se3::new(So3::from_quaternion(q), Vector3::new(p[4], p[5], p[6]))
-}
-
-/// Writes a pose as [`read_pose`] reads it.
-fn write_pose(p: &mut [f64], t: &Se3) {
-    p[..4].copy_from_slice(t.rotation.quaternion().coords.as_slice());
-    p[4..7].copy_from_slice(t.translation.as_slice());
 }
 
 /// The checks of [`refine_extrinsics`] on its settings and input.
@@ -545,13 +534,6 @@ fn clamp_move(start: &Se3, end: &Se3, settings: &ExtrinsicsRefinement) -> Se3 {
         .min(settings.max_step_rotation / r.max(f64::MIN_POSITIVE))
         .min(1.0);
     renormalised(&start.compose(&Se3::exp(&(m * scale))))
-}
-
-/// The pose with its quaternion renormalised (repeated updates must not
-/// drift off the unit sphere).
-fn renormalised(t: &Se3) -> Se3 {
-    let q = UnitQuaternion::new_normalize(*t.rotation.quaternion().quaternion());
-    Se3::new(So3::from_quaternion(q), t.translation)
 }
 
 #[cfg(test)]

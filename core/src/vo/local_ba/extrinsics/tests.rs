@@ -2,7 +2,7 @@
 
 extern crate std;
 use super::*;
-use crate::math::Rng;
+use crate::math::{Rng, So3};
 use nalgebra::Vector2;
 use std::vec::Vec;
 

@@ -32,16 +32,21 @@ pub struct GraphParams {
 }
 
 impl Default for GraphParams {
-    /// Odometry 2 cm + 3 % of the step, 0.002 rad + 0.003 rad/m (honest
-    /// about the drift the odometry makes on the simulator's routes, see
-    /// `docs/loop-closure.md`); loops 5 cm + 2 % of their length and
-    /// 0.005 rad.
+    /// Odometry 2 cm + 5 % of the step, 0.002 rad + 0.002 rad/m; loops
+    /// 5 cm + 2 % of their length and 0.005 rad. The odometry's rotation
+    /// drifts less than its translation (on the simulator's routes
+    /// 0.008°/m against 0.4 % of the path, much of it a scale error of
+    /// 0.1–0.3 %), so a loop's correction should go more into the path's
+    /// length than into its turns (3 % and 0.003 rad/m before; stiffer
+    /// rotations still, 0.001 rad/m, measured a little better on the
+    /// simulator's routes but no longer close a toy circle drifting 23°:
+    /// `docs/loop-closure.md`).
     fn default() -> Self {
         Self {
             odometry_sigma_m: 0.02,
-            odometry_sigma_per_m: 0.03,
+            odometry_sigma_per_m: 0.05,
             odometry_sigma_rad: 0.002,
-            odometry_sigma_rad_per_m: 0.003,
+            odometry_sigma_rad_per_m: 0.002,
             loop_sigma_m: 0.05,
             loop_sigma_per_m: 0.02,
             loop_sigma_rad: 0.005,

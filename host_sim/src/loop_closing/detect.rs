@@ -10,7 +10,7 @@ use crate::vocab::{default_vocabulary, rig_vectors, RigBow};
 use nalgebra::Vector3;
 use omnislam_core::loop_closure::{
     check_loop, l1_score, CandidateFeature, ConsistencyParams, GeometricCheckParams, IndexBlock,
-    KeyframeDatabase, QueryFeature, QueryParams, TemporalConsistency,
+    KeyframeDatabase, LoopMatch, QueryFeature, QueryParams, TemporalConsistency,
 };
 use omnislam_core::math::{Rng, Se3};
 use omnislam_core::vo::{Correspondence, RansacParams};
@@ -65,6 +65,23 @@ pub struct DetectParams {
     /// odometry is good to centimetres; a check that locked onto a wrong
     /// pose (one camera without inliers, metres off) stands out.
     pub query_agreement_m: f64,
+    /// Check a loop both ways: after the query's features against the
+    /// candidate's landmarks (forward), the candidate's features against
+    /// the query's landmarks (reverse). The two rest on landmarks made from
+    /// different images, so their errors are independent: where both pass
+    /// and agree within [`DetectParams::two_way_agreement_m`] the loop
+    /// takes the midpoint of the two poses; where the reverse passes and
+    /// disagrees, one of them locked onto a wrong pose and the loop is
+    /// dropped; where the reverse fails, the forward check stands alone if
+    /// it has [`DetectParams::one_way_min_cameras`] supporting cameras (a
+    /// check held by two neighbouring cameras can be metres off). See
+    /// `docs/loop-closure.md` for the figures.
+    pub two_way: bool,
+    /// Largest translation (m) between the forward and the reverse pose
+    /// of a two-way loop.
+    pub two_way_agreement_m: f64,
+    /// Supporting cameras a loop needs when its reverse check fails.
+    pub one_way_min_cameras: usize,
     /// Temporal consistency of the candidates.
     pub consistency: ConsistencyParams,
     /// The geometric check.
@@ -84,7 +101,8 @@ impl Default for DetectParams {
     /// loops at most 10 m long and within 1 m + 5 % of the path between
     /// them of the odometry, up to 5 loops per query (on the simulator's
     /// whole revisit route 5 brought the closed error from 0.104 to
-    /// 0.073 m: `docs/loop-closure.md`).
+    /// 0.073 m: `docs/loop-closure.md`), each checked both ways (agreeing
+    /// within 0.1 m, or 3 supporting cameras where the reverse fails).
     fn default() -> Self {
         Self {
             recent: 10,
@@ -96,6 +114,9 @@ impl Default for DetectParams {
             drift_share: 0.05,
             loops_per_query: 5,
             query_agreement_m: 0.3,
+            two_way: true,
+            two_way_agreement_m: 0.1,
+            one_way_min_cameras: 3,
             consistency: ConsistencyParams {
                 span: 3,
                 required: 2,
@@ -137,6 +158,9 @@ pub struct LoopEdge {
     pub inliers_per_camera: [usize; CAMS],
     /// Bag-of-words L1 score of the pair.
     pub score: f32,
+    /// Whether the reverse check confirmed it ([`DetectParams::two_way`]):
+    /// its pose is then the midpoint of both checks'.
+    pub two_way: bool,
     /// The query rig in the candidate rig's frame (query → candidate).
     #[serde(skip)]
     pub T_cand_query: Se3,
@@ -157,6 +181,16 @@ pub struct Detection {
     /// Loops dropped because the query's other loops put it elsewhere
     /// ([`DetectParams::query_agreement_m`]).
     pub disagreeing: usize,
+    /// Checks confirmed both ways ([`DetectParams::two_way`]; before the
+    /// agreement of a query's loops, like the next two).
+    pub two_way: usize,
+    /// Loops kept on their forward check alone (the reverse failed, the
+    /// forward check had enough cameras).
+    pub one_way: usize,
+    /// Loops that passed the forward check and were dropped by the reverse
+    /// one (it disagreed, or failed where the forward check had too few
+    /// cameras); counted in `rejected` too.
+    pub contradicted: usize,
     /// Mean database query time, ms.
     pub query_ms: f64,
     /// Mean geometric check time per checked candidate, ms.
@@ -186,6 +220,9 @@ pub fn detect_loops(
         Box::new(KeyframeDatabase::new(&mut heads, &mut blocks));
     let mut consistency: TemporalConsistency<32> = TemporalConsistency::new(params.consistency);
     let mut rng = Rng::new(params.seed);
+    // The reverse checks draw from their own stream, so the forward checks
+    // (and which loops they find) are the same with `two_way` on or off.
+    let mut reverse_rng = Rng::new(params.seed ^ 0x9e37_79b9_7f4a_7c15);
     let mut out = Detection::default();
     // Path length of the odometry at each keyframe.
     let mut path = Vec::with_capacity(keyframes.len());
@@ -229,11 +266,40 @@ pub fn detect_loops(
                 check_s += t.elapsed().as_secs_f64();
                 out.checked += 1;
                 let travelled = path[i] - path[c.keyframe as usize];
-                match result.filter(|m| {
+                let forward = result.filter(|m| {
                     m.T_cand_query.translation.norm() <= params.max_distance_m
                         && agrees_with_odometry(m, &keyframes[i], cand, travelled, params)
-                }) {
-                    Some(m) => {
+                });
+                let confirmed = match forward {
+                    Some(m) if params.two_way => {
+                        let t = Instant::now();
+                        let reverse = check_pair(
+                            cand,
+                            &keyframes[i],
+                            T_rig_cam,
+                            &params.check,
+                            &mut reverse_rng,
+                        )?;
+                        check_s += t.elapsed().as_secs_f64();
+                        match two_way_verdict(&m, reverse.as_ref(), params) {
+                            LoopVerdict::TwoWay(both) => {
+                                out.two_way += 1;
+                                Some((both, true))
+                            }
+                            LoopVerdict::OneWay(forward) => {
+                                out.one_way += 1;
+                                Some((forward, false))
+                            }
+                            LoopVerdict::Rejected => {
+                                out.contradicted += 1;
+                                None
+                            }
+                        }
+                    }
+                    other => other.map(|m| (m, false)),
+                };
+                match confirmed {
+                    Some((m, two_way)) => {
                         out.loops.push(LoopEdge {
                             query: i,
                             candidate: c.keyframe as usize,
@@ -243,6 +309,7 @@ pub fn detect_loops(
                             inliers: m.inliers,
                             inliers_per_camera: m.inliers_per_camera,
                             score: c.score,
+                            two_way,
                             T_cand_query: m.T_cand_query,
                         });
                         closed += 1;
@@ -298,12 +365,59 @@ pub fn agreeing(positions: &[Vector3<f64>], max_m: f64) -> Vec<bool> {
     positions.iter().map(|p| (p - m).norm() <= max_m).collect()
 }
 
+/// What the reverse check made of a loop ([`DetectParams::two_way`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LoopVerdict {
+    /// Both checks agree: the forward match at the midpoint of the poses.
+    TwoWay(LoopMatch<CAMS>),
+    /// The reverse failed; the forward match stands alone.
+    OneWay(LoopMatch<CAMS>),
+    /// The reverse disagreed, or failed where the forward check had too
+    /// few supporting cameras.
+    Rejected,
+}
+
+/// The verdict on a `forward` check (query → candidate) given its
+/// `reverse` (candidate → query), under `params`' two-way settings.
+pub fn two_way_verdict(
+    forward: &LoopMatch<CAMS>,
+    reverse: Option<&LoopMatch<CAMS>>,
+    params: &DetectParams,
+) -> LoopVerdict {
+    match reverse {
+        Some(r) => two_way_midpoint(forward, r, params.two_way_agreement_m)
+            .map_or(LoopVerdict::Rejected, LoopVerdict::TwoWay),
+        None if forward.supporting_cameras >= params.one_way_min_cameras => {
+            LoopVerdict::OneWay(*forward)
+        }
+        None => LoopVerdict::Rejected,
+    }
+}
+
+/// The loop of a `forward` check (query → candidate) confirmed by its
+/// `reverse` (candidate → query): the forward match with the midpoint of
+/// the two poses, or `None` when their translations differ by more than
+/// `max_m` (m). The shift, inliers and cameras stay the forward check's.
+pub fn two_way_midpoint(
+    forward: &LoopMatch<CAMS>,
+    reverse: &LoopMatch<CAMS>,
+    max_m: f64,
+) -> Option<LoopMatch<CAMS>> {
+    let reverse_T_cand_query = reverse.T_cand_query.inverse();
+    ((reverse_T_cand_query.translation - forward.T_cand_query.translation).norm() <= max_m).then(
+        || LoopMatch {
+            T_cand_query: forward.T_cand_query.interpolate(&reverse_T_cand_query, 0.5),
+            ..*forward
+        },
+    )
+}
+
 /// Whether the loop `m` of `query` at `candidate` agrees with the
 /// odometry's own `T_cand_query` within its drift over the `travelled`
 /// metres between them ([`DetectParams::drift_m`],
 /// [`DetectParams::drift_share`]).
 pub fn agrees_with_odometry(
-    m: &omnislam_core::loop_closure::LoopMatch<CAMS>,
+    m: &LoopMatch<CAMS>,
     query: &LoopKeyframe,
     candidate: &LoopKeyframe,
     travelled: f64,
@@ -322,7 +436,7 @@ pub fn check_pair(
     T_rig_cam: &[Se3; CAMS],
     params: &GeometricCheckParams,
     rng: &mut Rng,
-) -> anyhow::Result<Option<omnislam_core::loop_closure::LoopMatch<CAMS>>> {
+) -> anyhow::Result<Option<LoopMatch<CAMS>>> {
     let q: [&[QueryFeature]; CAMS] = core::array::from_fn(|c| query.query[c].as_slice());
     let k: [&[CandidateFeature]; CAMS] =
         core::array::from_fn(|c| candidate.candidate[c].as_slice());

@@ -1,5 +1,6 @@
 //! The pose graph of the loop closer on a drifting circle, and each frame
-//! set's keyframe, the odometry-agreement rule of a loop.
+//! set's keyframe, the odometry-agreement rule of a loop, the agreement of
+//! a query's loops and the two-way check's verdict.
 
 use super::close::frame_keyframes;
 use super::*;
@@ -43,6 +44,7 @@ fn loop_edge(query: usize, candidate: usize, truth: &[Se3]) -> LoopEdge {
         inliers: 100,
         inliers_per_camera: [25; 4],
         score: 0.1,
+        two_way: false,
         T_cand_query: truth[candidate].inverse().compose(&truth[query]),
     }
 }
@@ -211,4 +213,75 @@ fn a_query_s_loops_must_agree_on_where_it_is() {
     assert_eq!(detect::agreeing(&five[..2], 0.3), [true, true]);
     assert_eq!(detect::agreeing(&five[3..4], 0.3), [true]);
     assert!(detect::agreeing(&[], 0.3).is_empty());
+}
+
+/// A check's match: the query `x` m along the candidate's x axis, turned
+/// `yaw` rad, held by `cameras` supporting cameras.
+fn check_at(x: f64, yaw: f64, cameras: usize) -> omnislam_core::loop_closure::LoopMatch<4> {
+    omnislam_core::loop_closure::LoopMatch::<4> {
+        shift: 2,
+        T_cand_query: Se3::from_axis_angle_translation(
+            &(Vector3::y() * yaw),
+            &Vector3::new(x, 0.0, 0.0),
+        ),
+        matches: 120,
+        inliers: 100,
+        inliers_per_camera: [25; 4],
+        supporting_cameras: cameras,
+        rms_error: 0.001,
+    }
+}
+
+#[test]
+fn a_loop_confirmed_both_ways_takes_the_midpoint_of_its_two_poses() {
+    use super::detect::{two_way_verdict, LoopVerdict};
+    let params = DetectParams::default();
+    let forward = check_at(4.0, 0.10, 2);
+    // The reverse check puts the candidate in the query's frame, the
+    // inverse of a query 4.06 m on and turned 0.12 rad.
+    let reverse_as_cand_query = check_at(4.06, 0.12, 4).T_cand_query;
+    let reverse = omnislam_core::loop_closure::LoopMatch {
+        T_cand_query: reverse_as_cand_query.inverse(),
+        ..check_at(0.0, 0.0, 4)
+    };
+    let LoopVerdict::TwoWay(both) = two_way_verdict(&forward, Some(&reverse), &params) else {
+        panic!("a reverse check 6 cm off confirms the loop");
+    };
+    let expected = forward
+        .T_cand_query
+        .interpolate(&reverse_as_cand_query, 0.5);
+    assert!((both.T_cand_query.translation - expected.translation).norm() < 1e-12);
+    let angle = both.T_cand_query.rotation.angle();
+    assert!((angle - 0.11).abs() < 1e-9, "midpoint turn {angle} rad");
+    // The rest of the match is the forward check's.
+    assert_eq!(
+        (both.shift, both.inliers, both.supporting_cameras),
+        (2, 100, 2)
+    );
+}
+
+#[test]
+fn a_reverse_check_that_disagrees_or_fails_drops_a_weak_loop() {
+    use super::detect::{two_way_verdict, LoopVerdict};
+    let params = DetectParams::default();
+    // The reverse of a query 4 m on, and forward checks against it.
+    let reverse = omnislam_core::loop_closure::LoopMatch {
+        T_cand_query: check_at(4.0, 0.0, 4).T_cand_query.inverse(),
+        ..check_at(0.0, 0.0, 4)
+    };
+    // 0.5 m apart: one of the two locked onto a wrong pose.
+    assert_eq!(
+        two_way_verdict(&check_at(4.5, 0.0, 4), Some(&reverse), &params),
+        LoopVerdict::Rejected
+    );
+    // No reverse: a check of three cameras stands alone, one of two not.
+    let strong = check_at(4.5, 0.0, 3);
+    assert_eq!(
+        two_way_verdict(&strong, None, &params),
+        LoopVerdict::OneWay(strong)
+    );
+    assert_eq!(
+        two_way_verdict(&check_at(4.5, 0.0, 2), None, &params),
+        LoopVerdict::Rejected
+    );
 }

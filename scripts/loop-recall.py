@@ -13,16 +13,7 @@ import argparse
 import json
 import math
 
-
-def positions(path):
-    out = {}
-    with open(path) as f:
-        for line in f:
-            if line.startswith('#') or not line.strip():
-                continue
-            v = [float(x) for x in line.split()]
-            out[round(v[0], 3)] = v[1:4]
-    return out
+from tum import positions
 
 
 def main():
@@ -32,8 +23,8 @@ def main():
     ap.add_argument('--radius', type=float, default=10.0, help='metres (default 10)')
     ap.add_argument('--exclusion', type=float, default=20.0, help='metres of path (default 20)')
     a = ap.parse_args()
-    gt = positions(f'{a.data}/trajectory_gt.tum')
-    stamps = sorted(positions(f'{a.out}/keyframes.tum'))
+    gt = positions(f'{a.data}/trajectory_gt.tum', 3)
+    stamps = sorted(positions(f'{a.out}/keyframes.tum', 3))
     missing = [t for t in stamps if t not in gt]
     if missing:
         raise SystemExit(f'{a.out}/keyframes.tum: {len(missing)} stamps without ground truth')

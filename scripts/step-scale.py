@@ -12,18 +12,7 @@ import argparse
 import math
 import statistics
 
-
-def positions(path):
-    out = {}
-    with open(path) as f:
-        for number, line in enumerate(f, 1):
-            fields = line.split()
-            if not fields or fields[0].startswith("#"):
-                continue
-            if len(fields) != 8:
-                raise SystemExit(f"{path}:{number}: expected 8 fields, got {len(fields)}")
-            out[round(float(fields[0]), 6)] = tuple(map(float, fields[1:4]))
-    return out
+from tum import positions
 
 
 def main():
@@ -34,7 +23,7 @@ def main():
     args = parser.parse_args()
     if args.every < 1:
         raise SystemExit("--every must be at least 1")
-    est, gt = positions(args.est), positions(args.gt)
+    est, gt = positions(args.est, 6), positions(args.gt, 6)
     stamps = sorted(t for t in est if t in gt)
     ratios, sum_est, sum_gt = [], 0.0, 0.0
     for a, b in zip(stamps, stamps[args.every:]):

@@ -483,7 +483,8 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
         };
         let T_cam_world_pred = T_pred.compose(&self.T_rig_cam[c]).inverse();
         let T_world_cam_prev = self.T_world_rig.compose(&self.T_rig_cam[c]);
-        let R_cam_prev_cam = T_cam_world_pred.compose(&T_world_cam_prev);
+        // The camera's predicted motion, previous → this frame set.
+        let T_next_prev = T_cam_world_pred.compose(&T_world_cam_prev);
         let T_cam_world_prev = T_world_cam_prev.inverse();
         self.points.clear();
         self.guesses.clear();
@@ -496,14 +497,14 @@ impl<const CAMS: usize, const T: usize, const M: usize, const K: usize, const O:
             let landmark = t.landmark.and_then(|id| self.landmarks.get(id));
             let guess_bearing = match landmark {
                 Some(l) => T_cam_world_pred.transform_point(&l.point),
-                None => R_cam_prev_cam.transform_vector(&t.bearing),
+                None => T_next_prev.transform_vector(&t.bearing),
             };
             let guess = hybrid
                 .bearing_to_pixel(&guess_bearing)
                 .map_or(t.pixel, |p| [p.x as f32, p.y as f32]);
             let warp = landmark.filter(|_| self.params.predict_warp).and_then(|l| {
                 let range = T_cam_world_prev.transform_point(&l.point).dot(&t.bearing);
-                predicted_warp(hybrid, t.pixel, &t.bearing, range, &R_cam_prev_cam)
+                predicted_warp(hybrid, t.pixel, &t.bearing, range, &T_next_prev)
                     .filter(|w| !is_negligible(w))
             });
             // Capacities: at most T tracks, so at most T of each.
